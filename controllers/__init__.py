@@ -1,0 +1,1 @@
+"""Flight software: APF planners and the cascaded controller. NumPy/SciPy only, never MuJoCo."""

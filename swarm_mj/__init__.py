@@ -1,0 +1,1 @@
+"""swarm-mj: a MuJoCo simulator for quadrotor swarms (the simulator side; flight software lives in `controllers`)."""
