@@ -1,0 +1,647 @@
+"""Scenario files (TOML) loaded into validated, frozen dataclasses, and resolved per seed.
+
+`load_scenario` parses and validates a file once, at the edge (docs/contracts.md, section 1): every
+problem is an `InputError` naming the file, the dotted key (`obstacles[2].radius`) and what is
+expected. `resolve` turns a scenario and a seed into a `Layout`: the random obstacles drawn, the
+jittered start positions, the goal slots and the `ObstacleField` the planner and metrics query.
+
+Units are SI (m, s, m/s); the world frame is x east, y north, z up, ground at z = 0.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.obstacles import ObstacleField
+from swarm_mj.errors import InputError
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+
+UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
+DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
+    (0.0, 0.0, 0.0),
+    (-1.0, 1.0, 0.0),
+    (-1.0, -1.0, 0.0),
+    (-2.0, 2.0, 0.0),
+    (-2.0, -2.0, 0.0),
+)
+DEFAULT_PARENTS: tuple[int, ...] = (0, 1, 1, 2, 3)  # the paper's tree for the default V
+PLANNER_KINDS = ("improved", "traditional")
+RANDOM_SHAPES = ("cylinder", "box")
+_NAME_RE = re.compile(r"[a-z0-9_-]+")
+_MAX_CANDIDATES_PER_OBSTACLE = 400  # rejection-sampling budget: tries per random obstacle
+_MIN_CANDIDATES = 4000
+_BATCH = 256  # candidates drawn at a time (deterministic: always whole batches)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dataclasses
+@dataclass(frozen=True)
+class CylinderSpec:
+    """A vertical column standing on the ground (base at z = 0, top at `height`)."""
+
+    name: str
+    center: tuple[float, float]  # [x, y] m
+    radius: float  # m
+    height: float  # m
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    """A box; `size` are half-extents (as MuJoCo's box), yawed about +z."""
+
+    name: str
+    center: tuple[float, float, float]  # m
+    size: tuple[float, float, float]  # half-extents, m
+    yaw_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class SphereSpec:
+    name: str
+    center: tuple[float, float, float]  # m
+    radius: float  # m
+
+
+ObstacleSpec = CylinderSpec | BoxSpec | SphereSpec
+
+
+@dataclass(frozen=True)
+class RandomObstaclesSpec:
+    """A random field drawn from the run's seed (see `resolve`)."""
+
+    count: int
+    shape: str  # "cylinder" or "box"
+    region: tuple[tuple[float, float], tuple[float, float]]  # ((xmin, ymin), (xmax, ymax)) of centres, m
+    radius: tuple[float, float]  # uniform range, m (boxes: half-extent range in x and y)
+    height: float  # m (boxes: full height; they stand on the ground)
+    min_gap_m: float  # least gap between obstacle footprints
+    keep_clear_m: float  # least distance from any start or goal slot to an obstacle surface
+
+
+@dataclass(frozen=True)
+class SwarmSpec:
+    start: tuple[float, float, float]  # leader start, m
+    goal: tuple[float, float, float]  # leader goal, m
+    formation: tuple[tuple[float, float, float], ...]  # (n, 3) offsets in the formation frame, m
+    parents: tuple[int, ...]  # (n,) parent UAV number (1-based), 0 for the leader
+    start_jitter_m: float
+    goal_tolerance_m: float
+    cruise_speed_mps: float
+
+    @property
+    def n_uav(self) -> int:
+        return len(self.formation)
+
+    @property
+    def heading(self) -> float:
+        """Formation heading, rad: the direction from start to goal on the ground plane."""
+        return math.atan2(self.goal[1] - self.start[1], self.goal[0] - self.start[0])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    duration_s: float
+    seed: int
+    swarm: SwarmSpec
+    obstacles: tuple[ObstacleSpec, ...]  # explicit obstacles, named obstacle_00, obstacle_01, ...
+    random_obstacles: RandomObstaclesSpec | None
+    planner_kind: str  # "improved" (default) or "traditional"
+    planner_params: tuple[tuple[str, object], ...]  # the other keys of [planner], raw, in file order
+    path: Path | None
+
+
+@dataclass(frozen=True, eq=False)  # eq=False: holds arrays
+class Layout:
+    """A scenario resolved for one seed."""
+
+    scenario: Scenario
+    seed: int
+    # Explicit first, then the random ones, stably grouped by kind (cylinders, boxes, spheres) so
+    # that obstacles[j] is column j of `field` (ObstacleField stores kinds in that order).
+    obstacles: tuple[ObstacleSpec, ...]
+    field: ObstacleField  # same order; names = the specs' names
+    start_positions: np.ndarray  # (n, 3) m, hover start of each UAV (slot at start + jitter)
+    goal_slots: np.ndarray  # (n, 3) m, each UAV's formation slot at the goal
+    heading: float  # rad
+
+
+# ---------------------------------------------------------------------------------------------
+# Public functions
+def formation_slots(anchor: np.ndarray, heading: float, offsets: np.ndarray) -> np.ndarray:
+    """World positions (n, 3) m of formation `offsets` (n, 3) around `anchor` (3,).
+
+    world = anchor + Rz(heading) @ offset; the formation frame has x toward the goal, y left, z up.
+    """
+    c, s = math.cos(heading), math.sin(heading)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.asarray(anchor, dtype=np.float64)[None, :] + np.asarray(offsets, dtype=np.float64) @ rz.T
+
+
+def load_scenario(ref: str | Path) -> Scenario:
+    """Load and validate a scenario: a path to a .toml file, or the name of a shipped scenario.
+
+    Raises InputError (file, dotted key, what is wrong) for any bad input, including a random field
+    that cannot be placed for the scenario's default seed.
+    """
+    path = _locate(ref)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"TOML syntax error: {exc}", file=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
+    scenario = _Parser(path).scenario(data)
+    resolve(scenario)  # the random field for the default seed must be placeable
+    return scenario
+
+
+def list_scenarios() -> list[Scenario]:
+    """The shipped scenarios (scenarios/*.toml), sorted by name."""
+    return sorted((load_scenario(p) for p in SCENARIO_DIR.glob("*.toml")), key=lambda s: s.name)
+
+
+def resolve(scenario: Scenario, seed: int | None = None) -> Layout:
+    """Resolve `scenario` for `seed` (None: the scenario's seed): random field, jittered starts, slots.
+
+    Random obstacles come from `default_rng(SeedSequence([seed, 0]))`, start jitter from the
+    independent stream `SeedSequence([seed, 1])` (uniform on the horizontal disk of radius
+    `start_jitter_m`; z unchanged). The same scenario and seed always give the same layout.
+    """
+    seed = scenario.seed if seed is None else seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}", key="seed")
+    seed = int(seed)
+    sw = scenario.swarm
+    offsets = np.array(sw.formation, dtype=np.float64)
+    heading = sw.heading
+    start_slots = formation_slots(np.array(sw.start), heading, offsets)
+    goal_slots = formation_slots(np.array(sw.goal), heading, offsets)
+
+    obstacles = tuple(scenario.obstacles)
+    if scenario.random_obstacles is not None and scenario.random_obstacles.count > 0:
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0]))
+        obstacles += _place_random(scenario, rng, np.vstack([start_slots, goal_slots]), seed)
+
+    n = sw.n_uav
+    starts = start_slots.copy()
+    if sw.start_jitter_m > 0.0:
+        rng_j = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+        r = sw.start_jitter_m * np.sqrt(rng_j.uniform(size=n))
+        th = rng_j.uniform(0.0, 2.0 * math.pi, size=n)
+        starts[:, 0] += r * np.cos(th)
+        starts[:, 1] += r * np.sin(th)
+    starts.setflags(write=False)
+    goal_slots.setflags(write=False)
+    obstacles = order_by_kind(obstacles)  # so that field column j is obstacles[j]
+    return Layout(scenario, seed, obstacles, obstacle_field(obstacles), starts, goal_slots, heading)
+
+
+def obstacle_field(obstacles: tuple[ObstacleSpec, ...] | list[ObstacleSpec]) -> ObstacleField:
+    """The `ObstacleField` of `obstacles` (names = the specs' names).
+
+    ObstacleField stores columns by kind (cylinders, boxes, spheres); pass specs through
+    `order_by_kind` first if column j must be obstacles[j] (`resolve` does).
+    """
+    ordered = order_by_kind(obstacles)
+    cyl = [(o.center[0], o.center[1], o.radius, o.height) for o in ordered if isinstance(o, CylinderSpec)]
+    box = [(*o.center, *o.size, math.radians(o.yaw_deg)) for o in ordered if isinstance(o, BoxSpec)]
+    sph = [(*o.center, o.radius) for o in ordered if isinstance(o, SphereSpec)]
+    return ObstacleField(
+        np.array(cyl, dtype=np.float64).reshape(-1, 4),
+        np.array(box, dtype=np.float64).reshape(-1, 7),
+        np.array(sph, dtype=np.float64).reshape(-1, 4),
+        tuple(o.name for o in ordered),
+    )
+
+
+def order_by_kind(obstacles: tuple[ObstacleSpec, ...] | list[ObstacleSpec]) -> tuple[ObstacleSpec, ...]:
+    """Stable order cylinders, boxes, spheres: the column order of `ObstacleField`."""
+    return tuple(o for kind in (CylinderSpec, BoxSpec, SphereSpec) for o in obstacles if isinstance(o, kind))
+
+
+# ---------------------------------------------------------------------------------------------
+# Locating and parsing
+def _locate(ref: str | Path) -> Path:
+    text = str(ref)
+    looks_like_path = isinstance(ref, Path) or text.endswith(".toml") or "/" in text or "\\" in text
+    if not looks_like_path:
+        shipped = SCENARIO_DIR / f"{text}.toml"
+        if shipped.is_file():
+            return shipped
+        if Path(text).is_file():
+            return Path(text)
+        names = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+        close = difflib.get_close_matches(text, names, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise InputError(
+            f"no shipped scenario named '{text}' and no such file{hint} "
+            f"(shipped: {', '.join(names) or 'none'}; or give a path to a .toml file)",
+            key="scenario",
+        )
+    path = Path(ref)
+    if not path.is_file():
+        raise InputError("no such scenario file (expected a path to a .toml file)", file=path)
+    return path
+
+
+_MISSING = object()
+_TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner")
+_SWARM_KEYS = ("start", "goal", "formation", "parents", "start_jitter_m", "goal_tolerance_m", "cruise_speed_mps")
+_SHAPE_KEYS = {
+    "cylinder": ("shape", "center", "radius", "height"),
+    "box": ("shape", "center", "size", "yaw_deg"),
+    "sphere": ("shape", "center", "radius"),
+}
+_RANDOM_KEYS = ("count", "shape", "region", "radius", "height", "min_gap_m", "keep_clear_m")
+
+
+def _describe(value: Any) -> str:
+    """A TOML-flavoured description of a value, for messages."""
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return f"the array {value!r}" if len(repr(value)) < 60 else f"an array of {len(value)} items"
+    if isinstance(value, (int, float)):
+        return f"{value!r}"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+def _fmt(v: tuple[float, ...] | np.ndarray) -> str:
+    return "(" + ", ".join(f"{float(x):g}" for x in v) + ")"
+
+
+class _Parser:
+    """Validates the parsed TOML of one file; every problem is an InputError naming file and key."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, key: str | None, message: str) -> InputError:
+        return InputError(message, file=self.path, key=key)
+
+    # -- generic readers -----------------------------------------------------------------------
+    def check_keys(self, table: dict, prefix: str, allowed: tuple[str, ...], what: str) -> None:
+        for key in table:
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                raise self.fail(
+                    _join(prefix, key), f"unknown key '{key}' in {what}{hint} (valid keys: {', '.join(allowed)})"
+                )
+
+    def table(self, value: Any, key: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table ([{key}]), got {_describe(value)}")
+        return value
+
+    def get(self, table: dict, prefix: str, key: str, default: Any) -> Any:
+        if key in table:
+            return table[key]
+        if default is _MISSING:
+            raise self.fail(_join(prefix, key), f"required key '{key}' is missing")
+        return default
+
+    def number(self, value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, f"expected a number, got {_describe(value)}")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.fail(key, f"expected a finite number, got {value!r}")
+        if positive and x <= 0.0:
+            raise self.fail(key, f"must be positive (> 0), got {value!r}")
+        if nonneg and x < 0.0:
+            raise self.fail(key, f"must not be negative (>= 0), got {value!r}")
+        return x
+
+    def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(key, f"expected an integer, got {_describe(value)}")
+        if minimum is not None and value < minimum:
+            raise self.fail(key, f"must be an integer >= {minimum}, got {value!r}")
+        return value
+
+    def string(self, value: Any, key: str) -> str:
+        if not isinstance(value, str):
+            raise self.fail(key, f"expected a string, got {_describe(value)}")
+        return value
+
+    def choice(self, value: Any, key: str, options: tuple[str, ...]) -> str:
+        text = self.string(value, key)
+        if text not in options:
+            close = difflib.get_close_matches(text, options, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise self.fail(key, f"unknown value {text!r}{hint} (expected one of: {', '.join(options)})")
+        return text
+
+    def vector(self, value: Any, key: str, length: int, *, positive: bool = False) -> tuple[float, ...]:
+        if not isinstance(value, list):
+            raise self.fail(key, f"expected an array of {length} numbers, got {_describe(value)}")
+        if len(value) != length:
+            raise self.fail(key, f"expected an array of {length} numbers, got {len(value)}: {value!r}")
+        return tuple(self.number(v, f"{key}[{i}]", positive=positive) for i, v in enumerate(value))
+
+    # -- sections --------------------------------------------------------------------------------
+    def scenario(self, data: dict) -> Scenario:
+        self.check_keys(data, "", _TOP_KEYS, "the top level")
+        name = self.string(self.get(data, "", "name", _MISSING), "name")
+        if not _NAME_RE.fullmatch(name):
+            raise self.fail("name", f"{name!r} is not a valid name (expected lowercase letters, digits, '_' or '-')")
+        description = self.string(data.get("description", ""), "description")
+        duration = self.number(data.get("duration_s", 60.0), "duration_s", positive=True)
+        seed = self.integer(data.get("seed", 0), "seed", minimum=0)
+        swarm = self.swarm(self.table(self.get(data, "", "swarm", _MISSING), "swarm"))
+
+        raw_obs = data.get("obstacles", [])
+        if not isinstance(raw_obs, list):
+            raise self.fail("obstacles", f"expected an array of tables ([[obstacles]]), got {_describe(raw_obs)}")
+        obstacles = tuple(self.obstacle(o, i) for i, o in enumerate(raw_obs))
+
+        random_spec = None
+        if "random_obstacles" in data:
+            random_spec = self.random_obstacles(self.table(data["random_obstacles"], "random_obstacles"), swarm)
+
+        planner = self.table(data.get("planner", {}), "planner")
+        kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
+        params = tuple((k, v) for k, v in planner.items() if k != "kind")
+
+        scenario = Scenario(
+            name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve()
+        )
+        self.geometry(scenario)
+        return scenario
+
+    def swarm(self, t: dict) -> SwarmSpec:
+        self.check_keys(t, "swarm", _SWARM_KEYS, "[swarm]")
+        start = self.vector(self.get(t, "swarm", "start", _MISSING), "swarm.start", 3)
+        goal = self.vector(self.get(t, "swarm", "goal", _MISSING), "swarm.goal", 3)
+        for key, p in (("swarm.start", start), ("swarm.goal", goal)):
+            if p[2] <= 0.0:
+                raise self.fail(key, f"z = {p[2]:g} m is not above the ground (expected z > 0; UAVs fly, z up)")
+        if math.hypot(goal[0] - start[0], goal[1] - start[1]) < 1e-6:
+            raise self.fail(
+                "swarm.goal",
+                f"goal {_fmt(goal)} is not horizontally away from start {_fmt(start)} (expected a different "
+                "x or y: the formation heading is the horizontal direction from start to goal)",
+            )
+
+        if "formation" in t:
+            raw = t["formation"]
+            if not isinstance(raw, list) or not raw:
+                raise self.fail("swarm.formation", f"expected a non-empty array of [x, y, z] rows, got {_describe(raw)}")
+            formation = tuple(self.vector(r, f"swarm.formation[{i}]", 3) for i, r in enumerate(raw))
+            if formation[0] != (0.0, 0.0, 0.0):
+                raise self.fail(
+                    "swarm.formation[0]", f"the leader's row must be [0, 0, 0], got {list(raw[0])!r}"
+                )
+        else:
+            formation = DEFAULT_FORMATION
+        n = len(formation)
+        for i in range(n):
+            for j in range(i + 1, n):
+                sep = math.dist(formation[i], formation[j])
+                if sep < 2 * UAV_RADIUS_M:
+                    raise self.fail(
+                        f"swarm.formation[{j}]",
+                        f"slots of UAV{i + 1} and UAV{j + 1} are {sep:.2f} m apart (expected at least "
+                        f"{2 * UAV_RADIUS_M:g} m, two UAV radii)",
+                    )
+
+        if "parents" in t:
+            parents = self.parents(t["parents"], n)
+        elif formation == DEFAULT_FORMATION:
+            parents = DEFAULT_PARENTS
+        else:
+            parents = (0,) + (1,) * (n - 1)
+
+        jitter = self.number(t.get("start_jitter_m", 0.0), "swarm.start_jitter_m", nonneg=True)
+        tol = self.number(t.get("goal_tolerance_m", 0.5), "swarm.goal_tolerance_m", positive=True)
+        speed = self.number(t.get("cruise_speed_mps", 6.0), "swarm.cruise_speed_mps", positive=True)
+        if jitter > 0:
+            min_sep = min(
+                (math.dist(formation[i], formation[j]) for i in range(n) for j in range(i + 1, n)), default=math.inf
+            )
+            if min_sep - 2 * jitter < 2 * UAV_RADIUS_M:
+                raise self.fail(
+                    "swarm.start_jitter_m",
+                    f"{jitter:g} m is too large: two UAVs whose slots are {min_sep:.2f} m apart could start "
+                    f"closer than {2 * UAV_RADIUS_M:g} m (expected at most {(min_sep - 2 * UAV_RADIUS_M) / 2:.2f} m)",
+                )
+        return SwarmSpec(start, goal, formation, parents, jitter, tol, speed)
+
+    def parents(self, raw: Any, n: int) -> tuple[int, ...]:
+        key = "swarm.parents"
+        if not isinstance(raw, list):
+            raise self.fail(key, f"expected an array of {n} UAV numbers, got {_describe(raw)}")
+        if len(raw) != n:
+            raise self.fail(key, f"has {len(raw)} entries, expected {n} (one per formation row)")
+        parents = tuple(self.integer(p, f"{key}[{i}]") for i, p in enumerate(raw))
+        for i, p in enumerate(parents):
+            if not 0 <= p <= n:
+                raise self.fail(f"{key}[{i}]", f"parent {p} is not a UAV number (expected 0..{n}, 0 = none)")
+        if parents[0] != 0:
+            raise self.fail(f"{key}[0]", f"the leader (UAV1) must have parent 0, got {parents[0]}")
+        for i, p in enumerate(parents[1:], start=1):
+            if p == 0:
+                raise self.fail(f"{key}[{i}]", f"UAV{i + 1} has parent 0; only the leader (UAV1) may (expected 1..{n})")
+            if p == i + 1:
+                raise self.fail(f"{key}[{i}]", f"UAV{i + 1} is its own parent (expected another UAV number)")
+        for i in range(1, n):  # every chain must reach the leader within n steps
+            seen, u = [i + 1], parents[i]
+            while u != 1:
+                if u in seen:
+                    chain = " -> ".join(f"UAV{v}" for v in seen + [u])
+                    raise self.fail(key, f"the parents form a cycle ({chain}); expected a tree rooted at UAV1")
+                seen.append(u)
+                u = parents[u - 1]
+        return parents
+
+    def obstacle(self, raw: Any, i: int) -> ObstacleSpec:
+        prefix = f"obstacles[{i}]"
+        t = self.table(raw, prefix)
+        shape = self.choice(self.get(t, prefix, "shape", _MISSING), f"{prefix}.shape", tuple(_SHAPE_KEYS))
+        self.check_keys(t, prefix, _SHAPE_KEYS[shape], f"a {shape} obstacle")
+        name = f"obstacle_{i:02d}"
+        center_len = 2 if shape == "cylinder" else 3
+        center = self.vector(self.get(t, prefix, "center", _MISSING), f"{prefix}.center", center_len)
+        if shape == "cylinder":
+            radius = self.number(self.get(t, prefix, "radius", _MISSING), f"{prefix}.radius", positive=True)
+            height = self.number(self.get(t, prefix, "height", _MISSING), f"{prefix}.height", positive=True)
+            return CylinderSpec(name, center, radius, height)  # type: ignore[arg-type]
+        if shape == "box":
+            size = self.vector(self.get(t, prefix, "size", _MISSING), f"{prefix}.size", 3, positive=True)
+            yaw = self.number(t.get("yaw_deg", 0.0), f"{prefix}.yaw_deg")
+            return BoxSpec(name, center, size, yaw)  # type: ignore[arg-type]
+        radius = self.number(self.get(t, prefix, "radius", _MISSING), f"{prefix}.radius", positive=True)
+        return SphereSpec(name, center, radius)  # type: ignore[arg-type]
+
+    def random_obstacles(self, t: dict, swarm: SwarmSpec) -> RandomObstaclesSpec:
+        p = "random_obstacles"
+        self.check_keys(t, p, _RANDOM_KEYS, "[random_obstacles]")
+        count = self.integer(self.get(t, p, "count", _MISSING), f"{p}.count", minimum=0)
+        shape = self.choice(self.get(t, p, "shape", _MISSING), f"{p}.shape", RANDOM_SHAPES)
+        raw_region = self.get(t, p, "region", _MISSING)
+        if not isinstance(raw_region, list) or len(raw_region) != 2:
+            raise self.fail(f"{p}.region", f"expected [[xmin, ymin], [xmax, ymax]], got {_describe(raw_region)}")
+        lo = self.vector(raw_region[0], f"{p}.region[0]", 2)
+        hi = self.vector(raw_region[1], f"{p}.region[1]", 2)
+        if not (lo[0] < hi[0] and lo[1] < hi[1]):
+            raise self.fail(
+                f"{p}.region", f"corners {list(lo)} and {list(hi)} are not ordered (expected xmin < xmax and ymin < ymax)"
+            )
+        radius = self.vector(self.get(t, p, "radius", _MISSING), f"{p}.radius", 2, positive=True)
+        if radius[0] > radius[1]:
+            raise self.fail(f"{p}.radius", f"range {list(radius)} is not ordered (expected [min, max], min <= max)")
+        height = self.number(self.get(t, p, "height", _MISSING), f"{p}.height", positive=True)
+        gap = self.number(t.get("min_gap_m", 2.0), f"{p}.min_gap_m", nonneg=True)
+        clear = self.number(t.get("keep_clear_m", 3.0), f"{p}.keep_clear_m", nonneg=True)
+        need = UAV_RADIUS_M + swarm.start_jitter_m
+        if clear < need:
+            raise self.fail(
+                f"{p}.keep_clear_m",
+                f"{clear:g} m is too small: a random obstacle could touch a UAV at its slot (expected at least "
+                f"{need:g} m, the UAV radius {UAV_RADIUS_M:g} m plus swarm.start_jitter_m)",
+            )
+        return RandomObstaclesSpec(count, shape, (lo, hi), radius, height, gap, clear)  # type: ignore[arg-type]
+
+    # -- geometry --------------------------------------------------------------------------------
+    def geometry(self, sc: Scenario) -> None:
+        """Start, goal and every formation slot clear of the explicit obstacles and the ground."""
+        sw = sc.swarm
+        offsets = np.array(sw.formation)
+        field = obstacle_field(sc.obstacles)
+        index = {o.name: i for i, o in enumerate(sc.obstacles)}
+        for where, anchor, margin in (
+            ("start", sw.start, UAV_RADIUS_M + sw.start_jitter_m),
+            ("goal", sw.goal, UAV_RADIUS_M),
+        ):
+            slots = formation_slots(np.array(anchor), sw.heading, offsets)
+            for u, slot in enumerate(slots):
+                key = f"swarm.{where}" if u == 0 else f"swarm.formation[{u}]"
+                who = f"swarm.{where} {_fmt(anchor)}" if u == 0 else f"UAV{u + 1}'s slot at the {where} {_fmt(slot)}"
+                if slot[2] < UAV_RADIUS_M:
+                    raise self.fail(
+                        key, f"{who} is {slot[2]:.2f} m above the ground (expected at least {UAV_RADIUS_M:g} m)"
+                    )
+            if field.count == 0:
+                continue
+            dist = field.surface_distance(slots)[0]
+            u, j = np.unravel_index(np.argmin(dist), dist.shape)
+            d = float(dist[u, j])
+            if d < margin:
+                obs = field.names[j]
+                ref = f"{obs} (obstacles[{index[obs]}])"
+                key = f"swarm.{where}" if u == 0 else f"swarm.formation[{u}]"
+                who = f"swarm.{where} {_fmt(sw.start if where == 'start' else sw.goal)}" if u == 0 else (
+                    f"UAV{u + 1}'s formation slot at the {where} {_fmt(slots[u])}"
+                )
+                state = "is inside" if d < 0 else f"is only {d:.2f} m from the surface of"
+                extra = " plus swarm.start_jitter_m" if where == "start" and sw.start_jitter_m > 0 else ""
+                raise self.fail(
+                    key,
+                    f"{who} {state} {ref} (expected at least {margin:g} m clearance, the UAV radius{extra}); "
+                    f"move the {where} or the obstacle",
+                )
+
+
+# ---------------------------------------------------------------------------------------------
+# Random field
+def _footprint_radius(o: ObstacleSpec) -> float:
+    """Radius of a circle in the xy plane that contains the obstacle's footprint."""
+    if isinstance(o, BoxSpec):
+        return math.hypot(o.size[0], o.size[1])
+    return o.radius
+
+
+def _place_random(
+    scenario: Scenario, rng: np.random.Generator, slots: np.ndarray, seed: int
+) -> tuple[ObstacleSpec, ...]:
+    """Rejection-sample the random field: footprints `min_gap_m` apart, `keep_clear_m` from slots.
+
+    Gaps between obstacles are measured between circles containing their footprints (exact for
+    cylinders, conservative for boxes and for explicit spheres and boxes); clearance from the
+    start and goal slots is the exact surface distance.
+    """
+    spec = scenario.random_obstacles
+    assert spec is not None
+    (xmin, ymin), (xmax, ymax) = spec.region
+    rmin, rmax = spec.radius
+    first = len(scenario.obstacles)
+    placed_xy = [(o.center[0], o.center[1]) for o in scenario.obstacles]
+    placed_r = [_footprint_radius(o) for o in scenario.obstacles]
+    out: list[ObstacleSpec] = []
+    budget = max(_MIN_CANDIDATES, _MAX_CANDIDATES_PER_OBSTACLE * spec.count)
+    tried = 0
+    while len(out) < spec.count and tried < budget:
+        xy = rng.uniform((xmin, ymin), (xmax, ymax), size=(_BATCH, 2))
+        if spec.shape == "cylinder":
+            r = rng.uniform(rmin, rmax, size=_BATCH)
+            cands: list[ObstacleSpec] = [
+                CylinderSpec("", (float(x), float(y)), float(rr), spec.height) for (x, y), rr in zip(xy, r)
+            ]
+        else:
+            half = rng.uniform(rmin, rmax, size=(_BATCH, 2))
+            yaw = rng.uniform(0.0, 180.0, size=_BATCH)
+            cands = [
+                BoxSpec("", (float(x), float(y), spec.height / 2), (float(hx), float(hy), spec.height / 2), float(a))
+                for (x, y), (hx, hy), a in zip(xy, half, yaw)
+            ]
+        clear = _slot_clearance(cands, slots)
+        for c, ok in zip(cands, clear >= spec.keep_clear_m):
+            tried += 1
+            if len(out) == spec.count or tried > budget:
+                break
+            if not ok:
+                continue
+            rc = _footprint_radius(c)
+            if placed_xy:
+                gaps = np.hypot(*(np.array(placed_xy) - c.center[:2]).T) - np.array(placed_r) - rc
+                if gaps.min() < spec.min_gap_m:
+                    continue
+            name = f"obstacle_{first + len(out):02d}"
+            out.append(_renamed(c, name))
+            placed_xy.append(c.center[:2])
+            placed_r.append(rc)
+    if len(out) < spec.count:
+        raise InputError(
+            f"could place only {len(out)} of {spec.count} random obstacles for seed {seed} in {tried} tries "
+            f"(min_gap_m {spec.min_gap_m:g}, keep_clear_m {spec.keep_clear_m:g}); expected fewer obstacles, "
+            "a larger random_obstacles.region, smaller radii or gaps",
+            file=scenario.path,
+            key="random_obstacles.count",
+        )
+    return tuple(out)
+
+
+def _renamed(o: ObstacleSpec, name: str) -> ObstacleSpec:
+    if isinstance(o, CylinderSpec):
+        return CylinderSpec(name, o.center, o.radius, o.height)
+    if isinstance(o, BoxSpec):
+        return BoxSpec(name, o.center, o.size, o.yaw_deg)
+    return SphereSpec(name, o.center, o.radius)
+
+
+def _slot_clearance(cands: list[ObstacleSpec], slots: np.ndarray) -> np.ndarray:
+    """(m,) least surface distance from any slot to each candidate obstacle, m."""
+    named = [_renamed(c, f"c{i:04d}") for i, c in enumerate(cands)]
+    field = obstacle_field(named)  # candidates are all one kind, so columns keep their order
+    return field.surface_distance(slots)[0].min(axis=0)
