@@ -37,8 +37,8 @@ DEFAULT_PARENTS: tuple[int, ...] = (0, 1, 1, 2, 3)  # the paper's tree for the d
 PLANNER_KINDS = ("improved", "traditional")
 RANDOM_SHAPES = ("cylinder", "box")
 _NAME_RE = re.compile(r"[a-z0-9_-]+")
-_MAX_CANDIDATES_PER_OBSTACLE = 400  # rejection-sampling budget: tries per random obstacle
-_MIN_CANDIDATES = 4000
+_MAX_CANDIDATES_PER_OBSTACLE = 100  # rejection-sampling budget: tries per random obstacle
+_MIN_CANDIDATES = 2000
 _BATCH = 256  # candidates drawn at a time (deterministic: always whole batches)
 
 
@@ -305,6 +305,8 @@ class _Parser:
             if key not in allowed:
                 close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
                 hint = f"; did you mean '{close[0]}'?" if close else ""
+                if prefix and key in _TOP_KEYS:
+                    hint = f"; '{key}' is a top-level key: put it above the first [table]"
                 raise self.fail(
                     _join(prefix, key), f"unknown key '{key}' in {what}{hint} (valid keys: {', '.join(allowed)})"
                 )
@@ -577,71 +579,75 @@ def _place_random(
 ) -> tuple[ObstacleSpec, ...]:
     """Rejection-sample the random field: footprints `min_gap_m` apart, `keep_clear_m` from slots.
 
-    Gaps between obstacles are measured between circles containing their footprints (exact for
-    cylinders, conservative for boxes and for explicit spheres and boxes); clearance from the
-    start and goal slots is the exact surface distance.
+    Candidates are drawn in whole batches (so the draw sequence depends only on the seed), at most
+    `max(_MIN_CANDIDATES, _MAX_CANDIDATES_PER_OBSTACLE * count)` of them. Gaps between obstacles
+    are measured between circles containing their footprints (exact for cylinders, conservative
+    for boxes and for explicit spheres); clearance from the start and goal slots is the exact
+    surface distance.
     """
     spec = scenario.random_obstacles
     assert spec is not None
     (xmin, ymin), (xmax, ymax) = spec.region
     rmin, rmax = spec.radius
-    first = len(scenario.obstacles)
-    placed_xy = [(o.center[0], o.center[1]) for o in scenario.obstacles]
-    placed_r = [_footprint_radius(o) for o in scenario.obstacles]
+    first = k0 = len(scenario.obstacles)
+    cap = k0 + spec.count
+    placed_xy = np.empty((cap, 2))
+    placed_r = np.empty(cap)
+    for i, o in enumerate(scenario.obstacles):
+        placed_xy[i] = o.center[:2]
+        placed_r[i] = _footprint_radius(o)
+    k = k0
     out: list[ObstacleSpec] = []
     budget = max(_MIN_CANDIDATES, _MAX_CANDIDATES_PER_OBSTACLE * spec.count)
     tried = 0
+    half_h = spec.height / 2
     while len(out) < spec.count and tried < budget:
         xy = rng.uniform((xmin, ymin), (xmax, ymax), size=(_BATCH, 2))
         if spec.shape == "cylinder":
             r = rng.uniform(rmin, rmax, size=_BATCH)
-            cands: list[ObstacleSpec] = [
-                CylinderSpec("", (float(x), float(y)), float(rr), spec.height) for (x, y), rr in zip(xy, r)
-            ]
+            cands = np.column_stack([xy, r, np.full(_BATCH, spec.height)])
+            field = ObstacleField(cands, np.zeros((0, 7)), np.zeros((0, 4)), ("",) * _BATCH)
+            foot = r
         else:
             half = rng.uniform(rmin, rmax, size=(_BATCH, 2))
-            yaw = rng.uniform(0.0, 180.0, size=_BATCH)
-            cands = [
-                BoxSpec("", (float(x), float(y), spec.height / 2), (float(hx), float(hy), spec.height / 2), float(a))
-                for (x, y), (hx, hy), a in zip(xy, half, yaw)
-            ]
-        clear = _slot_clearance(cands, slots)
-        for c, ok in zip(cands, clear >= spec.keep_clear_m):
-            tried += 1
-            if len(out) == spec.count or tried > budget:
+            yaw = rng.uniform(0.0, math.pi, size=_BATCH)
+            cands = np.column_stack([xy, np.full(_BATCH, half_h), half, np.full(_BATCH, half_h), yaw])
+            field = ObstacleField(np.zeros((0, 4)), cands, np.zeros((0, 4)), ("",) * _BATCH)
+            foot = np.hypot(half[:, 0], half[:, 1])
+        clear_ok = field.surface_distance(slots)[0].min(axis=0) >= spec.keep_clear_m
+        for i in range(_BATCH):
+            if len(out) == spec.count or tried >= budget:
                 break
-            if not ok:
+            tried += 1
+            if not clear_ok[i]:
                 continue
-            rc = _footprint_radius(c)
-            if placed_xy:
-                gaps = np.hypot(*(np.array(placed_xy) - c.center[:2]).T) - np.array(placed_r) - rc
+            if k:
+                d = placed_xy[:k] - xy[i]
+                gaps = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2) - placed_r[:k] - foot[i]
                 if gaps.min() < spec.min_gap_m:
                     continue
             name = f"obstacle_{first + len(out):02d}"
-            out.append(_renamed(c, name))
-            placed_xy.append(c.center[:2])
-            placed_r.append(rc)
+            c = cands[i]
+            if spec.shape == "cylinder":
+                out.append(CylinderSpec(name, (float(c[0]), float(c[1])), float(c[2]), spec.height))
+            else:
+                out.append(
+                    BoxSpec(
+                        name,
+                        (float(c[0]), float(c[1]), half_h),
+                        (float(c[3]), float(c[4]), half_h),
+                        math.degrees(float(c[6])),
+                    )
+                )
+            placed_xy[k] = xy[i]
+            placed_r[k] = foot[i]
+            k += 1
     if len(out) < spec.count:
         raise InputError(
             f"could place only {len(out)} of {spec.count} random obstacles for seed {seed} in {tried} tries "
             f"(min_gap_m {spec.min_gap_m:g}, keep_clear_m {spec.keep_clear_m:g}); expected fewer obstacles, "
-            "a larger random_obstacles.region, smaller radii or gaps",
+            "a larger random_obstacles.region, or smaller radius or gaps",
             file=scenario.path,
             key="random_obstacles.count",
         )
     return tuple(out)
-
-
-def _renamed(o: ObstacleSpec, name: str) -> ObstacleSpec:
-    if isinstance(o, CylinderSpec):
-        return CylinderSpec(name, o.center, o.radius, o.height)
-    if isinstance(o, BoxSpec):
-        return BoxSpec(name, o.center, o.size, o.yaw_deg)
-    return SphereSpec(name, o.center, o.radius)
-
-
-def _slot_clearance(cands: list[ObstacleSpec], slots: np.ndarray) -> np.ndarray:
-    """(m,) least surface distance from any slot to each candidate obstacle, m."""
-    named = [_renamed(c, f"c{i:04d}") for i, c in enumerate(cands)]
-    field = obstacle_field(named)  # candidates are all one kind, so columns keep their order
-    return field.surface_distance(slots)[0].min(axis=0)
