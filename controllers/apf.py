@@ -1,0 +1,208 @@
+"""Artificial-potential-field force terms, vectorised over UAVs and obstacles.
+
+Pure functions of arrays; no state. Forces are in the paper's point-mass units (Table 1 gains:
+K = 100, eta = 50, intra-formation eta = 10, phi = 10); `controllers.planner` maps them to
+velocities. Notation as in ``docs/apf_math.md``: rho is the distance of a point to an obstacle's
+surface, rho_g its distance to the goal, rho0 the influence distance.
+
+Safety margin (all obstacle terms): the X2-class airframe is 0.72 m tip to tip, so the paper's
+0.5 m centre-to-surface threshold leaves only ~0.14 m of propeller clearance. Every obstacle term
+therefore acts on the *effective* distance ``rho_e = max(rho - margin, rho_floor)``: with the
+default margin of 0.4 m the potential is singular 0.4 m from the surface (not at the surface) and
+already very steep at 0.5 m. The influence region is ``rho_e <= rho0`` (i.e. rho <= rho0 + margin).
+``margin = 0`` gives the textbook formulas exactly.
+
+NumPy only: flight software, never imports MuJoCo or the simulator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RHO_FLOOR = 0.02  # m: rho_e never below this, so forces stay finite inside the margin
+_EPS = 1e-9
+
+
+def effective_distance(dist: np.ndarray, margin: float) -> np.ndarray:
+    """Effective surface distance rho_e = max(dist - margin, RHO_FLOOR); any shape, m."""
+    return np.maximum(dist - margin, RHO_FLOOR)
+
+
+def attraction(pos: np.ndarray, goal: np.ndarray, K: float) -> np.ndarray:
+    """Khatib attraction F_att = -K (X - X_g).
+
+    pos (n, 3) m, goal (n, 3) or (3,) m -> (n, 3) force.
+    """
+    return -K * (pos - goal)
+
+
+def saturate(vec: np.ndarray, limit: np.ndarray | float) -> np.ndarray:
+    """Scale each row of vec (n, 3) down to norm <= limit ((n,) or scalar); direction kept."""
+    norm = np.linalg.norm(vec, axis=-1)
+    scale = np.minimum(1.0, np.asarray(limit) / np.maximum(norm, _EPS))
+    return vec * scale[..., None]
+
+
+def repulsion_traditional(
+    dist: np.ndarray, normal: np.ndarray, eta: float, rho0: float, margin: float = 0.0
+) -> np.ndarray:
+    """Khatib repulsion summed over obstacles.
+
+    F_rep = sum_k eta (1/rho_e - 1/rho0) / rho_e^2 * n_OR for rho_e <= rho0, else 0.
+
+    dist (n, k) m and normal (n, k, 3) unit (from ``ObstacleField.surface_distance``) -> (n, 3).
+    Uncapped: the traditional field is kept as published.
+    """
+    rho = effective_distance(dist, margin)
+    mag = np.where(rho <= rho0, eta * (1.0 / rho - 1.0 / rho0) / rho**2, 0.0)  # (n, k)
+    return np.einsum("nk,nkc->nc", mag, normal)
+
+
+def goal_weight(rho_g: np.ndarray, m: float, length: float) -> np.ndarray:
+    """The Ge-Cui goal-distance weight (rho_g / length)^m; rho_g any shape, m."""
+    return (rho_g / length) ** m
+
+
+def repulsion_improved_potential(
+    pos: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    eta: float,
+    rho0: float,
+    m: float,
+    length: float,
+    margin: float = 0.0,
+) -> np.ndarray:
+    """U_rep = sum_k 1/2 eta (1/rho_e - 1/rho0)^2 (rho_g/length)^m for rho_e <= rho0; (n,).
+
+    pos (n, 3), goal (n, 3) or (3,), dist (n, k). Used by tests (finite differences) and
+    diagnostics; the planner uses the analytic gradient `repulsion_improved`.
+    """
+    rho = effective_distance(dist, margin)
+    rho_g = np.linalg.norm(pos - goal, axis=-1)
+    u = np.where(rho <= rho0, 0.5 * eta * (1.0 / rho - 1.0 / rho0) ** 2, 0.0).sum(axis=1)
+    return u * goal_weight(rho_g, m, length)
+
+
+def repulsion_improved(
+    pos: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    normal: np.ndarray,
+    eta: float,
+    rho0: float,
+    m: float,
+    length: float,
+    margin: float = 0.0,
+    cap: float | np.ndarray = np.inf,
+) -> np.ndarray:
+    """Ge-Cui goal-distance-weighted repulsion F = -grad U_rep, summed over obstacles, capped.
+
+    With w = (rho_g / length)^m and n_RG = (X_g - X)/rho_g (UAV to goal):
+
+    - F_rep1 = eta (1/rho_e - 1/rho0) / rho_e^2 * w                    along n_OR (away)
+    - F_rep2 = (m/2) eta (1/rho_e - 1/rho0)^2 * w / rho_g              along n_RG (to goal)
+             = (m/2) eta (1/rho_e - 1/rho0)^2 (rho_g/length)^(m-1) / length
+
+    ``length`` is the unit in which rho_g is measured (the planner uses rho0): the improved field
+    equals the traditional one at rho_g = length, is weaker nearer the goal and stronger farther.
+    For m > 1 both terms vanish at the goal; m = 1 leaves F_rep2 constant; m < 1 makes it diverge.
+
+    The resultant (summed over obstacles) is capped at ``cap`` per UAV (the paper's "repulsive
+    force limit"), direction kept. pos (n, 3), goal (n, 3) or (3,), dist (n, k), normal (n, k, 3)
+    -> (n, 3).
+    """
+    rho = effective_distance(dist, margin)
+    inside = rho <= rho0
+    diff = goal - pos  # (n, 3), toward the goal
+    rho_g = np.linalg.norm(diff, axis=-1)  # (n,)
+    n_rg = diff / np.maximum(rho_g, _EPS)[:, None]
+    a = np.where(inside, 1.0 / rho - 1.0 / rho0, 0.0)  # (n, k)
+    w = goal_weight(rho_g, m, length)  # (n,)
+    mag1 = eta * a / rho**2 * w[:, None]  # (n, k)
+    if m == 1.0:
+        w2 = np.full_like(rho_g, 1.0 / length)
+    else:
+        w2 = (rho_g / length) ** (m - 1.0) / length
+    mag2 = 0.5 * m * eta * (a**2).sum(axis=1) * w2  # (n,)
+    force = np.einsum("nk,nkc->nc", mag1, normal) + mag2[:, None] * n_rg
+    return saturate(force, cap)
+
+
+def tie_sign(diff: np.ndarray, i_lt_j: np.ndarray, eps: float) -> np.ndarray:
+    """sgn(diff) with ties (|diff| <= eps) broken by UAV index: +1 for the lower index i < j.
+
+    diff (n, n) coordinate difference x_i - x_j, i_lt_j (n, n) bool -> (n, n) in {-1, +1}.
+    Antisymmetric (s_ij = -s_ji), so a tied pair is pushed in opposite directions.
+    """
+    return np.where(np.abs(diff) > eps, np.sign(diff), np.where(i_lt_j, 1.0, -1.0))
+
+
+def inter_uav_repulsion(
+    pos: np.ndarray,
+    eta_uav: float,
+    influence: float,
+    core: float,
+    kappa: float,
+    cap: float,
+    tie_eps: float = 1e-6,
+) -> np.ndarray:
+    """Mutual UAV repulsion with the paper's out-of-plane twist (section 3.1), (n, 3) -> (n, 3).
+
+    For each pair at centre distance l < influence: magnitude
+    eta_uav (1/l_e - 1/l0_e) / l_e^2 with l_e = max(l - core, RHO_FLOOR), l0_e = influence - core
+    (the classic Khatib form on the distance beyond an airframe ``core``; the paper's own
+    magnitude did not survive extraction), summed over neighbours and capped at ``cap`` per UAV.
+    Direction: n_ij = f_ij / |f_ij| with
+    f_ij = [dx + kappa sgn(dz), dy + kappa sgn(dx), dz + kappa sgn(dy)], d = x_i - x_j, where a
+    zero difference takes the sign of the UAV index order (`tie_sign`), so an exactly symmetric
+    encounter is still twisted. kappa = 0 gives plain radial repulsion (no tie matters then).
+    """
+    n = pos.shape[0]
+    d = pos[:, None, :] - pos[None, :, :]  # (n, n, 3), x_i - x_j
+    l = np.linalg.norm(d, axis=-1)
+    near = (l < influence) & ~np.eye(n, dtype=bool)
+    if not near.any():
+        return np.zeros((n, 3))
+    le = np.maximum(l - core, RHO_FLOOR)
+    l0e = influence - core
+    mag = np.where(near, eta_uav * (1.0 / le - 1.0 / l0e) / le**2, 0.0)  # (n, n)
+    if kappa != 0.0:
+        idx = np.arange(n)
+        lower = idx[:, None] < idx[None, :]
+        sx = tie_sign(d[..., 0], lower, tie_eps)
+        sy = tie_sign(d[..., 1], lower, tie_eps)
+        sz = tie_sign(d[..., 2], lower, tie_eps)
+        f = d + kappa * np.stack([sz, sx, sy], axis=-1)
+    else:
+        f = d
+    fn = np.linalg.norm(f, axis=-1)
+    unit = f / np.maximum(fn, _EPS)[..., None]
+    return saturate(np.einsum("ij,ijc->ic", mag, unit), cap)
+
+
+def limit_approach_speed(
+    vel: np.ndarray, dist: np.ndarray, normal: np.ndarray, stop_at: float, decel: float
+) -> np.ndarray:
+    """Limit, in place, each velocity's component toward each obstacle surface to a stoppable one.
+
+    vel (n, 3) m/s, dist (n, k) m, normal (n, k, 3) unit (from the surface to the point). The
+    approach speed -v.n_k is cut to sqrt(2 decel max(dist_k - stop_at, 0)) by removing the excess
+    along n_k; tangential and receding components are untouched. Obstacles are handled one after
+    another (k is small), so a velocity squeezed between two surfaces satisfies both. Returns vel.
+    """
+    if dist.shape[1] == 0:
+        return vel
+    vmax = np.sqrt(2.0 * decel * np.maximum(dist - stop_at, 0.0))  # (n, k)
+    speed = float(np.linalg.norm(vel, axis=1).max())
+    reach = stop_at + speed * speed / (2.0 * decel)  # beyond this no limit can bind
+    for k in np.flatnonzero((dist < reach).any(axis=0)):
+        approach = -np.einsum("nc,nc->n", vel, normal[:, k])
+        excess = np.maximum(approach - vmax[:, k], 0.0)
+        vel += excess[:, None] * normal[:, k]
+    return vel
+
+
+def virtual_attraction(pos: np.ndarray, target: np.ndarray, phi: float) -> np.ndarray:
+    """Virtual-target attraction F_vir = -phi (X - X_v); (n, 3) -> (n, 3)."""
+    return -phi * (pos - target)

@@ -1,0 +1,100 @@
+"""Leader-follower formation geometry: heading, topology and slots.
+
+Formation frame: x from start toward goal projected on the ground plane, y to its left, z up.
+UAV numbers in ``parents`` are 1-based (0 = no parent: the leader, UAV 1); arrays are 0-based.
+NumPy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PAPER_TREE = (0, 1, 1, 2, 3)  # UAV2, UAV3 follow UAV1; UAV4 follows UAV2; UAV5 follows UAV3
+ALL_TO_LEADER = (0, 1, 1, 1, 1)
+
+
+def formation_heading(start: np.ndarray, goal: np.ndarray) -> float:
+    """Heading of the formation frame's x axis, rad: atan2 of (goal - start) in xy (0 if vertical)."""
+    d = np.asarray(goal, float)[:2] - np.asarray(start, float)[:2]
+    if np.hypot(d[0], d[1]) < 1e-9:
+        return 0.0
+    return float(np.arctan2(d[1], d[0]))
+
+
+def rotation_z(yaw: float) -> np.ndarray:
+    """(3, 3) rotation about +z by yaw rad (formation frame -> world)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def validate_topology(offsets: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """Check the formation and return a parent-before-child order (0-based indices, (n,)).
+
+    offsets (n, 3) with row 0 = [0, 0, 0]; parents (n,) 1-based, parents[0] = 0, every other entry
+    in 1..n, no self-parent, no cycle. Raises ValueError naming the problem.
+    """
+    offsets = np.asarray(offsets, float)
+    parents = np.asarray(parents)
+    n = offsets.shape[0]
+    if offsets.ndim != 2 or offsets.shape[1] != 3 or n < 1:
+        raise ValueError(f"formation offsets must have shape (n, 3), got {offsets.shape}")
+    if not np.allclose(offsets[0], 0.0):
+        raise ValueError(f"formation offsets row 0 (the leader) must be [0, 0, 0], got {offsets[0]}")
+    if parents.shape != (n,):
+        raise ValueError(f"parents must have shape ({n},), got {parents.shape}")
+    if not np.issubdtype(parents.dtype, np.integer):
+        raise ValueError("parents must be integers (1-based UAV numbers, 0 for the leader)")
+    if parents[0] != 0:
+        raise ValueError(f"parents[0] (the leader) must be 0, got {parents[0]}")
+    for i in range(1, n):
+        p = int(parents[i])
+        if not 1 <= p <= n:
+            raise ValueError(f"parents[{i}] (UAV{i + 1}) must be in 1..{n}, got {p}")
+        if p == i + 1:
+            raise ValueError(f"parents[{i}]: UAV{i + 1} cannot be its own parent")
+    depth = np.full(n, -1)
+    depth[0] = 0
+    for i in range(n):
+        chain, j = [], i
+        while depth[j] < 0:
+            if j in chain:
+                raise ValueError(f"parents form a cycle through UAV{j + 1}")
+            chain.append(j)
+            j = int(parents[j]) - 1
+        for k in reversed(chain):
+            depth[k] = depth[int(parents[k]) - 1] + 1
+    return np.argsort(depth, kind="stable")
+
+
+def default_parents(n: int) -> np.ndarray:
+    """The paper's tree for the five-UAV V, all-to-leader otherwise; (n,) int, 1-based."""
+    if n == 5:
+        return np.array(PAPER_TREE)
+    return np.array([0] + [1] * (n - 1))
+
+
+def relative_offsets(offsets: np.ndarray, parents: np.ndarray, yaw: float) -> np.ndarray:
+    """Each UAV's slot offset from its parent, in the world: R(yaw)(d_i - d_parent); (n, 3), row 0 = 0."""
+    par = np.maximum(np.asarray(parents) - 1, 0)
+    rel = np.asarray(offsets, float) - np.asarray(offsets, float)[par]
+    rel[0] = 0.0
+    return rel @ rotation_z(yaw).T
+
+
+def formation_slots(leader: np.ndarray, offsets: np.ndarray, yaw: float) -> np.ndarray:
+    """Absolute slots of the rigid formation with the leader at `leader` (3,); (n, 3)."""
+    return np.asarray(leader, float)[None, :] + np.asarray(offsets, float) @ rotation_z(yaw).T
+
+
+def follower_slots(
+    pos: np.ndarray, parent_idx: np.ndarray, rel_world: np.ndarray, leader_target: np.ndarray,
+    out: np.ndarray,
+) -> np.ndarray:
+    """Slots from the parents' measured positions: pos[parent] + rel_world, written into `out`.
+
+    pos (n, 3) measured, parent_idx (n,) 0-based (leader: 0, ignored), rel_world (n, 3) from
+    `relative_offsets`, leader_target (3,) the leader's own target (row 0). Returns `out` (n, 3).
+    """
+    np.add(pos[parent_idx], rel_world, out=out)
+    out[0] = leader_target
+    return out

@@ -1,0 +1,162 @@
+"""Planner parameters: the paper's Table 1 defaults plus every scaling to a real quadrotor.
+
+Forces are in the paper's point-mass units ("N" in Table 1). The planner turns the APF resultant F
+into a desired velocity ``v = speed_per_force * F`` (m/s), so with the default 0.01 m/s per unit and
+K = 100 the goal attraction commands 1 m/s per metre of goal distance (a 1 s time constant); it is
+saturated at the cruise speed (a conic attraction beyond cruise/(speed_per_force*K) = 6 m), and the
+repulsion caps are expressed as multiples of that saturated attraction so that the repulsion can
+always overcome it near a surface.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, fields
+from typing import Mapping
+
+KINDS = ("improved", "traditional")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """All planner parameters. Units in each field's comment."""
+
+    kind: str = "improved"  # "improved" (Ge-Cui + virtual targets + twist) or "traditional" (Khatib)
+
+    # --- the paper's Table 1 -------------------------------------------------------------------
+    K: float = 100.0  # attraction gain (force per m)
+    eta: float = 50.0  # obstacle repulsion gain (force m^2 ... Khatib units)
+    eta_uav: float = 10.0  # intra-formation (UAV-UAV) repulsion gain
+    phi: float = 10.0  # virtual-target attraction gain (force per m), before `phi_scale`
+    rho0: float = 5.0  # m, obstacle influence distance (on the effective distance, see margin)
+    l_safe: float = 1.0  # m, UAV-UAV minimum safe centre distance (Table 1)
+    obstacle_safe: float = 0.5  # m, UAV-obstacle minimum centre-to-surface distance (Table 1)
+    trap_force: float = 0.1  # force units, Table 1's local-optimum threshold |F_total| < 0.1 (see trap_speed)
+
+    # --- improved APF (Ge-Cui) -------------------------------------------------------------------
+    m: float = 2.0  # goal-distance exponent (> 1: both repulsive terms vanish at the goal)
+    goal_weight_length: float = 5.0  # m, rho_g is measured in this unit: (rho_g/L)^m; = rho0
+    rep_cap_ratio: float = 2.5  # obstacle repulsion cap, x the saturated attraction force (improved)
+
+    # --- safety margins (X2 airframe, 0.72 m tip to tip) ----------------------------------------
+    obstacle_margin: float = 0.4  # m, obstacle terms act on rho - margin (singular 0.4 m from surface)
+    uav_influence: float = 1.3  # m, UAV-UAV repulsion acts below this centre distance (> l_safe)
+    uav_core: float = 0.7  # m, UAV-UAV repulsion acts on l - core (singular at contact ~0.72 m)
+    uav_cap_ratio: float = 2.5  # UAV-UAV repulsion cap, x the saturated attraction force
+    kappa: float = 0.5  # m, out-of-plane twist gain of the UAV-UAV repulsion direction (improved)
+    z_min: float = 0.5  # m, reference altitude floor (the ground is not an obstacle of the field)
+
+    # --- force -> setpoint scaling -----------------------------------------------------------
+    speed_per_force: float = 0.01  # (m/s) per force unit: v_des = speed_per_force * F
+    cruise_speed: float = 6.0  # m/s, the scenario's cruise_speed_mps: |v_ref| never exceeds it
+    accel_max: float = 3.5  # m/s^2, |a| of the kinematic reference
+    brake_accel: float = 2.0  # m/s^2, near-goal braking: v <= sqrt(2 brake_accel d_goal)
+    stop_margin: float = 0.15  # m, the reference can always stop obstacle_safe + this from a surface
+    leash: float = 0.5  # m, the reference never leads the measured position by more
+
+    # --- leader-follower (the paper's leader step-size adjustment) ------------------------------
+    formation_slow_start: float = 0.5  # m, leader slows when the worst follower error exceeds this
+    formation_slow_span: float = 2.0  # m, ... reaching its minimum speed this much further
+    leader_min_speed_frac: float = 0.3  # fraction of cruise the leader keeps however large the error
+
+    # --- trap detector and virtual targets (improved only) ---------------------------------------
+    trap_window_s: float = 1.5  # s, the window of ticks the detector looks back over
+    trap_progress: float = 0.5  # m, trapped if the target distance fell less than this in the window
+    trap_speed: float = 1.0  # m/s, ... and the window-mean commanded velocity is below this
+    trap_min_dist: float = 1.5  # m, ... and the UAV is farther than this from its target
+    phi_scale: float = 10.0  # phi * phi_scale = virtual-target gain actually used (= K by default)
+    vt_step: float = 0.5  # m, lateral probing step of the placement rule
+    vt_max_offset: float = 25.0  # m, farthest lateral offset probed
+    vt_clearance: float = 1.2  # m, clearance (surface distance) required at and from the VT
+    vt_reach: float = 1.0  # m, VT released when the UAV is this close to it
+    vt_timeout_s: float = 10.0  # s, VT released after this long regardless
+    vt_decay_tau: float = 0.5  # s, time constant of the released VT's exponential gain decay
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"planner.kind must be one of {KINDS}, got {self.kind!r}")
+        for f in fields(self):
+            if f.name == "kind":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise TypeError(f"planner.{f.name} must be a finite number, got {v!r}")
+            lo, lo_incl = _RANGES.get(f.name, (0.0, False))
+            if v < lo or (v == lo and not lo_incl):
+                rel = ">=" if lo_incl else ">"
+                raise ValueError(f"planner.{f.name} must be {rel} {lo}, got {v!r}")
+        if self.m <= 1.0:
+            raise ValueError(
+                f"planner.m must be > 1 so both repulsive terms vanish at the goal, got {self.m!r}"
+            )
+        if self.uav_core >= self.uav_influence:
+            raise ValueError("planner.uav_core must be < planner.uav_influence")
+        if self.leader_min_speed_frac > 1.0:
+            raise ValueError("planner.leader_min_speed_frac must be <= 1")
+
+    # --- derived -------------------------------------------------------------------------------
+    @property
+    def attraction_cap(self) -> float:
+        """Force at which the attraction saturates: the one that commands cruise speed."""
+        return self.cruise_speed / self.speed_per_force
+
+    @property
+    def rep_cap(self) -> float:
+        """Improved obstacle-repulsion cap (force units)."""
+        return self.rep_cap_ratio * self.attraction_cap
+
+    @property
+    def uav_cap(self) -> float:
+        """UAV-UAV repulsion cap (force units)."""
+        return self.uav_cap_ratio * self.attraction_cap
+
+    @property
+    def improved(self) -> bool:
+        return self.kind == "improved"
+
+    @classmethod
+    def from_mapping(
+        cls, kind: str, params: Mapping[str, object], cruise_speed: float
+    ) -> "PlannerConfig":
+        """Build from a scenario's ``[planner]`` table; `kind` and `cruise_speed` win over params.
+
+        Raises KeyError (unknown key, with the closest valid name), TypeError (wrong type) or
+        ValueError (out of range), each naming the key. A "kind" entry in params is accepted and
+        overridden by the `kind` argument; "cruise_speed" is set from the scenario's
+        cruise_speed_mps, not from this table.
+        """
+        names = [f.name for f in fields(cls)]
+        kw: dict[str, object] = {}
+        for key, value in params.items():
+            if key == "kind":
+                continue
+            if key == "cruise_speed":
+                raise KeyError(
+                    "planner.cruise_speed: set [swarm] cruise_speed_mps instead of the planner table"
+                )
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise KeyError(f"planner: unknown key {key!r}{hint}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(
+                    f"planner.{key} must be a number, got {type(value).__name__} {value!r}"
+                )
+            kw[key] = float(value)
+        if isinstance(cruise_speed, bool) or not isinstance(cruise_speed, (int, float)):
+            raise TypeError(f"cruise_speed_mps must be a number, got {cruise_speed!r}")
+        return cls(kind=kind, cruise_speed=float(cruise_speed), **kw)  # type: ignore[arg-type]
+
+
+# (lower bound, inclusive?) per field; fields not listed must be > 0.
+_RANGES: dict[str, tuple[float, bool]] = {
+    "obstacle_margin": (0.0, True),
+    "kappa": (0.0, True),
+    "z_min": (-math.inf, True),
+    "formation_slow_start": (0.0, True),
+    "leader_min_speed_frac": (0.0, False),
+    "trap_force": (0.0, True),
+    "rep_cap_ratio": (1.0, False),
+    "uav_cap_ratio": (1.0, False),
+}

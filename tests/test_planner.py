@@ -1,0 +1,108 @@
+"""Closed-loop tests of SwarmPlanner with a kinematic stand-in for the vehicle.
+
+The stand-in tracks the setpoints like a well-tuned cascade: x' = vel_sp + (pos_sp - x)/tau with
+tau = 0.1 s (a first-order lag toward pos_sp with velocity feed-forward), integrated at 200 Hz.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from controllers.obstacles import ObstacleField
+from controllers.planner import FormationSpec, PlannerOutput, SwarmPlanner
+from controllers.planner_config import PlannerConfig
+
+V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
+START = np.array([0.0, 0.0, 2.0])
+DT = 0.02
+TAU = 0.1
+# A wide wall straight across the path, the goal 9.5 m behind it: a true local minimum.
+WALL = ObstacleField(np.zeros((0, 4)), np.array([[20.0, 0.0, 3.0, 0.5, 6.0, 3.0, 0.0]]), np.zeros((0, 4)), ("wall",))
+
+
+@dataclass
+class Flight:
+    t: np.ndarray  # (T,)
+    pos: np.ndarray  # (T, n, 3)
+    vel: np.ndarray  # (T, n, 3)
+    vt_active: np.ndarray  # (T, n)
+    reached_at: float | None
+    planner: SwarmPlanner
+
+
+def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 1, 1, 2, 3)) -> Flight:
+    cfg = PlannerConfig(kind=kind)
+    spec = FormationSpec(V_OFFSETS, np.array(parents), START, np.asarray(goal, float), 0.5)
+    planner = SwarmPlanner(cfg, spec, obstacles, DT)
+    pos = START + V_OFFSETS
+    vel = np.zeros_like(pos)
+    planner.reset(pos)
+    ts, ps, vs, vts = [], [], [], []
+    reached = None
+    t = 0.0
+    while t < duration:
+        out = planner.step(t, pos, vel)
+        for _ in range(4):
+            vel = out.vel_sp + (out.pos_sp - pos) / TAU
+            pos = pos + vel * (DT / 4)
+        t += DT
+        ts.append(t)
+        ps.append(pos.copy())
+        vs.append(vel.copy())
+        vts.append(out.vt_active.copy())
+        if planner.goal_reached(pos):
+            reached = t
+            break
+    return Flight(np.array(ts), np.array(ps), np.array(vs), np.array(vts), reached, planner)
+
+
+def min_pair_distance(pos: np.ndarray) -> float:
+    d = np.linalg.norm(pos[:, :, None] - pos[:, None, :], axis=-1)
+    iu = np.triu_indices(pos.shape[1], 1)
+    return float(d[:, iu[0], iu[1]].min())
+
+
+@pytest.mark.parametrize("kind", ["improved", "traditional"])
+@pytest.mark.parametrize("parents", [(0, 1, 1, 2, 3), (0, 1, 1, 1, 1)])
+def test_open_field_reaches_in_formation(kind: str, parents) -> None:
+    f = fly(kind, ObstacleField.empty(), (40.0, 0.0, 2.0), 30.0, parents)
+    assert f.reached_at is not None and f.reached_at < 14.0
+    assert min_pair_distance(f.pos) >= 1.0
+    speed = np.linalg.norm(f.vel, axis=-1)
+    assert speed.max() <= 1.1 * 6.0
+    assert speed.max() > 5.0  # it does cruise
+    # in formation throughout: every follower within 0.5 m of its slot
+    err = f.planner.out.formation_error
+    assert err.max() < 0.5
+    assert not f.vt_active.any()
+
+
+def test_goal_behind_wide_wall_traditional_stalls() -> None:
+    f = fly("traditional", WALL, (30.0, 0.0, 2.0), 40.0)
+    assert f.reached_at is None
+    leader = f.pos[:, 0]
+    assert np.linalg.norm(leader[-1] - [30.0, 0.0, 2.0]) > 10.0  # stuck in front of the wall
+    assert leader[-1, 0] < 19.5  # on the near side
+    last = f.t > f.t[-1] - 10.0  # the last 10 s: stalled, not creeping
+    assert np.ptp(leader[last], axis=0).max() < 0.3
+    assert np.linalg.norm(f.vel[last], axis=-1).mean() < 0.2
+    assert WALL.min_distance(f.pos.reshape(-1, 3)).min() >= 0.5
+
+
+def test_outputs_preallocated_and_reused() -> None:
+    cfg = PlannerConfig()
+    spec = FormationSpec(V_OFFSETS, np.array([0, 1, 1, 2, 3]), START, np.array([40.0, 0, 2]), 0.5)
+    planner = SwarmPlanner(cfg, spec, WALL, DT)
+    pos = START + V_OFFSETS
+    planner.reset(pos)
+    out0 = planner.step(0.0, pos, np.zeros_like(pos))
+    ids = {k: id(getattr(out0, k)) for k in vars(out0)}
+    for i in range(1, 20):
+        out = planner.step(i * DT, pos + 0.01 * i, np.zeros_like(pos))
+        assert out is out0
+        assert {k: id(getattr(out, k)) for k in vars(out)} == ids
+    assert isinstance(out0, PlannerOutput)
+    assert out0.pos_sp.shape == (5, 3) and out0.yaw_sp.shape == (5,) and out0.vt_active.dtype == bool
