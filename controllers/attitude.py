@@ -1,0 +1,92 @@
+"""Thrust vector and yaw -> attitude setpoint -> attitude P on the quaternion error -> body rates.
+
+Runs at `ATTITUDE_HZ`. The desired attitude is the yaw rotation followed by the smallest tilt that
+points the body z axis along the thrust vector (singular only upside down, which the position
+stage's tilt limit excludes):
+
+    q_sp = q_yaw(psi) * q_tilt,   q_tilt = normalise([1 + v_z, -v_y, v_x, 0]),   v = Rz(-psi) F / |F|.
+
+The error rotation in the body frame is q_e = conj(q) * q_sp, taken the short way round, and the
+rate set point is 2 K sign(w_e) (x_e, y_e, z_e), clipped to the rate limits. Collective thrust is
+the thrust vector projected on the *current* body z axis, so a tilted vehicle does not climb while
+it rights itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.rotations import quat_to_body_z
+
+# conj(q) * p = L(q) @ p, with L(q) = (q @ _CONJ_LEFT).reshape(4, 4) for q in wxyz.
+_CONJ_LEFT = np.zeros((4, 16))
+for _row, _signs in enumerate(
+    [((0, 1), (1, 1), (2, 1), (3, 1)),  # w_e = w pw + x px + y py + z pz
+     ((1, -1), (0, 1), (3, 1), (2, -1)),  # x_e = -x pw + w px + z py - y pz
+     ((2, -1), (3, -1), (0, 1), (1, 1)),  # y_e = -y pw - z px + w py + x pz
+     ((3, -1), (2, 1), (1, -1), (0, 1))]  # z_e = -z pw + y px - x py + w pz
+):
+    for _col, (_qi, _s) in enumerate(_signs):
+        _CONJ_LEFT[_qi, 4 * _row + _col] = _s
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    kp: tuple[float, float, float] = (8.0, 8.0, 3.0)  # 1/s: error angle -> body rate (roll, pitch, yaw)
+    # rad/s: roll/pitch 220 deg/s as PX4; yaw 103 deg/s, not PX4's 200: the X2's yaw authority at hover is
+    # only 4 * 0.0201 m * 3.25 N = 0.26 N m (4 rad/s^2), and a faster yaw overshoots a 90 deg step by 30 %.
+    rate_max: tuple[float, float, float] = (3.84, 3.84, 1.8)
+
+
+class AttitudeController:
+    """Stateless apart from its buffers; vectorised over n UAVs."""
+
+    def __init__(self, n: int, gains: AttitudeGains = AttitudeGains()) -> None:
+        self.gains = gains
+        self.n = n
+        self._kp2 = 2.0 * np.array(gains.kp)
+        self._rmax = np.array(gains.rate_max)
+        self.rate_sp = np.zeros((n, 3))  # rad/s, body: the output (may be replaced by a view, see cascade)
+        self.collective = np.zeros(n)  # N: the output
+        self.q_sp = np.zeros((n, 4))
+        self.q_sp[:, 0] = 1.0
+        self._lq = np.zeros((n, 16))
+        self._qe = np.zeros((n, 4, 1))
+        self._bz = np.zeros((n, 3))
+
+    def reset(self) -> None:
+        self.rate_sp[:] = 0.0
+        self.collective[:] = 0.0
+
+    def compute(self, quat: np.ndarray, force: np.ndarray, yaw_sp: np.ndarray) -> np.ndarray:
+        """quat (n, 4) wxyz, force (n, 3) N world, yaw_sp (n,) rad -> rate_sp (n, 3) rad/s body.
+
+        Also sets `collective` (n,) N.
+        """
+        inv = 1.0 / np.sqrt(np.einsum("ij,ij->i", force, force))
+        bx, by, bz = force[:, 0] * inv, force[:, 1] * inv, force[:, 2] * inv
+        c, s = np.cos(yaw_sp), np.sin(yaw_sp)
+        ch, sh = np.cos(0.5 * yaw_sp), np.sin(0.5 * yaw_sp)
+        wt = 1.0 + bz
+        xt = s * bx - c * by  # -v_y
+        yt = c * bx + s * by  # v_x
+        norm = 1.0 / np.sqrt(wt * wt + xt * xt + yt * yt)
+        qd = self.q_sp
+        qd[:, 0] = ch * wt
+        qd[:, 1] = ch * xt - sh * yt
+        qd[:, 2] = ch * yt + sh * xt
+        qd[:, 3] = sh * wt
+        qd *= norm[:, None]
+
+        np.matmul(quat, _CONJ_LEFT, out=self._lq)
+        qe = np.matmul(self._lq.reshape(self.n, 4, 4), qd[:, :, None], out=self._qe)[:, :, 0]
+        gain = np.where(qe[:, 0] < 0.0, -1.0, 1.0)[:, None] * self._kp2
+        np.multiply(qe[:, 1:], gain, out=self.rate_sp)
+        np.minimum(self.rate_sp, self._rmax, out=self.rate_sp)
+        np.maximum(self.rate_sp, -self._rmax, out=self.rate_sp)
+
+        np.einsum("ij,ij->i", force, quat_to_body_z(quat, out=self._bz), out=self.collective)
+        np.maximum(self.collective, 0.0, out=self.collective)
+        return self.rate_sp

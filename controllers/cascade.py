@@ -1,0 +1,81 @@
+"""The cascaded flight controller: position -> velocity -> attitude -> body rate -> rotor thrusts.
+
+Loop rates are set by decimation of the rate loop, which runs every physics step:
+
+    RATE_HZ = 500       body-rate PID and mixer (every step)
+    ATTITUDE_HZ = 250   attitude P (every 2nd step)
+    POSITION_HZ = 100   position P + velocity PID (every 5th step)
+
+Everything is vectorised over n UAVs. The rate PID is linear in its feature buffer X (n, 12) and
+the allocation is linear too, so a rate-loop step is: update X, two (n, 12) @ (12, 4) products
+(roll/pitch and yaw shares), a range check. The saturation priority runs only when a rotor limit
+is hit (`controllers.mixer`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.attitude import AttitudeController, AttitudeGains
+from controllers.mixer import Mixer
+from controllers.position import PositionController, PositionGains
+from controllers.rate import RateController, RateGains
+from controllers.vehicle import VehicleParams
+
+RATE_HZ = 500
+ATTITUDE_HZ = 250
+POSITION_HZ = 100
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    position: PositionGains = field(default_factory=PositionGains)
+    attitude: AttitudeGains = field(default_factory=AttitudeGains)
+    rate: RateGains = field(default_factory=RateGains)
+
+
+class CascadedController:
+    """Call `tick(k, ...)` once per rate-loop step k = 0, 1, 2, ...; it runs the outer loops when due."""
+
+    def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains()) -> None:
+        self.vehicle = vehicle
+        self.n = n
+        self.dt = 1.0 / RATE_HZ
+        self.att_every = RATE_HZ // ATTITUDE_HZ
+        self.pos_every = RATE_HZ // POSITION_HZ
+        self.position = PositionController(vehicle, n, gains.position)
+        self.attitude = AttitudeController(n, gains.attitude)
+        self.rate = RateController(vehicle, n, self.dt, gains.rate)
+        self.mixer = Mixer(vehicle, n)
+        self.attitude.rate_sp = self.rate.rate_sp  # the attitude stage writes straight into the rate PID's input
+        self._w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (12, 4)
+        self._w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (12, 4)
+        self._f_rp = np.zeros((n, 4))
+        self._f_y = np.zeros((n, 4))
+        self._pos_dt = self.pos_every * self.dt
+
+    def reset(self, omega: np.ndarray | None = None) -> None:
+        self.position.reset()
+        self.attitude.reset()
+        self.rate.reset(omega)
+        self.attitude.collective[:] = self.vehicle.weight
+
+    @property
+    def torque(self) -> np.ndarray:
+        """The rate loop's last torque command (n, 3) N m, body (computed on demand, for logs and tests)."""
+        return self.rate.X @ self.rate.K
+
+    def tick(self, k: int, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
+             pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray) -> np.ndarray:
+        """States (n, 3)/(n, 4) from the estimator, setpoints from the planner -> rotor thrusts (n, 4) N."""
+        if k % self.pos_every == 0:
+            self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt)
+        if k % self.att_every == 0:
+            self.attitude.compute(quat, self.position.force, yaw_sp)
+        x = self.rate.update(omega)
+        np.matmul(x, self._w_rp, out=self._f_rp)
+        np.matmul(x, self._w_y, out=self._f_y)
+        self.rate.advance()
+        return self.mixer.combine(self.attitude.collective, self._f_rp, self._f_y)

@@ -1,0 +1,72 @@
+"""Quaternions, MuJoCo's convention: w, x, y, z; body-to-world. Vectorised over a leading axis.
+
+This module is the one conversion point to and from SciPy (`to_scipy`, `from_scipy`), whose
+`Rotation` uses x, y, z, w.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Hamilton product a * b of (n, 4) wxyz quaternions."""
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    if out is None:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    out[:, 0], out[:, 1], out[:, 2], out[:, 3] = w, x, y, z
+    return out
+
+
+def quat_to_body_z(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Third column of the rotation matrix (the body z axis in the world) of (n, 4) quaternions -> (n, 3)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    if out is None:
+        out = np.empty((q.shape[0], 3))
+    out[:, 0] = 2.0 * (x * z + w * y)
+    out[:, 1] = 2.0 * (y * z - w * x)
+    out[:, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return out
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(n, 4) wxyz -> (n, 3, 3) rotation matrices."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    r = np.empty((q.shape[0], 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def yaw_of(q: np.ndarray) -> np.ndarray:
+    """Heading (rad) of the body x axis projected on the ground, (n, 4) -> (n,)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def tilt_of(q: np.ndarray) -> np.ndarray:
+    """Angle (rad) between the body z axis and the world z axis, (n, 4) -> (n,)."""
+    return np.arccos(np.clip(quat_to_body_z(q)[:, 2], -1.0, 1.0))
+
+
+def to_scipy(q: np.ndarray) -> Rotation:
+    """wxyz (n, 4) -> scipy Rotation."""
+    return Rotation.from_quat(np.asarray(q)[..., [1, 2, 3, 0]])
+
+
+def from_scipy(r: Rotation) -> np.ndarray:
+    """scipy Rotation -> wxyz (n, 4) (or (4,))."""
+    return np.asarray(r.as_quat())[..., [3, 0, 1, 2]]

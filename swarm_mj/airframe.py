@@ -1,0 +1,155 @@
+"""The X2-class quadrotor: its parameters (from `models/x2.toml`) and its MJCF model.
+
+`build_quadrotor()` is a pure function returning a fresh `mjcf.RootElement`; call it once per UAV
+(an MJCF model may be attached only once). Conventions, as MuJoCo Menagerie's:
+
+- visual geoms: class "visual", group 2, no collisions;
+- collision geoms: class "collision", group 3; a box for the body and a cylinder over each rotor
+  disk, so "no contact" means no prop strike;
+- an explicit `<inertial>` computed from the same geometry (body box + four rotor disks);
+- four `general` actuators on rotor sites, thrust along the site's z axis with a yaw-torque gear term
+  (-spin * yaw_coeff), first-order lag (`dyntype="filter"`), ctrl in newtons, 0..thrust_max;
+- an `imu` site at the centre of mass with a gyro and an accelerometer.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from dm_control import mjcf
+
+from controllers.vehicle import VehicleParams
+
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+AIRFRAME_FILE = MODELS_DIR / "x2.toml"
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Everything the model builder needs, with the controller's view in `vehicle`."""
+
+    vehicle: VehicleParams
+    body_half_size: tuple[float, float, float]  # m
+    body_mass: float  # kg
+    rotor_mass: float  # kg, each
+    rotor_z: float  # m, rotor plane height above the centre of mass
+    body_z: float  # m, body box centre height relative to the centre of mass (negative: below)
+    rotor_names: tuple[str, ...]
+    disk_radius: float  # m
+    disk_half_height: float  # m
+    air_density: float  # kg/m^3
+    air_viscosity: float  # Pa s
+
+    @property
+    def radius(self) -> float:
+        """Horizontal radius of the airframe's bounding circle (rotor tips), m."""
+        return float(np.max(np.linalg.norm(self.vehicle.rotor_pos, axis=1)) + self.disk_radius)
+
+    def inertia_about_com(self) -> tuple[float, float, float]:
+        """Principal inertia of the geometry: a solid box body plus four thin rotor disks, kg m^2."""
+        hx, hy, hz = self.body_half_size
+        mb, mr, r = self.body_mass, self.rotor_mass, self.disk_radius
+        box = mb / 3.0 * np.array([hy**2 + hz**2, hx**2 + hz**2, hx**2 + hy**2])
+        box += mb * self.body_z**2 * np.array([1.0, 1.0, 0.0])  # parallel-axis shift of the box
+        disk_own = mr * np.array([r**2 / 4.0, r**2 / 4.0, r**2 / 2.0])
+        ixx = iyy = izz = 0.0
+        for x, y in self.vehicle.rotor_pos:
+            z = self.rotor_z
+            ixx += mr * (y**2 + z**2)
+            iyy += mr * (x**2 + z**2)
+            izz += mr * (x**2 + y**2)
+        total = box + 4 * disk_own + np.array([ixx, iyy, izz])
+        return tuple(float(v) for v in total)  # type: ignore[return-value]
+
+
+@lru_cache(maxsize=4)
+def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
+    """Read an airframe parameter file (TOML, units in the key names)."""
+    with open(path, "rb") as f:
+        p = tomllib.load(f)
+    body, rotors, aero = p["body"], p["rotors"], p["aero"]
+    pos = np.array(rotors["positions_m"], dtype=float)
+    rotor_mass = float(body["rotor_mass_kg"])
+    mass = float(body["mass_kg"]) + 4 * rotor_mass
+    # The centre of mass: rotors sit above the body centre; shift everything so the CoM is the origin.
+    rotor_z_raw = float(np.mean(pos[:, 2]))
+    com_z = 4 * rotor_mass * rotor_z_raw / mass
+    half = tuple(float(v) for v in body["half_size_m"])
+    proto = Airframe(
+        vehicle=VehicleParams(
+            mass=mass,
+            inertia=(1.0, 1.0, 1.0),
+            rotor_pos=pos[:, :2].copy(),
+            spin=np.array(rotors["spin"], dtype=float),
+            yaw_coeff=float(rotors["yaw_coeff_m"]),
+            thrust_max=float(rotors["thrust_max_n"]),
+            motor_tau=float(rotors["motor_tau_s"]),
+        ),
+        body_half_size=half,  # type: ignore[arg-type]
+        body_mass=float(body["mass_kg"]),
+        rotor_mass=rotor_mass,
+        rotor_z=rotor_z_raw - com_z,
+        body_z=-com_z,
+        rotor_names=tuple(rotors["names"]),
+        disk_radius=float(rotors["disk_radius_m"]),
+        disk_half_height=float(rotors["disk_half_height_m"]),
+        air_density=float(aero["air_density_kg_m3"]),
+        air_viscosity=float(aero["air_viscosity_pa_s"]),
+    )
+    inertia = proto.inertia_about_com()
+    vehicle = VehicleParams(
+        mass=mass,
+        inertia=inertia,
+        rotor_pos=proto.vehicle.rotor_pos,
+        spin=proto.vehicle.spin,
+        yaw_coeff=proto.vehicle.yaw_coeff,
+        thrust_max=proto.vehicle.thrust_max,
+        motor_tau=proto.vehicle.motor_tau,
+    )
+    return Airframe(**{**proto.__dict__, "vehicle": vehicle})
+
+
+def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float]) -> mjcf.RootElement:
+    """A fresh MJCF model of one quadrotor named `name`; its origin is the centre of mass."""
+    v = airframe.vehicle
+    model = mjcf.RootElement(model=name)
+    visual = model.default.add("default", dclass="visual")
+    visual.geom.set_attributes(group=2, contype=0, conaffinity=0, mass=0, density=0)
+    collision = model.default.add("default", dclass="collision")
+    collision.geom.set_attributes(group=3, contype=1, conaffinity=1, mass=0, density=0, rgba=(0.5, 0.5, 0.5, 0.3))
+
+    body = model.worldbody.add("body", name="core")
+    body.add("inertial", pos=(0, 0, 0), mass=v.mass, diaginertia=v.inertia)
+    body_z = airframe.body_z
+    hx, hy, hz = airframe.body_half_size
+    body.add("geom", name="body", dclass="collision", type="box", size=(hx, hy, hz), pos=(0, 0, body_z))
+    body.add("geom", name="shell", dclass="visual", type="ellipsoid", size=(hx * 1.1, hy * 1.3, hz * 1.2),
+             rgba=rgba, pos=(0, 0, body_z))
+    for (x, y), rname in zip(v.rotor_pos, airframe.rotor_names):
+        z = airframe.rotor_z
+        arm_len = float(np.hypot(x, y))
+        body.add("geom", name=f"arm_{rname}", dclass="visual", type="capsule", size=(0.012,),
+                 fromto=(0, 0, body_z, x * (1 - 0.02 / arm_len), y * (1 - 0.02 / arm_len), z), rgba=(0.15, 0.15, 0.15, 1))
+        body.add("geom", name=f"rotor_{rname}", dclass="collision", type="cylinder",
+                 size=(airframe.disk_radius, airframe.disk_half_height), pos=(x, y, z))
+        body.add("geom", name=f"disk_{rname}", dclass="visual", type="cylinder",
+                 size=(airframe.disk_radius, 0.004), pos=(x, y, z), rgba=(*rgba[:3], 0.35))
+        body.add("geom", name=f"hub_{rname}", dclass="visual", type="cylinder", size=(0.018, 0.015),
+                 pos=(x, y, z - 0.01), rgba=(0.1, 0.1, 0.1, 1))
+        body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01,), group=5)
+    body.add("site", name="imu", pos=(0, 0, 0), size=(0.01,), group=5)
+
+    for rname, s in zip(airframe.rotor_names, v.spin):
+        model.actuator.add(
+            "general", name=f"motor_{rname}", site=f"thrust_{rname}",
+            gear=(0, 0, 1, 0, 0, -s * v.yaw_coeff),
+            dyntype="filter", dynprm=(v.motor_tau,), gainprm=(1,), biastype="none",
+            ctrllimited=True, ctrlrange=(0, v.thrust_max),
+        )
+    model.sensor.add("gyro", name="gyro", site="imu")
+    model.sensor.add("accelerometer", name="accel", site="imu")
+    return model

@@ -1,0 +1,213 @@
+"""The closed loop: planner tick -> controller ticks -> actuators -> `mj_step`, with contacts and logs.
+
+Rates are set by decimation of one physics step (`PHYSICS_HZ`): the rate loop runs every step, the
+attitude and position loops as `controllers.cascade` says, the planner at `PLANNER_HZ` and the log at
+`LOG_HZ`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing: the
+"estimator" is perfect, and is the single place where sensor noise will go.
+
+The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
+never MuJoCo state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from controllers.cascade import CascadedController, ControllerGains
+from controllers.vehicle import VehicleParams
+from swarm_mj.log import ContactEvent, RunLog
+
+PHYSICS_HZ = 500
+PLANNER_HZ = 50
+LOG_HZ = 100
+
+MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
+MAX_ALTITUDE_M = 200.0
+
+
+class SetpointSource(Protocol):
+    """What the loop flies: the swarm planner, or a reference trajectory in controller tests."""
+
+    def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> object: ...
+
+
+@dataclass
+class RunResult:
+    status: str  # "reached" | "timeout" | "collision" | "diverged"
+    sim_time_s: float
+    wall_time_s: float
+    time_to_goal_s: float | None
+    contacts: list[ContactEvent]
+    log: RunLog  # trimmed to what was written
+    steps: int
+    reason: str = ""  # a sentence on why the run ended
+    extra: dict = field(default_factory=dict)
+
+
+class Simulation:
+    """n quadrotors in one compiled MuJoCo model; UAV i's free joint is joint i, its rotors actuators 4i..4i+3."""
+
+    def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
+                 gains: ControllerGains = ControllerGains()) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.n = n_uav
+        self.vehicle = vehicle
+        self._check_layout()
+        if abs(model.opt.timestep * PHYSICS_HZ - 1.0) > 1e-9:
+            raise ValueError(f"model timestep {model.opt.timestep} s does not match PHYSICS_HZ = {PHYSICS_HZ}")
+        d, n = self.data, n_uav
+        self.qpos = d.qpos.reshape(n, 7)
+        self.qvel = d.qvel.reshape(n, 6)
+        self.pos = self.qpos[:, 0:3]  # m, world
+        self.quat = self.qpos[:, 3:7]  # wxyz
+        self.vel = self.qvel[:, 0:3]  # m/s, world
+        self.omega = self.qvel[:, 3:6]  # rad/s, body
+        self.ctrl = d.ctrl.reshape(n, 4)
+        self.act = d.act.reshape(n, 4)
+        self.controller = CascadedController(vehicle, n, gains)
+        self.plan_every = PHYSICS_HZ // PLANNER_HZ
+        self.log_every = PHYSICS_HZ // LOG_HZ
+        # geom id -> UAV index (or -1), for contact classification
+        root = model.body_rootid[model.geom_bodyid]
+        self._uav_of_body = {model.jnt_bodyid[i]: i for i in range(n)}
+        self.geom_uav = np.array([self._uav_of_body.get(int(r), -1) for r in root])
+        self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
+
+    def _check_layout(self) -> None:
+        m, n = self.model, self.n
+        if m.njnt != n or any(m.jnt_type[i] != mujoco.mjtJoint.mjJNT_FREE for i in range(n)):
+            raise ValueError(f"expected exactly {n} free joints (one per UAV), model has {m.njnt} joints")
+        if m.nu != 4 * n or m.na != 4 * n:
+            raise ValueError(f"expected {4 * n} rotor actuators with filter dynamics, model has nu={m.nu}, na={m.na}")
+
+    def reset(self, start_pos: np.ndarray, yaw: np.ndarray | float = 0.0) -> None:
+        """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.pos[:] = start_pos
+        half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
+        self.quat[:] = 0.0
+        self.quat[:, 0] = np.cos(half)
+        self.quat[:, 3] = np.sin(half)
+        self.act[:] = self.vehicle.hover_thrust
+        self.ctrl[:] = self.vehicle.hover_thrust
+        mujoco.mj_forward(m, d)
+        self.controller.reset(self.omega)
+
+    def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
+            progress=None) -> RunResult:
+        """Fly `source` for at most `duration_s` simulated seconds.
+
+        reached: optional callable(pos) -> bool, checked at the planner rate; True ends the run ("reached").
+        progress: optional callable(sim_time_s) called about once per simulated second.
+        """
+        m, d, ctl, n = self.model, self.data, self.controller, self.n
+        n_steps = int(round(duration_s * PHYSICS_HZ))
+        log = RunLog(n_uav=n, nq=m.nq, dt=1.0 / LOG_HZ, capacity=n_steps // self.log_every + 2)
+        pos, vel, quat, omega, ctrl, act = self.pos, self.vel, self.quat, self.omega, self.ctrl, self.act
+        step = mujoco.mj_step
+        plan_every, log_every = self.plan_every, self.log_every
+        contacts: list[ContactEvent] = []
+        active: set[tuple[int, int]] = set()
+        status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
+        sp = None
+        t0 = time.perf_counter()
+        k = 0
+        for k in range(n_steps):
+            if k % plan_every == 0:
+                if reached is not None and k > 0 and reached(pos):
+                    status, reason, t_goal = "reached", "goal reached", float(d.time)
+                    break
+                sp = source.step(d.time, pos, vel)
+            ctrl[:] = ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)
+            step(m, d)
+            if d.ncon:
+                new = self._contacts(active, contacts)
+                if new and stop_on_contact:
+                    status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
+                    self._record(log, sp)
+                    break
+            elif active:
+                active.clear()
+            if k % log_every == 0:
+                self._record(log, sp)
+                if progress is not None and log.count % LOG_HZ == 0:
+                    progress(d.time)
+                bad = self._diverged()
+                if bad:
+                    status, reason = "diverged", bad
+                    break
+        else:
+            k = n_steps
+        wall = time.perf_counter() - t0
+        if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
+            self._record(log, sp)
+        return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
+                         contacts=contacts, log=log.trimmed(), steps=k, reason=reason)
+
+    def _contacts(self, active: set[tuple[int, int]], events: list[ContactEvent]) -> bool:
+        """Record contacts that start this step and involve a UAV geom; True if any started."""
+        d, gu, names = self.data, self.geom_uav, self.geom_names
+        now: set[tuple[int, int]] = set()
+        started = False
+        for g1, g2, dist in _iter_contacts(d):
+            if dist > 0.0 or (gu[g1] < 0 and gu[g2] < 0):
+                continue
+            key = (g1, g2) if g1 < g2 else (g2, g1)
+            now.add(key)
+            if key not in active:
+                a, b = (g1, g2) if gu[g1] >= 0 else (g2, g1)
+                events.append(ContactEvent(t=float(d.time), a=names[a], b=names[b]))
+                started = True
+        active.clear()
+        active.update(now)
+        return started
+
+    def _record(self, log: RunLog, sp) -> None:
+        if log.full:
+            return
+        i = log.count
+        log.t[i] = self.data.time
+        log.qpos[i] = self.data.qpos
+        log.pos[i] = self.pos
+        log.vel[i] = self.vel
+        log.quat[i] = self.quat
+        log.omega[i] = self.omega
+        log.rotor_cmd[i] = self.ctrl
+        log.rotor_thrust[i] = self.act
+        if sp is not None:
+            log.pos_sp[i] = sp.pos_sp
+            log.vel_sp[i] = sp.vel_sp
+            log.yaw_sp[i] = sp.yaw_sp
+            for name in ("slots", "virtual_target", "vt_active", "formation_error"):
+                v = getattr(sp, name, None)
+                if v is not None:
+                    getattr(log, name)[i] = v
+        log.count = i + 1
+
+    def _diverged(self) -> str:
+        """A reason when the state is no longer physical, else ''."""
+        d = self.data
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return f"non-finite state at t = {d.time:.3f} s"
+        speed = np.sqrt(np.einsum("ij,ij->i", self.vel, self.vel))
+        if speed.max() > MAX_SPEED_MPS:
+            return f"uav{int(speed.argmax()) + 1} speed {speed.max():.1f} m/s > {MAX_SPEED_MPS} m/s at t = {d.time:.3f} s"
+        if self.pos[:, 2].max() > MAX_ALTITUDE_M:
+            return f"uav{int(self.pos[:, 2].argmax()) + 1} above {MAX_ALTITUDE_M} m at t = {d.time:.3f} s"
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            return f"MuJoCo reported bad accelerations (mjWARN_BADQACC) at t = {d.time:.3f} s"
+        return ""
+
+
+def _iter_contacts(d: mujoco.MjData):
+    con = d.contact
+    g1, g2, dist = con.geom1, con.geom2, con.dist
+    for j in range(d.ncon):
+        yield int(g1[j]), int(g2[j]), float(dist[j])
