@@ -203,6 +203,30 @@ def limit_approach_speed(
     return vel
 
 
+def limit_pair_approach(
+    vel: np.ndarray, pos: np.ndarray, stop_at: float, decel: float, reach: float
+) -> np.ndarray:
+    """Limit, in place, every UAV pair's closing speed to one both can still stop from.
+
+    vel (n, 3) m/s, pos (n, 3) m. For each pair closer than `reach`, the closing speed
+    -(v_i - v_j).n_ij is cut to sqrt(2 (2 decel) max(l - stop_at, 0)) (each UAV brakes at
+    `decel`), each UAV taking half of the excess along n_ij; the sideways components (where the
+    twist acts) are untouched. Returns vel.
+    """
+    n = pos.shape[0]
+    d = pos[:, None, :] - pos[None, :, :]
+    l = np.linalg.norm(d, axis=-1)
+    near = (l < reach) & ~np.eye(n, dtype=bool)
+    if not near.any():
+        return vel
+    unit = d / np.maximum(l, _EPS)[..., None]
+    closing = -np.einsum("ijc,ijc->ij", vel[:, None, :] - vel[None, :, :], unit)
+    vmax = np.sqrt(4.0 * decel * np.maximum(l - stop_at, 0.0))
+    excess = np.where(near, np.maximum(closing - vmax, 0.0), 0.0)
+    vel += 0.5 * np.einsum("ij,ijc->ic", excess, unit)
+    return vel
+
+
 def virtual_attraction(pos: np.ndarray, target: np.ndarray, phi: float) -> np.ndarray:
     """Virtual-target attraction F_vir = -phi (X - X_v); (n, 3) -> (n, 3)."""
     return -phi * (pos - target)

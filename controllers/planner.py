@@ -30,7 +30,8 @@ Pipeline per tick (``step``), for every UAV i at once:
    needs ~5 m to stop, more than the repulsion's steep part, so without this a velocity-commanded
    APF overshoots into the wall. This is a stopping-distance (safety) bound for both planners; it
    only removes the velocity component into an obstacle and cannot create an escape, so the
-   traditional planner still stalls in its local minima.
+   traditional planner still stalls in its local minima. Likewise every UAV pair's closing speed
+   is limited to sqrt(4 brake_accel (l - l_safe - stop_margin)) (pairs nearer than `pair_reach`).
 4. Reference: v_ref slews toward v_des with |a| <= accel_max, p_ref integrates v_ref
    (trapezoid), p_ref is leashed to |p_ref - pos| <= leash and floored at z_min.
    Setpoints: pos_sp = p_ref, vel_sp = v_ref, acc_sp = the reference acceleration, yaw_sp = psi.
@@ -158,6 +159,7 @@ class SwarmPlanner:
         self.p_ref = np.zeros((n, 3))
         self.v_ref = np.zeros((n, 3))
         self._v_des = np.zeros((n, 3))
+        self._v_old = np.zeros((n, 3))
         self._ff_scale = np.zeros(n)
         # Trap detector ring buffers and virtual-target state (improved only, but always allocated).
         self.window = max(2, int(round(config.trap_window_s / self.dt)))
@@ -236,6 +238,7 @@ class SwarmPlanner:
                 )
                 F = (1.0 - g)[:, None] * F + g[:, None] * f_vir
             np.greater(g, _VT_ACTIVE_GAIN, out=out.vt_active)
+        dist = normal = None
         if self.obstacles.count:
             dist, normal = self.obstacles.surface_distance(X)
             if cfg.improved:
@@ -247,7 +250,7 @@ class SwarmPlanner:
                 F += apf.repulsion_traditional(dist, normal, cfg.eta, cfg.rho0, cfg.obstacle_margin)
         if self.n > 1:
             F += apf.inter_uav_repulsion(
-                X, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, self.kappa, cfg.uav_cap
+                pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, self.kappa, cfg.uav_cap
             )
 
         # 3. desired velocity
@@ -266,16 +269,17 @@ class SwarmPlanner:
         d_goal = np.linalg.norm(X - self.goal_slots, axis=1)
         np.minimum(limit, np.sqrt(2.0 * cfg.brake_accel * d_goal), out=limit)
         v_des[:] = apf.saturate(v_des, limit)
-        if self.obstacles.count:
-            apf.limit_approach_speed(
-                v_des, dist, normal, cfg.obstacle_safe + cfg.stop_margin, cfg.brake_accel
-            )
+        self._apply_stop_limits(v_des, pos, dist, normal)
 
         # 4. kinematic reference
-        dv = apf.saturate(v_des - self.v_ref, cfg.accel_max * dt)
-        np.multiply(dv, 1.0 / dt, out=out.acc_sp)
-        v_old = self.v_ref.copy()
-        self.v_ref += dv
+        v_old = self._v_old
+        v_old[:] = self.v_ref
+        self.v_ref += apf.saturate(v_des - self.v_ref, cfg.accel_max * dt)
+        # Safety override: the stopping-distance limits bind on the reference velocity itself too
+        # (the slew above spends its acceleration budget on the whole vector, e.g. on a turn, and
+        # could leave a closing component standing); this may exceed accel_max for a few ticks.
+        self._apply_stop_limits(self.v_ref, pos, dist, normal)
+        np.multiply(self.v_ref - v_old, 1.0 / dt, out=out.acc_sp)
         self.p_ref += 0.5 * dt * (v_old + self.v_ref)
         lead = apf.saturate(self.p_ref - pos, cfg.leash)
         np.add(pos, lead, out=self.p_ref)
@@ -290,6 +294,20 @@ class SwarmPlanner:
         if cfg.improved:
             self._update_virtual_targets(t, slots, v_des)
         return out
+
+    def _apply_stop_limits(
+        self, v: np.ndarray, pos: np.ndarray, dist: np.ndarray | None, normal: np.ndarray | None
+    ) -> None:
+        """Stopping-distance limits, in place on v (n, 3): UAV pairs (measured), then obstacles."""
+        cfg = self.config
+        if self.n > 1:
+            apf.limit_pair_approach(
+                v, pos, cfg.l_safe + cfg.stop_margin, cfg.brake_accel, cfg.pair_reach
+            )
+        if dist is not None:
+            apf.limit_approach_speed(
+                v, dist, normal, cfg.obstacle_safe + cfg.stop_margin, cfg.brake_accel
+            )
 
     # ------------------------------------------------------------------------------------------
     def _update_virtual_targets(self, t: float, targets: np.ndarray, v_cmd: np.ndarray) -> None:

@@ -53,6 +53,7 @@ class PlannerConfig:
     accel_max: float = 3.5  # m/s^2, |a| of the kinematic reference
     brake_accel: float = 2.0  # m/s^2, near-goal braking: v <= sqrt(2 brake_accel d_goal)
     stop_margin: float = 0.15  # m, the reference can always stop obstacle_safe + this from a surface
+    pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
 
     # --- leader-follower (the paper's leader step-size adjustment) ------------------------------

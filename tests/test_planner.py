@@ -106,3 +106,22 @@ def test_outputs_preallocated_and_reused() -> None:
         assert {k: id(getattr(out, k)) for k in vars(out)} == ids
     assert isinstance(out0, PlannerOutput)
     assert out0.pos_sp.shape == (5, 3) and out0.yaw_sp.shape == (5,) and out0.vt_active.dtype == bool
+
+
+def test_goal_behind_wide_wall_improved_reaches_via_virtual_target() -> None:
+    f = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0)
+    assert f.reached_at is not None and f.reached_at < 30.0
+    assert min_pair_distance(f.pos) >= 1.0
+    assert WALL.min_distance(f.pos.reshape(-1, 3)).min() >= 0.5
+    assert np.linalg.norm(f.vel, axis=-1).max() <= 1.1 * 6.0
+    # the virtual target switched on in the trap (in front of the wall) and off after the escape
+    ev = f.planner.vt_events
+    on = [e for e in ev if e[1] == 0 and e[2] == "on"]
+    off = [e for e in ev if e[1] == 0 and e[2] == "off"]
+    assert on and off and off[0][0] > on[0][0]
+    k_on = int(np.searchsorted(f.t, on[0][0]))
+    assert f.pos[k_on, 0, 0] < 19.5 and abs(f.pos[k_on, 0, 1]) < 0.5  # trapped on the axis
+    vt = f.planner.out.virtual_target[0]
+    assert abs(vt[1]) > 6.0 + 1.0 and vt[0] < 19.5  # beside the wall, clear of its end
+    assert not f.vt_active[-1].any()  # decayed away before the goal
+    assert f.vt_active[:, 0].any()
