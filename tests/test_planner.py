@@ -125,3 +125,37 @@ def test_goal_behind_wide_wall_improved_reaches_via_virtual_target() -> None:
     assert abs(vt[1]) > 6.0 + 1.0 and vt[0] < 19.5  # beside the wall, clear of its end
     assert not f.vt_active[-1].any()  # decayed away before the goal
     assert f.vt_active[:, 0].any()
+
+
+# GNRON: columns 1.0 m (surface) beside the outer goal slots and 1.0 m ahead of the leader's goal.
+GNRON = ObstacleField(
+    np.array([[41.5, 0.0, 0.5, 6.0], [38.0, 3.5, 0.5, 6.0], [38.0, -3.5, 0.5, 6.0]]),
+    np.zeros((0, 7)), np.zeros((0, 4)), ("a", "b", "c"),
+)
+
+
+def test_goal_near_obstacles_traditional_stops_short_improved_reaches() -> None:
+    trad = fly("traditional", GNRON, (40.0, 0.0, 2.0), 30.0)
+    assert trad.reached_at is None
+    err = np.linalg.norm(trad.pos[-1] - trad.planner.goal_slots, axis=1)
+    assert err.max() > 0.55  # the outer UAVs are held off their goal slots by the repulsion
+    assert np.linalg.norm(trad.vel[-1], axis=1).max() < 0.05  # at rest: an equilibrium, not a crawl
+    imp = fly("improved", GNRON, (40.0, 0.0, 2.0), 30.0)
+    assert imp.reached_at is not None
+    assert GNRON.min_distance(imp.pos.reshape(-1, 3)).min() >= 0.5
+    assert min_pair_distance(imp.pos) >= 1.0
+
+
+def test_config_from_mapping_validates() -> None:
+    cfg = PlannerConfig.from_mapping("traditional", {"K": 80, "m": 2.5, "kind": "improved"}, 5.0)
+    assert cfg.kind == "traditional" and cfg.K == 80.0 and cfg.m == 2.5 and cfg.cruise_speed == 5.0
+    with pytest.raises(KeyError, match="did you mean 'eta'"):
+        PlannerConfig.from_mapping("improved", {"etta": 1.0}, 6.0)
+    with pytest.raises(TypeError, match="planner.rho0"):
+        PlannerConfig.from_mapping("improved", {"rho0": "5"}, 6.0)
+    with pytest.raises(ValueError, match="planner.m"):
+        PlannerConfig.from_mapping("improved", {"m": 1.0}, 6.0)
+    with pytest.raises(ValueError, match="planner.eta"):
+        PlannerConfig.from_mapping("improved", {"eta": -1.0}, 6.0)
+    with pytest.raises(ValueError, match="planner.kind"):
+        PlannerConfig.from_mapping("apf", {}, 6.0)
