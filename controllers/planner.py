@@ -19,7 +19,9 @@ Pipeline per tick (``step``), for every UAV i at once:
      to the UAV's own goal slot (the leader's: the goal), capped at `rep_cap`;
    - UAV-UAV repulsion below `uav_influence` (1.3 m > l_safe = 1.0 m, so the 1.0 m threshold is
      defended, not merely reached), with the kappa*sgn twist in the improved planner (kappa = 0,
-     plain radial, in the traditional one);
+     plain radial, in the traditional one). This term, and the pair closing-speed limit below,
+     use the MEASURED positions: the real separation is what must stay above 1.0 m, and the
+     references of two UAVs may lead their vehicles by different amounts;
    - improved only: the virtual-target attraction (below).
 3. Desired velocity v_des = speed_per_force * F (+ parent's measured velocity for followers:
    x_i' = -grad V_i + x_parent'), saturated at: cruise; for the leader, cruise scaled down while
