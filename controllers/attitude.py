@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.rotations import quat_to_body_z
 
 # conj(q) * p = L(q) @ p, with L(q) = (q @ _CONJ_LEFT).reshape(4, 4) for q in wxyz.
 _CONJ_LEFT = np.zeros((4, 16))
@@ -32,12 +31,41 @@ for _row, _signs in enumerate(
         _CONJ_LEFT[_qi, 4 * _row + _col] = _s
 
 
+# Body z axis of q: (2(xz + wy), 2(yz - wx), w^2 - x^2 - y^2 + z^2) = (q @ _BODY_Z).reshape(3, 4) @ q.
+_BODY_Z = np.zeros((4, 12))
+for _k, _terms in enumerate([((1, 3, 2.0), (0, 2, 2.0)), ((2, 3, 2.0), (0, 1, -2.0)),
+                             ((0, 0, 1.0), (1, 1, -1.0), (2, 2, -1.0), (3, 3, 1.0))]):
+    for _a, _b, _c in _terms:
+        _BODY_Z[_a, 4 * _k + _b] = _c
+
+
 @dataclass(frozen=True)
 class AttitudeGains:
     kp: tuple[float, float, float] = (8.0, 8.0, 3.0)  # 1/s: error angle -> body rate (roll, pitch, yaw)
     # rad/s: roll/pitch 220 deg/s as PX4; yaw 103 deg/s, not PX4's 200: the X2's yaw authority at hover is
     # only 4 * 0.0201 m * 3.25 N = 0.26 N m (4 rad/s^2), and a faster yaw overshoots a 90 deg step by 30 %.
     rate_max: tuple[float, float, float] = (3.84, 3.84, 1.8)
+
+
+def attitude_setpoint(force: np.ndarray, yaw_sp: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Thrust vector (n, 3) N world and yaw (n,) rad -> desired attitude (n, 4) wxyz, into `out`.
+
+    Runs with the position loop (the thrust vector changes only there), not at the attitude rate.
+    """
+    inv = 1.0 / np.sqrt(np.einsum("ij,ij->i", force, force))
+    bx, by, bz = force[:, 0] * inv, force[:, 1] * inv, force[:, 2] * inv
+    c, s = np.cos(yaw_sp), np.sin(yaw_sp)
+    ch, sh = np.cos(0.5 * yaw_sp), np.sin(0.5 * yaw_sp)
+    wt = 1.0 + bz
+    xt = s * bx - c * by  # -v_y
+    yt = c * bx + s * by  # v_x
+    norm = 1.0 / np.sqrt(wt * wt + xt * xt + yt * yt)
+    out[:, 0] = ch * wt
+    out[:, 1] = ch * xt - sh * yt
+    out[:, 2] = ch * yt + sh * xt
+    out[:, 3] = sh * wt
+    out *= norm[:, None]
+    return out
 
 
 class AttitudeController:
@@ -48,45 +76,36 @@ class AttitudeController:
         self.n = n
         self._kp2 = 2.0 * np.array(gains.kp)
         self._rmax = np.array(gains.rate_max)
-        self.rate_sp = np.zeros((n, 3))  # rad/s, body: the output (may be replaced by a view, see cascade)
-        self.collective = np.zeros(n)  # N: the output
-        self.q_sp = np.zeros((n, 4))
+        self.rate_sp = np.zeros((n, 3))  # rad/s, body: the output (the cascade points it into the rate PID)
+        self.collective = np.zeros(n)  # N: the output (the cascade points it into the rate PID too)
+        self.q_sp = np.zeros((n, 4))  # wxyz, the attitude setpoint
         self.q_sp[:, 0] = 1.0
         self._lq = np.zeros((n, 16))
         self._qe = np.zeros((n, 4, 1))
-        self._bz = np.zeros((n, 3))
+        self._bzq = np.zeros((n, 12))
+        self._bz = np.zeros((n, 3, 1))
 
     def reset(self) -> None:
         self.rate_sp[:] = 0.0
         self.collective[:] = 0.0
+        self.q_sp[:] = (1.0, 0.0, 0.0, 0.0)
 
-    def compute(self, quat: np.ndarray, force: np.ndarray, yaw_sp: np.ndarray) -> np.ndarray:
-        """quat (n, 4) wxyz, force (n, 3) N world, yaw_sp (n,) rad -> rate_sp (n, 3) rad/s body.
+    def set_target(self, force: np.ndarray, yaw_sp: np.ndarray) -> None:
+        """New thrust vector (n, 3) N world and yaw (n,) rad from the position loop."""
+        attitude_setpoint(force, yaw_sp, self.q_sp)
 
-        Also sets `collective` (n,) N.
-        """
-        inv = 1.0 / np.sqrt(np.einsum("ij,ij->i", force, force))
-        bx, by, bz = force[:, 0] * inv, force[:, 1] * inv, force[:, 2] * inv
-        c, s = np.cos(yaw_sp), np.sin(yaw_sp)
-        ch, sh = np.cos(0.5 * yaw_sp), np.sin(0.5 * yaw_sp)
-        wt = 1.0 + bz
-        xt = s * bx - c * by  # -v_y
-        yt = c * bx + s * by  # v_x
-        norm = 1.0 / np.sqrt(wt * wt + xt * xt + yt * yt)
-        qd = self.q_sp
-        qd[:, 0] = ch * wt
-        qd[:, 1] = ch * xt - sh * yt
-        qd[:, 2] = ch * yt + sh * xt
-        qd[:, 3] = sh * wt
-        qd *= norm[:, None]
-
+    def compute(self, quat: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """quat (n, 4) wxyz, force (n, 3) N world -> rate_sp (n, 3) rad/s body; also sets `collective` (n,) N."""
+        n = self.n
         np.matmul(quat, _CONJ_LEFT, out=self._lq)
-        qe = np.matmul(self._lq.reshape(self.n, 4, 4), qd[:, :, None], out=self._qe)[:, :, 0]
-        gain = np.where(qe[:, 0] < 0.0, -1.0, 1.0)[:, None] * self._kp2
+        qe = np.matmul(self._lq.reshape(n, 4, 4), self.q_sp[:, :, None], out=self._qe)[:, :, 0]
+        gain = np.where(qe[:, 0:1] < 0.0, -self._kp2, self._kp2)
         np.multiply(qe[:, 1:], gain, out=self.rate_sp)
         np.minimum(self.rate_sp, self._rmax, out=self.rate_sp)
         np.maximum(self.rate_sp, -self._rmax, out=self.rate_sp)
-
-        np.einsum("ij,ij->i", force, quat_to_body_z(quat, out=self._bz), out=self.collective)
+        # body z axis as a quadratic form in q: bz_k = q^T M_k q
+        np.matmul(quat, _BODY_Z, out=self._bzq)
+        bz = np.matmul(self._bzq.reshape(n, 3, 4), quat[:, :, None], out=self._bz)[:, :, 0]
+        np.einsum("ij,ij->i", force, bz, out=self.collective)
         np.maximum(self.collective, 0.0, out=self.collective)
         return self.rate_sp

@@ -7,8 +7,9 @@ Loop rates are set by decimation of the rate loop, which runs every physics step
     POSITION_HZ = 100   position P + velocity PID (every 5th step)
 
 Everything is vectorised over n UAVs. The rate PID is linear in its feature buffer X (n, 12) and
-the allocation is linear too, so a rate-loop step is: update X, two (n, 12) @ (12, 4) products
-(roll/pitch and yaw shares), a range check. The saturation priority runs only when a rotor limit
+the allocation is linear too, so a rate-loop step is: update X, two (n, 13) @ (13, 4) products
+(roll/pitch + collective, and yaw shares), a range check. The attitude setpoint (thrust direction
+and yaw) is formed with the position loop; the attitude loop only closes the quaternion error. The saturation priority runs only when a rotor limit
 is hit (`controllers.mixer`).
 """
 
@@ -39,7 +40,9 @@ class ControllerGains:
 class CascadedController:
     """Call `tick(k, ...)` once per rate-loop step k = 0, 1, 2, ...; it runs the outer loops when due."""
 
-    def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains()) -> None:
+    def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains(),
+                 out: np.ndarray | None = None) -> None:
+        """out: optional (n, 4) array the rotor thrusts are written into (e.g. a view of MjData.ctrl)."""
         self.vehicle = vehicle
         self.n = n
         self.dt = 1.0 / RATE_HZ
@@ -48,10 +51,13 @@ class CascadedController:
         self.position = PositionController(vehicle, n, gains.position)
         self.attitude = AttitudeController(n, gains.attitude)
         self.rate = RateController(vehicle, n, self.dt, gains.rate)
-        self.mixer = Mixer(vehicle, n)
-        self.attitude.rate_sp = self.rate.rate_sp  # the attitude stage writes straight into the rate PID's input
-        self._w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (12, 4)
-        self._w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (12, 4)
+        self.mixer = Mixer(vehicle, n, out)
+        # the attitude stage writes straight into the rate PID's feature buffer
+        self.attitude.rate_sp = self.rate.rate_sp
+        self.attitude.collective = self.rate.collective
+        self._w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (13, 4)
+        self._w_rp[12, :] = self.mixer.share  # collective thrust, shared evenly
+        self._w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (13, 4)
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
         self._pos_dt = self.pos_every * self.dt
@@ -71,9 +77,9 @@ class CascadedController:
              pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray) -> np.ndarray:
         """States (n, 3)/(n, 4) from the estimator, setpoints from the planner -> rotor thrusts (n, 4) N."""
         if k % self.pos_every == 0:
-            self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt)
+            self.attitude.set_target(self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt), yaw_sp)
         if k % self.att_every == 0:
-            self.attitude.compute(quat, self.position.force, yaw_sp)
+            self.attitude.compute(quat, self.position.force)
         x = self.rate.update(omega)
         np.matmul(x, self._w_rp, out=self._f_rp)
         np.matmul(x, self._w_y, out=self._f_y)

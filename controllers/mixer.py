@@ -17,31 +17,32 @@ from controllers.vehicle import VehicleParams
 
 
 class Mixer:
-    def __init__(self, vehicle: VehicleParams, n: int) -> None:
+    def __init__(self, vehicle: VehicleParams, n: int, out: np.ndarray | None = None) -> None:
         self.f_max = vehicle.thrust_max
         inv = vehicle.allocation_inv  # (4, 4)
         self.share = float(inv[0, 0])  # per-rotor share of collective thrust (1/4)
         self.rp = inv[:, 1:3].T.copy()  # (2, 4): roll/pitch torque -> rotor thrusts
         self.yaw = inv[:, 3:4].T.copy()  # (1, 4): yaw torque -> rotor thrusts
-        self.thrust = np.zeros((n, 4))  # N: the output
+        self.thrust = np.zeros((n, 4)) if out is None else out  # N: the output (may be MjData.ctrl)
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
 
     def allocate(self, collective: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """collective (n,) N, torque (n, 3) N m body -> rotor thrusts (n, 4) N (a view of `self.thrust`)."""
         np.matmul(torque[:, 0:2], self.rp, out=self._f_rp)
+        self._f_rp += (collective * self.share)[:, None]
         np.matmul(torque[:, 2:3], self.yaw, out=self._f_y)
         return self.combine(collective, self._f_rp, self._f_y)
 
-    def combine(self, collective: np.ndarray, f_rp: np.ndarray, f_y: np.ndarray) -> np.ndarray:
-        """Per-rotor roll/pitch and yaw shares (n, 4) plus collective (n,) -> thrusts within limits."""
+    def combine(self, collective: np.ndarray, f_rpc: np.ndarray, f_y: np.ndarray) -> np.ndarray:
+        """Per-rotor shares (n, 4) of roll/pitch + collective and of yaw -> thrusts within limits."""
         f = self.thrust
-        np.add(f_rp, f_y, out=f)
-        f += (collective * self.share)[:, None]
+        np.add(f_rpc, f_y, out=f)
         if f.min() >= 0.0 and f.max() <= self.f_max:
             return f
         bad = (f.min(axis=1) < 0.0) | (f.max(axis=1) > self.f_max)
-        f[bad] = self._prioritise(collective[bad], f_rp[bad], f_y[bad])
+        c = collective[bad]
+        f[bad] = self._prioritise(c, f_rpc[bad] - (c * self.share)[:, None], f_y[bad])
         return f
 
     def _prioritise(self, collective: np.ndarray, rp: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -4,9 +4,10 @@ Derivative on the measured rate (no kick on set-point steps), integrator clamped
 angular-acceleration units (rad/s^2 per rad/s) and multiplied by the inertia, so they carry over
 to another airframe of the same agility. As in PX4, no gyroscopic feed-forward.
 
-The PID is linear in its feature vector X = [rate_sp, omega, integral, omega_prev] (n, 12), so
-`torque = X @ K` with a constant (12, 3) matrix K. The cascade folds K into the mixer's matrix and
-computes rotor thrusts with one matrix product a step (see `controllers.cascade`).
+The PID is linear in its feature vector X = [rate_sp, omega, integral, omega_prev, collective]
+(n, 13), so `torque = X @ K` with a constant (13, 3) matrix K. The cascade folds K and the
+collective thrust into the mixer's matrices and computes rotor thrusts with two small matrix
+products a step (see `controllers.cascade`).
 """
 
 from __future__ import annotations
@@ -32,14 +33,15 @@ class RateController:
     def __init__(self, vehicle: VehicleParams, n: int, dt: float, gains: RateGains = RateGains()) -> None:
         self.gains = gains
         self.dt = dt
-        self.X = np.zeros((n, 12))
+        self.X = np.zeros((n, 13))
         self.rate_sp = self.X[:, 0:3]  # rad/s body: written by the attitude stage
         self.omega = self.X[:, 3:6]
         self.integral = self.X[:, 6:9]  # rad/s^2
         self.prev = self.X[:, 9:12]
+        self.collective = self.X[:, 12]  # N: written by the attitude stage, carried to the mixer
         j, kp, kd = np.array(vehicle.inertia), np.array(gains.kp), np.array(gains.kd) / dt
         # torque = J * (kp (sp - w) + I - kd (w - prev)) = X @ K
-        k = np.zeros((12, 3))
+        k = np.zeros((13, 3))
         k[0:3] = np.diag(j * kp)
         k[3:6] = np.diag(-j * (kp + kd))
         k[6:9] = np.diag(j)
@@ -55,7 +57,7 @@ class RateController:
             self.prev[:] = omega
 
     def update(self, omega: np.ndarray) -> np.ndarray:
-        """Take the measured rate (n, 3) rad/s and advance the integrator; returns X (n, 12).
+        """Take the measured rate (n, 3) rad/s and advance the integrator; returns X (n, 13).
 
         Call `advance()` after the torque (X @ K) has been used, to store omega as the previous rate.
         """

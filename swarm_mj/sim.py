@@ -70,7 +70,7 @@ class Simulation:
         self.omega = self.qvel[:, 3:6]  # rad/s, body
         self.ctrl = d.ctrl.reshape(n, 4)
         self.act = d.act.reshape(n, 4)
-        self.controller = CascadedController(vehicle, n, gains)
+        self.controller = CascadedController(vehicle, n, gains, out=self.ctrl)
         self.plan_every = PHYSICS_HZ // PLANNER_HZ
         self.log_every = PHYSICS_HZ // LOG_HZ
         # geom id -> UAV index (or -1), for contact classification
@@ -125,7 +125,7 @@ class Simulation:
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
                 sp = source.step(d.time, pos, vel)
-            ctrl[:] = ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)
+            ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)  # writes d.ctrl
             step(m, d)
             if d.ncon:
                 new = self._contacts(active, contacts)

@@ -1,0 +1,100 @@
+"""metrics.json (contracts.md section 3) from a run's log, plus the formation metrics.
+
+Everything here is computed from the logged arrays (100 Hz), after the run, so the loop stays lean.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.obstacles import ObstacleField
+from swarm_mj.log import RunLog
+
+FORMATION_BREAK_M = 0.5  # worst follower slot error above which the formation counts as broken
+FORMATION_OK_M = 0.2  # ... and below which it counts as re-formed
+
+
+@dataclass(frozen=True)
+class RunIdentity:
+    scenario: str
+    planner: str
+    seed: int
+
+
+def pair_distances(pos: np.ndarray) -> np.ndarray:
+    """(T, n, 3) -> (T, P) centre distances of the n(n-1)/2 pairs (i < j)."""
+    i, j = np.triu_indices(pos.shape[1], k=1)
+    return np.linalg.norm(pos[:, i] - pos[:, j], axis=-1)
+
+
+def _num(x: float | None, nd: int = 4) -> float | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return round(float(x), nd)
+
+
+def formation_events(t: np.ndarray, err: np.ndarray) -> tuple[float | None, float | None]:
+    """First break time and the re-form time after it, from the worst follower error (T,) m.
+
+    Break: the error first exceeds FORMATION_BREAK_M. Re-formed: the first later instant from which
+    the error is below FORMATION_OK_M and never exceeds FORMATION_BREAK_M again.
+    """
+    over = err > FORMATION_BREAK_M
+    if not over.any():
+        return None, None
+    k_break = int(np.argmax(over))
+    k_last_over = int(len(over) - 1 - np.argmax(over[::-1]))
+    ok = np.nonzero(err[k_last_over:] < FORMATION_OK_M)[0]
+    t_reform = float(t[k_last_over + ok[0]]) if len(ok) else None
+    return float(t[k_break]), t_reform
+
+
+def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None, contacts: list,
+                    log: RunLog, obstacles: ObstacleField, start: np.ndarray, goal: np.ndarray,
+                    sim_time: float, wall_time: float) -> dict:
+    """The metrics dictionary, keys in the contract's order, then the extensions."""
+    pos, vel = log.pos, log.vel
+    n = pos.shape[1]
+    steps = np.linalg.norm(np.diff(pos, axis=0), axis=-1)  # (T-1, n)
+    path = steps.sum(axis=0) if len(steps) else np.zeros(n)
+    straight = float(np.linalg.norm(np.asarray(goal) - np.asarray(start)))
+    speed = np.linalg.norm(vel, axis=-1)
+    track = np.linalg.norm(pos[1:] - log.pos_sp[1:], axis=-1) if len(pos) > 1 else np.zeros((0, n))
+    if obstacles.count and len(pos):
+        clearance = float(obstacles.min_distance(pos.reshape(-1, 3)).min())
+    else:
+        clearance = math.inf
+    inter = float(pair_distances(pos).min()) if n > 1 and len(pos) else math.inf
+    ferr = log.formation_error[:, 1:] if n > 1 else np.zeros((len(pos), 0))
+    worst = ferr.max(axis=1) if ferr.size else np.zeros(len(pos))
+    t_break, t_reform = formation_events(log.t, worst)
+    return {
+        "scenario": ident.scenario,
+        "planner": ident.planner,
+        "seed": ident.seed,
+        "status": status,
+        "reached_goal": status == "reached",
+        "time_to_goal_s": _num(time_to_goal, 3),
+        "contacts": len(contacts),
+        "contact_events": [c.to_json() for c in contacts],
+        "min_obstacle_clearance_m": _num(clearance),
+        "min_inter_uav_distance_m": _num(inter),
+        "path_length_m": [round(float(p), 3) for p in path],
+        "path_length_ratio": _num(path[0] / straight if straight > 0 else None),
+        "max_speed_mps": _num(float(speed.max()) if speed.size else 0.0, 3),
+        "tracking_error_rms_m": _num(float(np.sqrt(np.mean(track**2))) if track.size else 0.0),
+        "tracking_error_max_m": _num(float(track.max()) if track.size else 0.0),
+        "sim_time_s": _num(sim_time, 3),
+        "wall_time_s": _num(wall_time, 3),
+        # extensions
+        "realtime_factor": _num(sim_time / wall_time if wall_time > 0 else None, 1),
+        "formation_error_rms_m": _num(float(np.sqrt(np.mean(ferr**2))) if ferr.size else 0.0),
+        "formation_error_max_m": _num(float(worst.max()) if worst.size else 0.0),
+        "formation_break_t_s": _num(t_break, 2),
+        "formation_reform_t_s": _num(t_reform, 2),
+        "time_to_reform_s": _num(None if t_break is None or t_reform is None else t_reform - t_break, 2),
+        "final_goal_distance_m": _num(float(np.linalg.norm(pos[-1, 0] - np.asarray(goal))) if len(pos) else None),
+    }

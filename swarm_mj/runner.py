@@ -1,0 +1,128 @@
+"""One scenario run, end to end: scenario -> layout -> world -> simulation + planner -> result -> files.
+
+`prepare()` does every check that can fail on bad input (and raises `InputError`) before anything
+is simulated or written; `fly()` runs the closed loop; `write_outputs()` writes the run folder.
+Scripts and tests call these directly; the command line is a thin layer over them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from controllers.planner import FormationSpec, SwarmPlanner
+from controllers.planner_config import PlannerConfig
+from swarm_mj.airframe import Airframe, load_airframe
+from swarm_mj.compile import compile_model
+from swarm_mj.errors import InputError
+from swarm_mj.log import RunLog
+from swarm_mj.metrics import RunIdentity, compute_metrics
+from swarm_mj.scenario import Layout, Scenario, load_scenario, resolve
+from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
+from swarm_mj.world import build_world
+
+L_SAFE_M = 1.0  # paper Table 1: UAV-UAV safe distance
+OBSTACLE_SAFE_M = 0.5  # paper Table 1: UAV-obstacle safe distance
+
+
+@dataclass
+class Prepared:
+    scenario: Scenario
+    layout: Layout
+    planner_config: PlannerConfig
+    airframe: Airframe
+    model: mujoco.MjModel
+    sim: Simulation
+    planner: SwarmPlanner
+    duration_s: float
+
+    @property
+    def seed(self) -> int:
+        return self.layout.seed
+
+    @property
+    def ident(self) -> RunIdentity:
+        return RunIdentity(self.scenario.name, self.planner_config.kind, self.seed)
+
+
+def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
+            duration_s: float | None = None, parents: tuple[int, ...] | None = None) -> Prepared:
+    """Load, validate and assemble a run. Raises InputError naming the file, key and problem."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
+    if duration_s is not None and not (duration_s > 0 and np.isfinite(duration_s)):
+        raise InputError(f"--duration must be a positive number of seconds, got {duration_s!r}")
+    kind = planner or sc.planner_kind
+    try:
+        cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params), sc.swarm.cruise_speed_mps)
+    except (KeyError, TypeError, ValueError) as e:
+        msg = e.args[0] if e.args else str(e)
+        raise InputError(str(msg), file=sc.path, key="planner") from None
+    layout = resolve(sc, seed)
+    airframe = load_airframe()
+    model = compile_model(build_world(layout, airframe))
+    n = sc.swarm.n_uav
+    sim = Simulation(model, n, airframe.vehicle)
+    sim.reset(layout.start_positions, layout.heading)
+    formation = FormationSpec(
+        offsets=np.asarray(sc.swarm.formation, float),
+        parents=np.asarray(parents if parents is not None else sc.swarm.parents, int),
+        start=np.asarray(sc.swarm.start, float),
+        goal=np.asarray(sc.swarm.goal, float),
+        goal_tolerance=sc.swarm.goal_tolerance_m,
+    )
+    try:
+        plan = SwarmPlanner(cfg, formation, layout.field, 1.0 / PLANNER_HZ)
+    except ValueError as e:
+        raise InputError(str(e), file=sc.path, key="swarm.parents") from None
+    plan.reset(sim.pos.copy())
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+
+
+def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
+    """Run the closed loop until the goal, a contact, divergence or the time limit."""
+    return p.sim.run(p.planner, p.duration_s, reached=p.planner.goal_reached, progress=progress,
+                     stop_on_contact=stop_on_contact)
+
+
+def metrics_of(p: Prepared, r: RunResult) -> dict:
+    sc = p.scenario
+    return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
+                           np.asarray(sc.swarm.start), np.asarray(sc.swarm.goal), r.sim_time_s, r.wall_time_s) | {
+        "end_reason": r.reason,
+        "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
+    }
+
+
+def default_out_dir(p: Prepared) -> Path:
+    return Path("runs") / f"{p.scenario.name}-{p.planner_config.kind}-seed{p.seed}"
+
+
+def write_json_atomic(path: Path, obj: object) -> None:
+    """Write JSON to a temporary file in the same folder, then rename: never a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_log(path: Path, log: RunLog) -> None:
+    """The run's time series as a compressed .npz (arrays named as RunLog's fields)."""
+    arrays = {k: v for k, v in log.__dict__.items() if isinstance(v, np.ndarray)}
+    tmp = path.with_name(f".{path.name}.tmp.npz")
+    np.savez_compressed(tmp, **arrays, dt=log.dt)
+    os.replace(tmp, path)
