@@ -6,8 +6,11 @@ stage's tilt limit excludes):
 
     q_sp = q_yaw(psi) * q_tilt,   q_tilt = normalise([1 + v_z, -v_y, v_x, 0]),   v = Rz(-psi) F / |F|.
 
-The error rotation in the body frame is q_e = conj(q) * q_sp, taken the short way round, and the
-rate set point is 2 K sign(w_e) (x_e, y_e, z_e), clipped to the rate limits. Collective thrust is
+The error rotation in the body frame is q_e = conj(q) * q_sp. Tilt is corrected first, as PX4's
+reduced attitude: with v the desired thrust axis seen from the body (the z axis of q_e), the roll
+and pitch rates come from the shortest rotation e3 -> v, q_red = normalise([1 + v_z, -v_y, v_x, 0]),
+so a large yaw error never weakens the tilt correction; the yaw rate comes from q_e's z part, taken
+the short way round. Rates are 2 K (q_red_x, q_red_y, sign(w_e) z_e), clipped to the rate limits. Collective thrust is
 the thrust vector projected on the *current* body z axis, so a tilted vehicle does not climb while
 it rights itself.
 """
@@ -99,8 +102,16 @@ class AttitudeController:
         n = self.n
         np.matmul(quat, _CONJ_LEFT, out=self._lq)
         qe = np.matmul(self._lq.reshape(n, 4, 4), self.q_sp[:, :, None], out=self._qe)[:, :, 0]
-        gain = np.where(qe[:, 0:1] < 0.0, -self._kp2, self._kp2)
-        np.multiply(qe[:, 1:], gain, out=self.rate_sp)
+        w, x, y, z = qe[:, 0], qe[:, 1], qe[:, 2], qe[:, 3]
+        vx = 2.0 * (x * z + w * y)  # desired thrust axis in body coordinates
+        vy = 2.0 * (y * z - w * x)
+        wr = 2.0 - 2.0 * (x * x + y * y)  # 1 + v_z
+        inv = 1.0 / np.sqrt(wr * wr + vx * vx + vy * vy)
+        r = self.rate_sp
+        k = self._kp2
+        r[:, 0] = (-k[0]) * vy * inv
+        r[:, 1] = k[1] * vx * inv
+        r[:, 2] = np.where(w < 0.0, -k[2], k[2]) * z
         np.minimum(self.rate_sp, self._rmax, out=self.rate_sp)
         np.maximum(self.rate_sp, -self._rmax, out=self.rate_sp)
         # body z axis as a quadratic form in q: bz_k = q^T M_k q

@@ -1,0 +1,276 @@
+"""The `swarm-mj` command: run, list, export.
+
+Exit status: 0 the run succeeded (goal reached, no contact); 1 the run completed and failed
+(timeout, contact, divergence); 2 bad input (scenario or arguments), one message on stderr, no
+traceback, nothing written.
+
+The OpenGL backend is chosen before MuJoCo is first imported, so everything heavy is imported
+inside the commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXAMPLES_RUN = """examples:
+  swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
+  swarm-mj run target_behind_obstacle --planner traditional --no-video
+  swarm-mj run scenarios/dense_gap.toml --seed 3 --out /tmp/dense3 --camera chase
+"""
+
+EXAMPLES_MAIN = """examples:
+  swarm-mj list
+  swarm-mj run open_field --no-video
+  swarm-mj export sparse_columns /tmp/sparse/world.xml
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: usage + one line, exit 2
+        self.print_usage(sys.stderr)
+        print(f"swarm-mj: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size must look like 640x480, got {text!r}") from None
+    if not (16 <= w <= 3840 and 16 <= h <= 2160):
+        raise argparse.ArgumentTypeError(f"--size {text}: width 16..3840 and height 16..2160 pixels")
+    return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {v}")
+    return v
+
+
+def _fps(text: str) -> int:
+    v = _positive_int(text)
+    if not 1 <= v <= 240:
+        raise argparse.ArgumentTypeError(f"--fps must be 1..240, got {v}")
+    return v
+
+
+def _parents(text: str) -> tuple[int, ...] | str:
+    if text in ("tree", "leader"):
+        return text
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--topology: 'tree', 'leader' or a list like 0,1,1,2,3, got {text!r}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="swarm-mj", description="MuJoCo simulation of quadrotor swarms flying APF planners.",
+                epilog=EXAMPLES_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="fly a scenario and write metrics, plots and a video",
+                       description="Fly one scenario. Writes metrics.json, log.npz, plots (PNG) and video.mp4 "
+                                   "into --out (default runs/<scenario>-<planner>-seed<N>/).",
+                       epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
+    r.add_argument("--planner", choices=("improved", "traditional"), help="override the scenario's [planner] kind")
+    r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
+    r.add_argument("--out", type=Path, help="output folder")
+    r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
+    r.add_argument("--topology", type=_parents, default=None,
+                   help="information topology: 'tree' (the paper's: UAV4<-UAV2, UAV5<-UAV3), 'leader' (all follow UAV1), or parents like 0,1,1,2,3")
+    r.add_argument("--no-video", action="store_true", help="skip rendering (no OpenGL needed)")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    r.add_argument("--fps", type=_fps, default=30, help="video frame rate (default 30)")
+    r.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
+    r.add_argument("--camera", choices=("overview", "chase", "top"), default="overview", help="video camera (default overview)")
+    r.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL backend (default: MUJOCO_GL, else egl)")
+    r.add_argument("--keep-going", action="store_true", help="do not stop at the first contact")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+
+    sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
+
+    e = sub.add_parser("export", help="write the generated MJCF model with its assets",
+                       description="Write the generated MJCF (and its assets, beside it) for inspection.",
+                       epilog="example:\n  swarm-mj export dense_gap /tmp/dense/world.xml --seed 2",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    e.add_argument("scenario", help="a scenario file or the name of a shipped one")
+    e.add_argument("out", type=Path, help="the .xml file to write")
+    e.add_argument("--seed", type=_positive_int, help="random seed (default: the scenario's)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from swarm_mj import gl
+
+    try:
+        if args.command == "run" and not args.no_video:
+            gl.select_backend(args.gl)
+        else:
+            gl.select_backend(None)
+    except Exception as e:  # noqa: BLE001 - a bad MUJOCO_GL value must not become a traceback
+        return _fail(e)
+    from swarm_mj.errors import InputError
+
+    try:
+        if args.command == "list":
+            return _list()
+        if args.command == "export":
+            return _export(args)
+        return _run(args)
+    except InputError as e:
+        return _fail(e)
+    except KeyboardInterrupt:
+        print("swarm-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+def _fail(e: Exception) -> int:
+    print(f"swarm-mj: error: {e}", file=sys.stderr)
+    return 2
+
+
+def _list() -> int:
+    from swarm_mj.scenario import list_scenarios
+
+    scs = list_scenarios()
+    width = max((len(s.name) for s in scs), default=0)
+    for s in scs:
+        print(f"{s.name:<{width}}  {s.description}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from dm_control import mjcf
+
+    from swarm_mj.errors import InputError
+    from swarm_mj.scenario import load_scenario, resolve
+    from swarm_mj.world import build_world
+
+    if args.out.suffix != ".xml":
+        raise InputError(f"OUT must be a .xml file name, got {str(args.out)!r}")
+    layout = resolve(load_scenario(args.scenario), args.seed)
+    root = build_world(layout)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    mjcf.export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
+    print(f"wrote {args.out} ({layout.scenario.name}, seed {layout.seed})")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from swarm_mj import runner
+    from swarm_mj.errors import InputError
+    from swarm_mj.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    parents = None
+    if args.topology == "tree":
+        if sc.swarm.n_uav != 5:
+            raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
+                             f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
+        parents = (0, 1, 1, 2, 3)
+    elif args.topology == "leader":
+        parents = (0,) + (1,) * (sc.swarm.n_uav - 1)
+    elif args.topology is not None:
+        parents = args.topology
+        if len(parents) != sc.swarm.n_uav:
+            raise InputError(f"--topology needs {sc.swarm.n_uav} parents, got {len(parents)}")
+    if args.duration is not None and not args.duration > 0:
+        raise InputError(f"--duration must be > 0 s, got {args.duration}")
+    if not args.no_video:
+        from swarm_mj import gl
+
+        gl.check_rendering()  # fail now (exit 2), not after the flight
+    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents)
+    out = args.out or runner.default_out_dir(prep)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder")
+
+    bar = None
+    if not args.quiet and prep.duration_s >= 3.0:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(prep.duration_s), unit="sim s", desc=f"{sc.name} {prep.planner_config.kind}",
+                   leave=False, file=sys.stderr)
+    last = [0]
+
+    def progress(t: float) -> None:
+        k = int(t)
+        if bar is not None and k > last[0]:
+            bar.update(k - last[0])
+            last[0] = k
+
+    result = runner.fly(prep, progress if bar else None, stop_on_contact=not args.keep_going)
+    if bar is not None:
+        bar.close()
+    metrics = runner.metrics_of(prep, result)
+    out.mkdir(parents=True, exist_ok=True)
+    runner.save_log(out / "log.npz", result.log)
+    written = [out / "metrics.json", out / "log.npz"]
+    if not args.no_plots:
+        written += _plots(prep, result, out)
+    if not args.no_video:
+        written.append(_video(prep, result, out, args))
+    runner.write_json_atomic(out / "metrics.json", metrics)
+    if not args.quiet:
+        _summary(metrics, written)
+    return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
+
+
+def _plots(prep, result, out: Path) -> list[Path]:
+    from swarm_mj.plots import write_plots
+
+    sc = prep.scenario
+    return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
+                            l_safe=1.0, d_collision=2 * prep.airframe.radius,
+                            title=f"{sc.name} | {prep.planner_config.kind} | seed {prep.seed} | {result.status}"))
+
+
+def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
+    import numpy as np
+
+    from swarm_mj.overlays import OverlayData
+    from swarm_mj.render import VideoSpec, render_video
+
+    w, h = args.size
+    path = out / "video.mp4"
+    render_video(prep.model, result.log, path, VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera),
+                 overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
+                 text=f"{prep.scenario.name} | {prep.planner_config.kind} | {result.status}",
+                 progress=not args.quiet)
+    return path
+
+
+def _summary(m: dict, written: list[Path]) -> None:
+    def f(v, unit="", nd=2):
+        return "-" if v is None else (f"{v:.{nd}f}{unit}" if isinstance(v, float) else f"{v}{unit}")
+
+    rows = [
+        ("scenario", f"{m['scenario']} ({m['planner']}, seed {m['seed']})"),
+        ("status", f"{m['status']}: {m.get('end_reason', '')}"),
+        ("time to goal", f(m["time_to_goal_s"], " s")),
+        ("contacts", f(m["contacts"])),
+        ("min obstacle clearance", f(m["min_obstacle_clearance_m"], " m") + "  (safe >= 0.5 m)"),
+        ("min inter-UAV distance", f(m["min_inter_uav_distance_m"], " m") + "  (safe >= 1.0 m)"),
+        ("max speed", f(m["max_speed_mps"], " m/s")),
+        ("tracking error rms/max", f"{f(m['tracking_error_rms_m'], ' m', 3)} / {f(m['tracking_error_max_m'], ' m', 3)}"),
+        ("formation error rms", f(m["formation_error_rms_m"], " m", 3)),
+        ("path length ratio", f(m["path_length_ratio"], "", 3)),
+        ("sim / wall time", f"{f(m['sim_time_s'], ' s')} / {f(m['wall_time_s'], ' s')}  ({f(m['realtime_factor'], 'x', 1)} real time)"),
+        ("output", str(written[0].parent)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"  {k:<{width}}  {v}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
