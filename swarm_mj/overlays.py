@@ -1,0 +1,201 @@
+"""Scene markers drawn into a replayed frame: trails, the goal, formation slots and virtual targets.
+
+Also the UAV colour palette shared by the video (`render.py`) and the plots (`plots.py`), so UAV3 is
+the same colour everywhere. MuJoCo is imported lazily: `plots.py` imports this module for the palette
+and must not bind MuJoCo's GL backend before `gl.select_backend()` has run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from swarm_mj.log import RunLog
+
+if TYPE_CHECKING:
+    import mujoco
+
+#: UAV colours, RGB in [0, 1]; UAV i (0-based) gets row i % len. Matplotlib's tab10, reordered.
+UAV_COLORS: np.ndarray = np.array(
+    [
+        [0.839, 0.153, 0.157],  # UAV1 (leader): red
+        [0.122, 0.467, 0.706],  # UAV2: blue
+        [0.173, 0.627, 0.173],  # UAV3: green
+        [1.000, 0.498, 0.055],  # UAV4: orange
+        [0.580, 0.404, 0.741],  # UAV5: purple
+        [0.090, 0.745, 0.812],  # cyan
+        [0.890, 0.467, 0.761],  # pink
+        [0.549, 0.337, 0.294],  # brown
+        [0.737, 0.741, 0.133],  # olive
+        [0.498, 0.498, 0.498],  # grey
+    ]
+)
+
+GOAL_COLOR = np.array([1.0, 0.84, 0.0])  # gold
+VT_COLOR = np.array([1.0, 0.0, 0.9])  # magenta
+
+
+def uav_color(i: int, alpha: float = 1.0) -> np.ndarray:
+    """RGBA (4,) float32 colour of UAV `i` (0-based)."""
+    rgb = UAV_COLORS[i % len(UAV_COLORS)]
+    return np.array([*rgb, alpha], dtype=np.float32)
+
+
+def uav_colors(n: int, alpha: float = 1.0) -> np.ndarray:
+    """RGBA (n, 4) float32 colours of UAVs 0..n-1."""
+    return np.stack([uav_color(i, alpha) for i in range(n)])
+
+
+@dataclass(frozen=True, eq=False)
+class OverlayData:
+    """What to draw over the replay. Positions are world-frame metres."""
+
+    trails: bool = True  # each UAV's recent path in its colour
+    goal: np.ndarray | None = None  # (3,) goal position; drawn as a gold sphere on a pole
+    show_slots: bool = True  # log.slots[k]: formation slots, small translucent spheres
+    show_virtual_targets: bool = True  # log.virtual_target[k] where log.vt_active[k]
+    trail_seconds: float | None = 4.0  # trail length in seconds; None: the whole path so far
+    trail_segments: int = 24  # at most this many line segments per UAV trail (each is one draw call)
+    trail_width_px: float = 3.0  # px, trail line width
+    ground_shadows: bool = True  # a soft dark disc on the ground under each UAV: a cheap height cue
+    slot_radius: float = 0.12  # m
+    goal_radius: float = 0.35  # m
+
+
+def _n_samples(log: RunLog) -> int:
+    return int(log.count) if log.count > 0 else len(log.t)
+
+
+class _GeomAdder:
+    """Appends MjvGeoms to a scene, stopping silently at scene.maxgeom."""
+
+    def __init__(self, scene: "mujoco.MjvScene") -> None:
+        import mujoco
+
+        self.mujoco = mujoco
+        self.scene = scene
+        self.eye = np.eye(3).ravel()
+        self.zero = np.zeros(3)
+
+    def _next(self) -> "mujoco.MjvGeom | None":
+        if self.scene.ngeom >= self.scene.maxgeom:
+            return None
+        geom = self.scene.geoms[self.scene.ngeom]
+        self.scene.ngeom += 1
+        return geom
+
+    @staticmethod
+    def _finish(geom: "mujoco.MjvGeom", rgba: np.ndarray) -> None:
+        geom.castshadow = 0  # markers are not objects: no shadows from them when shadows are on
+        geom.transparent = int(rgba[3] < 1.0)
+
+    def sphere(self, pos: np.ndarray, radius: float, rgba: np.ndarray, emission: float = 0.2) -> None:
+        geom = self._next()
+        if geom is None:
+            return
+        self.mujoco.mjv_initGeom(
+            geom, self.mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), np.asarray(pos, float), self.eye,
+            np.asarray(rgba, np.float32),
+        )
+        geom.emission = emission
+        self._finish(geom, rgba)
+
+    def disc(self, pos: np.ndarray, radius: float, rgba: np.ndarray) -> None:
+        # mjv_initGeom reads sizes as model geom_size does: a cylinder is (radius, half-height)
+        geom = self._next()
+        if geom is None:
+            return
+        self.mujoco.mjv_initGeom(
+            geom, self.mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([radius, 0.002, 0.0]), np.asarray(pos, float),
+            self.eye, np.asarray(rgba, np.float32),
+        )
+        geom.specular = 0.0
+        self._finish(geom, rgba)
+
+    def box(self, pos: np.ndarray, half: float, mat: np.ndarray, rgba: np.ndarray, emission: float = 0.4) -> None:
+        geom = self._next()
+        if geom is None:
+            return
+        self.mujoco.mjv_initGeom(
+            geom, self.mujoco.mjtGeom.mjGEOM_BOX, np.full(3, half), np.asarray(pos, float), mat.ravel(),
+            np.asarray(rgba, np.float32),
+        )
+        geom.emission = emission
+        self._finish(geom, rgba)
+
+    def capsule(self, a: np.ndarray, b: np.ndarray, width: float, rgba: np.ndarray, emission: float = 0.3) -> None:
+        self.connector(self.mujoco.mjtGeom.mjGEOM_CAPSULE, a, b, width, rgba, emission)
+
+    def line(self, a: np.ndarray, b: np.ndarray, width_px: float, rgba: np.ndarray) -> None:
+        self.connector(self.mujoco.mjtGeom.mjGEOM_LINE, a, b, width_px, rgba, 1.0)
+
+    def connector(self, kind: int, a: np.ndarray, b: np.ndarray, width: float, rgba: np.ndarray, emission: float) -> None:
+        geom = self._next()
+        if geom is None:
+            return
+        self.mujoco.mjv_initGeom(geom, kind, np.zeros(3), self.zero, self.eye, np.asarray(rgba, np.float32))
+        self.mujoco.mjv_connector(geom, kind, width, np.asarray(a, float), np.asarray(b, float))
+        geom.emission = emission
+        self._finish(geom, rgba)
+
+
+# A cube turned 45 deg about x then y: a diamond marker for virtual targets.
+_c, _s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+_DIAMOND = (np.array([[1, 0, 0], [0, _c, -_s], [0, _s, _c]]) @ np.array([[_c, 0, _s], [0, 1, 0], [-_s, 0, _c]]))
+
+
+def add_overlays(scene: "mujoco.MjvScene", log: RunLog, k: int, overlay: OverlayData) -> None:
+    """Append the overlay geoms for log sample `k` to `scene` (call after `renderer.update_scene`).
+
+    Adds at most `scene.maxgeom - scene.ngeom` geoms; what does not fit is dropped.
+    """
+    n_total = _n_samples(log)
+    k = int(np.clip(k, 0, n_total - 1))
+    add = _GeomAdder(scene)
+    n = log.n_uav
+
+    if overlay.goal is not None:
+        goal = np.asarray(overlay.goal, float).reshape(3)
+        gold = np.array([*GOAL_COLOR, 0.85], np.float32)
+        add.sphere(goal, overlay.goal_radius, gold, emission=0.5)
+        if goal[2] > overlay.goal_radius:
+            add.capsule(np.array([goal[0], goal[1], 0.0]), goal, 0.03, np.array([*GOAL_COLOR, 0.6], np.float32))
+
+    if overlay.trails and k > 0:
+        dt = float(log.dt) if log.dt > 0 else float(np.median(np.diff(log.t[:n_total])))
+        first = 0 if overlay.trail_seconds is None else max(0, k - int(round(overlay.trail_seconds / dt)))
+        step = max(1, int(np.ceil((k - first) / max(1, overlay.trail_segments))))
+        idx = np.arange(k, first - 1, -step)[::-1]  # always ends exactly at k (the UAV's current position)
+        if idx[0] != first:
+            idx = np.concatenate([[first], idx])
+        pts = log.pos[idx]  # (m, n, 3)
+        m = len(idx)
+        for i in range(n):
+            rgb = UAV_COLORS[i % len(UAV_COLORS)]
+            for j in range(m - 1):
+                a, b = pts[j, i], pts[j + 1, i]
+                if np.dot(b - a, b - a) < 1e-8:
+                    continue
+                fade = 0.3 + 0.7 * (j + 1) / (m - 1)  # older segments fainter
+                add.line(a, b, overlay.trail_width_px, np.array([*rgb, fade], np.float32))
+
+    if overlay.ground_shadows:
+        for i in range(n):
+            x, y, z = log.pos[k, i]
+            if z > 0.05:
+                alpha = 0.5 / (1.0 + 0.12 * z)
+                add.disc(np.array([x, y, 0.004]), 0.3 + 0.02 * z, np.array([0.0, 0.0, 0.0, alpha], np.float32))
+
+    if overlay.show_slots:
+        for i in range(1, n):  # the leader's slot is the leader itself
+            add.sphere(log.slots[k, i], overlay.slot_radius, uav_color(i, 0.35), emission=0.3)
+
+    if overlay.show_virtual_targets:
+        magenta = np.array([*VT_COLOR, 0.9], np.float32)
+        line = np.array([*VT_COLOR, 0.45], np.float32)
+        for i in np.flatnonzero(log.vt_active[k]):
+            vt = log.virtual_target[k, i]
+            add.box(vt, 0.12, _DIAMOND, magenta)
+            add.capsule(log.pos[k, i], vt, 0.012, line)
