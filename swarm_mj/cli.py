@@ -111,14 +111,15 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from swarm_mj import gl
 
-    try:
-        if args.command == "run" and not args.no_video:
-            gl.select_backend(args.gl)
-        else:
-            gl.select_backend(None)
-    except Exception as e:  # noqa: BLE001 - a bad MUJOCO_GL value must not become a traceback
-        return _fail(e)
     from swarm_mj.errors import InputError
+
+    renders = args.command == "run" and not args.no_video
+    try:
+        gl.select_backend(args.gl if renders else None)
+    except InputError as e:
+        if renders:
+            return _fail(e)
+        gl.select_backend("egl")  # nothing renders: any valid value lets mujoco import
 
     try:
         if args.command == "list":

@@ -1,0 +1,97 @@
+"""The `swarm-mj` command: exit statuses, metrics.json contract, bad input refused cleanly."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CONTRACT_KEYS = [
+    "scenario", "planner", "seed", "status", "reached_goal", "time_to_goal_s", "contacts", "contact_events",
+    "min_obstacle_clearance_m", "min_inter_uav_distance_m", "path_length_m", "path_length_ratio", "max_speed_mps",
+    "tracking_error_rms_m", "tracking_error_max_m", "sim_time_s", "wall_time_s",
+]
+
+
+def swarm_mj(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    e = dict(os.environ, MUJOCO_GL="egl")
+    e.update(env or {})
+    return subprocess.run([sys.executable, "-m", "swarm_mj.cli", *args], capture_output=True, text=True, env=e,
+                          timeout=300)
+
+
+def test_list_names_the_shipped_scenarios():
+    r = swarm_mj("list")
+    assert r.returncode == 0
+    names = [line.split()[0] for line in r.stdout.splitlines()]
+    assert "open_field" in names and "sparse_columns" in names
+
+
+def test_run_writes_metrics_with_the_contract_keys(tmp_path):
+    out = tmp_path / "of"
+    r = swarm_mj("run", "open_field", "--no-video", "--no-plots", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert list(m)[: len(CONTRACT_KEYS)] == CONTRACT_KEYS
+    assert m["status"] == "reached" and m["reached_goal"] and m["contacts"] == 0
+    assert len(m["path_length_m"]) == 5
+    assert (out / "log.npz").exists()
+
+
+def test_export_writes_a_loadable_model(tmp_path):
+    import mujoco
+
+    out = tmp_path / "x" / "world.xml"
+    r = swarm_mj("export", "sparse_columns", str(out))
+    assert r.returncode == 0, r.stderr
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nu == 20 and model.njnt == 5
+
+
+BAD = {
+    "unknown key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\nspeed = 3\n', "swarm.speed"),
+    "negative radius": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n'
+                        '[[obstacles]]\nshape = "cylinder"\ncenter = [20, 5]\nradius = -1.0\nheight = 5\n',
+                        "obstacles[0].radius"),
+    "goal inside obstacle": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [20, 0, 2]\n'
+                             '[[obstacles]]\nshape = "cylinder"\ncenter = [20, 0]\nradius = 1.0\nheight = 5\n',
+                             "swarm.goal"),
+    "wrong length": ('name = "b"\n[swarm]\nstart = [0, 0]\ngoal = [40, 0, 2]\n', "swarm.start"),
+    "bad planner key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[planner]\nKK = 3\n', "planner"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_exits_2_with_one_clear_message(tmp_path, case):
+    text, key = BAD[case]
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    r = swarm_mj("run", str(f), "--no-video", "--out", str(out))
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert str(f) in lines[0] and key in lines[0]
+    assert not out.exists(), "nothing may be written for bad input"
+
+
+def test_bad_arguments_exit_2():
+    assert swarm_mj("run", "open_field", "--planner", "magic").returncode == 2
+    assert swarm_mj("run", "no_such_scenario", "--no-video").returncode == 2
+    r = swarm_mj("run", "open_field", "--size", "big")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_rendering_impossible_exits_2_but_no_video_runs(tmp_path):
+    r = swarm_mj("run", "open_field", "--out", str(tmp_path / "v"), env={"MUJOCO_GL": "nonsense"})
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "MUJOCO_GL" in r.stderr or "install" in r.stderr
+    assert not (tmp_path / "v").exists()
+    r = swarm_mj("run", "open_field", "--no-video", "--no-plots", "--quiet", "--out", str(tmp_path / "nv"),
+                 env={"MUJOCO_GL": "nonsense"})
+    assert r.returncode == 0, r.stderr
