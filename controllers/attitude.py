@@ -84,9 +84,11 @@ class AttitudeController:
         self.q_sp = np.zeros((n, 4))  # wxyz, the attitude setpoint
         self.q_sp[:, 0] = 1.0
         self._lq = np.zeros((n, 16))
-        self._qe = np.zeros((n, 4, 1))
-        self._bzq = np.zeros((n, 12))
-        self._bz = np.zeros((n, 3, 1))
+        self._qe = np.zeros((n, 4, 1))  # q_e as a column, for the quadratic forms
+        self._k_red = np.array([-self._kp2[0], self._kp2[1]])
+        self._vq = np.zeros((n, 12))
+        self._v = np.zeros((n, 3, 1))
+        self.thrust_norm = np.zeros(n)  # N, |F| of the last thrust vector
 
     def reset(self) -> None:
         self.rate_sp[:] = 0.0
@@ -96,27 +98,29 @@ class AttitudeController:
     def set_target(self, force: np.ndarray, yaw_sp: np.ndarray) -> None:
         """New thrust vector (n, 3) N world and yaw (n,) rad from the position loop."""
         attitude_setpoint(force, yaw_sp, self.q_sp)
+        np.sqrt(np.einsum("ij,ij->i", force, force), out=self.thrust_norm)
 
-    def compute(self, quat: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """quat (n, 4) wxyz, force (n, 3) N world -> rate_sp (n, 3) rad/s body; also sets `collective` (n,) N."""
+    def compute(self, quat: np.ndarray) -> np.ndarray:
+        """quat (n, 4) wxyz -> rate_sp (n, 3) rad/s body, toward the target of `set_target`.
+
+        Also sets `collective` (n,) N: the thrust vector projected on the current body z axis.
+        """
         n = self.n
         np.matmul(quat, _CONJ_LEFT, out=self._lq)
-        qe = np.matmul(self._lq.reshape(n, 4, 4), self.q_sp[:, :, None], out=self._qe)[:, :, 0]
-        w, x, y, z = qe[:, 0], qe[:, 1], qe[:, 2], qe[:, 3]
-        vx = 2.0 * (x * z + w * y)  # desired thrust axis in body coordinates
-        vy = 2.0 * (y * z - w * x)
-        wr = 2.0 - 2.0 * (x * x + y * y)  # 1 + v_z
-        inv = 1.0 / np.sqrt(wr * wr + vx * vx + vy * vy)
+        np.matmul(self._lq.reshape(n, 4, 4), self.q_sp[:, :, None], out=self._qe)
+        qe = self._qe[:, :, 0]
+        # desired thrust axis in body coordinates: the z axis of q_e, as a quadratic form in q_e
+        np.matmul(qe, _BODY_Z, out=self._vq)
+        v = np.matmul(self._vq.reshape(n, 3, 4), self._qe, out=self._v)[:, :, 0]
+        # q_red = [1 + v_z, -v_y, v_x, 0] / sqrt(2 + 2 v_z), since |v| = 1
+        inv = 1.0 / np.sqrt(np.maximum(2.0 + 2.0 * v[:, 2], 1e-9))
         r = self.rate_sp
-        k = self._kp2
-        r[:, 0] = (-k[0]) * vy * inv
-        r[:, 1] = k[1] * vx * inv
-        r[:, 2] = np.where(w < 0.0, -k[2], k[2]) * z
+        np.multiply(v[:, 1::-1], self._k_red, out=r[:, 0:2])  # (v_y, v_x) * (-2 K_roll, 2 K_pitch)
+        r[:, 0:2] *= inv[:, None]
+        np.multiply(qe[:, 3], np.copysign(self._kp2[2], qe[:, 0]), out=r[:, 2])  # yaw, the short way round
         np.minimum(self.rate_sp, self._rmax, out=self.rate_sp)
         np.maximum(self.rate_sp, -self._rmax, out=self.rate_sp)
-        # body z axis as a quadratic form in q: bz_k = q^T M_k q
-        np.matmul(quat, _BODY_Z, out=self._bzq)
-        bz = np.matmul(self._bzq.reshape(n, 3, 4), quat[:, :, None], out=self._bz)[:, :, 0]
-        np.einsum("ij,ij->i", force, bz, out=self.collective)
+        # F . body_z = |F| (desired axis . current axis) = |F| v_z
+        np.multiply(self.thrust_norm, v[:, 2], out=self.collective)
         np.maximum(self.collective, 0.0, out=self.collective)
         return self.rate_sp

@@ -79,7 +79,7 @@ class CascadedController:
         if k % self.pos_every == 0:
             self.attitude.set_target(self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt), yaw_sp)
         if k % self.att_every == 0:
-            self.attitude.compute(quat, self.position.force)
+            self.attitude.compute(quat)
         x = self.rate.update(omega)
         np.matmul(x, self._w_rp, out=self._f_rp)
         np.matmul(x, self._w_y, out=self._f_y)

@@ -44,11 +44,14 @@ class PositionController:
         self.force = np.zeros((n, 3))  # N, world: the output
         self.saturated = np.zeros(n, dtype=bool)
         self._ev = np.zeros((n, 3))
+        self._inc = np.zeros((n, 3))
+        self._free = np.ones((n, 1))  # 0.0 where the thrust was limited last tick
         self.reset()
 
     def reset(self) -> None:
         self.integral[:] = 0.0
         self.saturated[:] = False
+        self._free[:] = 1.0
         self.force[:] = 0.0
         self.force[:, 2] = self.vehicle.weight
 
@@ -63,9 +66,11 @@ class PositionController:
         ev += vel_sp
         ev -= vel  # velocity error
         # Conditional integration: a UAV whose thrust was limited last tick does not wind up.
-        free = ~self.saturated
-        self.integral[free] += (self._ki * dt) * ev[free]
-        np.clip(self.integral, -g.i_max, g.i_max, out=self.integral)
+        inc = np.multiply(ev, self._ki * dt, out=self._inc)
+        inc *= self._free
+        self.integral += inc
+        np.minimum(self.integral, g.i_max, out=self.integral)
+        np.maximum(self.integral, -g.i_max, out=self.integral)
 
         f = self.force
         np.multiply(ev, self._kv, out=f)
@@ -83,6 +88,7 @@ class PositionController:
         h_max = np.minimum(fz * self._tan_tilt, np.sqrt(np.maximum(self._f_max**2 - fz**2, 0.0)))
         over = h > h_max
         self.saturated[:] = over
+        np.logical_not(over, out=self._free[:, 0], casting="unsafe")
         if over.any():
             scale = h_max[over] / h[over]
             f[over, 0] *= scale
