@@ -1,0 +1,109 @@
+"""Plots: the four PNGs exist, decode, are not blank, and distances.png carries both thresholds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from swarm_mj import plots
+from swarm_mj.log import RunLog
+
+L_SAFE, D_COLLISION = 1.0, 0.72
+
+
+def _log(n_uav: int = 3, duration_s: float = 4.0, rate_hz: float = 100.0) -> RunLog:
+    n = int(duration_s * rate_hz) + 1
+    log = RunLog(n_uav=n_uav, nq=7 * n_uav, dt=1 / rate_hz, capacity=n)
+    t = np.arange(n) / rate_hz
+    offsets = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)[:n_uav]
+    squeeze = 1.0 - 0.4 * np.exp(-((t - 2.0) ** 2))  # followers close in around t = 2 s
+    for i in range(n_uav):
+        p = np.stack([3.0 * t + offsets[i, 0], offsets[i, 1] * squeeze, 2.0 + 0 * t], axis=1)
+        log.pos[:, i] = p
+        log.vel[:, i] = np.gradient(p, t, axis=0)
+        log.formation_error[:, i] = np.abs(offsets[i, 1]) * (1 - squeeze)
+    log.t[:] = t
+    log.count = n
+    return log
+
+
+def _obstacles() -> object:
+    arrays = dict(
+        cylinders=np.array([[5.0, 2.5, 0.6, 6.0], [8.0, -2.5, 0.4, 6.0]]),
+        boxes=np.array([[6.0, 0.0, 1.0, 0.3, 1.0, 1.0, np.deg2rad(30)]]),
+        spheres=np.array([[10.0, 2.0, 2.0, 0.5]]),
+    )
+    try:
+        from controllers.obstacles import ObstacleField
+
+        return ObstacleField(**arrays, names=("c0", "c1", "b0", "s0"))
+    except (ImportError, TypeError):  # not there yet, or a different constructor: same attributes
+        return SimpleNamespace(**arrays)
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    out = tmp_path_factory.mktemp("plots")
+    return plots.write_plots(
+        _log(), out, obstacles=_obstacles(), start=np.array([0.0, 0.0, 2.0]), goal=np.array([12.0, 0.0, 2.0]),
+        l_safe=L_SAFE, d_collision=D_COLLISION, title="test",
+    )
+
+
+def test_all_plots_written_decoded_and_not_blank(written: list[Path]) -> None:
+    names = sorted(p.name for p in written)
+    assert names == ["distances.png", "formation_error.png", "speed.png", "trajectory.png"]
+    for path in written:
+        with Image.open(path) as im:
+            assert im.format == "PNG"
+            assert im.size == (800, 600)  # 8 x 6 in at 100 dpi
+            px = np.asarray(im.convert("RGB"), float)
+        assert px.std() > 10.0, f"{path.name} looks blank"
+        # not just axes: a good share of pixels are coloured (UAV lines, obstacles)
+        saturation = px.max(axis=2) - px.min(axis=2)
+        assert (saturation > 60).mean() > 0.002, f"{path.name} has no coloured content"
+
+
+def test_distances_png_records_thresholds(written: list[Path]) -> None:
+    path = next(p for p in written if p.name == "distances.png")
+    with Image.open(path) as im:
+        assert float(im.text["l_safe_m"]) == pytest.approx(L_SAFE)
+        assert float(im.text["d_collision_m"]) == pytest.approx(D_COLLISION)
+        px = np.asarray(im.convert("RGB")).astype(int)
+    # the red collision line is drawn: many pure-red pixels in one image row
+    red = (px[..., 0] > 200) & (px[..., 1] < 60) & (px[..., 2] < 60)
+    assert red.sum(axis=1).max() > 300
+
+
+def test_distances_figure_draws_both_threshold_lines() -> None:
+    log = _log()
+    fig = plots.distances_figure(log, l_safe=L_SAFE, d_collision=D_COLLISION)
+    try:
+        lines = {ln.get_gid(): ln for ln in fig.axes[0].get_lines() if ln.get_gid()}
+        assert set(np.unique(lines["l_safe"].get_ydata())) == {L_SAFE}
+        assert set(np.unique(lines["d_collision"].get_ydata())) == {D_COLLISION}
+        assert lines["l_safe"].get_label() == "safe distance 1.0 m"
+        assert "collision distance" in lines["d_collision"].get_label()
+        labels = [ln.get_label() for ln in fig.axes[0].get_lines()]
+        assert {"UAV1–UAV2", "UAV1–UAV3", "UAV2–UAV3"} <= set(labels)
+        # the plotted pair distance is the real one: UAV2-UAV3 at t=0 is 2 m, closest near t = 2 s
+        d23 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "UAV2–UAV3").get_ydata()
+        t = log.t[: log.count]
+        np.testing.assert_allclose(d23, 2.0 * (1.0 - 0.4 * np.exp(-((t - 2.0) ** 2))), atol=1e-9)
+        assert d23.min() == pytest.approx(1.2, abs=1e-3)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_write_plots_leaves_no_open_figures(tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    before = len(plt.get_fignums())
+    plots.write_plots(_log(2), tmp_path, obstacles=None, start=np.zeros(3), goal=np.array([12.0, 0, 2]))
+    assert len(plt.get_fignums()) == before
