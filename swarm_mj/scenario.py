@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.formation import formation_slots
 from controllers.obstacles import ObstacleField
 from swarm_mj.errors import InputError
 
@@ -138,16 +139,6 @@ class Layout:
 
 # ---------------------------------------------------------------------------------------------
 # Public functions
-def formation_slots(anchor: np.ndarray, heading: float, offsets: np.ndarray) -> np.ndarray:
-    """World positions (n, 3) m of formation `offsets` (n, 3) around `anchor` (3,).
-
-    world = anchor + Rz(heading) @ offset; the formation frame has x toward the goal, y left, z up.
-    """
-    c, s = math.cos(heading), math.sin(heading)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return np.asarray(anchor, dtype=np.float64)[None, :] + np.asarray(offsets, dtype=np.float64) @ rz.T
-
-
 def load_scenario(ref: str | Path) -> Scenario:
     """Load and validate a scenario: a path to a .toml file, or the name of a shipped scenario.
 
@@ -186,8 +177,8 @@ def resolve(scenario: Scenario, seed: int | None = None) -> Layout:
     sw = scenario.swarm
     offsets = np.array(sw.formation, dtype=np.float64)
     heading = sw.heading
-    start_slots = formation_slots(np.array(sw.start), heading, offsets)
-    goal_slots = formation_slots(np.array(sw.goal), heading, offsets)
+    start_slots = formation_slots(np.array(sw.start), offsets, heading)
+    goal_slots = formation_slots(np.array(sw.goal), offsets, heading)
 
     obstacles = tuple(scenario.obstacles)
     if scenario.random_obstacles is not None and scenario.random_obstacles.count > 0:
@@ -536,7 +527,7 @@ class _Parser:
             ("start", sw.start, UAV_RADIUS_M + sw.start_jitter_m),
             ("goal", sw.goal, UAV_RADIUS_M),
         ):
-            slots = formation_slots(np.array(anchor), sw.heading, offsets)
+            slots = formation_slots(np.array(anchor), offsets, sw.heading)
             for u, slot in enumerate(slots):
                 key = f"swarm.{where}" if u == 0 else f"swarm.formation[{u}]"
                 who = f"swarm.{where} {_fmt(anchor)}" if u == 0 else f"UAV{u + 1}'s slot at the {where} {_fmt(slot)}"

@@ -161,7 +161,7 @@ def _inside(o) -> tuple[float, float, float]:
 
 def test_formation_slots_rotate_with_heading() -> None:
     offs = np.array(DEFAULT_FORMATION)
-    slots = formation_slots(np.array([1.0, 2.0, 3.0]), math.pi / 2, offs)
+    slots = formation_slots(np.array([1.0, 2.0, 3.0]), offs, math.pi / 2)
     # heading +y: formation x -> world +y, formation y (left) -> world -x
     np.testing.assert_allclose(slots[1], [1.0 - 1.0, 2.0 - 1.0, 3.0], atol=1e-12)
     np.testing.assert_allclose(slots[3], [1.0 - 2.0, 2.0 - 2.0, 3.0], atol=1e-12)
@@ -191,7 +191,7 @@ def test_resolve_is_deterministic(tmp_path: Path) -> None:
 def test_random_field_respects_gaps_and_clearance(tmp_path: Path) -> None:
     s = load_scenario(_write(tmp_path, RANDOM))
     spec = s.random_obstacles
-    start_slots = formation_slots(np.array(s.swarm.start), s.swarm.heading, np.array(s.swarm.formation))
+    start_slots = formation_slots(np.array(s.swarm.start), np.array(s.swarm.formation), s.swarm.heading)
     for seed in range(5):
         layout = resolve(s, seed)
         cyl = layout.field.cylinders
@@ -208,7 +208,7 @@ def test_random_field_respects_gaps_and_clearance(tmp_path: Path) -> None:
 def test_jitter_within_radius_and_independent_of_field(tmp_path: Path) -> None:
     s = load_scenario(_write(tmp_path, RANDOM))
     no_field = load_scenario(_write(tmp_path, HEAD + "start_jitter_m = 0.3\n", "plain.toml"))
-    slots = formation_slots(np.array(s.swarm.start), s.swarm.heading, np.array(s.swarm.formation))
+    slots = formation_slots(np.array(s.swarm.start), np.array(s.swarm.formation), s.swarm.heading)
     moved = []
     for seed in range(30):
         p = resolve(s, seed).start_positions
