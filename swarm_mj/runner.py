@@ -87,10 +87,24 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
 
 
+def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
+    """The contract's "reached", judged by the simulator (not by the planner under test): the leader
+    within `tolerance` of the goal and every follower within it of its slot at the goal."""
+    slots = np.asarray(goal_slots, float).copy()
+    diff = np.zeros_like(slots)
+    tol2 = tolerance * tolerance
+
+    def reached(pos: np.ndarray) -> bool:
+        np.subtract(pos, slots, out=diff)
+        return bool(np.einsum("ij,ij->i", diff, diff).max() <= tol2)
+
+    return reached
+
+
 def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
     """Run the closed loop until the goal, a contact, divergence or the time limit."""
-    return p.sim.run(p.planner, p.duration_s, reached=p.planner.goal_reached, progress=progress,
-                     stop_on_contact=stop_on_contact)
+    reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
+    return p.sim.run(p.planner, p.duration_s, reached=reached, progress=progress, stop_on_contact=stop_on_contact)
 
 
 def metrics_of(p: Prepared, r: RunResult) -> dict:
