@@ -230,3 +230,71 @@ def limit_pair_approach(
 def virtual_attraction(pos: np.ndarray, target: np.ndarray, phi: float) -> np.ndarray:
     """Virtual-target attraction F_vir = -phi (X - X_v); (n, 3) -> (n, 3)."""
     return -phi * (pos - target)
+
+
+# ---------------------------------------------------------------------------------------------
+# Hot-path kernels for the planner (50 Hz): in place on preallocated buffers, few NumPy calls.
+def norms_into(vec: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Row norms of vec (n, 3) into out (n,), via einsum + sqrt (no np.linalg.norm); returns out."""
+    np.einsum("ij,ij->i", vec, vec, out=out)
+    return np.sqrt(out, out=out)
+
+
+def saturate_inplace(vec: np.ndarray, limit: np.ndarray | float, nrm: np.ndarray) -> np.ndarray:
+    """Scale each row of vec (n, 3) in place to norm <= limit ((n,) or scalar); nrm (n,) scratch."""
+    norms_into(vec, nrm)
+    np.maximum(nrm, _EPS, out=nrm)
+    np.divide(limit, nrm, out=nrm)
+    np.minimum(nrm, 1.0, out=nrm)
+    vec *= nrm[:, None]
+    return vec
+
+
+class DistanceKernel:
+    """Exact surface distances and normals from points to an `ObstacleField`, fast for small n.
+
+    Same results as ``ObstacleField.surface_distance`` (tests check it), laid out for the planner:
+    one call, preallocated outputs for a fixed point count, and a fast path for vertical cylinders
+    when every point is below every cylinder's top (then the nearest surface is the side, and the
+    distance is the horizontal distance to the axis minus the radius). Anything else (points above
+    a top, boxes, spheres) goes through ``ObstacleField.surface_distance`` for those columns.
+    Columns follow the field's order (cylinders, boxes, spheres).
+    """
+
+    def __init__(self, field, n: int) -> None:
+        self.field = field
+        self.n = n
+        self.k = field.count
+        cyl = field.cylinders
+        self.kc = len(cyl)
+        self.only_cylinders = self.kc == self.k
+        self.cxy = np.ascontiguousarray(cyl[:, :2])  # (kc, 2)
+        self.cr = np.ascontiguousarray(cyl[:, 2])  # (kc,)
+        self.ztop = float(cyl[:, 3].min()) if self.kc else np.inf
+        self.dist = np.zeros((n, self.k))
+        self.normal = np.zeros((n, self.k, 3))
+        self._dxy = np.zeros((n, self.kc, 2))
+        self._rho = np.zeros((n, self.kc))
+        self._z_dirty = False  # the slow path wrote normal z components the fast path must clear
+
+    def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """p (n, 3) -> (dist (n, k), normal (n, k, 3)); the returned arrays are reused."""
+        if self.k == 0:
+            return self.dist, self.normal
+        if self.only_cylinders and p[:, 2].max() < self.ztop:
+            dxy, rho = self._dxy, self._rho
+            np.subtract(p[:, None, :2], self.cxy[None], out=dxy)
+            np.einsum("nkc,nkc->nk", dxy, dxy, out=rho)
+            np.sqrt(rho, out=rho)
+            np.subtract(rho, self.cr, out=self.dist)
+            np.maximum(rho, 1e-12, out=rho)
+            np.divide(dxy, rho[..., None], out=self.normal[..., :2])
+            if self._z_dirty:
+                self.normal[..., 2] = 0.0
+                self._z_dirty = False
+            return self.dist, self.normal
+        d, g = self.field.surface_distance(p)
+        self.dist[...] = d
+        self.normal[...] = g
+        self._z_dirty = True
+        return self.dist, self.normal

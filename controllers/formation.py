@@ -98,3 +98,16 @@ def follower_slots(
     np.add(pos[parent_idx], rel_world, out=out)
     out[0] = leader_target
     return out
+
+
+def column_order(offsets: np.ndarray) -> np.ndarray:
+    """Single-file order for a broken formation: leader first, then by offset x (front first),
+    then |y| (inner first), then left before right; (n,) 0-based indices.
+
+    For the paper's V this is UAV1, UAV2, UAV3, UAV4, UAV5: the left and right wings alternate, so
+    when the V re-forms each follower moves forward-sideways to its own side without crossing.
+    """
+    o = np.asarray(offsets, float)
+    keys = (-o[:, 1], np.abs(o[:, 1]), -o[:, 0])  # np.lexsort: last key is primary
+    order = np.lexsort(keys)
+    return np.concatenate([[0], order[order != 0]])

@@ -1,82 +1,50 @@
 """SwarmPlanner: APF forces -> kinematic reference -> position/velocity/acceleration/yaw setpoints.
 
 One object plans for the whole swarm at the planner rate (50 Hz), vectorised over UAVs and
-obstacles; every per-tick array is allocated in ``__init__`` and reused.
+obstacles, with every per-tick array allocated in ``__init__`` and reused (the hot path has no
+Python loop over UAVs or obstacles; only the rare virtual-target placement and release are slower).
+The design, every scaling and every deviation from the paper are in ``docs/planner.md``.
 
 Pipeline per tick (``step``), for every UAV i at once:
 
-1. Targets. Leader: the goal. Follower i: its slot = its parent's MEASURED position +
-   R(psi)(d_i - d_parent), psi the formation heading (atan2 of goal - start in xy, held fixed).
-2. Forces, evaluated at the UAV's reference point p_ref (the paper's "point mass", which the
-   vehicle tracks and which is leashed to within `leash` of the measured position). Evaluating at
-   the reference rather than the noisy, lagging measurement keeps the APF an internal smooth
-   dynamical system (no feedback of estimator noise or tracking lag into the gradient); the leash
-   ties it to reality, and since the reference leads the vehicle the repulsion acts slightly early.
-   - attraction -K (X - target), saturated at `attraction_cap` (the force that commands cruise
-     speed: conic beyond 6 m by default);
-   - obstacle repulsion on the effective distance rho - obstacle_margin (see `controllers.apf`):
-     traditional = Khatib, uncapped; improved = Ge-Cui with (rho_g / rho0)^m, rho_g the distance
-     to the UAV's own goal slot (the leader's: the goal), capped at `rep_cap`;
-   - UAV-UAV repulsion below `uav_influence` (1.3 m > l_safe = 1.0 m, so the 1.0 m threshold is
-     defended, not merely reached), with the kappa*sgn twist in the improved planner (kappa = 0,
-     plain radial, in the traditional one). This term, and the pair closing-speed limit below,
-     use the MEASURED positions: the real separation is what must stay above 1.0 m, and the
-     references of two UAVs may lead their vehicles by different amounts;
-   - improved only: the virtual-target attraction (below).
-3. Desired velocity v_des = speed_per_force * F (+ parent's measured velocity for followers:
-   x_i' = -grad V_i + x_parent'), saturated at: cruise; for the leader, cruise scaled down while
-   the worst follower formation error is large (the paper's leader step-size adjustment); for
-   everybody, sqrt(2 brake_accel d) with d the distance to its goal slot (stops without overshoot).
-   Then, per obstacle, the approach speed toward the surface is limited to
-   sqrt(2 brake_accel (rho - obstacle_safe - stop_margin)): an accel-limited reference at 6 m/s
-   needs ~5 m to stop, more than the repulsion's steep part, so without this a velocity-commanded
-   APF overshoots into the wall. This is a stopping-distance (safety) bound for both planners; it
-   only removes the velocity component into an obstacle and cannot create an escape, so the
-   traditional planner still stalls in its local minima. Likewise every UAV pair's closing speed
-   is limited to sqrt(4 brake_accel (l - l_safe - stop_margin)) (pairs nearer than `pair_reach`).
-4. Reference: v_ref slews toward v_des with |a| <= accel_max, p_ref integrates v_ref
-   (trapezoid), p_ref is leashed to |p_ref - pos| <= leash and floored at z_min.
-   Setpoints: pos_sp = p_ref, vel_sp = v_ref, acc_sp = the reference acceleration, yaw_sp = psi.
+1. Targets. V slot of follower i: its parent's MEASURED position + R(psi)(d_i - d_parent), psi the
+   formation heading (start -> goal, held fixed); the leader's target is the goal. In a passage
+   narrower than the V (below) the followers' targets blend to a single-file column on the
+   leader's recorded path. ``formation_error`` is always the distance to the V slot.
+2. Forces, evaluated at each UAV's reference point p_ref (the paper's point mass; leashed to within
+   `leash` of the measured position):
+   - attraction -K (X - target), saturated at `attraction_cap` (commands cruise speed);
+   - obstacle repulsion on the effective distance rho - obstacle_margin: traditional = Khatib,
+     uncapped; improved = Ge-Cui with (rho_g / L)^m, rho_g the distance to the UAV's own goal
+     slot, capped at `rep_cap`. Surface distances are computed once per tick (`DistanceKernel`)
+     and reused by the stopping-distance limit;
+   - UAV-UAV repulsion below `uav_influence` on MEASURED positions, with the kappa*sgn twist
+     (improved; ties broken by UAV index);
+   - improved only: a virtual target's attraction while engaged or decaying.
+3. v_des = speed_per_force * F + feed-forward of the parent's reference velocity (followers),
+   saturated at cruise (the leader: scaled down while its followers are far from their targets)
+   and at sqrt(2 brake_accel d_goal_slot).
+4. Reference: v_ref slews toward v_des (|a| <= accel_max; followers x follower_accel_ratio); then
+   the stopping-distance limits (obstacles: approach speed <= sqrt(2 a (rho - 0.5 - margin));
+   UAV pairs: closing speed <= sqrt(4 a (l - 1.0 - margin))) cut v_ref itself; p_ref integrates
+   v_ref, is leashed and floored at z_min. Setpoints: p_ref, v_ref, the reference acceleration,
+   yaw = psi.
+5. Every `_SLOW_EVERY` ticks (10 Hz): the formation-break detector and, improved only, the trap
+   detector / virtual-target release.
 
-Virtual targets (improved only).
-
-- Detector: a ring buffer of the last ``trap_window_s`` of ticks per UAV. UAV i is trapped when the
-  window is full, it is farther than `trap_min_dist` from its target, its distance to the target
-  fell by less than `trap_progress` over the window, and the window MEAN of its commanded velocity
-  vector is below `trap_speed` (a stall has a small resultant, an oscillation a small mean; a UAV
-  sliding around an obstacle at speed has neither). Table 1's |F_total| < 0.1 is 1 mm/s here, far
-  below any estimator's noise, hence the windowed velocity test.
-- Placement: with u the horizontal unit vector to the target and p = z x u (left), candidates
-  C = X - b u + s d p for sides s = +-1, lateral offsets d = vt_step .. vt_max_offset and set-backs
-  b in {0, 2, 4, 6} m (set-backs only matter in concave traps). A candidate is feasible when it
-  has `vt_clearance` to every surface, the straight path X -> C never comes closer to a surface
-  than the UAV is now (or vt_clearance), and the straight path C -> target keeps `vt_clearance`:
-  i.e. it clears the blocking obstacle's influence and sees the target. The VT is the feasible
-  candidate with the least detour d + 2b; ties (a symmetric obstacle) go to the side with more
-  free lateral space, then to the left. If nothing is feasible, the free lateral point farthest
-  out on the side with more free space.
-- While engaged the VT takes over the attraction: F_a = (1 - g) F_att(target) + g F_vir, with
-  F_vir = -phi*phi_scale (X - X_v) saturated like the attraction. (The paper adds F_vir on top,
-  but with Table 1's phi = 10 << K = 100 the added pull cannot move a UAV held against a wide
-  obstacle; phi_scale = 10 makes the VT pull equal to the goal's.) Followers' feed-forward is
-  scaled by (1 - g) as well.
-- Release: when the UAV is within `vt_reach` of X_v, or (after 0.5 s) its straight path to the
-  target is clear in the sense above, or after `vt_timeout_s`. Then g = exp(-(t - t_release) /
-  vt_decay_tau), so the final convergence to the goal is the untouched improved APF; the detector
-  window restarts.
-
-The traditional planner has none of this and is meant to fail as the paper shows (local minima,
-GNRON). The planner never reads simulator state, only what ``step`` receives.
+The planner never reads simulator state, only what ``step`` receives.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers import apf
 from controllers.formation import (
+    column_order,
     follower_slots,
     formation_heading,
     formation_slots,
@@ -90,6 +58,10 @@ _SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, VT candidate set-backs against the target
 _PATH_SAMPLES = 12  # samples per straight path in the clearance checks
 _LOS_MIN_ENGAGED_S = 0.5  # s, VT kept at least this long before a line-of-sight release
 _VT_ACTIVE_GAIN = 1e-3  # vt_active while the (decaying) VT gain exceeds this
+_SLOW_EVERY = 5  # ticks between runs of the break detector and the trap detector (10 Hz at 50 Hz)
+_LOOKAHEAD_SAMPLES = 4  # points per follower in the break detector: slot + (0, 1/3, 2/3, 1) x lookahead
+_CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
+_EPS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -111,10 +83,10 @@ class PlannerOutput:
     vel_sp: np.ndarray  # (n, 3) m/s
     acc_sp: np.ndarray  # (n, 3) m/s^2
     yaw_sp: np.ndarray  # (n,) rad
-    slots: np.ndarray  # (n, 3) m, each UAV's slot in the world (leader: the goal)
+    slots: np.ndarray  # (n, 3) m, each UAV's current target (V slot or column slot; leader: goal)
     virtual_target: np.ndarray  # (n, 3) m, last virtual target placed (meaningful where vt_active)
     vt_active: np.ndarray  # (n,) bool, a virtual target is engaged or still decaying
-    formation_error: np.ndarray  # (n,) m, measured distance to the slot (leader: 0)
+    formation_error: np.ndarray  # (n,) m, measured distance to the V slot (leader: 0)
 
     @classmethod
     def zeros(cls, n: int) -> "PlannerOutput":
@@ -141,7 +113,7 @@ class SwarmPlanner:
         offsets = np.asarray(formation.offsets, dtype=float)
         parents = np.asarray(formation.parents)
         validate_topology(offsets, parents)
-        self.config = config
+        self.config = cfg = config
         self.formation = formation
         self.obstacles = obstacles
         self.dt = float(dt)
@@ -150,32 +122,74 @@ class SwarmPlanner:
         self.start = np.asarray(formation.start, dtype=float).reshape(3)
         self.goal = np.asarray(formation.goal, dtype=float).reshape(3)
         self.yaw = formation_heading(self.start, self.goal)
+        self.heading_u = np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
         self.parent_idx = np.maximum(parents.astype(int) - 1, 0)  # (n,) 0-based, leader -> 0
-        self.is_follower = np.arange(n) > 0
+        self.follower = (np.arange(n) > 0).astype(float)  # (n,) 1 for followers
         self.rel_world = relative_offsets(offsets, parents, self.yaw)  # (n, 3)
         self.goal_slots = formation_slots(self.goal, offsets, self.yaw)  # (n, 3)
         self.kappa = config.kappa if config.improved else 0.0
+        self.kernel = apf.DistanceKernel(obstacles, n)
+        # column (single-file) order and each UAV's predecessor in it
+        order = column_order(offsets)
+        self.col_rank = np.empty(n)
+        self.col_rank[order] = np.arange(n)
+        self.col_pred = np.zeros(n, dtype=int)
+        self.col_pred[order[1:]] = order[:-1]
 
+        # per-tick scalars precomputed from the config
+        self._att_cap = cfg.attraction_cap
+        self._inv_rho0 = 1.0 / cfg.rho0
+        self._inv_L = 1.0 / cfg.goal_weight_length
+        self._infl2 = cfg.uav_influence**2
+        self._pair_stop = cfg.l_safe + cfg.stop_margin
+        self._obs_stop = cfg.obstacle_safe + cfg.stop_margin
+        self._rep_reach = cfg.rho0 + cfg.obstacle_margin
+        self._acc_lim = np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max) * dt
+        self._offdiag = ~np.eye(n, dtype=bool)
+        idx = np.arange(n)
+        self._lower = idx[:, None] < idx[None, :]
+
+        # preallocated buffers
         self.out = PlannerOutput.zeros(n)
         self.out.yaw_sp[:] = self.yaw
         self.p_ref = np.zeros((n, 3))
         self.v_ref = np.zeros((n, 3))
-        self._v_des = np.zeros((n, 3))
         self._v_old = np.zeros((n, 3))
-        self._ff_scale = np.zeros(n)
-        # Trap detector ring buffers and virtual-target state (improved only, but always allocated).
-        self.window = max(2, int(round(config.trap_window_s / self.dt)))
-        self._d_hist = np.zeros((n, self.window))  # distance to target, m
-        self._v_hist = np.zeros((n, self.window, 3))  # commanded velocity, m/s
+        self._v_des = np.zeros((n, 3))
+        self._F = np.zeros((n, 3))
+        self._Fr = np.zeros((n, 3))
+        self._A = np.zeros((n, 3))
+        self._G = np.zeros((n, 3))  # X -> own goal slot
+        self._tmp = np.zeros((n, 3))
+        self._ff = np.zeros((n, 3))
+        self._slot_v = np.zeros((n, 3))  # V slots
+        self._col = np.zeros((n, 3))  # column slots
+        self._nrm = np.zeros(n)
+        self._d_tgt = np.zeros(n)
+        self._rg = np.zeros(n)
+        self._lim = np.zeros(n)
+        self._w = np.zeros(n)
+        self._k1 = np.zeros((n, obstacles.count))
+        self._k2 = np.zeros((n, obstacles.count))
+        self._D = np.zeros((n, n, 3))
+        self._L2 = np.zeros((n, n))
+        # trap detector (10 Hz ring buffer) and virtual targets (improved only, always allocated)
+        self.window = max(2, int(round(config.trap_window_s / (self.dt * _SLOW_EVERY))))
+        self._d_hist = np.zeros((n, self.window))
+        self._v_hist = np.zeros((n, self.window, 3))
         self._v_sum = np.zeros((n, 3))
-        self._head = 0
-        self._count = np.zeros(n, dtype=int)
         self.vt_pos = self.out.virtual_target  # alias: the output shows the VT positions
         self.vt_engaged = np.zeros(n, dtype=bool)
         self.vt_t_on = np.full(n, -np.inf)
         self.vt_t_release = np.full(n, -np.inf)
         self.vt_gain = np.zeros(n)
-        self.vt_events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off") diagnostics
+        self.vt_events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off")
+        # formation break (column mode) state and the leader's breadcrumbs
+        self._crumb = np.zeros((_CRUMBS, 3))
+        self._crumb_s = np.zeros(_CRUMBS)
+        self.break_events: list[tuple[float, str]] = []  # (t, "break"/"reform")
+        self._look = np.linspace(0.0, 1.0, _LOOKAHEAD_SAMPLES) * cfg.break_lookahead
+        self.reset(formation_slots(self.start, offsets, self.yaw))  # at rest on the start slots
         self._reset_done = False
 
     # ------------------------------------------------------------------------------------------
@@ -191,13 +205,23 @@ class SwarmPlanner:
         self._v_hist[:] = 0.0
         self._v_sum[:] = 0.0
         self._head = 0
-        self._count[:] = 0
+        self._count = np.zeros(self.n, dtype=int)
         self.vt_engaged[:] = False
         self.vt_t_on[:] = -np.inf
         self.vt_t_release[:] = -np.inf
         self.vt_gain[:] = 0.0
+        self._vt_any = False
         self.out.vt_active[:] = False
         self.vt_events.clear()
+        self.break_events.clear()
+        self.col_b = 0.0  # 0 = V formation, 1 = column
+        self.broken = False
+        self._t_blocked = -np.inf
+        self._crumb[0] = pos[0]
+        self._crumb_s[0] = 0.0
+        self._n_crumb = 1
+        self._s_leader = 0.0
+        self._tick = 0
         self._reset_done = True
 
     def goal_formation(self) -> np.ndarray:
@@ -206,129 +230,305 @@ class SwarmPlanner:
 
     def goal_reached(self, pos: np.ndarray) -> bool:
         """Leader within tolerance of the goal and every follower of its slot in the goal formation."""
-        pos = self._check(pos, "pos")
-        err = np.linalg.norm(pos - self.goal_slots, axis=1)
-        return bool(np.all(err <= self.formation.goal_tolerance))
+        d = np.asarray(pos, dtype=float) - self.goal_slots
+        return bool(np.einsum("ij,ij->i", d, d).max() <= self.formation.goal_tolerance**2)
 
     # ------------------------------------------------------------------------------------------
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> PlannerOutput:
         """One planner tick from measured states pos (n, 3) m and vel (n, 3) m/s; returns `out`."""
+        if pos.shape != (self.n, 3) or vel.shape != (self.n, 3):
+            self._check(pos, "pos")
+            self._check(vel, "vel")
         if not self._reset_done:
             self.reset(pos)
         cfg, out, dt = self.config, self.out, self.dt
-        pos = self._check(pos, "pos")
-        vel = self._check(vel, "vel")
-        X = self.p_ref
+        X, V, F, A, nrm = self.p_ref, self.v_ref, self._F, self._A, self._nrm
+        improved = cfg.improved
 
-        # 1. targets and formation error
-        slots = follower_slots(pos, self.parent_idx, self.rel_world, self.goal, out.slots)
-        out.formation_error[:] = np.linalg.norm(pos - slots, axis=1)
+        # 1. targets: V slots from the parents' measured positions; formation error against them
+        slot_v = follower_slots(pos, self.parent_idx, self.rel_world, self.goal, self._slot_v)
+        np.subtract(pos, slot_v, out=self._tmp)
+        apf.norms_into(self._tmp, out.formation_error)
         out.formation_error[0] = 0.0
+        ff = self._ff
+        np.take(V, self.parent_idx, axis=0, out=ff)  # parent's reference velocity (last tick)
+        b = self.col_b
+        if b > 0.0:
+            col = self._column_slots()
+            tgt = out.slots
+            np.subtract(col, slot_v, out=tgt)
+            tgt *= b
+            tgt += slot_v
+            np.take(V, self.col_pred, axis=0, out=self._tmp)
+            self._tmp -= ff
+            self._tmp *= b
+            ff += self._tmp
+        else:
+            out.slots[:] = slot_v
+            tgt = out.slots
+        ff *= self.follower[:, None]
 
         # 2. forces at the reference points
-        att_cap = cfg.attraction_cap
-        F = apf.saturate(apf.attraction(X, slots, cfg.K), att_cap)
-        if cfg.improved:
-            dec = ~self.vt_engaged & np.isfinite(self.vt_t_release)
-            g = self.vt_gain
-            g[:] = 0.0
-            g[self.vt_engaged] = 1.0
-            g[dec] = np.exp(-(t - self.vt_t_release[dec]) / cfg.vt_decay_tau)
-            if np.any(g > 0.0):
-                f_vir = apf.saturate(
-                    apf.virtual_attraction(X, self.vt_pos, cfg.phi * cfg.phi_scale), att_cap
-                )
-                F = (1.0 - g)[:, None] * F + g[:, None] * f_vir
-            np.greater(g, _VT_ACTIVE_GAIN, out=out.vt_active)
+        np.subtract(tgt, X, out=A)
+        apf.norms_into(A, self._d_tgt)  # distance to the current target (trap detector)
+        np.multiply(A, cfg.K, out=F)
+        apf.saturate_inplace(F, self._att_cap, nrm)
+        if improved and self._vt_any:
+            self._blend_virtual_targets(t, F)
+        G = self._G
+        np.subtract(self.goal_slots, X, out=G)
+        rg = apf.norms_into(G, self._rg)  # distance to the own goal slot
         dist = normal = None
-        if self.obstacles.count:
-            dist, normal = self.obstacles.surface_distance(X)
-            if cfg.improved:
-                F += apf.repulsion_improved(
-                    X, self.goal_slots, dist, normal, cfg.eta, cfg.rho0, cfg.m,
-                    cfg.goal_weight_length, cfg.obstacle_margin, cfg.rep_cap,
-                )
-            else:
-                F += apf.repulsion_traditional(dist, normal, cfg.eta, cfg.rho0, cfg.obstacle_margin)
+        near_obstacles = False
+        if self.kernel.k:
+            dist, normal = self.kernel(X)
+            near_obstacles = bool(dist.min() < self._rep_reach)
+        if near_obstacles:
+            self._repulsion(dist, normal, G, rg, F)
+        D, L2 = self._D, self._L2
         if self.n > 1:
-            F += apf.inter_uav_repulsion(
-                pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, self.kappa, cfg.uav_cap
-            )
+            np.subtract(pos[:, None, :], pos[None, :, :], out=D)  # x_i - x_j, measured
+            np.einsum("ijc,ijc->ij", D, D, out=L2)
+            near = (L2 < self._infl2) & self._offdiag
+            if near.any():
+                F += apf.inter_uav_repulsion(
+                    pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, self.kappa, cfg.uav_cap
+                )
 
         # 3. desired velocity
         v_des = self._v_des
         np.multiply(F, cfg.speed_per_force, out=v_des)
-        ff = self._ff_scale
-        ff[:] = self.is_follower
-        if cfg.improved:
-            ff *= 1.0 - self.vt_gain
-        v_des += ff[:, None] * vel[self.parent_idx]
-        limit = np.full(self.n, cfg.cruise_speed)
+        v_des += ff
+        lim = self._lim
+        np.multiply(rg, 2.0 * cfg.brake_accel, out=lim)
+        np.sqrt(lim, out=lim)
+        np.minimum(lim, cfg.cruise_speed, out=lim)
         if self.n > 1:
-            e_max = float(out.formation_error[1:].max())
+            d_tgt = self._d_tgt
+            e_max = float(d_tgt[1:].max())
             frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
-            limit[0] *= min(1.0, max(cfg.leader_min_speed_frac, frac))
-        d_goal = np.linalg.norm(X - self.goal_slots, axis=1)
-        np.minimum(limit, np.sqrt(2.0 * cfg.brake_accel * d_goal), out=limit)
-        v_des[:] = apf.saturate(v_des, limit)
-        self._apply_stop_limits(v_des, pos, dist, normal)
+            lim[0] = min(lim[0], cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac)))
+        apf.saturate_inplace(v_des, lim, nrm)
 
-        # 4. kinematic reference
+        # 4. kinematic reference, stopping-distance limits on the reference velocity itself
         v_old = self._v_old
-        v_old[:] = self.v_ref
-        self.v_ref += apf.saturate(v_des - self.v_ref, cfg.accel_max * dt)
-        # Safety override: the stopping-distance limits bind on the reference velocity itself too
-        # (the slew above spends its acceleration budget on the whole vector, e.g. on a turn, and
-        # could leave a closing component standing); this may exceed accel_max for a few ticks.
-        self._apply_stop_limits(self.v_ref, pos, dist, normal)
-        np.multiply(self.v_ref - v_old, 1.0 / dt, out=out.acc_sp)
-        self.p_ref += 0.5 * dt * (v_old + self.v_ref)
-        lead = apf.saturate(self.p_ref - pos, cfg.leash)
-        np.add(pos, lead, out=self.p_ref)
-        low = self.p_ref[:, 2] < cfg.z_min
-        if np.any(low):
-            self.p_ref[low, 2] = cfg.z_min
-            self.v_ref[low, 2] = np.maximum(self.v_ref[low, 2], 0.0)
-        out.pos_sp[:] = self.p_ref
-        out.vel_sp[:] = self.v_ref
+        v_old[:] = V
+        np.subtract(v_des, V, out=self._tmp)
+        apf.saturate_inplace(self._tmp, self._acc_lim, nrm)
+        V += self._tmp
+        if self.n > 1:
+            self._limit_pairs(V, D, L2)
+        if near_obstacles or (dist is not None and self._obstacle_in_reach(dist)):
+            self._limit_obstacles(V, dist, normal)
+        np.subtract(V, v_old, out=out.acc_sp)
+        out.acc_sp *= 1.0 / dt
+        v_old += V
+        v_old *= 0.5 * dt
+        X += v_old
+        np.subtract(X, pos, out=self._tmp)
+        apf.saturate_inplace(self._tmp, cfg.leash, nrm)
+        np.add(pos, self._tmp, out=X)
+        if X[:, 2].min() < cfg.z_min:
+            low = X[:, 2] < cfg.z_min
+            X[low, 2] = cfg.z_min
+            V[low, 2] = np.maximum(V[low, 2], 0.0)
+        out.pos_sp[:] = X
+        out.vel_sp[:] = V
+        self._record_crumb()
 
-        # 5. trap detector and virtual-target bookkeeping (takes effect next tick)
-        if cfg.improved:
-            self._update_virtual_targets(t, slots, v_des)
+        # 5. slow detectors (take effect from the next tick)
+        self._tick += 1
+        if self._tick % _SLOW_EVERY == 0:
+            if self.n > 1:
+                self._update_break(t, slot_v)
+            if improved:
+                self._update_virtual_targets(t, tgt, v_des)
         return out
 
-    def _apply_stop_limits(
-        self, v: np.ndarray, pos: np.ndarray, dist: np.ndarray | None, normal: np.ndarray | None
-    ) -> None:
-        """Stopping-distance limits, in place on v (n, 3): UAV pairs (measured), then obstacles."""
+    # ------------------------------------------------------------------------------------------
+    def _repulsion(self, dist: np.ndarray, normal: np.ndarray, G: np.ndarray, rg: np.ndarray,
+                   F: np.ndarray) -> None:
+        """Add the obstacle repulsion (traditional or improved) to F in place (fused apf terms)."""
         cfg = self.config
-        if self.n > 1:
-            apf.limit_pair_approach(
-                v, pos, cfg.l_safe + cfg.stop_margin, cfg.brake_accel, cfg.pair_reach
-            )
-        if dist is not None:
-            apf.limit_approach_speed(
-                v, dist, normal, cfg.obstacle_safe + cfg.stop_margin, cfg.brake_accel
-            )
+        rho, a = self._k1, self._k2
+        np.subtract(dist, cfg.obstacle_margin, out=rho)
+        np.maximum(rho, apf.RHO_FLOOR, out=rho)  # effective distance rho_e
+        np.divide(1.0, rho, out=a)
+        a -= self._inv_rho0
+        np.maximum(a, 0.0, out=a)  # 1/rho_e - 1/rho0 inside the influence region, else 0
+        rho *= rho
+        np.divide(a, rho, out=rho)  # a / rho_e^2
+        Fr = self._Fr
+        if not cfg.improved:
+            rho *= cfg.eta
+            np.einsum("nk,nkc->nc", rho, normal, out=Fr)
+            F += Fr
+            return
+        w = self._w  # (rho_g / L)^m
+        np.multiply(rg, self._inv_L, out=w)
+        np.power(w, cfg.m, out=w)
+        rho *= (cfg.eta * w)[:, None]
+        np.einsum("nk,nkc->nc", rho, normal, out=Fr)  # F_rep1 along n_OR
+        # F_rep2 = (m/2) eta sum(a^2) (rho_g/L)^(m-1) / L along n_RG = G / rho_g
+        a *= a
+        s = a.sum(axis=1)
+        s *= (0.5 * cfg.m * cfg.eta * self._inv_L) * w / np.maximum(rg * self._inv_L, _EPS) / np.maximum(rg, _EPS)
+        Fr += s[:, None] * G
+        apf.saturate_inplace(Fr, cfg.rep_cap, self._nrm)
+        F += Fr
+
+    def _obstacle_in_reach(self, dist: np.ndarray) -> bool:
+        vmax = float(self.config.cruise_speed)
+        return bool(dist.min() < self._obs_stop + vmax * vmax / (2.0 * self.config.brake_accel))
+
+    def _limit_obstacles(self, V: np.ndarray, dist: np.ndarray, normal: np.ndarray) -> None:
+        """Approach speed toward every surface <= sqrt(2 a (rho - stop)); two simultaneous passes."""
+        a = self.config.brake_accel
+        vmax = self._k1
+        np.subtract(dist, self._obs_stop, out=vmax)
+        np.maximum(vmax, 0.0, out=vmax)
+        vmax *= 2.0 * a
+        np.sqrt(vmax, out=vmax)
+        ex = self._k2
+        for _ in range(2):  # two passes: a velocity squeezed between two surfaces meets both
+            np.einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
+            ex += vmax
+            np.minimum(ex, 0.0, out=ex)  # -(excess)
+            if not ex.any():
+                return
+            V -= np.einsum("nk,nkc->nc", ex, normal)
+
+    def _limit_pairs(self, V: np.ndarray, D: np.ndarray, L2: np.ndarray) -> None:
+        """Every pair's closing speed <= sqrt(4 a (l - stop)), each UAV taking half the excess."""
+        cfg = self.config
+        l = np.sqrt(L2)
+        np.maximum(l, _EPS, out=l)
+        dv = V[:, None, :] - V[None, :, :]
+        closing = np.einsum("ijc,ijc->ij", dv, D)
+        closing /= -l  # -(v_i - v_j).n_ij
+        vmax = l - self._pair_stop
+        np.maximum(vmax, 0.0, out=vmax)
+        vmax *= 4.0 * cfg.brake_accel
+        np.sqrt(vmax, out=vmax)
+        closing -= vmax
+        np.maximum(closing, 0.0, out=closing)
+        if not closing.any():
+            return
+        closing *= (L2 < cfg.pair_reach**2) & self._offdiag
+        closing /= l
+        V += 0.5 * np.einsum("ij,ijc->ic", closing, D)
 
     # ------------------------------------------------------------------------------------------
+    def _record_crumb(self) -> None:
+        """Append the leader's reference position to its path every `crumb_step` of arc length."""
+        k = self._n_crumb - 1
+        x, c = self.p_ref[0], self._crumb[k]
+        ds = math.sqrt((x[0] - c[0]) ** 2 + (x[1] - c[1]) ** 2 + (x[2] - c[2]) ** 2)
+        if ds < self.config.crumb_step:
+            return
+        if self._n_crumb == _CRUMBS:  # drop the oldest half (keeps arc lengths)
+            h = _CRUMBS // 2
+            self._crumb[:h] = self._crumb[h:]
+            self._crumb_s[:h] = self._crumb_s[h:]
+            self._n_crumb = h
+            k = h - 1
+        self._crumb[k + 1] = x
+        self._crumb_s[k + 1] = self._crumb_s[k] + ds
+        self._n_crumb += 1
+        self._s_leader = self._crumb_s[k + 1]
+
+    def _column_slots(self) -> np.ndarray:
+        """(n, 3) column targets: the leader's path at arc length s_leader - rank * column_trail."""
+        m = self._n_crumb
+        cs = self._crumb_s[:m]
+        s = self._s_leader - self.col_rank * self.config.column_trail  # (n,)
+        s_lo = cs[0]
+        j = np.clip(np.searchsorted(cs, s), 1, max(m - 1, 1))
+        col = self._col
+        if m >= 2:
+            s0, s1 = cs[j - 1], cs[j]
+            f = np.clip((s - s0) / np.maximum(s1 - s0, _EPS), 0.0, 1.0)
+            p0, p1 = self._crumb[j - 1], self._crumb[j]
+            np.subtract(p1, p0, out=col)
+            col *= f[:, None]
+            col += p0
+        else:
+            col[:] = self._crumb[0]
+        before = s < s_lo  # behind the recorded path: extend it backwards along the heading
+        if before.any():
+            col[before] = self._crumb[0] + (s[before] - s_lo)[:, None] * self.heading_u
+        col[0] = self.goal
+        return col
+
+    def _update_break(self, t: float, slot_v: np.ndarray) -> None:
+        """Break the V into a column when a follower's slot, or the way ahead of it, is narrow.
+
+        Checked points: each follower's V slot plus (0 .. break_lookahead) along the leader's
+        reference velocity direction (the heading when slow), never beyond the follower's goal
+        slot. Blocked: any point nearer than `break_clearance` to a surface. The V re-forms
+        `break_hold_s` after the last blocked check; the targets blend over `break_blend_s`.
+        """
+        cfg = self.config
+        blocked = False
+        if self.kernel.k:
+            v0 = self.v_ref[0]
+            sp = math.hypot(v0[0], v0[1])
+            u = v0 / sp if sp > 1.0 else self.heading_u
+            u = np.array([u[0], u[1], 0.0]) / max(math.hypot(u[0], u[1]), _EPS)
+            fol = slot_v[1:]
+            # distance of each follower slot to its goal slot, along u: do not look past it
+            ahead = np.einsum("nc,c->n", self.goal_slots[1:] - fol, u)
+            look = np.minimum(self._look[None, :], np.maximum(ahead, 0.0)[:, None])  # (n-1, S)
+            pts = fol[:, None, :] + look[..., None] * u
+            d = self.obstacles.min_distance(pts.reshape(-1, 3))
+            blocked = bool(d.min() < cfg.break_clearance)
+        if blocked:
+            self._t_blocked = t
+        want = blocked or (t - self._t_blocked < cfg.break_hold_s)
+        if want != self.broken:
+            self.broken = want
+            self.break_events.append((t, "break" if want else "reform"))
+        step = _SLOW_EVERY * self.dt / cfg.break_blend_s
+        self.col_b = min(1.0, self.col_b + step) if want else max(0.0, self.col_b - step)
+
+    # ------------------------------------------------------------------------------------------
+    def _blend_virtual_targets(self, t: float, F: np.ndarray) -> None:
+        """F <- (1 - g) F + g F_vir for UAVs with an engaged (g = 1) or decaying VT."""
+        cfg = self.config
+        g = self.vt_gain
+        dec = ~self.vt_engaged & np.isfinite(self.vt_t_release)
+        g[:] = 0.0
+        g[self.vt_engaged] = 1.0
+        g[dec] = np.exp(-(t - self.vt_t_release[dec]) / cfg.vt_decay_tau)
+        np.greater(g, _VT_ACTIVE_GAIN, out=self.out.vt_active)
+        if not self.out.vt_active.any():
+            g[:] = 0.0
+            self.vt_t_release[:] = -np.inf
+            self._vt_any = False
+            return
+        f_vir = apf.saturate(apf.virtual_attraction(self.p_ref, self.vt_pos, cfg.phi * cfg.phi_scale),
+                             self._att_cap)
+        F *= (1.0 - g)[:, None]
+        F += g[:, None] * f_vir
+        self._ff *= (1.0 - g)[:, None]
+
     def _update_virtual_targets(self, t: float, targets: np.ndarray, v_cmd: np.ndarray) -> None:
+        """Trap detector (10 Hz ring buffer), VT placement and release; the rule in docs/planner.md."""
         cfg, X, h = self.config, self.p_ref, self._head
-        d_now = np.linalg.norm(X - targets, axis=1)
+        d_now = self._d_tgt
         d_old = self._d_hist[:, h].copy()
         self._v_sum -= self._v_hist[:, h]
         self._d_hist[:, h] = d_now
         self._v_hist[:, h] = v_cmd
         self._v_sum += v_cmd
         self._head = (h + 1) % self.window
-        full = self._count >= self.window  # the oldest slot held a sample from this window
+        full = self._count >= self.window
         self._count += 1
 
-        # release engaged virtual targets
-        if np.any(self.vt_engaged):
+        if self.vt_engaged.any():
             for i in np.flatnonzero(self.vt_engaged):
                 on_for = t - self.vt_t_on[i]
-                reached = np.linalg.norm(X[i] - self.vt_pos[i]) <= cfg.vt_reach
+                reached = float(np.linalg.norm(X[i] - self.vt_pos[i])) <= cfg.vt_reach
                 clear = on_for >= _LOS_MIN_ENGAGED_S and self._path_clear(X[i], targets[i])
                 if reached or clear or on_for >= cfg.vt_timeout_s:
                     self.vt_engaged[i] = False
@@ -336,7 +536,7 @@ class SwarmPlanner:
                     self._count[i] = 0
                     self.vt_events.append((t, int(i), "off"))
 
-        mean_v = np.linalg.norm(self._v_sum, axis=1) / self.window
+        mean_v = np.sqrt(np.einsum("ij,ij->i", self._v_sum, self._v_sum)) / self.window
         trapped = (
             full
             & ~self.vt_engaged
@@ -344,12 +544,14 @@ class SwarmPlanner:
             & (d_old - d_now < cfg.trap_progress)
             & (mean_v < cfg.trap_speed)
         )
-        for i in np.flatnonzero(trapped):
-            self.vt_pos[i] = self._place_virtual_target(X[i], targets[i], i)
-            self.vt_engaged[i] = True
-            self.vt_t_on[i] = t
-            self._count[i] = 0
-            self.vt_events.append((t, int(i), "on"))
+        if trapped.any():
+            for i in np.flatnonzero(trapped):
+                self.vt_pos[i] = self._place_virtual_target(X[i], targets[i], i)
+                self.vt_engaged[i] = True
+                self.vt_t_on[i] = t
+                self._count[i] = 0
+                self.vt_events.append((t, int(i), "on"))
+            self._vt_any = True
 
     def _path_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Straight path a -> b never nearer a surface than min(vt_clearance, clearance at a)."""
@@ -360,24 +562,32 @@ class SwarmPlanner:
         return bool(d[1:].min() >= min(self.config.vt_clearance, d[0]))
 
     def _place_virtual_target(self, x: np.ndarray, target: np.ndarray, i: int) -> np.ndarray:
-        """The placement rule of the module docstring; x, target (3,) -> X_v (3,)."""
+        """The placement rule (docs/planner.md); x, target (3,) -> X_v (3,).
+
+        With u the horizontal unit vector to the target and p = z x u (left), candidates
+        C = X - b u + s d p for sides s = +-1, lateral offsets d = vt_step .. vt_max_offset and
+        set-backs b in {0, 2, 4, 6} m. Feasible: `vt_clearance` at C, the straight path X -> C never
+        nearer a surface than the UAV is now (or vt_clearance), and C sees the target (path
+        C -> target keeps vt_clearance). The VT is the feasible candidate with the least detour
+        d + 2b; a tie (symmetric obstacle) goes to the side with more free lateral space, then to
+        the left. If nothing is feasible: the free lateral point farthest out on the freer side.
+        """
         cfg = self.config
         u = target - x
         u[2] = 0.0
-        nu = np.linalg.norm(u)
-        u = u / nu if nu > 1e-9 else np.array([np.cos(self.yaw), np.sin(self.yaw), 0.0])
+        nu = float(np.linalg.norm(u))
+        u = u / nu if nu > 1e-9 else self.heading_u.copy()
         p = np.array([-u[1], u[0], 0.0])  # left of the target direction
         if self.obstacles.count == 0:
             return x + cfg.vt_max_offset * p
         d = np.arange(1, int(cfg.vt_max_offset / cfg.vt_step) + 1) * cfg.vt_step  # (nd,)
         sides = np.array([1.0, -1.0])
         b = np.array(_SETBACKS)
-        # candidates (nb, 2, nd, 3)
         cand = (
             x[None, None, None, :]
             - b[:, None, None, None] * u
             + sides[None, :, None, None] * d[None, None, :, None] * p
-        )
+        )  # (nb, 2, nd, 3)
         flat = cand.reshape(-1, 3)
         s = np.linspace(0.0, 1.0, _PATH_SAMPLES)[None, :, None]
         to_c = x[None, None, :] + s * (flat - x)[:, None, :]  # (N, S, 3)
@@ -389,12 +599,10 @@ class SwarmPlanner:
         cand_ok = md[:, _PATH_SAMPLES - 1] >= cfg.vt_clearance
         los_ok = md[:, _PATH_SAMPLES:].min(axis=1) >= cfg.vt_clearance
         ok = (path_ok & cand_ok & los_ok).reshape(len(b), 2, len(d))
-        # free lateral space per side (no set-back): the farthest offset reachable in a straight line
         lat_free = path_ok.reshape(len(b), 2, len(d))[0]
         free = np.array([_free_length(lat_free[k], d) for k in range(2)])
         if ok.any():
-            cost = d[None, None, :] + 2.0 * b[:, None, None]
-            cost = np.where(ok, cost, np.inf)
+            cost = np.where(ok, d[None, None, :] + 2.0 * b[:, None, None], np.inf)
             best = cost.min(axis=(0, 2))  # per side
             if abs(best[0] - best[1]) < 0.5 * cfg.vt_step:
                 k = 0 if free[0] >= free[1] else 1  # symmetric: more free space, then left

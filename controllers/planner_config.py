@@ -56,10 +56,20 @@ class PlannerConfig:
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
 
+    follower_accel_ratio: float = 1.5  # followers may accelerate this x accel_max (to catch up)
+
     # --- leader-follower (the paper's leader step-size adjustment) ------------------------------
     formation_slow_start: float = 0.5  # m, leader slows when the worst follower error exceeds this
     formation_slow_span: float = 2.0  # m, ... reaching its minimum speed this much further
     leader_min_speed_frac: float = 0.3  # fraction of cruise the leader keeps however large the error
+
+    # --- formation break / re-form in narrow passages (both planners) ---------------------------
+    break_clearance: float = 0.9  # m, a V slot (or a point ahead of it) nearer a surface breaks the V
+    break_lookahead: float = 4.5  # m, how far ahead of each slot (along the flight direction) is checked
+    break_hold_s: float = 1.0  # s, the V re-forms once every slot has been clear this long
+    break_blend_s: float = 0.5  # s, ramp time between V and column targets
+    column_trail: float = 1.6  # m, spacing along the leader's path in the column (single file)
+    crumb_step: float = 0.1  # m, spacing of the recorded leader path (breadcrumbs)
 
     # --- trap detector and virtual targets (improved only) ---------------------------------------
     trap_window_s: float = 1.5  # s, the window of ticks the detector looks back over
