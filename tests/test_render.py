@@ -1,0 +1,164 @@
+"""Replay rendering: the MP4 decodes to the right frame count and size, frames are neither blank
+nor frozen, overlays show, the caller's model is left alone, and an impossible GL backend ends in
+one InputError that says what to do."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
+
+import subprocess
+import sys
+from pathlib import Path
+
+import mediapy
+import mujoco
+import numpy as np
+import pytest
+
+from swarm_mj import render
+from swarm_mj.errors import InputError
+from swarm_mj.log import RunLog
+from swarm_mj.overlays import OverlayData
+
+FPS, W, H, DURATION = 30, 320, 240, 2.0
+XML = """
+<mujoco>
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.6 0.75 0.9" rgb2="1 1 1" width="64" height="64"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".3 .35 .3" rgb2=".45 .5 .45" width="64" height="64"/>
+    <material name="grid" texture="grid" texrepeat="8 8"/>
+  </asset>
+  <worldbody>
+    <light directional="true" pos="0 0 10" dir="0.2 0.1 -1"/>
+    <geom name="ground" type="plane" size="20 20 0.1" material="grid"/>
+    <geom name="post" type="cylinder" pos="3 2 1.5" size="0.3 1.5" rgba=".6 .55 .5 1"/>
+    <body name="uav1"><freejoint/><geom type="box" size=".25 .25 .06" rgba=".84 .15 .16 1"/></body>
+    <body name="uav2"><freejoint/><geom type="ellipsoid" size=".25 .25 .08" rgba=".12 .47 .71 1"/></body>
+    <body name="uav3"><freejoint/><geom type="box" size=".25 .25 .06" rgba=".17 .63 .17 1"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.fixture(scope="module")
+def model() -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_string(XML)
+
+
+@pytest.fixture(scope="module")
+def log(model: mujoco.MjModel) -> RunLog:
+    """Three bodies in a V flying +x at 3 m/s for 2 s, logged at 100 Hz, yawing slowly."""
+    rate = 100.0
+    n = int(DURATION * rate) + 1
+    lg = RunLog(n_uav=3, nq=model.nq, dt=1 / rate, capacity=n)
+    t = np.arange(n) / rate
+    offsets = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0]], float)
+    yaw = 0.5 * t
+    quat = np.stack([np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)], axis=1)
+    for i in range(3):
+        p = np.stack([3.0 * t, 0.3 * np.sin(2 * t), 1.5 + 0 * t], axis=1) + offsets[i]
+        lg.pos[:, i] = p
+        lg.vel[:, i] = np.gradient(p, t, axis=0)
+        lg.slots[:, i] = p + [0.3, 0, 0]
+        adr = model.jnt_qposadr[model.body(f"uav{i + 1}").jntadr[0]]
+        lg.qpos[:, adr : adr + 3] = p
+        lg.qpos[:, adr + 3 : adr + 7] = quat
+    lg.vt_active[:, 2] = t > 1.0
+    lg.virtual_target[:, 2] = lg.pos[:, 2] + [1.0, -1.0, 0.0]
+    lg.t[:] = t
+    lg.count = n
+    return lg
+
+
+def _decode(path: Path) -> np.ndarray:
+    """(F, H, W, 3) uint8 frames of an MP4. mediapy.read_video first; its '-vsync' option is gone from
+    the ffmpeg 9 that imageio-ffmpeg ships, so fall back to imageio-ffmpeg's own reader."""
+    try:
+        return np.asarray(mediapy.read_video(path))
+    except RuntimeError:
+        import imageio_ffmpeg
+
+        reader = imageio_ffmpeg.read_frames(str(path))
+        meta = next(reader)
+        w, h = meta["size"]
+        return np.stack([np.frombuffer(b, np.uint8).reshape(h, w, 3) for b in reader])
+
+
+SPEC = render.VideoSpec(fps=FPS, width=W, height=H)
+OVERLAY = OverlayData(goal=np.array([8.0, 0.0, 1.5]))
+
+
+def test_video_decodes_with_expected_frames_and_content(model: mujoco.MjModel, log: RunLog, tmp_path: Path) -> None:
+    out = tmp_path / "sub" / "video.mp4"
+    n = render.render_video(model, log, out, SPEC, OVERLAY, text="improved | reached")
+    assert n == round(DURATION * FPS)
+    assert out.is_file() and not list(out.parent.glob(".*partial*"))
+    video = _decode(out)
+    assert abs(len(video) - DURATION * FPS) <= 1
+    assert video.shape[1:] == (H, W, 3)
+    frames = np.asarray(video, float)
+    assert frames[0].std() > 15.0 and frames[-1].std() > 15.0  # not blank
+    assert np.abs(frames[-1] - frames[0]).mean() > 3.0  # the camera and the bodies moved
+
+
+def test_overlays_change_the_picture(model: mujoco.MjModel, log: RunLog) -> None:
+    plain = render.render_frames(model, log, SPEC)
+    marked = render.render_frames(model, log, SPEC, OVERLAY)
+    assert plain.shape == marked.shape == (round(DURATION * FPS), H, W, 3)
+    diff = np.abs(marked[-1].astype(int) - plain[-1].astype(int)).max(axis=2)
+    assert (diff > 30).mean() > 0.003, "trails/markers not visible in the last frame"
+
+
+def test_frames_deterministic_and_model_untouched(model: mujoco.MjModel, log: RunLog) -> None:
+    before = (model.vis.quality.offsamples, model.vis.quality.shadowsize, model.vis.global_.offwidth)
+    spec = render.VideoSpec(fps=10, width=W, height=H, camera="chase")
+    a = render.render_frames(model, log, spec, OVERLAY)
+    b = render.render_frames(model, log, spec, OVERLAY)
+    assert np.array_equal(a, b)
+    assert (model.vis.quality.offsamples, model.vis.quality.shadowsize, model.vis.global_.offwidth) == before
+
+
+@pytest.mark.parametrize("camera", ["overview", "chase", "top"])
+def test_cameras_are_smooth_and_see_the_swarm(model: mujoco.MjModel, log: RunLog, camera: str) -> None:
+    spec = render.VideoSpec(fps=FPS, width=W, height=H, camera=camera)
+    cam = render.plan_camera(model, log, spec)
+    assert np.abs(np.diff(cam.lookat, axis=0)).max() < 0.2  # m per frame: no jumps
+    assert np.abs(np.diff(cam.distance)).max() < 0.1
+    frame = render.render_frames(model, log, render.VideoSpec(fps=2, width=W, height=H, camera=camera))[-1]
+    # the UAVs (saturated red/blue/green) are in view
+    px = frame.astype(int)
+    saturated = (px.max(axis=2) - px.min(axis=2)) > 80
+    assert saturated.mean() > 0.001
+
+
+def test_bad_spec_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="camera"):
+        render.VideoSpec(camera="drone_pov")
+    with pytest.raises(InputError, match="even"):
+        render.VideoSpec(width=321)
+
+
+def test_impossible_backend_is_one_input_error() -> None:
+    code = (
+        "from swarm_mj.errors import InputError\n"
+        "from swarm_mj.gl import select_backend, check_rendering\n"
+        "try:\n"
+        "    select_backend(); check_rendering()\n"
+        "except InputError as e:\n"
+        "    print('INPUTERROR', e); raise SystemExit(2)\n"
+    )
+    env = dict(os.environ, MUJOCO_GL="nonsense")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    msg = proc.stdout
+    assert "INPUTERROR" in msg and "nonsense" in msg
+    assert "MUJOCO_GL=egl" in msg and "libosmesa6" in msg and "--no-video" in msg
+
+
+def test_egl_check_passes_here() -> None:
+    from swarm_mj import gl
+
+    gl.check_rendering()  # mujoco is imported in this process with EGL: probes in-process
