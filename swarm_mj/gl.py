@@ -23,7 +23,7 @@ from swarm_mj.errors import InputError
 BACKENDS: dict[str, str | None] = {"egl": "egl", "osmesa": "osmesa", "glfw": None, "glx": "glx"}
 DEFAULT_BACKEND = "egl"
 
-_HOW_TO_FIX = (
+HOW_TO_FIX = (
     "install EGL (apt-get install libegl1 libgl1-mesa-dri) or OSMesa (apt-get install libosmesa6) and "
     "set MUJOCO_GL=egl or MUJOCO_GL=osmesa; or run with --no-video"
 )
@@ -63,7 +63,7 @@ def _bound_backend() -> str | None:
 def _invalid(value: str, origin: str) -> InputError:
     return InputError(
         f"off-screen rendering is impossible: {origin} {value!r} is not a MuJoCo GL backend "
-        f"(use one of: {', '.join(BACKENDS)}); {_HOW_TO_FIX}"
+        f"(use one of: {', '.join(BACKENDS)}); {HOW_TO_FIX}"
     )
 
 
@@ -197,9 +197,9 @@ def check_rendering() -> None:
                 return
             raise InputError(
                 f"off-screen rendering is impossible: MUJOCO_GL=egl failed ({error}) and the OSMesa "
-                f"fallback failed ({fallback_error}); {_HOW_TO_FIX}"
+                f"fallback failed ({fallback_error}); {HOW_TO_FIX}"
             )
-        raise InputError(f"off-screen rendering is impossible: MUJOCO_GL={backend} failed ({error}); {_HOW_TO_FIX}")
+        raise InputError(f"off-screen rendering is impossible: MUJOCO_GL={backend} failed ({error}); {HOW_TO_FIX}")
 
     bound_name = _normalise(bound) or "glfw"
     error = _probe_in_process()
@@ -209,5 +209,5 @@ def check_rendering() -> None:
     if bound_name != "osmesa" and _probe_subprocess("osmesa") is None:
         hint = " (OSMesa works here: set MUJOCO_GL=osmesa before MuJoCo is imported)"
     raise InputError(
-        f"off-screen rendering is impossible: MUJOCO_GL={bound_name} failed ({error}){hint}; {_HOW_TO_FIX}"
+        f"off-screen rendering is impossible: MUJOCO_GL={bound_name} failed ({error}){hint}; {HOW_TO_FIX}"
     )
