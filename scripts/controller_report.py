@@ -1,0 +1,45 @@
+"""Print the controller's flight-test numbers (hover, steps, yaw, tracking, recovery, saturation).
+
+    python scripts/controller_report.py [--out bench/controller.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from swarm_mj import flight_tests as ft  # noqa: E402
+from swarm_mj.compile import arena_simulation  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("bench/controller.json"))
+    args = ap.parse_args(argv)
+    sim = arena_simulation([ft.P0])
+    rep: dict = {"hover": ft.hover(sim)}
+    for axis, name in enumerate("xyz"):
+        rep[f"step_{name}"] = ft.position_step(sim, axis).as_dict()
+    rep["step_yaw_90"] = ft.yaw_step(sim, np.pi / 2).as_dict()
+    rep["step_yaw_-90"] = ft.yaw_step(sim, -np.pi / 2).as_dict()
+    rep["line_6mps"] = ft.line(sim)
+    rep["circle_r3_3mps"] = ft.circle(sim)
+    rep["recovery_45deg_2rads"] = ft.recovery(sim)
+    rep["saturation"] = ft.saturation(sim)[0]
+    for name, row in rep.items():
+        cells = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items())
+        print(f"{name:<22} {cells}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rep, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
