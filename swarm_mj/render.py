@@ -18,7 +18,7 @@ a mirror effect nobody needs) and uses 2x MSAA (thin rotor arms and trails stay 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -407,6 +407,15 @@ def render_video(
     "improved | reached"); the time is prepended. The file appears only when complete (written
     under a temporary name, then renamed). Raises InputError if off-screen rendering is impossible.
     """
+    return write_mp4(out_path, iter_frames(model, log, spec, overlay, text, progress), spec.height, spec.width,
+                     spec.fps, spec.crf)
+
+
+def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: int, fps: int, crf: int = 20) -> int:
+    """Encode (H, W, 3) uint8 frames to an H.264 MP4 with the bundled ffmpeg; return the frame count.
+
+    The file appears only when complete: it is written under a temporary name, then renamed.
+    """
     import mediapy
 
     out_path = Path(out_path)
@@ -415,11 +424,9 @@ def render_video(
     _ffmpeg_ready()
     written = 0
     try:
-        with mediapy.VideoWriter(
-            tmp, shape=(spec.height, spec.width), fps=spec.fps, codec="h264", crf=spec.crf,
-            ffmpeg_args=["-preset", "veryfast"],
-        ) as writer:
-            for frame in iter_frames(model, log, spec, overlay, text, progress):
+        with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264", crf=crf,
+                                 ffmpeg_args=["-preset", "veryfast"]) as writer:
+            for frame in frames:
                 writer.add_image(frame)
                 written += 1
         os.replace(tmp, out_path)

@@ -1,0 +1,88 @@
+"""Side-by-side video of the traditional and improved planners on one scenario (the paper's Figure 16).
+
+    python scripts/compare_planners.py [--scenario target_behind_obstacle] [--seed 0] [--out runs/compare]
+
+Flies the scenario with both planners (no video in the loop), then replays both logs frame by
+frame with the same camera framing and writes `compare.mp4` (traditional left, improved right), the
+two runs' metrics and plots. The shorter run holds its last frame until the longer one ends.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from swarm_mj import gl  # noqa: E402
+
+gl.select_backend()
+
+from swarm_mj import runner  # noqa: E402
+from swarm_mj.overlays import OverlayData  # noqa: E402
+from swarm_mj.plots import write_plots  # noqa: E402
+from swarm_mj.render import VideoSpec, iter_frames, write_mp4  # noqa: E402
+
+PLANNERS = ("traditional", "improved")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="target_behind_obstacle")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--duration", type=float, default=None, help="simulated-time limit, s")
+    ap.add_argument("--camera", default="top", choices=("overview", "chase", "top"))
+    ap.add_argument("--size", default="480x480", help="size of each half, WxH")
+    ap.add_argument("--fps", type=int, default=30)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    w, h = (int(v) for v in args.size.split("x"))
+    gl.check_rendering()
+    out = args.out or Path("runs") / f"compare-{args.scenario}-seed{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+
+    runs = []
+    for kind in PLANNERS:
+        p = runner.prepare(args.scenario, planner=kind, seed=args.seed, duration_s=args.duration)
+        r = runner.fly(p)
+        m = runner.metrics_of(p, r)
+        runner.write_json_atomic(out / f"metrics_{kind}.json", m)
+        write_plots(r.log, out / kind, obstacles=p.layout.field, start=p.scenario.swarm.start,
+                    goal=p.scenario.swarm.goal, d_collision=2 * p.airframe.radius,
+                    title=f"{p.scenario.name} | {kind} | {r.status}")
+        runs.append((p, r, m))
+        print(f"{kind:<12} {m['status']:<9} goal distance {m['final_goal_distance_m']} m, "
+              f"t = {m['sim_time_s']} s, min clearance {m['min_obstacle_clearance_m']} m, "
+              f"min inter-UAV {m['min_inter_uav_distance_m']} m")
+
+    spec = VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera)
+    streams = [iter_frames(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float)),
+                           text=f"{p.planner_config.kind} | {r.status}") for p, r, _ in runs]
+
+    def side_by_side():
+        last = [np.zeros((h, w, 3), np.uint8) for _ in streams]
+        frame = np.zeros((h, 2 * w, 3), np.uint8)
+        live = [True, True]
+        while True:
+            for i, s in enumerate(streams):
+                if live[i]:
+                    try:
+                        last[i] = next(s).copy()
+                    except StopIteration:
+                        live[i] = False
+            if not any(live):
+                return
+            frame[:, :w], frame[:, w:] = last
+            yield frame
+
+    n = write_mp4(out / "compare.mp4", side_by_side(), h, 2 * w, args.fps)
+    print(f"wrote {out / 'compare.mp4'} ({n} frames, {n / args.fps:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
