@@ -12,7 +12,7 @@ never MuJoCo state.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import mujoco
@@ -28,6 +28,10 @@ LOG_HZ = 100
 
 MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
 MAX_ALTITUDE_M = 200.0
+
+
+_INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 class SetpointSource(Protocol):
@@ -46,7 +50,6 @@ class RunResult:
     log: RunLog  # trimmed to what was written
     steps: int
     reason: str = ""  # a sentence on why the run ended
-    extra: dict = field(default_factory=dict)
 
 
 class Simulation:
@@ -201,8 +204,10 @@ class Simulation:
             return f"uav{int(speed.argmax()) + 1} speed {speed.max():.1f} m/s > {MAX_SPEED_MPS} m/s at t = {d.time:.3f} s"
         if self.pos[:, 2].max() > MAX_ALTITUDE_M:
             return f"uav{int(self.pos[:, 2].argmax()) + 1} above {MAX_ALTITUDE_M} m at t = {d.time:.3f} s"
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return f"MuJoCo reported bad accelerations (mjWARN_BADQACC) at t = {d.time:.3f} s"
+        for w in _INSTABILITY:
+            if d.warning[w].number > 0:
+                # MuJoCo resets the state when it meets NaN/Inf, so its warning counter is the evidence
+                return f"MuJoCo found the simulation unstable ({w.name}) at t = {d.time:.3f} s"
         return ""
 
 
