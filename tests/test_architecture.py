@@ -1,0 +1,32 @@
+"""The flight software (controllers/) runs without the simulator: it never imports MuJoCo or swarm_mj."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+CONTROLLERS = Path(__file__).resolve().parents[1] / "controllers"
+FORBIDDEN = ("mujoco", "dm_control", "swarm_mj")
+
+
+def test_no_forbidden_import_statements():
+    for path in sorted(CONTROLLERS.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            for name in names:
+                assert name.split(".")[0] not in FORBIDDEN, f"{path.name} imports {name}"
+
+
+def test_importing_every_controller_module_loads_no_simulator():
+    mods = [f"controllers.{p.stem}" for p in sorted(CONTROLLERS.glob("*.py")) if p.stem != "__init__"]
+    code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in mods) + (
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')]\n"
+        "assert not bad, bad\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
