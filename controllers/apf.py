@@ -58,9 +58,23 @@ def repulsion_traditional(
     return np.einsum("nk,nkc->nc", mag, normal)
 
 
-def goal_weight(rho_g: np.ndarray, m: float, length: float) -> np.ndarray:
-    """The Ge-Cui goal-distance weight (rho_g / length)^m; rho_g any shape, m."""
-    return (rho_g / length) ** m
+def goal_weight(rho_g: np.ndarray, m: float, length: float, bounded: bool = False) -> np.ndarray:
+    """The goal-distance weight w(rho_g); rho_g any shape, m.
+
+    Ge-Cui: w = q = (rho_g / length)^m. Bounded (the planner's default, docs/planner.md):
+    w = q / (1 + q), equal to q near the goal (so both repulsive terms still vanish there for
+    m > 1) but tending to 1 far from it, so the far-field repulsion is the traditional one instead
+    of growing as rho_g^m.
+    """
+    q = (rho_g / length) ** m
+    return q / (1.0 + q) if bounded else q
+
+
+def goal_weight_slope(rho_g: np.ndarray, m: float, length: float, bounded: bool = False) -> np.ndarray:
+    """dw/drho_g of `goal_weight`; rho_g any shape, 1/m."""
+    q = (rho_g / length) ** m
+    base = m * (rho_g / length) ** (m - 1.0) / length if m != 1.0 else np.full_like(q, 1.0 / length)
+    return base / (1.0 + q) ** 2 if bounded else base
 
 
 def repulsion_improved_potential(
@@ -72,8 +86,9 @@ def repulsion_improved_potential(
     m: float,
     length: float,
     margin: float = 0.0,
+    bounded: bool = False,
 ) -> np.ndarray:
-    """U_rep = sum_k 1/2 eta (1/rho_e - 1/rho0)^2 (rho_g/length)^m for rho_e <= rho0; (n,).
+    """U_rep = sum_k 1/2 eta (1/rho_e - 1/rho0)^2 w(rho_g) for rho_e <= rho0; (n,). w: `goal_weight`.
 
     pos (n, 3), goal (n, 3) or (3,), dist (n, k). Used by tests (finite differences) and
     diagnostics; the planner uses the analytic gradient `repulsion_improved`.
@@ -81,7 +96,7 @@ def repulsion_improved_potential(
     rho = effective_distance(dist, margin)
     rho_g = np.linalg.norm(pos - goal, axis=-1)
     u = np.where(rho <= rho0, 0.5 * eta * (1.0 / rho - 1.0 / rho0) ** 2, 0.0).sum(axis=1)
-    return u * goal_weight(rho_g, m, length)
+    return u * goal_weight(rho_g, m, length, bounded)
 
 
 def repulsion_improved(
@@ -95,6 +110,7 @@ def repulsion_improved(
     length: float,
     margin: float = 0.0,
     cap: float | np.ndarray = np.inf,
+    bounded: bool = False,
 ) -> np.ndarray:
     """Ge-Cui goal-distance-weighted repulsion F = -grad U_rep, summed over obstacles, capped.
 
@@ -107,6 +123,8 @@ def repulsion_improved(
     ``length`` is the unit in which rho_g is measured (the planner uses rho0): the improved field
     equals the traditional one at rho_g = length, is weaker nearer the goal and stronger farther.
     For m > 1 both terms vanish at the goal; m = 1 leaves F_rep2 constant; m < 1 makes it diverge.
+    ``bounded=True`` uses w = q/(1+q), q = (rho_g/length)^m (see `goal_weight`): then
+    F_rep1 = eta a/rho_e^2 w and F_rep2 = 1/2 eta a^2 dw/drho_g, still the exact -grad U.
 
     The resultant (summed over obstacles) is capped at ``cap`` per UAV (the paper's "repulsive
     force limit"), direction kept. pos (n, 3), goal (n, 3) or (3,), dist (n, k), normal (n, k, 3)
@@ -118,13 +136,9 @@ def repulsion_improved(
     rho_g = np.linalg.norm(diff, axis=-1)  # (n,)
     n_rg = diff / np.maximum(rho_g, _EPS)[:, None]
     a = np.where(inside, 1.0 / rho - 1.0 / rho0, 0.0)  # (n, k)
-    w = goal_weight(rho_g, m, length)  # (n,)
+    w = goal_weight(rho_g, m, length, bounded)  # (n,)
     mag1 = eta * a / rho**2 * w[:, None]  # (n, k)
-    if m == 1.0:
-        w2 = np.full_like(rho_g, 1.0 / length)
-    else:
-        w2 = (rho_g / length) ** (m - 1.0) / length
-    mag2 = 0.5 * m * eta * (a**2).sum(axis=1) * w2  # (n,)
+    mag2 = 0.5 * eta * (a**2).sum(axis=1) * goal_weight_slope(rho_g, m, length, bounded)  # (n,)
     force = np.einsum("nk,nkc->nc", mag1, normal) + mag2[:, None] * n_rg
     return saturate(force, cap)
 

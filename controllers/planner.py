@@ -62,6 +62,7 @@ _SLOW_EVERY = 5  # ticks between runs of the break detector and the trap detecto
 _LOOKAHEAD_SAMPLES = 4  # points per follower in the break detector: slot + (0, 1/3, 2/3, 1) x lookahead
 _CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 _EPS = 1e-9
+_JERK_APPROACH = 0.8  # the approach uses 80 % of jerk_max: margin against overshoot
 
 
 @dataclass(frozen=True)
@@ -140,12 +141,23 @@ class SwarmPlanner:
         self._att_cap = cfg.attraction_cap
         self._inv_rho0 = 1.0 / cfg.rho0
         self._inv_L = 1.0 / cfg.goal_weight_length
+        self._bounded = cfg.goal_weight_bounded > 0.5
         self._infl2 = cfg.uav_influence**2
-        self._pair_stop = cfg.l_safe + cfg.stop_margin
+        self._pair_stop = cfg.l_safe + cfg.pair_margin
+        self._pair_rt = 2.0 * cfg.brake_accel * cfg.reaction_time
+        self._pair_rt2 = self._pair_rt**2
+        self._obs_rt = cfg.brake_accel * cfg.reaction_time
+        self._obs_rt2 = self._obs_rt**2
         self._obs_stop = cfg.obstacle_safe + cfg.stop_margin
         self._rep_reach = cfg.rho0 + cfg.obstacle_margin
-        self._acc_lim = np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max) * dt
+        self._acc_lim = np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max)  # m/s^2
         self._offdiag = ~np.eye(n, dtype=bool)
+        self._z_reach = cfg.cruise_speed**2 / (2.0 * cfg.brake_accel)  # m, ground stop distance
+        self._override = cfg.limit_override > 0.5
+        self._two_jerk = 2.0 * cfg.jerk_max * _JERK_APPROACH
+        self._inv_dt = 1.0 / dt
+        self._jerk_dt = cfg.jerk_max * dt
+        self._leader_only = np.arange(n) == 0
         idx = np.arange(n)
         self._lower = idx[:, None] < idx[None, :]
 
@@ -158,6 +170,8 @@ class SwarmPlanner:
         self._v_des = np.zeros((n, 3))
         self._F = np.zeros((n, 3))
         self._Fr = np.zeros((n, 3))
+        self._a_ref = np.zeros((n, 3))
+        self._wv = np.zeros((n, 3))
         self._A = np.zeros((n, 3))
         self._G = np.zeros((n, 3))  # X -> own goal slot
         self._tmp = np.zeros((n, 3))
@@ -169,6 +183,7 @@ class SwarmPlanner:
         self._rg = np.zeros(n)
         self._lim = np.zeros(n)
         self._w = np.zeros(n)
+        self._w2 = np.zeros(n)
         self._k1 = np.zeros((n, obstacles.count))
         self._k2 = np.zeros((n, obstacles.count))
         self._D = np.zeros((n, n, 3))
@@ -198,6 +213,7 @@ class SwarmPlanner:
         pos = self._check(pos, "pos")
         self.p_ref[:] = pos
         self.v_ref[:] = 0.0
+        self._a_ref[:] = 0.0
         self.out.pos_sp[:] = pos
         self.out.vel_sp[:] = 0.0
         self.out.acc_sp[:] = 0.0
@@ -222,6 +238,7 @@ class SwarmPlanner:
         self._n_crumb = 1
         self._s_leader = 0.0
         self._tick = 0
+        self._lead_lim = self.config.cruise_speed
         self._reset_done = True
 
     def goal_formation(self) -> np.ndarray:
@@ -251,7 +268,10 @@ class SwarmPlanner:
         apf.norms_into(self._tmp, out.formation_error)
         out.formation_error[0] = 0.0
         ff = self._ff
-        np.take(V, self.parent_idx, axis=0, out=ff)  # parent's reference velocity (last tick)
+        # parent's reference velocity, predicted to this tick with its reference acceleration
+        np.take(self._a_ref, self.parent_idx, axis=0, out=ff)
+        ff *= dt
+        ff += V[self.parent_idx]
         b = self.col_b
         if b > 0.0:
             col = self._column_slots()
@@ -272,7 +292,16 @@ class SwarmPlanner:
         np.subtract(tgt, X, out=A)
         apf.norms_into(A, self._d_tgt)  # distance to the current target (trap detector)
         np.multiply(A, cfg.K, out=F)
-        apf.saturate_inplace(F, self._att_cap, nrm)
+        # horizontal and vertical parts saturated separately (altitude hold: a conic attraction
+        # toward a far goal would leave almost nothing to correct a vertical offset)
+        Fh = F[:, :2]
+        np.einsum("ij,ij->i", Fh, Fh, out=nrm)
+        np.sqrt(nrm, out=nrm)
+        np.maximum(nrm, _EPS, out=nrm)
+        np.divide(self._att_cap, nrm, out=nrm)
+        np.minimum(nrm, 1.0, out=nrm)
+        Fh *= nrm[:, None]
+        np.clip(F[:, 2], -self._att_cap, self._att_cap, out=F[:, 2])
         if improved and self._vt_any:
             self._blend_virtual_targets(t, F)
         G = self._G
@@ -307,31 +336,61 @@ class SwarmPlanner:
             d_tgt = self._d_tgt
             e_max = float(d_tgt[1:].max())
             frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
-            lim[0] = min(lim[0], cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac)))
+            want = cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac))
+            # the leader's formation slow-down is rate limited (brake_accel): a column behind it
+            # must not be asked to stop faster than it can
+            self._lead_lim = max(want, self._lead_lim - cfg.brake_accel * dt)
+            lim[0] = min(lim[0], self._lead_lim)
         apf.saturate_inplace(v_des, lim, nrm)
+        if self.n > 1:
+            self._limit_pairs(v_des, D, L2, pos)
+        in_reach = dist is not None and (near_obstacles or self._obstacle_in_reach(dist))
+        if in_reach:
+            self._limit_obstacles(v_des, dist, normal)
 
         # 4. kinematic reference, stopping-distance limits on the reference velocity itself
         v_old = self._v_old
         v_old[:] = V
-        np.subtract(v_des, V, out=self._tmp)
-        apf.saturate_inplace(self._tmp, self._acc_lim, nrm)
-        V += self._tmp
-        if self.n > 1:
-            self._limit_pairs(V, D, L2)
-        if near_obstacles or (dist is not None and self._obstacle_in_reach(dist)):
-            self._limit_obstacles(V, dist, normal)
-        np.subtract(V, v_old, out=out.acc_sp)
-        out.acc_sp *= 1.0 / dt
+        # jerk-limited reference: a_des along dv = v_des - v_ref with the time-optimal magnitude
+        # min(accel limit, sqrt(2 jerk_max |dv|), |dv|/dt); a_ref slews toward it at <= jerk_max;
+        # v_ref integrates a_ref
+        a_ref, da, mag = self._a_ref, self._tmp, self._w2
+        np.subtract(v_des, V, out=da)
+        apf.norms_into(da, nrm)
+        np.multiply(nrm, self._two_jerk, out=mag)
+        np.sqrt(mag, out=mag)
+        np.minimum(mag, self._acc_lim, out=mag)
+        np.minimum(mag, nrm * self._inv_dt, out=mag)
+        np.maximum(nrm, _EPS, out=nrm)
+        mag /= nrm
+        da *= mag[:, None]
+        da -= a_ref
+        apf.saturate_inplace(da, self._jerk_dt, nrm)
+        a_ref += da
+        np.multiply(a_ref, dt, out=da)
+        V += da
+        if self._override:
+            if self.n > 1:
+                self._limit_pairs(V, D, L2, pos)
+            if in_reach:
+                self._limit_obstacles(V, dist, normal)
+        # acceleration feed-forward: the jerk-limited a_ref (the stopping-distance overrides may
+        # change v_ref abruptly; their jumps are not fed forward: a jumpy acc_sp goes straight to
+        # the attitude setpoint and saturates the rotors)
+        out.acc_sp[:] = a_ref
         v_old += V
         v_old *= 0.5 * dt
         X += v_old
         np.subtract(X, pos, out=self._tmp)
         apf.saturate_inplace(self._tmp, cfg.leash, nrm)
         np.add(pos, self._tmp, out=X)
-        if X[:, 2].min() < cfg.z_min:
-            low = X[:, 2] < cfg.z_min
-            X[low, 2] = cfg.z_min
-            V[low, 2] = np.maximum(V[low, 2], 0.0)
+        if X[:, 2].min() < cfg.z_min + self._z_reach:
+            # the ground: descent speed <= sqrt(2 a (z - z_min)) for the next tick, floor at z_min
+            vz = np.maximum(X[:, 2] - cfg.z_min, 0.0)
+            vz *= 2.0 * cfg.brake_accel
+            np.sqrt(vz, out=vz)
+            np.maximum(V[:, 2], -vz, out=V[:, 2])
+            np.maximum(X[:, 2], cfg.z_min, out=X[:, 2])
         out.pos_sp[:] = X
         out.vel_sp[:] = V
         self._record_crumb()
@@ -364,15 +423,22 @@ class SwarmPlanner:
             np.einsum("nk,nkc->nc", rho, normal, out=Fr)
             F += Fr
             return
-        w = self._w  # (rho_g / L)^m
+        w = self._w  # q = (rho_g / L)^m, then w = q / (1 + q) (bounded) or q (Ge-Cui literal)
         np.multiply(rg, self._inv_L, out=w)
         np.power(w, cfg.m, out=w)
+        # F_rep2 = 1/2 eta sum(a^2) dw/drho_g along n_RG = G / rho_g; dw/drho_g = m q / rho_g [/(1+q)^2]
+        slope = cfg.m * w
+        if self._bounded:
+            qp1 = w + 1.0
+            w /= qp1
+            slope /= qp1 * qp1
+        slope /= np.maximum(rg * rg, _EPS)
         rho *= (cfg.eta * w)[:, None]
         np.einsum("nk,nkc->nc", rho, normal, out=Fr)  # F_rep1 along n_OR
-        # F_rep2 = (m/2) eta sum(a^2) (rho_g/L)^(m-1) / L along n_RG = G / rho_g
         a *= a
         s = a.sum(axis=1)
-        s *= (0.5 * cfg.m * cfg.eta * self._inv_L) * w / np.maximum(rg * self._inv_L, _EPS) / np.maximum(rg, _EPS)
+        s *= 0.5 * cfg.eta
+        s *= slope
         Fr += s[:, None] * G
         apf.saturate_inplace(Fr, cfg.rep_cap, self._nrm)
         F += Fr
@@ -388,7 +454,9 @@ class SwarmPlanner:
         np.subtract(dist, self._obs_stop, out=vmax)
         np.maximum(vmax, 0.0, out=vmax)
         vmax *= 2.0 * a
+        vmax += self._obs_rt2  # with a reaction delay, as in _limit_pairs
         np.sqrt(vmax, out=vmax)
+        vmax -= self._obs_rt
         ex = self._k2
         for _ in range(2):  # two passes: a velocity squeezed between two surfaces meets both
             np.einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
@@ -398,18 +466,32 @@ class SwarmPlanner:
                 return
             V -= np.einsum("nk,nkc->nc", ex, normal)
 
-    def _limit_pairs(self, V: np.ndarray, D: np.ndarray, L2: np.ndarray) -> None:
-        """Every pair's closing speed <= sqrt(4 a (l - stop)), each UAV taking half the excess."""
+    def _limit_pairs(self, V: np.ndarray, D: np.ndarray, L2: np.ndarray, pos: np.ndarray) -> None:
+        """Every pair's closing speed <= sqrt(4 a (l - stop)), each UAV taking half the excess.
+
+        l and the direction are MEASURED; the closing speed is that of the velocities the vehicles
+        will actually fly, w = v + track_gain (p_ref - pos) (the position loop adds its correction
+        toward the reference), so a vehicle catching up a lag is limited too; the excess is taken
+        off v.
+        """
         cfg = self.config
         l = np.sqrt(L2)
         np.maximum(l, _EPS, out=l)
-        dv = V[:, None, :] - V[None, :, :]
+        w = self._wv
+        np.subtract(self.p_ref, pos, out=w)
+        w *= cfg.track_gain
+        w += V
+        dv = w[:, None, :] - w[None, :, :]
         closing = np.einsum("ijc,ijc->ij", dv, D)
         closing /= -l  # -(v_i - v_j).n_ij
+        # stoppable closing speed with a reaction delay t_r (the vehicles lag their references):
+        # v <= sqrt((a2 t_r)^2 + 2 a2 (l - stop)) - a2 t_r, a2 = 2 brake_accel (both brake)
         vmax = l - self._pair_stop
         np.maximum(vmax, 0.0, out=vmax)
         vmax *= 4.0 * cfg.brake_accel
+        vmax += self._pair_rt2
         np.sqrt(vmax, out=vmax)
+        vmax -= self._pair_rt
         closing -= vmax
         np.maximum(closing, 0.0, out=closing)
         if not closing.any():
@@ -473,15 +555,23 @@ class SwarmPlanner:
         if self.kernel.k:
             v0 = self.v_ref[0]
             sp = math.hypot(v0[0], v0[1])
-            u = v0 / sp if sp > 1.0 else self.heading_u
-            u = np.array([u[0], u[1], 0.0]) / max(math.hypot(u[0], u[1]), _EPS)
+            u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else self.heading_u
             fol = slot_v[1:]
-            # distance of each follower slot to its goal slot, along u: do not look past it
-            ahead = np.einsum("nc,c->n", self.goal_slots[1:] - fol, u)
-            look = np.minimum(self._look[None, :], np.maximum(ahead, 0.0)[:, None])  # (n-1, S)
-            pts = fol[:, None, :] + look[..., None] * u
+            to_goal = self.goal_slots[1:] - fol  # (n-1, 3)
+            to_goal[:, 2] = 0.0
+            gd = np.sqrt(np.einsum("nc,nc->n", to_goal, to_goal))
+            u_g = to_goal / np.maximum(gd, _EPS)[:, None]
+            # along the leader's velocity (clipped at the goal slot's distance) and toward the goal slot
+            ahead = np.maximum(to_goal @ u_v, 0.0)
+            look_v = np.minimum(self._look[None, :], ahead[:, None])  # (n-1, S)
+            look_g = np.minimum(self._look[None, :], gd[:, None])
+            pts = np.concatenate(
+                [fol[:, None, :] + look_v[..., None] * u_v, fol[:, None, :] + look_g[..., None] * u_g[:, None, :]],
+                axis=1,
+            )
             d = self.obstacles.min_distance(pts.reshape(-1, 3))
             blocked = bool(d.min() < cfg.break_clearance)
+        blocked = blocked or bool(self.vt_engaged.any())  # escaping a trap: stay in single file
         if blocked:
             self._t_blocked = t
         want = blocked or (t - self._t_blocked < cfg.break_hold_s)
@@ -543,6 +633,7 @@ class SwarmPlanner:
             & (d_now > cfg.trap_min_dist)
             & (d_old - d_now < cfg.trap_progress)
             & (mean_v < cfg.trap_speed)
+            & (self._leader_only if self.col_b > 0.0 else True)  # a column follows a free path
         )
         if trapped.any():
             for i in np.flatnonzero(trapped):

@@ -36,7 +36,8 @@ class PlannerConfig:
 
     # --- improved APF (Ge-Cui) -------------------------------------------------------------------
     m: float = 2.0  # goal-distance exponent (> 1: both repulsive terms vanish at the goal)
-    goal_weight_length: float = 5.0  # m, rho_g is measured in this unit: (rho_g/L)^m; = rho0
+    goal_weight_length: float = 5.0  # m, rho_g is measured in this unit: q = (rho_g/L)^m; = rho0
+    goal_weight_bounded: float = 1.0  # 1: w = q/(1+q) (-> 1 far from the goal); 0: w = q (Ge-Cui literal)
     rep_cap_ratio: float = 2.5  # obstacle repulsion cap, x the saturated attraction force (improved)
 
     # --- safety margins (X2 airframe, 0.72 m tip to tip) ----------------------------------------
@@ -45,18 +46,23 @@ class PlannerConfig:
     uav_core: float = 0.7  # m, UAV-UAV repulsion acts on l - core (singular at contact ~0.72 m)
     uav_cap_ratio: float = 2.5  # UAV-UAV repulsion cap, x the saturated attraction force
     kappa: float = 0.5  # m, out-of-plane twist gain of the UAV-UAV repulsion direction (improved)
-    z_min: float = 0.5  # m, reference altitude floor (the ground is not an obstacle of the field)
+    z_min: float = 1.0  # m, reference altitude floor (the ground is not an obstacle of the field)
 
     # --- force -> setpoint scaling -----------------------------------------------------------
     speed_per_force: float = 0.01  # (m/s) per force unit: v_des = speed_per_force * F
     cruise_speed: float = 6.0  # m/s, the scenario's cruise_speed_mps: |v_ref| never exceeds it
     accel_max: float = 3.5  # m/s^2, |a| of the kinematic reference
+    jerk_max: float = 25.0  # m/s^3, |da/dt| of the reference (smooth attitude demands)
     brake_accel: float = 2.0  # m/s^2, near-goal braking: v <= sqrt(2 brake_accel d_goal)
-    stop_margin: float = 0.15  # m, the reference can always stop obstacle_safe + this from a surface
+    stop_margin: float = 0.3  # m, the reference can always stop obstacle_safe + this from a surface
+    pair_margin: float = 0.4  # m, the reference can always stop l_safe + this from another UAV
+    reaction_time: float = 0.25  # s, the vehicle's lag behind its reference, allowed for in both stop limits
+    limit_override: float = 0.0  # 1: the stop limits also cut v_ref after the slew (may exceed accel_max)
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
+    track_gain: float = 1.8  # 1/s, the position loop's position gain (controllers.position kp) the limits assume
 
-    follower_accel_ratio: float = 1.5  # followers may accelerate this x accel_max (to catch up)
+    follower_accel_ratio: float = 1.25  # followers may accelerate this x accel_max (to catch up; more costs tracking)
 
     # --- leader-follower (the paper's leader step-size adjustment) ------------------------------
     formation_slow_start: float = 0.5  # m, leader slows when the worst follower error exceeds this
@@ -164,6 +170,8 @@ class PlannerConfig:
 _RANGES: dict[str, tuple[float, bool]] = {
     "obstacle_margin": (0.0, True),
     "kappa": (0.0, True),
+    "goal_weight_bounded": (0.0, True),
+    "limit_override": (0.0, True),
     "z_min": (-math.inf, True),
     "formation_slow_start": (0.0, True),
     "leader_min_speed_frac": (0.0, False),
