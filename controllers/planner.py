@@ -62,7 +62,6 @@ _SLOW_EVERY = 5  # ticks between runs of the break detector and the trap detecto
 _LOOKAHEAD_SAMPLES = 4  # points per follower in the break detector: slot + (0, 1/3, 2/3, 1) x lookahead
 _CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 _EPS = 1e-9
-_JERK_APPROACH = 0.8  # the approach uses 80 % of jerk_max: margin against overshoot
 
 
 @dataclass(frozen=True)
@@ -154,9 +153,8 @@ class SwarmPlanner:
         self._offdiag = ~np.eye(n, dtype=bool)
         self._z_reach = cfg.cruise_speed**2 / (2.0 * cfg.brake_accel)  # m, ground stop distance
         self._override = cfg.limit_override > 0.5
-        self._two_jerk = 2.0 * cfg.jerk_max * _JERK_APPROACH
+        self._dv_lim = self._acc_lim * dt  # m/s per tick
         self._inv_dt = 1.0 / dt
-        self._jerk_dt = cfg.jerk_max * dt
         self._leader_only = np.arange(n) == 0
         idx = np.arange(n)
         self._lower = idx[:, None] < idx[None, :]
@@ -170,7 +168,6 @@ class SwarmPlanner:
         self._v_des = np.zeros((n, 3))
         self._F = np.zeros((n, 3))
         self._Fr = np.zeros((n, 3))
-        self._a_ref = np.zeros((n, 3))
         self._wv = np.zeros((n, 3))
         self._A = np.zeros((n, 3))
         self._G = np.zeros((n, 3))  # X -> own goal slot
@@ -213,7 +210,6 @@ class SwarmPlanner:
         pos = self._check(pos, "pos")
         self.p_ref[:] = pos
         self.v_ref[:] = 0.0
-        self._a_ref[:] = 0.0
         self.out.pos_sp[:] = pos
         self.out.vel_sp[:] = 0.0
         self.out.acc_sp[:] = 0.0
@@ -269,7 +265,7 @@ class SwarmPlanner:
         out.formation_error[0] = 0.0
         ff = self._ff
         # parent's reference velocity, predicted to this tick with its reference acceleration
-        np.take(self._a_ref, self.parent_idx, axis=0, out=ff)
+        np.take(out.acc_sp, self.parent_idx, axis=0, out=ff)
         ff *= dt
         ff += V[self.parent_idx]
         b = self.col_b
@@ -342,42 +338,30 @@ class SwarmPlanner:
             self._lead_lim = max(want, self._lead_lim - cfg.brake_accel * dt)
             lim[0] = min(lim[0], self._lead_lim)
         apf.saturate_inplace(v_des, lim, nrm)
-        if self.n > 1:
-            self._limit_pairs(v_des, D, L2, pos)
+        # stopping-distance limits: obstacles first, then UAV pairs (last, so that an obstacle
+        # limit cannot re-open a closing speed the pair limit removed)
         in_reach = dist is not None and (near_obstacles or self._obstacle_in_reach(dist))
         if in_reach:
             self._limit_obstacles(v_des, dist, normal)
+        if self.n > 1:
+            self._limit_pairs(v_des, D, L2, pos)
 
         # 4. kinematic reference, stopping-distance limits on the reference velocity itself
         v_old = self._v_old
         v_old[:] = V
-        # jerk-limited reference: a_des along dv = v_des - v_ref with the time-optimal magnitude
-        # min(accel limit, sqrt(2 jerk_max |dv|), |dv|/dt); a_ref slews toward it at <= jerk_max;
-        # v_ref integrates a_ref
-        a_ref, da, mag = self._a_ref, self._tmp, self._w2
+        # accel-limited reference: v_ref moves toward v_des by at most accel_max dt per tick
+        da = self._tmp
         np.subtract(v_des, V, out=da)
-        apf.norms_into(da, nrm)
-        np.multiply(nrm, self._two_jerk, out=mag)
-        np.sqrt(mag, out=mag)
-        np.minimum(mag, self._acc_lim, out=mag)
-        np.minimum(mag, nrm * self._inv_dt, out=mag)
-        np.maximum(nrm, _EPS, out=nrm)
-        mag /= nrm
-        da *= mag[:, None]
-        da -= a_ref
-        apf.saturate_inplace(da, self._jerk_dt, nrm)
-        a_ref += da
-        np.multiply(a_ref, dt, out=da)
+        apf.saturate_inplace(da, self._dv_lim, nrm)
         V += da
         if self._override:
             if self.n > 1:
                 self._limit_pairs(V, D, L2, pos)
             if in_reach:
                 self._limit_obstacles(V, dist, normal)
-        # acceleration feed-forward: the jerk-limited a_ref (the stopping-distance overrides may
-        # change v_ref abruptly; their jumps are not fed forward: a jumpy acc_sp goes straight to
-        # the attitude setpoint and saturates the rotors)
-        out.acc_sp[:] = a_ref
+        # acceleration feed-forward: the slew's own acceleration (the optional overrides above are
+        # not fed forward: a jumpy acc_sp goes straight to the attitude setpoint)
+        np.multiply(da, self._inv_dt, out=out.acc_sp)
         v_old += V
         v_old *= 0.5 * dt
         X += v_old

@@ -52,7 +52,6 @@ class PlannerConfig:
     speed_per_force: float = 0.01  # (m/s) per force unit: v_des = speed_per_force * F
     cruise_speed: float = 6.0  # m/s, the scenario's cruise_speed_mps: |v_ref| never exceeds it
     accel_max: float = 3.5  # m/s^2, |a| of the kinematic reference
-    jerk_max: float = 25.0  # m/s^3, |da/dt| of the reference (smooth attitude demands)
     brake_accel: float = 2.0  # m/s^2, near-goal braking: v <= sqrt(2 brake_accel d_goal)
     stop_margin: float = 0.3  # m, the reference can always stop obstacle_safe + this from a surface
     pair_margin: float = 0.4  # m, the reference can always stop l_safe + this from another UAV
@@ -74,7 +73,7 @@ class PlannerConfig:
     break_lookahead: float = 4.5  # m, how far ahead of each slot (along the flight direction) is checked
     break_hold_s: float = 1.0  # s, the V re-forms once every slot has been clear this long
     break_blend_s: float = 0.5  # s, ramp time between V and column targets
-    column_trail: float = 1.6  # m, spacing along the leader's path in the column (single file)
+    column_trail: float = 2.0  # m, spacing along the leader's path in the column (single file)
     crumb_step: float = 0.1  # m, spacing of the recorded leader path (breadcrumbs)
 
     # --- trap detector and virtual targets (improved only) ---------------------------------------
