@@ -19,6 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # the C entry point of np.einsum: the Python wrapper costs ~1 us per call on tiny arrays
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - other NumPy layouts
+    try:
+        from numpy.core.multiarray import c_einsum as _einsum
+    except ImportError:
+        _einsum = np.einsum
+einsum = _einsum  # used by the planner's hot path
+
 RHO_FLOOR = 0.02  # m: rho_e never below this, so forces stay finite inside the margin
 _EPS = 1e-9
 
@@ -250,13 +259,15 @@ def virtual_attraction(pos: np.ndarray, target: np.ndarray, phi: float) -> np.nd
 # Hot-path kernels for the planner (50 Hz): in place on preallocated buffers, few NumPy calls.
 def norms_into(vec: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Row norms of vec (n, 3) into out (n,), via einsum + sqrt (no np.linalg.norm); returns out."""
-    np.einsum("ij,ij->i", vec, vec, out=out)
+    _einsum("ij,ij->i", vec, vec, out=out)
     return np.sqrt(out, out=out)
 
 
 def saturate_inplace(vec: np.ndarray, limit: np.ndarray | float, nrm: np.ndarray) -> np.ndarray:
     """Scale each row of vec (n, 3) in place to norm <= limit ((n,) or scalar); nrm (n,) scratch."""
     norms_into(vec, nrm)
+    if isinstance(limit, float) and float(nrm.max()) <= limit:
+        return vec  # nothing to scale (the common case): 3 calls instead of 6
     np.maximum(nrm, _EPS, out=nrm)
     np.divide(limit, nrm, out=nrm)
     np.minimum(nrm, 1.0, out=nrm)
@@ -291,6 +302,12 @@ class DistanceKernel:
         self._rho = np.zeros((n, self.kc))
         self._z_dirty = False  # the slow path wrote normal z components the fast path must clear
 
+    def min_distance(self, p: np.ndarray) -> np.ndarray:
+        """p (n, 3) -> (n,) distance to the nearest surface (+inf without obstacles); reused array."""
+        if self.k == 0:
+            return np.full(self.n, np.inf)
+        return self(p)[0].min(axis=1)
+
     def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """p (n, 3) -> (dist (n, k), normal (n, k, 3)); the returned arrays are reused."""
         if self.k == 0:
@@ -298,7 +315,7 @@ class DistanceKernel:
         if self.only_cylinders and p[:, 2].max() < self.ztop:
             dxy, rho = self._dxy, self._rho
             np.subtract(p[:, None, :2], self.cxy[None], out=dxy)
-            np.einsum("nkc,nkc->nk", dxy, dxy, out=rho)
+            _einsum("nkc,nkc->nk", dxy, dxy, out=rho)
             np.sqrt(rho, out=rho)
             np.subtract(rho, self.cr, out=self.dist)
             np.maximum(rho, 1e-12, out=rho)

@@ -129,6 +129,7 @@ class SwarmPlanner:
         self.goal_slots = formation_slots(self.goal, offsets, self.yaw)  # (n, 3)
         self.kappa = config.kappa if config.improved else 0.0
         self.kernel = apf.DistanceKernel(obstacles, n)
+        self._kernels: dict[int, apf.DistanceKernel] = {}  # detector queries, by point count
         # column (single-file) order and each UAV's predecessor in it
         order = column_order(offsets)
         self.col_rank = np.empty(n)
@@ -169,6 +170,12 @@ class SwarmPlanner:
         self._F = np.zeros((n, 3))
         self._Fr = np.zeros((n, 3))
         self._wv = np.zeros((n, 3))
+        self._tmp2 = np.zeros((n, 3))
+        self._nrm2 = np.zeros(n)
+        self._M = np.zeros((n, n))
+        self._C = np.zeros((n, n))
+        self._Lw = np.zeros((n, n))
+        self._Vm = np.zeros((n, n))
         self._A = np.zeros((n, 3))
         self._G = np.zeros((n, 3))  # X -> own goal slot
         self._tmp = np.zeros((n, 3))
@@ -244,7 +251,7 @@ class SwarmPlanner:
     def goal_reached(self, pos: np.ndarray) -> bool:
         """Leader within tolerance of the goal and every follower of its slot in the goal formation."""
         d = np.asarray(pos, dtype=float) - self.goal_slots
-        return bool(np.einsum("ij,ij->i", d, d).max() <= self.formation.goal_tolerance**2)
+        return bool(apf.einsum("ij,ij->i", d, d).max() <= self.formation.goal_tolerance**2)
 
     # ------------------------------------------------------------------------------------------
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> PlannerOutput:
@@ -291,7 +298,7 @@ class SwarmPlanner:
         # horizontal and vertical parts saturated separately (altitude hold: a conic attraction
         # toward a far goal would leave almost nothing to correct a vertical offset)
         Fh = F[:, :2]
-        np.einsum("ij,ij->i", Fh, Fh, out=nrm)
+        apf.einsum("ij,ij->i", Fh, Fh, out=nrm)
         np.sqrt(nrm, out=nrm)
         np.maximum(nrm, _EPS, out=nrm)
         np.divide(self._att_cap, nrm, out=nrm)
@@ -307,13 +314,14 @@ class SwarmPlanner:
         near_obstacles = False
         if self.kernel.k:
             dist, normal = self.kernel(X)
-            near_obstacles = bool(dist.min() < self._rep_reach)
+            self._dmin = float(dist.min())
+            near_obstacles = self._dmin < self._rep_reach
         if near_obstacles:
             self._repulsion(dist, normal, G, rg, F)
         D, L2 = self._D, self._L2
         if self.n > 1:
             np.subtract(pos[:, None, :], pos[None, :, :], out=D)  # x_i - x_j, measured
-            np.einsum("ijc,ijc->ij", D, D, out=L2)
+            apf.einsum("ijc,ijc->ij", D, D, out=L2)
             near = (L2 < self._infl2) & self._offdiag
             if near.any():
                 F += apf.inter_uav_repulsion(
@@ -381,11 +389,11 @@ class SwarmPlanner:
 
         # 5. slow detectors (take effect from the next tick)
         self._tick += 1
-        if self._tick % _SLOW_EVERY == 0:
-            if self.n > 1:
-                self._update_break(t, slot_v)
-            if improved:
-                self._update_virtual_targets(t, tgt, v_des)
+        phase = self._tick % _SLOW_EVERY
+        if phase == 0 and self.n > 1:
+            self._update_break(t, slot_v)
+        elif phase == 2 and improved:
+            self._update_virtual_targets(t, tgt, v_des)
         return out
 
     # ------------------------------------------------------------------------------------------
@@ -404,7 +412,7 @@ class SwarmPlanner:
         Fr = self._Fr
         if not cfg.improved:
             rho *= cfg.eta
-            np.einsum("nk,nkc->nc", rho, normal, out=Fr)
+            apf.einsum("nk,nkc->nc", rho, normal, out=Fr)
             F += Fr
             return
         w = self._w  # q = (rho_g / L)^m, then w = q / (1 + q) (bounded) or q (Ge-Cui literal)
@@ -418,7 +426,7 @@ class SwarmPlanner:
             slope /= qp1 * qp1
         slope /= np.maximum(rg * rg, _EPS)
         rho *= (cfg.eta * w)[:, None]
-        np.einsum("nk,nkc->nc", rho, normal, out=Fr)  # F_rep1 along n_OR
+        apf.einsum("nk,nkc->nc", rho, normal, out=Fr)  # F_rep1 along n_OR
         a *= a
         s = a.sum(axis=1)
         s *= 0.5 * cfg.eta
@@ -429,7 +437,7 @@ class SwarmPlanner:
 
     def _obstacle_in_reach(self, dist: np.ndarray) -> bool:
         vmax = float(self.config.cruise_speed)
-        return bool(dist.min() < self._obs_stop + vmax * vmax / (2.0 * self.config.brake_accel))
+        return self._dmin < self._obs_stop + vmax * vmax / (2.0 * self.config.brake_accel)
 
     def _limit_obstacles(self, V: np.ndarray, dist: np.ndarray, normal: np.ndarray) -> None:
         """Approach speed toward every surface <= sqrt(2 a (rho - stop)); two simultaneous passes."""
@@ -443,12 +451,12 @@ class SwarmPlanner:
         vmax -= self._obs_rt
         ex = self._k2
         for _ in range(2):  # two passes: a velocity squeezed between two surfaces meets both
-            np.einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
+            apf.einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
             ex += vmax
             np.minimum(ex, 0.0, out=ex)  # -(excess)
             if not ex.any():
                 return
-            V -= np.einsum("nk,nkc->nc", ex, normal)
+            V -= apf.einsum("nk,nkc->nc", ex, normal)
 
     def _limit_pairs(self, V: np.ndarray, D: np.ndarray, L2: np.ndarray, pos: np.ndarray) -> None:
         """Every pair's closing speed <= sqrt(4 a (l - stop)), each UAV taking half the excess.
@@ -459,30 +467,37 @@ class SwarmPlanner:
         off v.
         """
         cfg = self.config
-        l = np.sqrt(L2)
-        np.maximum(l, _EPS, out=l)
         w = self._wv
         np.subtract(self.p_ref, pos, out=w)
         w *= cfg.track_gain
         w += V
-        dv = w[:, None, :] - w[None, :, :]
-        closing = np.einsum("ijc,ijc->ij", dv, D)
-        closing /= -l  # -(v_i - v_j).n_ij
+        # closing speed -(w_i - w_j).(x_i - x_j)/l from one matrix product:
+        # (w_i - w_j).(x_i - x_j) = s_i + s_j - M_ij - M_ji, s_i = w_i.x_i, M = w x^T
+        M = np.matmul(w, pos.T, out=self._M)
+        s = apf.einsum("ic,ic->i", w, pos, out=self._nrm2)
+        closing = self._C
+        np.add(M, M.T, out=closing)
+        closing -= s[:, None]
+        closing -= s[None, :]  # = -(w_i - w_j).(x_i - x_j)
+        l = np.sqrt(L2, out=self._Lw)
+        np.maximum(l, _EPS, out=l)
+        closing /= l
         # stoppable closing speed with a reaction delay t_r (the vehicles lag their references):
         # v <= sqrt((a2 t_r)^2 + 2 a2 (l - stop)) - a2 t_r, a2 = 2 brake_accel (both brake)
-        vmax = l - self._pair_stop
+        vmax = self._Vm
+        np.subtract(l, self._pair_stop, out=vmax)
         np.maximum(vmax, 0.0, out=vmax)
         vmax *= 4.0 * cfg.brake_accel
         vmax += self._pair_rt2
         np.sqrt(vmax, out=vmax)
         vmax -= self._pair_rt
         closing -= vmax
-        np.maximum(closing, 0.0, out=closing)
-        if not closing.any():
+        if float(closing.max()) <= 0.0:  # diagonal: l = eps, closing 0, vmax >= 0
             return
+        np.maximum(closing, 0.0, out=closing)
         closing *= (L2 < cfg.pair_reach**2) & self._offdiag
         closing /= l
-        V += 0.5 * np.einsum("ij,ijc->ic", closing, D)
+        V += 0.5 * apf.einsum("ij,ijc->ic", closing, D)
 
     # ------------------------------------------------------------------------------------------
     def _record_crumb(self) -> None:
@@ -543,7 +558,7 @@ class SwarmPlanner:
             fol = slot_v[1:]
             to_goal = self.goal_slots[1:] - fol  # (n-1, 3)
             to_goal[:, 2] = 0.0
-            gd = np.sqrt(np.einsum("nc,nc->n", to_goal, to_goal))
+            gd = np.sqrt(apf.einsum("nc,nc->n", to_goal, to_goal))
             u_g = to_goal / np.maximum(gd, _EPS)[:, None]
             # along the leader's velocity (clipped at the goal slot's distance) and toward the goal slot
             ahead = np.maximum(to_goal @ u_v, 0.0)
@@ -553,7 +568,7 @@ class SwarmPlanner:
                 [fol[:, None, :] + look_v[..., None] * u_v, fol[:, None, :] + look_g[..., None] * u_g[:, None, :]],
                 axis=1,
             )
-            d = self.obstacles.min_distance(pts.reshape(-1, 3))
+            d = self._min_dist(pts.reshape(-1, 3))
             blocked = bool(d.min() < cfg.break_clearance)
         blocked = blocked or bool(self.vt_engaged.any())  # escaping a trap: stay in single file
         if blocked:
@@ -610,7 +625,7 @@ class SwarmPlanner:
                     self._count[i] = 0
                     self.vt_events.append((t, int(i), "off"))
 
-        mean_v = np.sqrt(np.einsum("ij,ij->i", self._v_sum, self._v_sum)) / self.window
+        mean_v = np.sqrt(apf.einsum("ij,ij->i", self._v_sum, self._v_sum)) / self.window
         trapped = (
             full
             & ~self.vt_engaged
@@ -628,12 +643,20 @@ class SwarmPlanner:
                 self.vt_events.append((t, int(i), "on"))
             self._vt_any = True
 
+    def _min_dist(self, pts: np.ndarray) -> np.ndarray:
+        """(m, 3) -> (m,) nearest-surface distance via a cached `DistanceKernel` per point count."""
+        m = pts.shape[0]
+        ker = self._kernels.get(m)
+        if ker is None:
+            ker = self._kernels[m] = apf.DistanceKernel(self.obstacles, m)
+        return ker.min_distance(pts)
+
     def _path_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Straight path a -> b never nearer a surface than min(vt_clearance, clearance at a)."""
         if self.obstacles.count == 0:
             return True
         s = np.linspace(0.0, 1.0, _PATH_SAMPLES)[:, None]
-        d = self.obstacles.min_distance(a[None, :] + s * (b - a)[None, :])
+        d = self._min_dist(a[None, :] + s * (b - a)[None, :])
         return bool(d[1:].min() >= min(self.config.vt_clearance, d[0]))
 
     def _place_virtual_target(self, x: np.ndarray, target: np.ndarray, i: int) -> np.ndarray:
