@@ -7,8 +7,10 @@ Loop rates are set by decimation of the rate loop, which runs every physics step
     POSITION_HZ = 100   position P + velocity PID (every 5th step)
 
 Everything is vectorised over n UAVs. The rate PID is linear in its feature buffer X (n, 12) and
-the allocation is linear too, so a rate-loop step is: update X, two (n, 13) @ (13, 4) products
-(roll/pitch + collective, and yaw shares), a range check. The attitude setpoint (thrust direction
+the allocation is linear too, so a rate-loop step is one (n, 13) @ (13, 4) product straight into
+the rotor commands, a range check, and the integrator update (one more small product). Only when a
+rotor limit is hit are the roll/pitch + collective and yaw shares formed separately for the mixer's
+priorities. The attitude setpoint (thrust direction
 and yaw) is formed with the position loop; the attitude loop only closes the quaternion error. The saturation priority runs only when a rotor limit
 is hit (`controllers.mixer`).
 """
@@ -58,6 +60,7 @@ class CascadedController:
         self._w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (13, 4)
         self._w_rp[12, :] = self.mixer.share  # collective thrust, shared evenly
         self._w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (13, 4)
+        self._w_f = self._w_rp + self._w_y  # (13, 4): X -> rotor thrusts when nothing saturates
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
         self._pos_dt = self.pos_every * self.dt
@@ -80,8 +83,11 @@ class CascadedController:
             self.attitude.set_target(self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt), yaw_sp)
         if k % self.att_every == 0:
             self.attitude.compute(quat)
-        x = self.rate.update(omega)
-        np.matmul(x, self._w_rp, out=self._f_rp)
-        np.matmul(x, self._w_y, out=self._f_y)
+        x = self.rate.measure(omega)
+        f = np.matmul(x, self._w_f, out=self.mixer.thrust)
+        if f.min() < 0.0 or f.max() > self.mixer.f_max:  # a rotor limit: shares, then the priorities
+            np.matmul(x, self._w_rp, out=self._f_rp)
+            np.matmul(x, self._w_y, out=self._f_y)
+            self.mixer.combine(self.attitude.collective, self._f_rp, self._f_y)
         self.rate.advance()
-        return self.mixer.combine(self.attitude.collective, self._f_rp, self._f_y)
+        return f

@@ -62,7 +62,8 @@ class PositionController:
         ev = self._ev
         np.subtract(pos_sp, pos, out=ev)
         ev *= self._kp
-        np.clip(ev, -g.v_corr_max, g.v_corr_max, out=ev)
+        np.minimum(ev, g.v_corr_max, out=ev)
+        np.maximum(ev, -g.v_corr_max, out=ev)
         ev += vel_sp
         ev -= vel  # velocity error
         # Conditional integration: a UAV whose thrust was limited last tick does not wind up.
@@ -83,7 +84,8 @@ class PositionController:
     def _limit(self, f: np.ndarray) -> np.ndarray:
         """Tilt and total-thrust limits, keeping the vertical component first."""
         fz = f[:, 2]
-        np.clip(fz, self._fz_min, self._f_max, out=fz)
+        np.minimum(fz, self._f_max, out=fz)
+        np.maximum(fz, self._fz_min, out=fz)
         h = np.hypot(f[:, 0], f[:, 1])
         h_max = np.minimum(fz * self._tan_tilt, np.sqrt(np.maximum(self._f_max**2 - fz**2, 0.0)))
         over = h > h_max

@@ -28,7 +28,13 @@ class RateGains:
 
 
 class RateController:
-    """Vectorised over n UAVs; state: integrator and previous rate, both inside the feature buffer X."""
+    """Vectorised over n UAVs; state: integrator and previous rate, both inside the feature buffer X.
+
+    A step is: `measure(omega)`; use X (torque = X @ K, or the cascade's fused thrust map); then
+    `advance()`, which integrates (I += ki dt (sp - omega), clamped) and stores omega as the previous
+    rate. The torque of a step thus uses the integral up to the previous step (one 2 ms step of lag
+    on the I term, the price of a single matrix product per step).
+    """
 
     def __init__(self, vehicle: VehicleParams, n: int, dt: float, gains: RateGains = RateGains()) -> None:
         self.gains = gains
@@ -47,8 +53,14 @@ class RateController:
         k[6:9] = np.diag(j)
         k[9:12] = np.diag(j * kd)
         self.K = k
-        self._kidt = np.array(gains.ki) * dt
-        self._e = np.zeros((n, 3))
+        # next integral = I + ki dt (sp - w) = X @ W_I
+        kidt = np.array(gains.ki) * dt
+        w_i = np.zeros((13, 3))
+        w_i[0:3] = np.diag(kidt)
+        w_i[3:6] = np.diag(-kidt)
+        w_i[6:9] = np.eye(3)
+        self.W_I = w_i
+        self._inew = np.zeros((n, 3))
         self._imax = gains.i_max
 
     def reset(self, omega: np.ndarray | None = None) -> None:
@@ -56,24 +68,20 @@ class RateController:
         if omega is not None:
             self.prev[:] = omega
 
-    def update(self, omega: np.ndarray) -> np.ndarray:
-        """Take the measured rate (n, 3) rad/s and advance the integrator; returns X (n, 13).
-
-        Call `advance()` after the torque (X @ K) has been used, to store omega as the previous rate.
-        """
+    def measure(self, omega: np.ndarray) -> np.ndarray:
+        """Take the measured rate (n, 3) rad/s into X; returns X (n, 13)."""
         self.omega[:] = omega
-        e = np.subtract(self.rate_sp, omega, out=self._e)
-        e *= self._kidt
-        self.integral += e
-        np.minimum(self.integral, self._imax, out=self.integral)
-        np.maximum(self.integral, -self._imax, out=self.integral)
         return self.X
 
     def advance(self) -> None:
+        """Integrate the rate error (clamped) and keep omega as the previous rate."""
+        np.matmul(self.X, self.W_I, out=self._inew)
+        np.minimum(self._inew, self._imax, out=self._inew)
+        np.maximum(self._inew, -self._imax, out=self.integral)
         self.prev[:] = self.omega
 
     def compute(self, omega: np.ndarray) -> np.ndarray:
         """The plain form, for tests and logs: omega (n, 3) -> torque (n, 3) N m body."""
-        torque = self.update(omega) @ self.K
+        torque = self.measure(omega) @ self.K
         self.advance()
         return torque
