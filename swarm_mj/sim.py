@@ -113,18 +113,18 @@ class Simulation:
         m, d, ctl, n = self.model, self.data, self.controller, self.n
         n_steps = int(round(duration_s * PHYSICS_HZ))
         log = RunLog(n_uav=n, nq=m.nq, dt=1.0 / LOG_HZ, capacity=n_steps // self.log_every + 2)
-        pos, vel, quat, omega, ctrl, act = self.pos, self.vel, self.quat, self.omega, self.ctrl, self.act
+        pos, vel, quat, omega = self.pos, self.vel, self.quat, self.omega
         step = mujoco.mj_step
         plan_every, log_every = self.plan_every, self.log_every
         contacts: list[ContactEvent] = []
         active: set[tuple[int, int]] = set()
         status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
-        sp = None
+        sp = source.step(d.time, pos, vel)
+        self._record(log, sp)  # the initial state, t = 0
         t0 = time.perf_counter()
-        k = 0
         for k in range(n_steps):
-            if k % plan_every == 0:
-                if reached is not None and k > 0 and reached(pos):
+            if k % plan_every == 0 and k > 0:
+                if reached is not None and reached(pos):
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
                 sp = source.step(d.time, pos, vel)
@@ -138,7 +138,7 @@ class Simulation:
                     break
             elif active:
                 active.clear()
-            if k % log_every == 0:
+            if (k + 1) % log_every == 0:
                 self._record(log, sp)
                 if progress is not None and log.count % LOG_HZ == 0:
                     progress(d.time)
@@ -146,13 +146,11 @@ class Simulation:
                 if bad:
                     status, reason = "diverged", bad
                     break
-        else:
-            k = n_steps
         wall = time.perf_counter() - t0
         if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
             self._record(log, sp)
         return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
-                         contacts=contacts, log=log.trimmed(), steps=k, reason=reason)
+                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * PHYSICS_HZ)), reason=reason)
 
     def _contacts(self, active: set[tuple[int, int]], events: list[ContactEvent]) -> bool:
         """Record contacts that start this step and involve a UAV geom; True if any started."""
