@@ -183,3 +183,71 @@ def test_tie_breaking_deterministic_and_antisymmetric() -> None:
     assert two[0, 2] > 0 and two[1, 2] < 0  # dz = 0 tie: the lower index goes up
     s = apf.tie_sign(np.array([[0.0, 1e-9], [-1e-9, 0.0]]), np.array([[False, True], [False, False]]), 1e-6)
     np.testing.assert_array_equal(s, [[-1.0, 1.0], [-1.0, -1.0]])
+
+
+@pytest.mark.parametrize("shape", list(FIELDS))
+def test_bounded_ge_cui_force_is_minus_gradient(shape: str) -> None:
+    """The planner's bounded weight w = q/(1+q) keeps F = -grad U exactly (finite differences)."""
+    field = FIELDS[shape]
+    rng = np.random.default_rng(2)
+    goal = np.array([8.0, 1.0, 2.0])
+    h = 1e-5
+    checked = 0
+    for p in _random_points(field, rng, 30):
+        if not _ridge_free(field, p, h):
+            continue
+        dist, normal = field.surface_distance(p[None, :])
+        f = apf.repulsion_improved(p[None, :], goal, dist, normal, ETA, RHO0, 2.0, L, MARGIN, bounded=True)[0]
+        grad = np.zeros(3)
+        for ax in range(3):
+            e = np.zeros(3)
+            e[ax] = h
+            u = [apf.repulsion_improved_potential(q[None, :], goal, field.surface_distance(q[None, :])[0], ETA, RHO0,
+                                                  2.0, L, MARGIN, bounded=True)[0] for q in (p + e, p - e)]
+            grad[ax] = (u[0] - u[1]) / (2 * h)
+        np.testing.assert_allclose(f, -grad, rtol=1e-4, atol=1e-6 * max(1.0, np.abs(grad).max()))
+        checked += 1
+    assert checked >= 8
+
+
+def test_bounded_weight_vanishes_at_goal_and_tends_to_one() -> None:
+    rg = np.array([0.0, 1e-3, 5.0, 50.0, 500.0])
+    w = apf.goal_weight(rg, 2.0, 5.0, bounded=True)
+    assert w[0] == 0.0 and w[1] < 1e-7
+    np.testing.assert_allclose(w[2], 0.5)
+    assert 0.99 < w[3] < 1.0 and w[4] > 0.9999
+    field = FIELDS["cylinder"]
+    goal = np.array([2.5, 0.0, 2.0])  # 1 m from the surface
+    for r in (1e-2, 1e-3):
+        p = goal + np.array([r, 0.0, 0.0])
+        d, n = field.surface_distance(p[None, :])
+        f = apf.repulsion_improved(p[None, :], goal, d, n, ETA, RHO0, 2.0, L, MARGIN, bounded=True)
+        assert np.linalg.norm(f) < 200.0 * r  # both terms -> 0 at the goal, linearly for m = 2
+
+
+def test_distance_kernel_matches_obstacle_field() -> None:
+    rng = np.random.default_rng(3)
+    for field in FIELDS.values():
+        for _ in range(3):
+            pts = rng.uniform([-6, -6, 0.2], [6, 6, 7.5], size=(7, 3))  # some above the 6 m tops
+            ker = apf.DistanceKernel(field, 7)
+            d, n = ker(pts)
+            d0, n0 = field.surface_distance(pts)
+            np.testing.assert_allclose(d, d0, atol=1e-12)
+            np.testing.assert_allclose(n, n0, atol=1e-12)
+            low = pts.copy()
+            low[:, 2] = 2.0  # the cylinder fast path
+            d, n = ker(low)
+            d0, n0 = field.surface_distance(low)
+            np.testing.assert_allclose(d, d0, atol=1e-12)
+            np.testing.assert_allclose(n, n0, atol=1e-12)
+
+
+def test_saturate_inplace_matches_saturate() -> None:
+    rng = np.random.default_rng(4)
+    v = rng.normal(size=(9, 3)) * 5
+    lim = rng.uniform(0.5, 6, 9)
+    nrm = np.zeros(9)
+    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), lim, nrm), apf.saturate(v, lim), atol=1e-12)
+    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), 3.0, nrm), apf.saturate(v, 3.0), atol=1e-12)
+    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), 100.0, nrm), v, atol=0)

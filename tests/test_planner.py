@@ -159,3 +159,37 @@ def test_config_from_mapping_validates() -> None:
         PlannerConfig.from_mapping("improved", {"eta": -1.0}, 6.0)
     with pytest.raises(ValueError, match="planner.kind"):
         PlannerConfig.from_mapping("apf", {}, 6.0)
+
+
+# Two blocks side by side with a 2.4 m corridor (the dense_gap scenario's geometry).
+GAP = ObstacleField(
+    np.zeros((0, 4)),
+    np.array([[19.0, 4.2, 3.0, 3.0, 3.0, 3.0, 0.0], [19.0, -4.2, 3.0, 3.0, 3.0, 3.0, 0.0]]),
+    np.zeros((0, 4)), ("left", "right"),
+)
+
+
+def test_formation_breaks_in_narrow_gap_and_reforms_after() -> None:
+    f = fly("improved", GAP, (40.0, 0.0, 2.0), 40.0)
+    assert f.reached_at is not None
+    assert GAP.min_distance(f.pos.reshape(-1, 3)).min() >= 0.5
+    assert min_pair_distance(f.pos) >= 1.0
+    ev = f.planner.break_events
+    assert ev and ev[0][1] == "break" and ev[-1][1] == "reform"
+    t_break, t_reform = ev[0][0], ev[-1][0]
+    k_break = int(np.searchsorted(f.t, t_break))
+    assert f.pos[k_break, 0, 0] < 16.0  # broken before the leader enters the corridor (x 16..22)
+    k_reform = int(np.searchsorted(f.t, t_reform))
+    assert f.pos[k_reform, -1, 0] > 22.0  # re-formed once the last UAV is through
+    in_gap = (f.pos[:, :, 0] > 16.0) & (f.pos[:, :, 0] < 22.0)
+    assert np.abs(f.pos[:, :, 1][in_gap]).max() < 0.7  # single file: every UAV >= 0.5 m from the walls
+
+
+def test_leader_feedforward_keeps_formation_in_open_field() -> None:
+    f = fly("improved", ObstacleField.empty(), (40.0, 0.0, 2.0), 30.0)
+    spec_err = []
+    p = f.planner
+    for k in range(len(f.t)):
+        slots = f.pos[k, p.parent_idx] + p.rel_world
+        spec_err.append(np.linalg.norm(f.pos[k, 1:] - slots[1:], axis=1).max())
+    assert max(spec_err) < 0.15  # parent velocity feed-forward: no lag chain down the tree
