@@ -176,6 +176,7 @@ class SwarmPlanner:
         self._C = np.zeros((n, n))
         self._Lw = np.zeros((n, n))
         self._Vm = np.zeros((n, n))
+        self._far = np.where(self._offdiag, 0.0, 1e9)  # diagonal never binds
         self._A = np.zeros((n, 3))
         self._G = np.zeros((n, 3))  # X -> own goal slot
         self._tmp = np.zeros((n, 3))
@@ -467,21 +468,8 @@ class SwarmPlanner:
         off v.
         """
         cfg = self.config
-        w = self._wv
-        np.subtract(self.p_ref, pos, out=w)
-        w *= cfg.track_gain
-        w += V
-        # closing speed -(w_i - w_j).(x_i - x_j)/l from one matrix product:
-        # (w_i - w_j).(x_i - x_j) = s_i + s_j - M_ij - M_ji, s_i = w_i.x_i, M = w x^T
-        M = np.matmul(w, pos.T, out=self._M)
-        s = apf.einsum("ic,ic->i", w, pos, out=self._nrm2)
-        closing = self._C
-        np.add(M, M.T, out=closing)
-        closing -= s[:, None]
-        closing -= s[None, :]  # = -(w_i - w_j).(x_i - x_j)
         l = np.sqrt(L2, out=self._Lw)
         np.maximum(l, _EPS, out=l)
-        closing /= l
         # stoppable closing speed with a reaction delay t_r (the vehicles lag their references):
         # v <= sqrt((a2 t_r)^2 + 2 a2 (l - stop)) - a2 t_r, a2 = 2 brake_accel (both brake)
         vmax = self._Vm
@@ -491,13 +479,31 @@ class SwarmPlanner:
         vmax += self._pair_rt2
         np.sqrt(vmax, out=vmax)
         vmax -= self._pair_rt
-        closing -= vmax
-        if float(closing.max()) <= 0.0:  # diagonal: l = eps, closing 0, vmax >= 0
-            return
-        np.maximum(closing, 0.0, out=closing)
-        closing *= (L2 < cfg.pair_reach**2) & self._offdiag
-        closing /= l
-        V += 0.5 * apf.einsum("ij,ijc->ic", closing, D)
+        vmax += self._far  # pairs beyond pair_reach (and the diagonal) never bind
+        w, A, C, s = self._wv, self._M, self._C, self._nrm2
+        for _ in range(2):  # two passes: a correction of one pair may tighten a neighbouring one
+            np.subtract(self.p_ref, pos, out=w)
+            w *= cfg.track_gain
+            w += V
+            # A_ij = UAV i's approach speed toward j = -w_i.(x_i - x_j)/l = (w_i.x_j - w_i.x_i)/l
+            np.matmul(w, pos.T, out=A)
+            apf.einsum("ic,ic->i", w, pos, out=s)
+            A -= s[:, None]
+            A /= l
+            np.add(A, A.T, out=C)  # closing speed of the pair
+            C -= vmax  # excess
+            if float(C.max()) <= 0.0:
+                return
+            np.maximum(C, 0.0, out=C)
+            # the excess is shared by how fast each UAV approaches the other: one that is moving
+            # away (a front UAV) is never pushed into its own front neighbour
+            np.maximum(A, 0.0, out=A)
+            den = A + A.T
+            den += _EPS
+            A /= den
+            C *= A
+            C /= l
+            V += apf.einsum("ij,ijc->ic", C, D)
 
     # ------------------------------------------------------------------------------------------
     def _record_crumb(self) -> None:
