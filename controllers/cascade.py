@@ -77,10 +77,16 @@ class CascadedController:
         return self.rate.X @ self.rate.K
 
     def tick(self, k: int, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
-             pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray) -> np.ndarray:
-        """States (n, 3)/(n, 4) from the estimator, setpoints from the planner -> rotor thrusts (n, 4) N."""
+             pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray,
+             setpoint_age: float = 0.0) -> np.ndarray:
+        """States (n, 3)/(n, 4) from the estimator, setpoints from the planner -> rotor thrusts (n, 4) N.
+
+        setpoint_age: s since the planner produced the setpoints; the position loop extrapolates the
+        position setpoint along the planner's velocity and acceleration by that much.
+        """
         if k % self.pos_every == 0:
-            self.attitude.set_target(self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt), yaw_sp)
+            f = self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt, setpoint_age)
+            self.attitude.set_target(f, yaw_sp)
         if k % self.att_every == 0:
             self.attitude.compute(quat)
         x = self.rate.measure(omega)

@@ -44,6 +44,7 @@ class PositionController:
         self.force = np.zeros((n, 3))  # N, world: the output
         self.saturated = np.zeros(n, dtype=bool)
         self._ev = np.zeros((n, 3))
+        self.target = np.zeros((n, 3))  # m, the position the loop tracked at its last tick
         self._inc = np.zeros((n, 3))
         self._free = np.ones((n, 1))  # 0.0 where the thrust was limited last tick
         self.reset()
@@ -56,11 +57,23 @@ class PositionController:
         self.force[:, 2] = self.vehicle.weight
 
     def compute(self, pos: np.ndarray, vel: np.ndarray, pos_sp: np.ndarray, vel_sp: np.ndarray,
-                acc_sp: np.ndarray, dt: float) -> np.ndarray:
-        """(n, 3) arrays in m, m/s, m/s^2 (world) -> thrust force (n, 3) N, world (a view of `self.force`)."""
+                acc_sp: np.ndarray, dt: float, age: float = 0.0) -> np.ndarray:
+        """(n, 3) arrays in m, m/s, m/s^2 (world) -> thrust force (n, 3) N, world (a view of `self.force`).
+
+        age: s since the setpoints were made; the position target is pos_sp + vel_sp age + acc_sp age^2 / 2
+        (kept in `target`), so a setpoint held between planner ticks does not brake the vehicle.
+        """
         g = self.gains
         ev = self._ev
-        np.subtract(pos_sp, pos, out=ev)
+        tgt = self.target
+        if age > 0.0:
+            np.multiply(acc_sp, 0.5 * age, out=tgt)
+            tgt += vel_sp
+            tgt *= age
+            tgt += pos_sp
+        else:
+            tgt[:] = pos_sp
+        np.subtract(tgt, pos, out=ev)
         ev *= self._kp
         np.minimum(ev, g.v_corr_max, out=ev)
         np.maximum(ev, -g.v_corr_max, out=ev)
@@ -84,13 +97,14 @@ class PositionController:
     def _limit(self, f: np.ndarray) -> np.ndarray:
         """Tilt and total-thrust limits, keeping the vertical component first."""
         fz = f[:, 2]
+        z_limited = (fz > self._f_max) | (fz < self._fz_min)
         np.minimum(fz, self._f_max, out=fz)
         np.maximum(fz, self._fz_min, out=fz)
         h = np.hypot(f[:, 0], f[:, 1])
         h_max = np.minimum(fz * self._tan_tilt, np.sqrt(np.maximum(self._f_max**2 - fz**2, 0.0)))
         over = h > h_max
-        self.saturated[:] = over
-        np.logical_not(over, out=self._free[:, 0], casting="unsafe")
+        np.logical_or(over, z_limited, out=self.saturated)
+        np.logical_not(self.saturated, out=self._free[:, 0], casting="unsafe")
         if over.any():
             scale = h_max[over] / h[over]
             f[over, 0] *= scale

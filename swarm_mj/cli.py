@@ -11,6 +11,7 @@ inside the commands.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -28,9 +29,8 @@ EXAMPLES_MAIN = """examples:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own errors: usage + one line, exit 2
-        self.print_usage(sys.stderr)
-        print(f"swarm-mj: error: {message}", file=sys.stderr)
+    def error(self, message: str) -> None:  # argparse's own errors: one line, exit 2
+        print(f"swarm-mj: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(2)
 
 
@@ -160,8 +160,12 @@ def _export(args: argparse.Namespace) -> int:
         raise InputError(f"OUT must be a .xml file name, got {str(args.out)!r}")
     layout = resolve(load_scenario(args.scenario), args.seed)
     root = build_world(layout)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    mjcf.export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
+    _check_writable(args.out.parent, "OUT")
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        mjcf.export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
+    except OSError as e:
+        raise InputError(f"cannot write {args.out}: {e.strerror or e}") from None
     print(f"wrote {args.out} ({layout.scenario.name}, seed {layout.seed})")
     return 0
 
@@ -186,14 +190,14 @@ def _run(args: argparse.Namespace) -> int:
             raise InputError(f"--topology needs {sc.swarm.n_uav} parents, got {len(parents)}")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
+    out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
+                                             sc.seed if args.seed is None else args.seed)
+    _check_writable(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents)
-    out = args.out or runner.default_out_dir(prep)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder")
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:
@@ -213,17 +217,33 @@ def _run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     metrics = runner.metrics_of(prep, result)
-    out.mkdir(parents=True, exist_ok=True)
-    runner.save_log(out / "log.npz", result.log)
-    written = [out / "metrics.json", out / "log.npz"]
-    if not args.no_plots:
-        written += _plots(prep, result, out)
-    if not args.no_video:
-        written.append(_video(prep, result, out, args))
-    runner.write_json_atomic(out / "metrics.json", metrics)
+    # Everything is written into a staging folder first and moved into place at the end, so a
+    # failure half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
+    with runner.staged_output(out) as stage:
+        runner.save_log(stage / "log.npz", result.log)
+        if not args.no_plots:
+            _plots(prep, result, stage)
+        if not args.no_video:
+            _video(prep, result, stage, args)
+        runner.write_json_atomic(stage / "metrics.json", metrics)
     if not args.quiet:
-        _summary(metrics, written)
+        _summary(metrics, out)
     return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
+
+
+def _check_writable(path: Path, what: str) -> None:
+    """The folder `path` (existing, or to be created) must be creatable and writable."""
+    from swarm_mj.errors import InputError
+
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{what} {path} exists and is not a folder")
+    anchor = path
+    while not anchor.exists():
+        anchor = anchor.parent
+    if not anchor.is_dir():
+        raise InputError(f"{what} {path}: {anchor} is a file, not a folder")
+    if not os.access(anchor, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {path}: no permission to write in {anchor}")
 
 
 def _plots(prep, result, out: Path) -> list[Path]:
@@ -250,7 +270,7 @@ def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
     return path
 
 
-def _summary(m: dict, written: list[Path]) -> None:
+def _summary(m: dict, out: Path) -> None:
     def f(v, unit="", nd=2):
         return "-" if v is None else (f"{v:.{nd}f}{unit}" if isinstance(v, float) else f"{v}{unit}")
 
@@ -266,7 +286,7 @@ def _summary(m: dict, written: list[Path]) -> None:
         ("formation error rms", f(m["formation_error_rms_m"], " m", 3)),
         ("path length ratio", f(m["path_length_ratio"], "", 3)),
         ("sim / wall time", f"{f(m['sim_time_s'], ' s')} / {f(m['wall_time_s'], ' s')}  ({f(m['realtime_factor'], 'x', 1)} real time)"),
-        ("output", str(written[0].parent)),
+        ("output", str(out)),
     ]
     width = max(len(k) for k, _ in rows)
     for k, v in rows:

@@ -7,12 +7,14 @@ Scripts and tests call these directly; the command line is a thin layer over the
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import mujoco
 import numpy as np
@@ -24,7 +26,7 @@ from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics
-from swarm_mj.scenario import Layout, Scenario, load_scenario, resolve
+from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
 from swarm_mj.world import build_world
 
@@ -58,8 +60,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
-    if duration_s is not None and not (duration_s > 0 and np.isfinite(duration_s)):
-        raise InputError(f"--duration must be a positive number of seconds, got {duration_s!r}")
+    if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
+        raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
     try:
         cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params), sc.swarm.cruise_speed_mps)
@@ -82,6 +84,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     try:
         plan = SwarmPlanner(cfg, formation, layout.field, 1.0 / PLANNER_HZ)
     except ValueError as e:
+        if parents is not None:
+            raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
     return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
@@ -108,16 +112,41 @@ def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_co
 
 
 def metrics_of(p: Prepared, r: RunResult) -> dict:
-    sc = p.scenario
+    # the leader's actual (jittered) start, and its goal
+    start, goal = p.layout.start_positions[0], np.asarray(p.scenario.swarm.goal, float)
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
-                           np.asarray(sc.swarm.start), np.asarray(sc.swarm.goal), r.sim_time_s, r.wall_time_s) | {
+                           start, goal, r.sim_time_s, r.wall_time_s) | {
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
     }
 
 
-def default_out_dir(p: Prepared) -> Path:
-    return Path("runs") / f"{p.scenario.name}-{p.planner_config.kind}-seed{p.seed}"
+RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",
+                 "formation_error.png")
+
+
+def default_out_dir(scenario: str, planner: str, seed: int) -> Path:
+    return Path("runs") / f"{scenario}-{planner}-seed{seed}"
+
+
+@contextlib.contextmanager
+def staged_output(out: Path) -> Iterator[Path]:
+    """A staging folder beside `out`; on success its files replace the run artefacts in `out`.
+
+    On any exception the staging folder is removed and `out` is left as it was.
+    """
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        yield stage
+        out.mkdir(exist_ok=True)
+        for name in RUN_ARTEFACTS:  # no stale video or plots from an earlier run in the same folder
+            (out / name).unlink(missing_ok=True)
+        for f in stage.iterdir():
+            os.replace(f, out / f.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def write_json_atomic(path: Path, obj: object) -> None:
@@ -128,6 +157,9 @@ def write_json_atomic(path: Path, obj: object) -> None:
         with os.fdopen(fd, "w") as f:
             json.dump(obj, f, indent=2)
             f.write("\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; metrics are for everyone
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

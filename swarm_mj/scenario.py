@@ -26,6 +26,8 @@ from swarm_mj.errors import InputError
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
+MIN_DURATION_S = 0.1  # a run is at least a few planner ticks
+MAX_DURATION_S = 3600.0  # a run's log is allocated up front: about 40 MB an hour for five UAVs
 UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
 DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.0, 0.0),
@@ -151,6 +153,8 @@ def load_scenario(ref: str | Path) -> Scenario:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"TOML syntax error: {exc}", file=path) from None
+    except UnicodeDecodeError:
+        raise InputError("not UTF-8 text (a scenario file is TOML, UTF-8 encoded)", file=path) from None
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
     scenario = _Parser(path).scenario(data)
@@ -242,6 +246,8 @@ def _locate(ref: str | Path) -> Path:
             key="scenario",
         )
     path = Path(ref)
+    if path.is_dir():
+        raise InputError("is a directory; expected a scenario file (.toml)", file=path)
     if not path.is_file():
         raise InputError("no such scenario file (expected a path to a .toml file)", file=path)
     return path
@@ -361,6 +367,8 @@ class _Parser:
             raise self.fail("name", f"{name!r} is not a valid name (expected lowercase letters, digits, '_' or '-')")
         description = self.string(data.get("description", ""), "description")
         duration = self.number(data.get("duration_s", 60.0), "duration_s", positive=True)
+        if not MIN_DURATION_S <= duration <= MAX_DURATION_S:
+            raise self.fail("duration_s", f"must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration:g}")
         seed = self.integer(data.get("seed", 0), "seed", minimum=0)
         swarm = self.swarm(self.table(self.get(data, "", "swarm", _MISSING), "swarm"))
 

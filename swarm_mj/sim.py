@@ -58,6 +58,8 @@ class Simulation:
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains = ControllerGains()) -> None:
         self.model = model
+        # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(model)
         self.n = n_uav
         self.vehicle = vehicle
@@ -116,11 +118,11 @@ class Simulation:
         pos, vel, quat, omega = self.pos, self.vel, self.quat, self.omega
         step = mujoco.mj_step
         plan_every, log_every = self.plan_every, self.log_every
+        dt = 1.0 / PHYSICS_HZ
         contacts: list[ContactEvent] = []
         active: set[tuple[int, int]] = set()
         status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
         sp = source.step(d.time, pos, vel)
-        self._record(log, sp)  # the initial state, t = 0
         t0 = time.perf_counter()
         for k in range(n_steps):
             if k % plan_every == 0 and k > 0:
@@ -128,17 +130,9 @@ class Simulation:
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
                 sp = source.step(d.time, pos, vel)
-            ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)  # writes d.ctrl
-            step(m, d)
-            if d.ncon:
-                new = self._contacts(active, contacts)
-                if new and stop_on_contact:
-                    status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
-                    self._record(log, sp)
-                    break
-            elif active:
-                active.clear()
-            if (k + 1) % log_every == 0:
+            # writes d.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
+            ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp, (k % plan_every) * dt)
+            if k % log_every == 0:  # the state at t_k with the targets the controller just formed for t_k
                 self._record(log, sp)
                 if progress is not None and log.count % LOG_HZ == 0:
                     progress(d.time)
@@ -146,7 +140,23 @@ class Simulation:
                 if bad:
                     status, reason = "diverged", bad
                     break
+            step(m, d)
+            if d.ncon:
+                bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
+                if bad:
+                    status, reason = "diverged", bad
+                    break
+                new = self._contacts(active, contacts)
+                if new and stop_on_contact:
+                    status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
+                    self._record(log, sp)
+                    break
+            elif active:
+                active.clear()
         wall = time.perf_counter() - t0
+        if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
+            status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
+                f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
         if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
             self._record(log, sp)
         return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
@@ -183,7 +193,7 @@ class Simulation:
         log.rotor_cmd[i] = self.ctrl
         log.rotor_thrust[i] = self.act
         if sp is not None:
-            log.pos_sp[i] = sp.pos_sp
+            log.pos_sp[i] = self.controller.position.target  # the planner's setpoint, extrapolated to now
             log.vel_sp[i] = sp.vel_sp
             log.yaw_sp[i] = sp.yaw_sp
             for name in ("slots", "virtual_target", "vt_active", "formation_error"):

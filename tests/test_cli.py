@@ -95,3 +95,41 @@ def test_rendering_impossible_exits_2_but_no_video_runs(tmp_path):
     r = swarm_mj("run", "open_field", "--no-video", "--no-plots", "--quiet", "--out", str(tmp_path / "nv"),
                  env={"MUJOCO_GL": "nonsense"})
     assert r.returncode == 0, r.stderr
+
+
+def test_odd_inputs_are_refused_before_flying(tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    latin = tmp_path / "latin1.toml"
+    latin.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    cases = [
+        (("run", "open_field", "--no-video", "--out", str(afile / "sub")), "is a file"),
+        (("run", "open_field", "--no-video", "--out", str(afile)), "not a folder"),
+        (("run", str(latin), "--no-video"), "UTF-8"),
+        (("run", str(tmp_path), "--no-video"), "directory"),
+        (("run", "open_field", "--no-video", "--duration", "1e7"), "--duration"),
+        (("run", "open_field", "--no-video", "--duration", "0.001"), "--duration"),
+        (("run", "open_field", "--no-video", "--topology", "0,2,1,1,1"), "--topology"),
+        (("export", "open_field", str(afile / "w.xml")), "not a folder"),
+        (("run", "open_field", "--seed", "-1"), "--seed"),
+        (("run", "open_field", "--fps", "0"), "--fps"),
+    ]
+    for args, words in cases:
+        r = swarm_mj(*args)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert r.returncode == 2, (args, r.stderr)
+        assert len(lines) == 1 and "Traceback" not in r.stderr, (args, r.stderr)
+        assert words in lines[0], (args, lines[0])
+
+
+def test_rerun_into_the_same_folder_leaves_no_stale_artefacts(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "video.mp4").write_bytes(b"old")
+    (out / "notes.txt").write_text("mine")
+    r = swarm_mj("run", "open_field", "--no-video", "--no-plots", "--quiet", "--duration", "2", "--out", str(out))
+    assert r.returncode == 1  # 2 s is too short to reach: a completed, failed run
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "notes.txt"]
+    assert json.loads((out / "metrics.json").read_text())["status"] == "timeout"
+    assert oct((out / "metrics.json").stat().st_mode & 0o777) != "0o600"
+    assert not list(tmp_path.glob(".run.partial-*"))

@@ -52,15 +52,30 @@ def test_two_uavs_flying_through_each_other_collide():
 def test_keep_going_records_each_contact_once_per_touch():
     sim = arena_simulation([[0.0, 0.0, 1.0]])
     r = sim.run(StepReference([0.0, 0.0, 1.0], [0.0, 0.0, -1.0], t_step=0.2), 4.0, stop_on_contact=False)
-    assert r.status == "timeout"
+    assert r.status == "collision" and "went on" in r.reason  # a contact is a failed run, stopped or not
     # landing: a few geoms touch down, each recorded when its touch starts, not once per step
     assert 1 <= len(r.contacts) <= 8, r.contacts
     assert all(c.b == "ground" and c.a.startswith("uav1/") for c in r.contacts)
 
 
+class _Saboteur(StepReference):
+    """Hovers, then corrupts the state it is handed at t_bad (the arrays are views of MjData)."""
+
+    def __init__(self, value: float, t_bad: float) -> None:
+        super().__init__([0.0, 0.0, 2.0], [0.0, 0.0, 2.0])
+        self.value, self.t_bad = value, t_bad
+
+    def step(self, t, pos, vel):
+        if t >= self.t_bad:
+            vel[0, 0] = self.value
+        return super().step(t, pos, vel)
+
+
 @pytest.mark.parametrize("bad", ["nan", "inf"])
-def test_non_finite_state_is_divergence(bad):
+def test_non_finite_state_mid_run_is_divergence_at_that_time(bad):
     sim = arena_simulation([[0.0, 0.0, 2.0]])
-    sim.vel[0, 0] = float(bad)
-    r = sim.run(StepReference([0.0, 0.0, 2.0], [0.0, 0.0, 2.0]), 1.0)
+    r = sim.run(_Saboteur(float(bad), 1.0), 3.0)
     assert r.status == "diverged", r.reason
+    assert 1.0 <= r.sim_time_s <= 1.05, r.sim_time_s  # no silent reset to t = 0
+    assert np.all(np.diff(r.log.t) > 0)
+    assert not r.contacts
