@@ -84,9 +84,12 @@ def test_mixer_keeps_roll_pitch_before_yaw():
     f = mixer.allocate(collective, torque).copy()
     assert np.isfinite(f).all() and f.min() >= 0.0 and f.max() <= v.thrust_max
     got = f @ v.allocation.T  # [T, Mx, My, Mz]
-    # UAV 0: near full collective + roll + yaw: roll kept, yaw given up first
-    assert got[0, 1] == pytest.approx(0.8, rel=1e-6)
-    assert abs(got[0, 3]) < 0.5
+    # UAV 0: near full collective + roll + yaw: roll kept exactly, collective lowered until the
+    # high rotors sit at 13 N, and no headroom is left for yaw (a left rotor at its limit)
+    roll_share = 0.8 / (4 * 0.18)
+    assert got[0, 1] == pytest.approx(0.8, rel=1e-9)
+    assert got[0, 0] == pytest.approx(4 * (v.thrust_max - roll_share), rel=1e-9)
+    assert abs(got[0, 3]) < 1e-9
     # UAV 1: a huge yaw demand at hover: collective kept, yaw clipped to what the rotors allow
     assert got[1, 0] == pytest.approx(v.weight, rel=1e-6)
     assert 0.0 < got[1, 3] < 2.0

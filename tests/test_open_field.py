@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from swarm_mj.runner import fly, metrics_of, prepare
@@ -29,11 +30,13 @@ def test_open_field_traditional_also_reaches(planner):
     assert m["status"] == "reached" and m["contacts"] == 0
 
 
-def test_same_seed_same_metrics():
+def test_same_seed_same_trajectory_and_metrics():
     def run():
         p = prepare("open_field", planner="improved", seed=3, duration_s=6.0)
-        m = metrics_of(p, fly(p))
-        return {k: v for k, v in m.items() if k not in ("wall_time_s", "realtime_factor")}, p
+        r = fly(p)
+        m = metrics_of(p, r)
+        return {k: v for k, v in m.items() if k not in ("wall_time_s", "realtime_factor")}, r.log
 
-    (a, pa), (b, pb) = run(), run()
-    assert a == b
+    (ma, la), (mb, lb) = run(), run()
+    assert ma == mb
+    assert np.array_equal(la.qpos, lb.qpos) and np.array_equal(la.rotor_cmd, lb.rotor_cmd)

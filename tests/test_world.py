@@ -72,6 +72,8 @@ def test_airframe_mass_inertia_limits_and_yaw_signs():
     core = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "uav1/core")
     assert model.body_subtreemass[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "uav1/")] == pytest.approx(1.325)
     np.testing.assert_allclose(model.body_inertia[core], a.vehicle.inertia, rtol=1e-6)
+    # computed by hand from models/x2.toml: solid body box (offset below the CoM) + four thin disks
+    np.testing.assert_allclose(a.vehicle.inertia, (0.03776, 0.02565, 0.06192), rtol=1e-3)
     assert 0.70 < 2 * a.radius < 0.75  # X2 class: about 0.72 m tip to tip
     for j in range(4):
         np.testing.assert_allclose(model.actuator_ctrlrange[j], [0.0, 13.0])
