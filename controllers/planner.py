@@ -368,6 +368,10 @@ class SwarmPlanner:
                 self._limit_pairs(V, D, L2, pos)
             if in_reach:
                 self._limit_obstacles(V, dist, normal)
+        elif in_reach and self._dmin < self._obs_stop:
+            # backstop: a reference already inside the stopping margin (e.g. pulled by a virtual
+            # target while its v_ref still carried an approach component) gets no approach speed
+            self._limit_obstacles(V, dist, normal)
         # acceleration feed-forward: the slew's own acceleration (the optional overrides above are
         # not fed forward: a jumpy acc_sp goes straight to the attitude setpoint)
         np.multiply(da, self._inv_dt, out=out.acc_sp)
