@@ -95,5 +95,7 @@ class CascadedController:
             np.matmul(x, self._w_rp, out=self._f_rp)
             np.matmul(x, self._w_y, out=self._f_y)
             self.mixer.combine(self.attitude.collective, self._f_rp, self._f_y)
-        self.rate.advance()
+            self.rate.advance(hold=self.mixer.saturated)
+        else:
+            self.rate.advance()
         return f

@@ -26,6 +26,7 @@ class Mixer:
         self.thrust = np.zeros((n, 4)) if out is None else out  # N: the output (may be MjData.ctrl)
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
+        self.saturated = np.zeros(n, dtype=bool)  # (n,) which UAVs hit a rotor limit in the last combine
 
     def allocate(self, collective: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """collective (n,) N, torque (n, 3) N m body -> rotor thrusts (n, 4) N (a view of `self.thrust`)."""
@@ -41,6 +42,7 @@ class Mixer:
         if f.min() >= 0.0 and f.max() <= self.f_max:
             return f
         bad = (f.min(axis=1) < 0.0) | (f.max(axis=1) > self.f_max)
+        self.saturated[:] = bad
         c = collective[bad]
         f[bad] = self._prioritise(c, f_rpc[bad] - (c * self.share)[:, None], f_y[bad])
         return f

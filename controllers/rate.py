@@ -73,9 +73,15 @@ class RateController:
         self.omega[:] = omega
         return self.X
 
-    def advance(self) -> None:
-        """Integrate the rate error (clamped) and keep omega as the previous rate."""
+    def advance(self, hold: np.ndarray | None = None) -> None:
+        """Integrate the rate error (clamped) and keep omega as the previous rate.
+
+        hold: optional (n,) bool, UAVs whose rotors saturated this step: their integrators do not
+        wind up against a torque the mixer could not give.
+        """
         np.matmul(self.X, self.W_I, out=self._inew)
+        if hold is not None:
+            self._inew[hold] = self.integral[hold]
         np.minimum(self._inew, self._imax, out=self._inew)
         np.maximum(self._inew, -self._imax, out=self.integral)
         self.prev[:] = self.omega
