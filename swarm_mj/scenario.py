@@ -122,6 +122,7 @@ class Scenario:
     planner_kind: str  # "improved" (default) or "traditional"
     planner_params: tuple[tuple[str, object], ...]  # the other keys of [planner], raw, in file order
     path: Path | None
+    wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [environment] steady wind, world frame, m/s
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
@@ -254,7 +255,10 @@ def _locate(ref: str | Path) -> Path:
 
 
 _MISSING = object()
-_TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner")
+_TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
+             "environment")
+_ENV_KEYS = ("wind_mps",)
+MAX_WIND_MPS = 20.0  # beyond this an X2-class quadrotor cannot hold station (tilt limit 40 deg)
 _SWARM_KEYS = ("start", "goal", "formation", "parents", "start_jitter_m", "goal_tolerance_m", "cruise_speed_mps")
 _SHAPE_KEYS = {
     "cylinder": ("shape", "center", "radius", "height"),
@@ -385,8 +389,16 @@ class _Parser:
         kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
         params = tuple((k, v) for k, v in planner.items() if k != "kind")
 
+        env = self.table(data.get("environment", {}), "environment")
+        self.check_keys(env, "environment", _ENV_KEYS, "[environment]")
+        wind = self.vector(env.get("wind_mps", [0.0, 0.0, 0.0]), "environment.wind_mps", 3)
+        if math.hypot(*wind) > MAX_WIND_MPS:
+            raise self.fail("environment.wind_mps", f"wind of {math.hypot(*wind):.1f} m/s is beyond the airframe's "
+                            f"{MAX_WIND_MPS:g} m/s (expected a smaller [x, y, z] in m/s)")
+
         scenario = Scenario(
-            name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve()
+            name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve(),
+            wind,
         )
         self.geometry(scenario)
         return scenario

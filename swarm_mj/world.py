@@ -41,13 +41,15 @@ def build_world(layout: Layout, airframe: Airframe | None = None) -> mjcf.RootEl
     """The MJCF model of one scenario at one seed."""
     sc = layout.scenario
     return build_arena(sc.name, layout.start_positions, layout.heading, layout.obstacles,
-                       np.asarray(sc.swarm.goal, float), airframe)
+                       np.asarray(sc.swarm.goal, float), airframe, wind=sc.wind_mps)
 
 
 def build_arena(name: str, start_positions: np.ndarray, heading: float,
                 obstacles: tuple[CylinderSpec | BoxSpec | SphereSpec, ...], goal: np.ndarray,
-                airframe: Airframe | None = None) -> mjcf.RootElement:
-    """The world from its parts: UAV start positions (n, 3) m, heading (rad), obstacle specs, goal (3,) m."""
+                airframe: Airframe | None = None, wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                ) -> mjcf.RootElement:
+    """The world from its parts: UAV start positions (n, 3) m, heading (rad), obstacle specs, goal (3,) m,
+    steady wind (3,) m/s (it acts through the bodies' drag)."""
     airframe = airframe or load_airframe()
     start_positions = np.atleast_2d(np.asarray(start_positions, float))
     world = mjcf.RootElement(model=name)
@@ -58,6 +60,7 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
         density=airframe.air_density,
         viscosity=airframe.air_viscosity,
         integrator="implicitfast",
+        wind=tuple(float(w) for w in wind),
     )
     world.size.set_attributes(memory="8M")
     vis = world.visual

@@ -40,3 +40,24 @@ def test_same_seed_same_trajectory_and_metrics():
     (ma, la), (mb, lb) = run(), run()
     assert ma == mb
     assert np.array_equal(la.qpos, lb.qpos) and np.array_equal(la.rotor_cmd, lb.rotor_cmd)
+
+
+def test_crosswind_open_field_still_reaches(tmp_path):
+    """[environment] wind_mps: a 4 m/s crosswind acts through the drag model; the integrators hold the line."""
+    from swarm_mj.scenario import SCENARIO_DIR
+
+    text = (SCENARIO_DIR / "open_field.toml").read_text().replace('name = "open_field"', 'name = "windy"')
+    f = tmp_path / "windy.toml"
+    f.write_text(text + "\n[environment]\nwind_mps = [0.0, 4.0, 0.0]\n")
+    p = prepare(f, planner="improved", seed=0)
+    assert tuple(p.model.opt.wind) == (0.0, 4.0, 0.0)
+    r = fly(p)
+    m = metrics_of(p, r)
+    assert m["status"] == "reached" and m["contacts"] == 0, m["end_reason"]
+    assert m["min_inter_uav_distance_m"] >= 1.0
+    assert m["tracking_error_rms_m"] < 0.2
+    # the air moves toward +y, so drag pushes +y and the swarm leans into the wind: thrust axis toward -y
+    from controllers.rotations import quat_to_body_z
+
+    bz = quat_to_body_z(r.log.quat[len(r.log.t) // 2:, 0])
+    assert bz[:, 1].mean() < -0.01
