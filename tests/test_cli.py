@@ -61,6 +61,10 @@ BAD = {
                              '[[obstacles]]\nshape = "cylinder"\ncenter = [20, 0]\nradius = 1.0\nheight = 5\n',
                              "swarm.goal"),
     "wrong length": ('name = "b"\n[swarm]\nstart = [0, 0]\ngoal = [40, 0, 2]\n', "swarm.start"),
+    "wind too strong": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[environment]\nwind_mps = [30, 0, 0]\n',
+                        "environment.wind_mps"),
+    "unknown environment key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[environment]\ngust = 3\n',
+                                "environment.gust"),
     "bad planner key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[planner]\nKK = 3\n', "planner"),
 }
 
