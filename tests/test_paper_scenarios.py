@@ -117,7 +117,7 @@ def test_dense_gap_breaks_and_reforms() -> None:
     log = r.log
     worst = log.formation_error[:, 1:].max(axis=1)
     x_lead = log.pos[:, 0, 0]
-    in_gap = (x_lead > 16.0) & (x_lead < 22.0)
+    in_gap = (x_lead > 11.0) & (x_lead < 17.0)  # the corridor: x 11..17
     assert worst[in_gap].max() > 1.0  # broken while passing (the V does not fit)
     assert m["formation_break_t_s"] is not None and m["formation_reform_t_s"] is not None
     assert m["formation_break_t_s"] < float(log.t[np.argmax(in_gap)])  # breaks before the gap
