@@ -72,7 +72,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
-    sim = Simulation(model, n, airframe.vehicle)
+    sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed)
     sim.reset(layout.start_positions, layout.heading)
     formation = FormationSpec(
         offsets=np.asarray(sc.swarm.formation, float),

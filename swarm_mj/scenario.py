@@ -23,6 +23,7 @@ import numpy as np
 from controllers.formation import formation_slots
 from controllers.obstacles import ObstacleField
 from swarm_mj.errors import InputError
+from swarm_mj.estimator import SensorNoise
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -123,6 +124,7 @@ class Scenario:
     planner_params: tuple[tuple[str, object], ...]  # the other keys of [planner], raw, in file order
     path: Path | None
     wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [environment] steady wind, world frame, m/s
+    sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
@@ -256,8 +258,15 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment")
+             "environment", "sensors")
 _ENV_KEYS = ("wind_mps",)
+# [sensors] key -> (SensorNoise field, factor to SI, largest accepted value in the file's unit)
+_SENSOR_KEYS = {
+    "position_noise_m": ("position_m", 1.0, 1.0),
+    "velocity_noise_mps": ("velocity_mps", 1.0, 2.0),
+    "attitude_noise_deg": ("attitude_rad", math.pi / 180.0, 10.0),
+    "gyro_noise_dps": ("gyro_rads", math.pi / 180.0, 30.0),
+}
 MAX_WIND_MPS = 20.0  # beyond this an X2-class quadrotor cannot hold station (tilt limit 40 deg)
 _SWARM_KEYS = ("start", "goal", "formation", "parents", "start_jitter_m", "goal_tolerance_m", "cruise_speed_mps")
 _SHAPE_KEYS = {
@@ -396,9 +405,19 @@ class _Parser:
             raise self.fail("environment.wind_mps", f"wind of {math.hypot(*wind):.1f} m/s is beyond the airframe's "
                             f"{MAX_WIND_MPS:g} m/s (expected a smaller [x, y, z] in m/s)")
 
+        sensors = self.table(data.get("sensors", {}), "sensors")
+        self.check_keys(sensors, "sensors", tuple(_SENSOR_KEYS), "[sensors]")
+        noise = {}
+        for key, (field_name, factor, limit) in _SENSOR_KEYS.items():
+            v = self.number(sensors.get(key, 0.0), f"sensors.{key}", nonneg=True)
+            if v > limit:
+                raise self.fail(f"sensors.{key}", f"{v:g} is more noise than a flight controller can use "
+                                f"(expected 0 to {limit:g})")
+            noise[field_name] = v * factor
+
         scenario = Scenario(
             name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve(),
-            wind,
+            wind, SensorNoise(**noise),
         )
         self.geometry(scenario)
         return scenario

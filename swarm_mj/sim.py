@@ -2,8 +2,8 @@
 
 Rates are set by decimation of one physics step (`PHYSICS_HZ`): the rate loop runs every step, the
 attitude and position loops as `controllers.cascade` says, the planner at `PLANNER_HZ` and the log at
-`LOG_HZ`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing: the
-"estimator" is perfect, and is the single place where sensor noise will go.
+`LOG_HZ`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the planner
+and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
 
 The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
 never MuJoCo state.
@@ -20,6 +20,7 @@ import numpy as np
 
 from controllers.cascade import CascadedController, ControllerGains
 from controllers.vehicle import VehicleParams
+from swarm_mj.estimator import Estimator, SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 
 PHYSICS_HZ = 500
@@ -56,7 +57,8 @@ class Simulation:
     """n quadrotors in one compiled MuJoCo model; UAV i's free joint is joint i, its rotors actuators 4i..4i+3."""
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
-                 gains: ControllerGains = ControllerGains()) -> None:
+                 gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
+                 seed: int = 0) -> None:
         self.model = model
         # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
@@ -76,6 +78,8 @@ class Simulation:
         self.ctrl = d.ctrl.reshape(n, 4)
         self.act = d.act.reshape(n, 4)
         self.controller = CascadedController(vehicle, n, gains, out=self.ctrl)
+        # what the planner and the controller see: the truth, or the truth plus sensor noise
+        self.estimator = Estimator(self.pos, self.vel, self.quat, self.omega, noise, seed)
         self.plan_every = PHYSICS_HZ // PLANNER_HZ
         self.log_every = PHYSICS_HZ // LOG_HZ
         # geom id -> UAV index (or -1), for contact classification
@@ -103,7 +107,8 @@ class Simulation:
         self.act[:] = self.vehicle.hover_thrust
         self.ctrl[:] = self.vehicle.hover_thrust
         mujoco.mj_forward(m, d)
-        self.controller.reset(self.omega)
+        self.estimator.update()
+        self.controller.reset(self.estimator.omega)
 
     def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
             progress=None) -> RunResult:
@@ -115,7 +120,10 @@ class Simulation:
         m, d, ctl, n = self.model, self.data, self.controller, self.n
         n_steps = int(round(duration_s * PHYSICS_HZ))
         log = RunLog(n_uav=n, nq=m.nq, dt=1.0 / LOG_HZ, capacity=n_steps // self.log_every + 2)
-        pos, vel, quat, omega = self.pos, self.vel, self.quat, self.omega
+        est = self.estimator
+        pos, vel, quat, omega = est.pos, est.vel, est.quat, est.omega  # estimates (MjData views if noise-free)
+        truth = self.pos
+        noisy = est.enabled
         step = mujoco.mj_step
         plan_every, log_every = self.plan_every, self.log_every
         dt = 1.0 / PHYSICS_HZ
@@ -125,8 +133,10 @@ class Simulation:
         sp = source.step(d.time, pos, vel)
         t0 = time.perf_counter()
         for k in range(n_steps):
+            if noisy:
+                est.update()
             if k % plan_every == 0 and k > 0:
-                if reached is not None and reached(pos):
+                if reached is not None and reached(truth):  # judged on the truth
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
                 sp = source.step(d.time, pos, vel)

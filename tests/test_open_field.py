@@ -61,3 +61,41 @@ def test_crosswind_open_field_still_reaches(tmp_path):
 
     bz = quat_to_body_z(r.log.quat[len(r.log.t) // 2:, 0])
     assert bz[:, 1].mean() < -0.01
+
+
+NOISY = """
+[sensors]
+position_noise_m = 0.005
+velocity_noise_mps = 0.05
+attitude_noise_deg = 0.5
+gyro_noise_dps = 1.0
+"""
+
+
+def _noisy_scenario(tmp_path):
+    from swarm_mj.scenario import SCENARIO_DIR
+
+    text = (SCENARIO_DIR / "open_field.toml").read_text().replace('name = "open_field"', 'name = "noisy"')
+    f = tmp_path / "noisy.toml"
+    f.write_text(text + NOISY)
+    return f
+
+
+def test_sensor_noise_is_flown_through_and_replayed_by_the_seed(tmp_path):
+    f = _noisy_scenario(tmp_path)
+
+    def run(seed):
+        p = prepare(f, planner="improved", seed=seed, duration_s=12.0)
+        r = fly(p)
+        return metrics_of(p, r), r.log
+
+    (ma, la), (mb, lb), (mc, lc) = run(0), run(0), run(1)
+    assert ma["status"] == "reached" and ma["contacts"] == 0, ma["end_reason"]
+    assert ma["min_inter_uav_distance_m"] >= 1.0
+    assert np.array_equal(la.qpos, lb.qpos)  # the same seed replays the same noise
+    assert not np.array_equal(la.qpos, lc.qpos)  # another seed draws other noise
+    # the noise is felt: the thrust commands jitter far more than in a noise-free flight
+    p0 = prepare("open_field", planner="improved", seed=0, duration_s=12.0)
+    quiet = fly(p0).log
+    jitter = lambda log: np.abs(np.diff(log.rotor_cmd[50:300], axis=0)).mean()  # noqa: E731
+    assert jitter(la) > 3 * jitter(quiet)

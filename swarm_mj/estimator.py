@@ -1,0 +1,68 @@
+"""What the flight software is told about the vehicles: the true state, or the true state plus noise.
+
+The planner and the controller read their states from an `Estimator`, never from MjData. With no
+noise configured its arrays *are* the (n, k) views of MjData, so a noise-free run copies nothing.
+With noise, `update()` refreshes its own buffers every physics step from the truth plus white
+Gaussian noise drawn from the run's own stream (`SeedSequence([seed, 2])`), so a seed replays the
+same noise. Attitude noise is a small random rotation, applied on the right (body frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of the estimate errors (white, per step, independent per axis)."""
+
+    position_m: float = 0.0
+    velocity_mps: float = 0.0
+    attitude_rad: float = 0.0
+    gyro_rads: float = 0.0
+
+    @property
+    def enabled(self) -> bool:
+        return any(v > 0.0 for v in (self.position_m, self.velocity_mps, self.attitude_rad, self.gyro_rads))
+
+
+class Estimator:
+    """pos (n, 3) m, vel (n, 3) m/s, quat (n, 4) wxyz, omega (n, 3) rad/s body: the estimates."""
+
+    def __init__(self, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
+                 noise: SensorNoise = SensorNoise(), seed: int = 0) -> None:
+        self.noise = noise
+        self.enabled = noise.enabled
+        self._truth = (pos, vel, quat, omega)
+        if not self.enabled:
+            self.pos, self.vel, self.quat, self.omega = pos, vel, quat, omega
+            return
+        n = pos.shape[0]
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+        self.pos, self.vel = np.zeros((n, 3)), np.zeros((n, 3))
+        self.quat, self.omega = np.zeros((n, 4)), np.zeros((n, 3))
+        self._z = np.zeros((n, 12))  # standard normal draws: pos, vel, attitude, gyro
+        self._sigma = np.repeat([noise.position_m, noise.velocity_mps, 0.5 * noise.attitude_rad, noise.gyro_rads], 3)
+        self.update()
+
+    def update(self) -> None:
+        """Refresh the estimates from the truth (only when noise is on; otherwise they are the truth)."""
+        if not self.enabled:
+            return
+        pos, vel, quat, omega = self._truth
+        z = self.rng.standard_normal(out=self._z)
+        z *= self._sigma
+        np.add(pos, z[:, 0:3], out=self.pos)
+        np.add(vel, z[:, 3:6], out=self.vel)
+        np.add(omega, z[:, 9:12], out=self.omega)
+        # q_est = q * [1, d/2] normalised: a small rotation about a random body axis
+        w, x, y, zz = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+        bx, by, bz = z[:, 6], z[:, 7], z[:, 8]
+        q = self.quat
+        q[:, 0] = w - x * bx - y * by - zz * bz
+        q[:, 1] = w * bx + x + y * bz - zz * by
+        q[:, 2] = w * by - x * bz + y + zz * bx
+        q[:, 3] = w * bz + x * by - y * bx + zz
+        q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
