@@ -62,6 +62,7 @@ _SLOW_EVERY = 5  # ticks between runs of the break detector and the trap detecto
 _LOOKAHEAD_SAMPLES = 4  # points per follower in the break detector: slot + (0, 1/3, 2/3, 1) x lookahead
 _CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 _EPS = 1e-9
+_TWIST = [2, 0, 1]  # f = d + kappa [sgn dz, sgn dx, sgn dy] (paper section 3.1)
 
 
 @dataclass(frozen=True)
@@ -159,6 +160,8 @@ class SwarmPlanner:
         self._leader_only = np.arange(n) == 0
         idx = np.arange(n)
         self._lower = idx[:, None] < idx[None, :]
+        self._tie = np.where(self._lower, 1.0, -1.0)  # sgn(0) of the twist: +1 for the lower index
+        self._inv_l0e = 1.0 / (cfg.uav_influence - cfg.uav_core)
 
         # preallocated buffers
         self.out = PlannerOutput.zeros(n)
@@ -325,9 +328,7 @@ class SwarmPlanner:
             apf.einsum("ijc,ijc->ij", D, D, out=L2)
             near = (L2 < self._infl2) & self._offdiag
             if near.any():
-                F += apf.inter_uav_repulsion(
-                    pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, self.kappa, cfg.uav_cap
-                )
+                F += self._uav_repulsion(D, L2, near)
 
         # 3. desired velocity
         v_des = self._v_des
@@ -439,6 +440,34 @@ class SwarmPlanner:
         Fr += s[:, None] * G
         apf.saturate_inplace(Fr, cfg.rep_cap, self._nrm)
         F += Fr
+
+    def _uav_repulsion(self, D: np.ndarray, L2: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """`apf.inter_uav_repulsion` on the tick's precomputed pair geometry (same numbers, fewer calls).
+
+        D (n, n, 3) = x_i - x_j measured, L2 (n, n) squared distances, near (n, n) pairs inside the
+        influence distance -> (n, 3) force, capped per UAV; ties of the twist's signs broken by UAV
+        index (antisymmetric), as `apf.tie_sign`.
+        """
+        cfg = self.config
+        le = np.sqrt(L2)
+        le -= cfg.uav_core
+        np.maximum(le, apf.RHO_FLOOR, out=le)
+        mag = 1.0 / le
+        mag -= self._inv_l0e
+        mag /= le * le
+        mag *= cfg.eta_uav * near
+        if self.kappa != 0.0:
+            S = np.sign(D)
+            tie = np.abs(D) <= 1e-6
+            S = np.where(tie, self._tie[..., None], S)
+            f = D + self.kappa * S[..., _TWIST]
+        else:
+            f = D
+        fn = np.sqrt(apf.einsum("ijc,ijc->ij", f, f))
+        np.maximum(fn, _EPS, out=fn)
+        mag /= fn
+        out = apf.einsum("ij,ijc->ic", mag, f)
+        return apf.saturate_inplace(out, cfg.uav_cap, self._nrm2)
 
     def _obstacle_in_reach(self, dist: np.ndarray) -> bool:
         vmax = float(self.config.cruise_speed)

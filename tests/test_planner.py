@@ -193,3 +193,22 @@ def test_leader_feedforward_keeps_formation_in_open_field() -> None:
         slots = f.pos[k, p.parent_idx] + p.rel_world
         spec_err.append(np.linalg.norm(f.pos[k, 1:] - slots[1:], axis=1).max())
     assert max(spec_err) < 0.15  # parent velocity feed-forward: no lag chain down the tree
+
+
+def test_planner_uav_repulsion_equals_apf_reference() -> None:
+    """The planner's fused inter-UAV term gives apf.inter_uav_repulsion's numbers, ties included."""
+    from controllers import apf
+
+    cfg = PlannerConfig()
+    spec = FormationSpec(V_OFFSETS, np.array([0, 1, 1, 2, 3]), START, np.array([40.0, 0, 2]), 0.5)
+    planner = SwarmPlanner(cfg, spec, ObstacleField.empty(), DT)
+    rng = np.random.default_rng(5)
+    cases = [rng.uniform([0, -1.5, 1.5], [2, 1.5, 2.5], size=(5, 3)) for _ in range(20)]
+    cases.append(np.array([[0, 0, 2.0], [1.0, 0, 2.0], [0.5, 0, 2.0], [0.5, 1.0, 2.0], [5, 5, 2.0]]))  # ties
+    for pos in cases:
+        D = pos[:, None, :] - pos[None, :, :]
+        L2 = np.einsum("ijc,ijc->ij", D, D)
+        near = (L2 < cfg.uav_influence**2) & ~np.eye(5, dtype=bool)
+        got = planner._uav_repulsion(D, L2, near).copy()
+        ref = apf.inter_uav_repulsion(pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, cfg.kappa, cfg.uav_cap)
+        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9)
