@@ -29,6 +29,7 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 MIN_DURATION_S = 0.1  # a run is at least a few planner ticks
 MAX_DURATION_S = 3600.0  # a run's log is allocated up front: about 40 MB an hour for five UAVs
+SAFE_SEPARATION_M = 1.0  # the paper's UAV-UAV safe distance (Table 1)
 UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
 DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.0, 0.0),
@@ -472,11 +473,14 @@ class _Parser:
             min_sep = min(
                 (math.dist(formation[i], formation[j]) for i in range(n) for j in range(i + 1, n)), default=math.inf
             )
-            if min_sep - 2 * jitter < 2 * UAV_RADIUS_M:
+            # jittered starts must keep the safe separation (or the slots' own, if closer): a run must
+            # not begin in violation of the threshold its metrics are judged by
+            need = min(min_sep, SAFE_SEPARATION_M)
+            if min_sep - 2 * jitter < need - 1e-9:
                 raise self.fail(
                     "swarm.start_jitter_m",
                     f"{jitter:g} m is too large: two UAVs whose slots are {min_sep:.2f} m apart could start "
-                    f"closer than {2 * UAV_RADIUS_M:g} m (expected at most {(min_sep - 2 * UAV_RADIUS_M) / 2:.2f} m)",
+                    f"closer than {need:g} m (expected at most {(min_sep - need) / 2:.3f} m)",
                 )
         return SwarmSpec(start, goal, formation, parents, jitter, tol, speed)
 

@@ -31,7 +31,7 @@ goal = [40.0, 0.0, 2.0]
 """
 
 RANDOM = HEAD + """
-start_jitter_m = 0.3
+start_jitter_m = 0.2
 [random_obstacles]
 count = 20
 shape = "cylinder"
@@ -207,18 +207,18 @@ def test_random_field_respects_gaps_and_clearance(tmp_path: Path) -> None:
 
 def test_jitter_within_radius_and_independent_of_field(tmp_path: Path) -> None:
     s = load_scenario(_write(tmp_path, RANDOM))
-    no_field = load_scenario(_write(tmp_path, HEAD + "start_jitter_m = 0.3\n", "plain.toml"))
+    no_field = load_scenario(_write(tmp_path, HEAD + "start_jitter_m = 0.2\n", "plain.toml"))
     slots = formation_slots(np.array(s.swarm.start), np.array(s.swarm.formation), s.swarm.heading)
     moved = []
     for seed in range(30):
         p = resolve(s, seed).start_positions
         off = p - slots
-        assert np.all(np.hypot(off[:, 0], off[:, 1]) <= 0.3 + 1e-12)
+        assert np.all(np.hypot(off[:, 0], off[:, 1]) <= 0.2 + 1e-12)
         np.testing.assert_array_equal(off[:, 2], 0.0)  # z unchanged
         np.testing.assert_array_equal(p, resolve(no_field, seed).start_positions)  # own stream
         moved.append(np.hypot(off[:, 0], off[:, 1]))
     moved = np.concatenate(moved)
-    assert moved.max() > 0.25 and moved.mean() == pytest.approx(0.2, abs=0.03)  # uniform on disk: 2R/3
+    assert moved.max() > 0.18 and moved.mean() == pytest.approx(2 * 0.2 / 3, abs=0.02)  # uniform on disk: 2R/3
 
 
 # -------------------------------------------------------------------------------------------
@@ -288,8 +288,8 @@ BAD = [
 @pytest.mark.parametrize(("text", "key", "word"), [b[1:] for b in BAD], ids=[b[0] for b in BAD])
 def test_bad_input_is_refused(tmp_path: Path, text: str, key: str, word: str) -> None:
     path = _write(tmp_path, text, "bad_case.toml")
-    if "jitter" in word:  # the slot clears the obstacle by 0.5 m; 0.3 m of jitter would not
-        path.write_text(text.replace("[swarm]\n", "[swarm]\nstart_jitter_m = 0.3\n"))
+    if "jitter" in word:  # the slot clears the obstacle by 0.5 m; 0.2 m of jitter would not
+        path.write_text(text.replace("[swarm]\n", "[swarm]\nstart_jitter_m = 0.2\n"))
     with pytest.raises(InputError) as info:
         load_scenario(path)
     msg = str(info.value)
