@@ -271,7 +271,7 @@ BAD = [
     ("goal-inside", OBST.replace("[20.0, 8.0]", "[40.0, 0.5]"), "swarm.goal", "inside obstacle_00"),
     ("start-inside", OBST.replace("[20.0, 8.0]", "[0.0, 0.0]"), "swarm.start", "inside obstacle_00"),
     ("slot-too-close", OBST.replace("[20.0, 8.0]", "[-2.0, 3.3]"), "swarm.formation[3]", "from the surface of obstacle_00"),
-    ("jitter-into-obstacle", OBST.replace("[20.0, 8.0]", "[-2.0, 3.6]") + "", "swarm.formation[3]", "jitter"),
+    ("jitter-into-obstacle", OBST.replace("[20.0, 8.0]", "[-2.0, 3.55]") + "", "swarm.formation[3]", "jitter"),
     ("planner-kind", HEAD + '[planner]\nkind = "improve"\n', "planner.kind", "did you mean 'improved'"),
     ("random-count-negative", RANDOM.replace("count = 20", "count = -1"), "random_obstacles.count", ">= 0"),
     ("random-count-float", RANDOM.replace("count = 20", "count = 2.0"), "random_obstacles.count", "integer"),
@@ -288,7 +288,7 @@ BAD = [
 @pytest.mark.parametrize(("text", "key", "word"), [b[1:] for b in BAD], ids=[b[0] for b in BAD])
 def test_bad_input_is_refused(tmp_path: Path, text: str, key: str, word: str) -> None:
     path = _write(tmp_path, text, "bad_case.toml")
-    if "jitter" in word:  # the slot clears the obstacle by 0.5 m; 0.2 m of jitter would not
+    if "jitter" in word:  # the slot clears the obstacle by 0.55 m; with 0.2 m of jitter 0.6 m is needed
         path.write_text(text.replace("[swarm]\n", "[swarm]\nstart_jitter_m = 0.2\n"))
     with pytest.raises(InputError) as info:
         load_scenario(path)
