@@ -96,5 +96,6 @@ def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None,
         "formation_break_t_s": _num(t_break, 2),
         "formation_reform_t_s": _num(t_reform, 2),
         "time_to_reform_s": _num(None if t_break is None or t_reform is None else t_reform - t_break, 2),
+        "formation_error_final_m": _num(float(worst[-1]) if worst.size else 0.0),  # worst follower, at the end
         "final_goal_distance_m": _num(float(np.linalg.norm(pos[-1, 0] - np.asarray(goal))) if len(pos) else None),
     }

@@ -55,8 +55,12 @@ class Prepared:
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
-            duration_s: float | None = None, parents: tuple[int, ...] | None = None) -> Prepared:
-    """Load, validate and assemble a run. Raises InputError naming the file, key and problem."""
+            duration_s: float | None = None, parents: tuple[int, ...] | None = None,
+            planner_params: dict[str, float] | None = None) -> Prepared:
+    """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
+
+    planner_params: overrides of the scenario's [planner] table (for parameter sweeps).
+    """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
@@ -64,7 +68,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
     try:
-        cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params), sc.swarm.cruise_speed_mps)
+        cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params) | dict(planner_params or {}),
+                                         sc.swarm.cruise_speed_mps)
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
