@@ -137,3 +137,22 @@ def test_rerun_into_the_same_folder_leaves_no_stale_artefacts(tmp_path):
     assert json.loads((out / "metrics.json").read_text())["status"] == "timeout"
     assert oct((out / "metrics.json").stat().st_mode & 0o777) != "0o600"
     assert not list(tmp_path.glob(".run.partial-*"))
+
+
+def test_full_run_writes_video_and_plots(tmp_path):
+    """The main job end to end: a short flight with its MP4 (frame count and size) and the four plots."""
+    import imageio_ffmpeg
+    import numpy as np
+
+    out = tmp_path / "full"
+    r = swarm_mj("run", "open_field", "--duration", "3", "--fps", "10", "--size", "160x120", "--quiet",
+                 "--out", str(out))
+    assert r.returncode == 1, r.stderr  # 3 s is too short to reach the goal 40 m away
+    frames = imageio_ffmpeg.read_frames(str(out / "video.mp4"))
+    meta = next(frames)
+    video = [np.frombuffer(f, np.uint8).reshape(120, 160, 3) for f in frames]
+    assert meta["size"] == (160, 120)
+    assert abs(len(video) - 30) <= 1
+    assert video[0].std() > 10 and np.abs(video[-1].astype(int) - video[0]).mean() > 1
+    for name in ("trajectory.png", "speed.png", "distances.png", "formation_error.png"):
+        assert (out / name).stat().st_size > 10_000, name
