@@ -31,21 +31,8 @@ HOW_TO_FIX = (
 # What select_backend() decided; check_rendering() uses it to decide whether a fallback is allowed.
 _forced: bool = False
 
-# A tiny off-screen render: a lit plane must come out with non-black pixels.
-_PROBE = """
-import sys
-import mujoco
-xml = ('<mujoco><worldbody><light pos="0 0 3"/>'
-       '<geom type="plane" size="2 2 0.1" rgba="0.8 0.8 0.8 1"/></worldbody></mujoco>')
-model = mujoco.MjModel.from_xml_string(xml)
-data = mujoco.MjData(model)
-mujoco.mj_forward(model, data)
-with mujoco.Renderer(model, 32, 32) as renderer:
-    renderer.update_scene(data)
-    pixels = renderer.render()
-if int(pixels.max()) == 0:
-    sys.exit("the probe frame came out all black")
-"""
+# The probe, run in a fresh interpreter so the backend under test binds there, not here.
+_PROBE = "import sys; from swarm_mj.gl import _probe_in_process; e = _probe_in_process(); sys.exit(e)"
 
 
 def _normalise(value: str) -> str:
