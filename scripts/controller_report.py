@@ -33,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     rep["circle_r3_3mps"] = ft.circle(sim)
     rep["recovery_45deg_2rads"] = ft.recovery(sim)
     rep["saturation"] = ft.saturation(sim)[0]
+    rep["rotor_fault_70pct"] = ft.rotor_fault(sim, efficiency=0.7)
+    rep["rotor_fault_50pct"] = ft.rotor_fault(sim, efficiency=0.5)
     for name, row in rep.items():
         cells = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items())
         print(f"{name:<22} {cells}")

@@ -132,6 +132,21 @@ def recovery(sim: Simulation, roll_deg: float = 45.0, rate: float = 2.0, duratio
     }
 
 
+def rotor_fault(sim: Simulation, efficiency: float = 0.7, rotor: int = 0, t_fault: float = 1.0,
+                duration: float = 8.0) -> dict:
+    """Hover, then rotor `rotor` keeps only `efficiency` of its thrust from t_fault on."""
+    sim.schedule_faults([(t_fault, 0, rotor, efficiency)])
+    try:
+        r = _fly(sim, StepReference(P0, P0), duration)
+    finally:
+        sim.schedule_faults([])
+    err = np.linalg.norm(r.log.pos[:, 0] - P0, axis=1)
+    end = r.log.t > duration - 1.0
+    return {"status": r.status, "contacts": len(r.contacts), "max_error_m": float(err.max()),
+            "final_error_m": float(err[end].max()), "rotor_cmd_max_n": float(r.log.rotor_cmd[:, 0, rotor].max()),
+            "yaw_final_deg": float(np.degrees(yaw_of(r.log.quat[-1:, 0]))[0])}
+
+
 def saturation(sim: Simulation, duration: float = 12.0) -> tuple[dict, RunLog]:
     """A 30 m sideways + 15 m up step with a near-180 deg yaw at once."""
     p1 = P0 + (30.0, 0.0, 15.0)

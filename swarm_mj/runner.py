@@ -79,6 +79,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     n = sc.swarm.n_uav
     sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed)
     sim.reset(layout.start_positions, layout.heading)
+    sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
         offsets=np.asarray(sc.swarm.formation, float),
         parents=np.asarray(parents if parents is not None else sc.swarm.parents, int),

@@ -113,6 +113,19 @@ class SwarmSpec:
 
 
 @dataclass(frozen=True)
+class FaultSpec:
+    """From t_s on, rotor `rotor` of UAV `uav` (1-based) gives `efficiency` times its commanded thrust."""
+
+    uav: int
+    rotor: str  # "fl", "fr", "rl" or "rr"
+    t_s: float
+    efficiency: float  # 0 (rotor lost) .. 1 (healthy)
+
+
+ROTOR_NAMES = ("fl", "fr", "rl", "rr")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     description: str
@@ -126,6 +139,7 @@ class Scenario:
     path: Path | None
     wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [environment] steady wind, world frame, m/s
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
+    faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
@@ -259,7 +273,8 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment", "sensors")
+             "environment", "sensors", "faults")
+_FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
 _ENV_KEYS = ("wind_mps",)
 # [sensors] key -> (SensorNoise field, factor to SI, largest accepted value in the file's unit)
 _SENSOR_KEYS = {
@@ -416,12 +431,31 @@ class _Parser:
                                 f"(expected 0 to {limit:g})")
             noise[field_name] = v * factor
 
+        raw_faults = data.get("faults", [])
+        if not isinstance(raw_faults, list):
+            raise self.fail("faults", f"expected an array of tables ([[faults]]), got {_describe(raw_faults)}")
+        faults = tuple(sorted((self.fault(f, i, swarm.n_uav) for i, f in enumerate(raw_faults)), key=lambda f: f.t_s))
+
         scenario = Scenario(
             name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve(),
-            wind, SensorNoise(**noise),
+            wind, SensorNoise(**noise), faults,
         )
         self.geometry(scenario)
         return scenario
+
+    def fault(self, t: Any, i: int, n: int) -> FaultSpec:
+        key = f"faults[{i}]"
+        t = self.table(t, key)
+        self.check_keys(t, key, _FAULT_KEYS, "[[faults]]")
+        uav = self.integer(self.get(t, key, "uav", _MISSING), f"{key}.uav", minimum=1)
+        if uav > n:
+            raise self.fail(f"{key}.uav", f"there is no UAV{uav}: the swarm has {n} (expected 1..{n})")
+        rotor = self.choice(self.get(t, key, "rotor", _MISSING), f"{key}.rotor", ROTOR_NAMES)
+        t_s = self.number(self.get(t, key, "t_s", _MISSING), f"{key}.t_s", nonneg=True)
+        eff = self.number(self.get(t, key, "efficiency", _MISSING), f"{key}.efficiency", nonneg=True)
+        if eff > 1.0:
+            raise self.fail(f"{key}.efficiency", f"must be between 0 (rotor lost) and 1 (healthy), got {eff:g}")
+        return FaultSpec(uav, rotor, t_s, eff)
 
     def swarm(self, t: dict) -> SwarmSpec:
         self.check_keys(t, "swarm", _SWARM_KEYS, "[swarm]")

@@ -87,6 +87,12 @@ class Simulation:
         self._uav_of_body = {model.jnt_bodyid[i]: i for i in range(n)}
         self.geom_uav = np.array([self._uav_of_body.get(int(r), -1) for r in root])
         self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
+        self._gain0 = model.actuator_gainprm[:, 0].copy()
+        self.faults: list[tuple[float, int, float]] = []  # (t, actuator index, efficiency), time order
+
+    def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
+        """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
+        self.faults = sorted((float(t), 4 * int(u) + int(r), float(e)) for t, u, r, e in faults)
 
     def _check_layout(self) -> None:
         m, n = self.model, self.n
@@ -99,6 +105,7 @@ class Simulation:
         """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        m.actuator_gainprm[:, 0] = self._gain0  # healthy rotors again
         self.pos[:] = start_pos
         half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
         self.quat[:] = 0.0
@@ -131,11 +138,15 @@ class Simulation:
         active: set[tuple[int, int]] = set()
         status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
         sp = source.step(d.time, pos, vel)
+        faults = list(self.faults)  # pending, in time order; applied at the planner ticks they fall in
         t0 = time.perf_counter()
         for k in range(n_steps):
             if noisy:
                 est.update()
             if k % plan_every == 0 and k > 0:
+                while faults and d.time >= faults[0][0] - 1e-9:
+                    _, act_id, eff = faults.pop(0)
+                    m.actuator_gainprm[act_id, 0] = self._gain0[act_id] * eff
                 if reached is not None and reached(truth):  # judged on the truth
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break

@@ -65,6 +65,10 @@ BAD = {
                         "environment.wind_mps"),
     "unknown environment key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[environment]\ngust = 3\n',
                                 "environment.gust"),
+    "fault on a missing UAV": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n'
+                               '[[faults]]\nuav = 9\nrotor = "fl"\nt_s = 1.0\nefficiency = 0.5\n', "faults[0].uav"),
+    "fault efficiency": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n'
+                         '[[faults]]\nuav = 2\nrotor = "fl"\nt_s = 1.0\nefficiency = 1.5\n', "faults[0].efficiency"),
     "bad planner key": ('name = "b"\n[swarm]\nstart = [0, 0, 2]\ngoal = [40, 0, 2]\n[planner]\nKK = 3\n', "planner"),
 }
 

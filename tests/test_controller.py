@@ -76,6 +76,17 @@ def test_commands_beyond_the_rotors_stay_finite_and_controlled(sim):
     assert r["final_error_m"] < 0.5, r
 
 
+@pytest.mark.parametrize(("efficiency", "max_err", "final_err"), [(0.7, 0.2, 0.03), (0.5, 0.45, 0.05)])
+def test_holds_hover_through_a_rotor_losing_thrust(sim, efficiency, max_err, final_err):
+    r = ft.rotor_fault(sim, efficiency=efficiency)
+    assert r["status"] == "timeout" and r["contacts"] == 0, r
+    assert r["max_error_m"] < max_err and r["final_error_m"] < final_err, r
+    assert r["rotor_cmd_max_n"] > 3.25 / efficiency * 0.95, r  # the weak rotor is commanded up to make up
+    # and the fault is cleared for the next test: a healthy hover again
+    h = ft.hover(sim)
+    assert h["drift_max_m"] < 0.02, h
+
+
 def test_mixer_keeps_roll_pitch_before_yaw():
     v = load_airframe().vehicle
     mixer = Mixer(v, 3)

@@ -99,3 +99,21 @@ def test_sensor_noise_is_flown_through_and_replayed_by_the_seed(tmp_path):
     quiet = fly(p0).log
     jitter = lambda log: np.abs(np.diff(log.rotor_cmd[50:300], axis=0)).mean()  # noqa: E731
     assert jitter(la) > 3 * jitter(quiet)
+
+
+def test_a_motor_fault_in_flight_is_survived(tmp_path):
+    """[[faults]]: UAV3's front-left rotor keeps 60 % of its thrust from t = 3 s; the swarm still arrives."""
+    from swarm_mj.scenario import SCENARIO_DIR
+
+    text = (SCENARIO_DIR / "open_field.toml").read_text().replace('name = "open_field"', 'name = "faulty"')
+    f = tmp_path / "faulty.toml"
+    f.write_text(text + '\n[[faults]]\nuav = 3\nrotor = "fl"\nt_s = 3.0\nefficiency = 0.6\n')
+    p = prepare(f, planner="improved", seed=0)
+    r = fly(p)
+    m = metrics_of(p, r)
+    assert m["status"] == "reached" and m["contacts"] == 0, m["end_reason"]
+    assert m["min_inter_uav_distance_m"] >= 1.0
+    i = p.model.actuator("uav3/motor_fl").id
+    assert p.model.actuator_gainprm[i, 0] == pytest.approx(0.6)
+    late = r.log.t > 4.0
+    assert r.log.rotor_cmd[late, 2, 0].mean() > 1.3 * r.log.rotor_cmd[late, 1, 0].mean()  # UAV3 works harder
