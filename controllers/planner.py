@@ -37,6 +37,7 @@ The planner never reads simulator state, only what ``step`` receives.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -162,6 +163,31 @@ class SwarmPlanner:
         self._lower = idx[:, None] < idx[None, :]
         self._tie = np.where(self._lower, 1.0, -1.0)  # sgn(0) of the twist: +1 for the lower index
         self._inv_l0e = 1.0 / (cfg.uav_influence - cfg.uav_core)
+        # 0/1 selection matrices (a matmul with them copies rows exactly; row 0, the leader, is 0)
+        self._Ppar = np.zeros((n, n))
+        self._Ppar[idx[1:], self.parent_idx[1:]] = 1.0  # follower i <- its parent
+        self._Pcol = np.zeros((n, n))
+        self._Pcol[idx[1:], self.col_pred[1:]] = 1.0  # follower i <- its predecessor in the column
+        self._diag_big = np.where(self._offdiag, 0.0, 1e9)  # added to the squared pair distances
+        self._twist_P = np.zeros((3, 3))  # S @ twist_P = kappa [sgn dz, sgn dx, sgn dy]
+        for c, src in enumerate(_TWIST):
+            self._twist_P[src, c] = self.kappa
+        self._tie3 = np.repeat(self._tie[..., None], 3, axis=2)
+        # obstacle reach pre-filter (10 Hz): the per-tick kernel only sees obstacles that can matter.
+        # An obstacle farther than `_reach_keep` from every reference point neither repels
+        # (rho_e > rho0) nor binds the stopping limit for an approach speed up to 1.25 x cruise;
+        # a margin `_reach_move` covers the motion until the next filter (re-filtered at once if any
+        # reference point moved farther: distances are 1-Lipschitz, so the filter stays exact).
+        vcap = 1.25 * cfg.cruise_speed + self._obs_rt
+        self._reach_keep = max(self._rep_reach,
+                               self._obs_stop + (vcap * vcap - self._obs_rt2) / (2.0 * cfg.brake_accel))
+        self._reach_move = 1.0
+        self._kernel_all = apf.DistanceKernel(obstacles, n)  # the 10 Hz filter's exact distances
+        self._X_f = np.zeros((n, 3))  # reference points at the last filter
+        self._small_k = n * obstacles.count <= 64
+        self._rel_goal = self.rel_world.copy()
+        self._rel_goal[0] = self.goal
+        self._small = n * n <= 64  # small arrays: Python min/max over tolist() beats ndarray.max()
 
         # preallocated buffers
         self.out = PlannerOutput.zeros(n)
@@ -180,15 +206,21 @@ class SwarmPlanner:
         self._Lw = np.zeros((n, n))
         self._Vm = np.zeros((n, n))
         self._far = np.where(self._offdiag, 0.0, 1e9)  # diagonal never binds
-        self._A = np.zeros((n, 3))
-        self._G = np.zeros((n, 3))  # X -> own goal slot
         self._tmp = np.zeros((n, 3))
         self._ff = np.zeros((n, 3))
         self._slot_v = np.zeros((n, 3))  # V slots
         self._col = np.zeros((n, 3))  # column slots
         self._nrm = np.zeros(n)
-        self._d_tgt = np.zeros(n)
-        self._rg = np.zeros(n)
+        # E (pos - V slot), A (target - X), G (own goal slot - X) share one buffer so that one
+        # einsum + sqrt gives the three norms (formation error, target distance, goal distance)
+        self._EAG = np.zeros((3, n, 3))
+        self._N3 = np.zeros((3, n))
+        self._E, self._A, self._G = self._EAG
+        self._d_tgt, self._rg = self._N3[1], self._N3[2]
+        self._TG = np.zeros((2, n, 3))  # [targets, goal slots]: A and G from one subtraction
+        self.out.formation_error = self._N3[0]  # a view: filled by the stacked norm
+        self.out.slots = self._TG[0]  # a view: the targets
+        self._TG[1] = self.goal_slots
         self._lim = np.zeros(n)
         self._w = np.zeros(n)
         self._w2 = np.zeros(n)
@@ -211,6 +243,8 @@ class SwarmPlanner:
         self._crumb = np.zeros((_CRUMBS, 3))
         self._crumb_s = np.zeros(_CRUMBS)
         self.break_events: list[tuple[float, str]] = []  # (t, "break"/"reform")
+        self._col_rank_list = self.col_rank.tolist()
+        self._heading_list = self.heading_u.tolist()
         self._look = np.linspace(0.0, 1.0, _LOOKAHEAD_SAMPLES) * cfg.break_lookahead
         self.reset(formation_slots(self.start, offsets, self.yaw))  # at rest on the start slots
         self._reset_done = False
@@ -242,9 +276,13 @@ class SwarmPlanner:
         self._t_blocked = -np.inf
         self._crumb[0] = pos[0]
         self._crumb_s[0] = 0.0
+        self._crumb_list = [self._crumb[0].tolist()]  # the same path as Python floats (column slots)
+        self._crumb_s_list = [0.0]
         self._n_crumb = 1
         self._s_leader = 0.0
         self._tick = 0
+        self._refilter = True  # obstacle reach pre-filter at the first tick
+        self._dmin = np.inf
         self._lead_lim = self.config.cruise_speed
         self._reset_done = True
 
@@ -268,36 +306,41 @@ class SwarmPlanner:
         cfg, out, dt = self.config, self.out, self.dt
         X, V, F, A, nrm = self.p_ref, self.v_ref, self._F, self._A, self._nrm
         improved = cfg.improved
+        tmp = self._tmp
+        _max = _pymax if self._small else _npmax
 
         # 1. targets: V slots from the parents' measured positions; formation error against them
-        slot_v = follower_slots(pos, self.parent_idx, self.rel_world, self.goal, self._slot_v)
-        np.subtract(pos, slot_v, out=self._tmp)
-        apf.norms_into(self._tmp, out.formation_error)
-        out.formation_error[0] = 0.0
-        ff = self._ff
+        slot_v = self._slot_v
+        np.matmul(self._Ppar, pos, out=slot_v)  # parents' positions (row 0: 0)
+        slot_v += self._rel_goal  # + R(psi)(d_i - d_parent); row 0: the goal
         # parent's reference velocity, predicted to this tick with its reference acceleration
-        np.take(out.acc_sp, self.parent_idx, axis=0, out=ff)
-        ff *= dt
-        ff += V[self.parent_idx]
+        ff = self._ff
+        np.multiply(out.acc_sp, dt, out=tmp)
+        tmp += V
+        np.matmul(self._Ppar, tmp, out=ff)  # row 0 (the leader): no feed-forward
         b = self.col_b
+        tgt = out.slots
         if b > 0.0:
             col = self._column_slots()
-            tgt = out.slots
             np.subtract(col, slot_v, out=tgt)
             tgt *= b
             tgt += slot_v
-            np.take(V, self.col_pred, axis=0, out=self._tmp)
-            self._tmp -= ff
-            self._tmp *= b
-            ff += self._tmp
+            np.matmul(self._Pcol, V, out=tmp)
+            tmp -= ff
+            tmp *= b
+            ff += tmp
         else:
-            out.slots[:] = slot_v
-            tgt = out.slots
-        ff *= self.follower[:, None]
+            tgt[:] = slot_v
+        # formation error (to the V slot), distance to the current target (trap detector) and to
+        # the own goal slot, from one stacked norm
+        np.subtract(pos, slot_v, out=self._E)
+        np.subtract(self._TG, X, out=self._EAG[1:])
+        apf.einsum("kij,kij->ki", self._EAG, self._EAG, out=self._N3)
+        np.sqrt(self._N3, out=self._N3)
+        out.formation_error[0] = 0.0
+        rg = self._rg
 
         # 2. forces at the reference points
-        np.subtract(tgt, X, out=A)
-        apf.norms_into(A, self._d_tgt)  # distance to the current target (trap detector)
         np.multiply(A, cfg.K, out=F)
         # horizontal and vertical parts saturated separately (altitude hold: a conic attraction
         # toward a far goal would leave almost nothing to correct a vertical offset)
@@ -308,27 +351,30 @@ class SwarmPlanner:
         np.divide(self._att_cap, nrm, out=nrm)
         np.minimum(nrm, 1.0, out=nrm)
         Fh *= nrm[:, None]
-        np.clip(F[:, 2], -self._att_cap, self._att_cap, out=F[:, 2])
+        Fz = F[:, 2]
+        np.maximum(Fz, -self._att_cap, out=Fz)  # = np.clip, without its Python wrapper
+        np.minimum(Fz, self._att_cap, out=Fz)
         if improved and self._vt_any:
             self._blend_virtual_targets(t, F)
         G = self._G
-        np.subtract(self.goal_slots, X, out=G)
-        rg = apf.norms_into(G, self._rg)  # distance to the own goal slot
         dist = normal = None
         near_obstacles = False
-        if self.kernel.k:
-            dist, normal = self.kernel(X)
-            self._dmin = float(dist.min())
-            near_obstacles = self._dmin < self._rep_reach
+        if self.obstacles.count:
+            if self._refilter or self._tick % _SLOW_EVERY == 0 or self._moved(X):
+                self._filter_obstacles(X)
+            if self.kernel.k:
+                dist, normal = self.kernel(X)
+                self._dmin = _min(dist) if self._small_k else float(dist.min())
+                near_obstacles = self._dmin < self._rep_reach
         if near_obstacles:
             self._repulsion(dist, normal, G, rg, F)
         D, L2 = self._D, self._L2
         if self.n > 1:
             np.subtract(pos[:, None, :], pos[None, :, :], out=D)  # x_i - x_j, measured
             apf.einsum("ijc,ijc->ij", D, D, out=L2)
-            near = (L2 < self._infl2) & self._offdiag
-            if near.any():
-                F += self._uav_repulsion(D, L2, near)
+            L2 += self._diag_big  # the diagonal never binds (no self-pair)
+            if (_min(L2) if self._small else float(L2.min())) < self._infl2:
+                F += self._uav_repulsion(D, L2, L2 < self._infl2)
 
         # 3. desired velocity
         v_des = self._v_des
@@ -339,14 +385,14 @@ class SwarmPlanner:
         np.sqrt(lim, out=lim)
         np.minimum(lim, cfg.cruise_speed, out=lim)
         if self.n > 1:
-            d_tgt = self._d_tgt
-            e_max = float(d_tgt[1:].max())
+            e_max = _max(self._d_tgt[1:])
             frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
             want = cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac))
             # the leader's formation slow-down is rate limited (brake_accel): a column behind it
             # must not be asked to stop faster than it can
             self._lead_lim = max(want, self._lead_lim - cfg.brake_accel * dt)
-            lim[0] = min(lim[0], self._lead_lim)
+            if self._lead_lim < lim[0]:
+                lim[0] = self._lead_lim
         apf.saturate_inplace(v_des, lim, nrm)
         # stopping-distance limits: obstacles first, then UAV pairs (last, so that an obstacle
         # limit cannot re-open a closing speed the pair limit removed)
@@ -360,7 +406,7 @@ class SwarmPlanner:
         v_old = self._v_old
         v_old[:] = V
         # accel-limited reference: v_ref moves toward v_des by at most accel_max dt per tick
-        da = self._tmp
+        da = tmp
         np.subtract(v_des, V, out=da)
         apf.saturate_inplace(da, self._dv_lim, nrm)
         V += da
@@ -379,10 +425,10 @@ class SwarmPlanner:
         v_old += V
         v_old *= 0.5 * dt
         X += v_old
-        np.subtract(X, pos, out=self._tmp)
-        apf.saturate_inplace(self._tmp, cfg.leash, nrm)
-        np.add(pos, self._tmp, out=X)
-        if X[:, 2].min() < cfg.z_min + self._z_reach:
+        np.subtract(X, pos, out=tmp)
+        apf.saturate_inplace(tmp, cfg.leash, nrm)
+        np.add(pos, tmp, out=X)
+        if min(X[:, 2].tolist()) < cfg.z_min + self._z_reach:
             # the ground: descent speed <= sqrt(2 a (z - z_min)) for the next tick, floor at z_min
             vz = np.maximum(X[:, 2] - cfg.z_min, 0.0)
             vz *= 2.0 * cfg.brake_accel
@@ -401,6 +447,26 @@ class SwarmPlanner:
         elif phase == 2 and improved:
             self._update_virtual_targets(t, tgt, v_des)
         return out
+
+    def _moved(self, X: np.ndarray) -> bool:
+        """Has any reference point moved more than `_reach_move` since the last obstacle filter?"""
+        d = self._tmp2
+        np.subtract(X, self._X_f, out=d)
+        apf.einsum("ij,ij->i", d, d, out=self._nrm2)
+        return max(self._nrm2.tolist()) > self._reach_move**2
+
+    def _filter_obstacles(self, X: np.ndarray) -> None:
+        """10 Hz: restrict the per-tick kernel to obstacles within reach_keep + reach_move of some X."""
+        dist = self._kernel_all(X)[0]
+        keep = np.flatnonzero(dist.min(axis=0) < self._reach_keep + self._reach_move)
+        if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
+            self.kernel.select(keep)
+            k = len(keep)
+            self._k1 = np.zeros((self.n, k))
+            self._k2 = np.zeros((self.n, k))
+            self._small_k = self.n * k <= 64
+        self._X_f[:] = X
+        self._refilter = False
 
     # ------------------------------------------------------------------------------------------
     def _repulsion(self, dist: np.ndarray, normal: np.ndarray, G: np.ndarray, rg: np.ndarray,
@@ -459,8 +525,9 @@ class SwarmPlanner:
         if self.kappa != 0.0:
             S = np.sign(D)
             tie = np.abs(D) <= 1e-6
-            S = np.where(tie, self._tie[..., None], S)
-            f = D + self.kappa * S[..., _TWIST]
+            np.copyto(S, self._tie3, where=tie)  # ties: the sign of the UAV index order
+            f = np.matmul(S, self._twist_P)  # kappa [sgn dz, sgn dx, sgn dy]
+            f += D
         else:
             f = D
         fn = np.sqrt(apf.einsum("ijc,ijc->ij", f, f))
@@ -511,8 +578,7 @@ class SwarmPlanner:
         vmax *= 4.0 * cfg.brake_accel
         vmax += self._pair_rt2
         np.sqrt(vmax, out=vmax)
-        vmax -= self._pair_rt
-        vmax += self._far  # pairs beyond pair_reach (and the diagonal) never bind
+        vmax -= self._pair_rt  # the diagonal (L2 + 1e9) never binds
         w, A, C, s = self._wv, self._M, self._C, self._nrm2
         for _ in range(2):  # two passes: a correction of one pair may tighten a neighbouring one
             np.subtract(self.p_ref, pos, out=w)
@@ -525,7 +591,7 @@ class SwarmPlanner:
             A /= l
             np.add(A, A.T, out=C)  # closing speed of the pair
             C -= vmax  # excess
-            if float(C.max()) <= 0.0:
+            if (max(C.ravel().tolist()) if self._small else float(C.max())) <= 0.0:
                 return
             np.maximum(C, 0.0, out=C)
             # the excess is shared by how fast each UAV approaches the other: one that is moving
@@ -542,23 +608,61 @@ class SwarmPlanner:
     def _record_crumb(self) -> None:
         """Append the leader's reference position to its path every `crumb_step` of arc length."""
         k = self._n_crumb - 1
-        x, c = self.p_ref[0], self._crumb[k]
-        ds = math.sqrt((x[0] - c[0]) ** 2 + (x[1] - c[1]) ** 2 + (x[2] - c[2]) ** 2)
+        x = self.p_ref[0].tolist()
+        c = self._crumb_list[-1]
+        dx, dy, dz = x[0] - c[0], x[1] - c[1], x[2] - c[2]
+        ds = math.sqrt(dx * dx + dy * dy + dz * dz)
         if ds < self.config.crumb_step:
             return
         if self._n_crumb == _CRUMBS:  # drop the oldest half (keeps arc lengths)
             h = _CRUMBS // 2
             self._crumb[:h] = self._crumb[h:]
             self._crumb_s[:h] = self._crumb_s[h:]
+            del self._crumb_list[:h]
+            del self._crumb_s_list[:h]
             self._n_crumb = h
             k = h - 1
+        s_new = self._crumb_s_list[k] + ds
         self._crumb[k + 1] = x
-        self._crumb_s[k + 1] = self._crumb_s[k] + ds
+        self._crumb_s[k + 1] = s_new
+        self._crumb_list.append(x)
+        self._crumb_s_list.append(s_new)
         self._n_crumb += 1
-        self._s_leader = self._crumb_s[k + 1]
+        self._s_leader = s_new
 
     def _column_slots(self) -> np.ndarray:
         """(n, 3) column targets: the leader's path at arc length s_leader - rank * column_trail."""
+        if self.n > 16:
+            return self._column_slots_np()
+        # small swarms: the same arithmetic on Python floats (bit for bit: IEEE doubles either way),
+        # ~5 us instead of ~25 NumPy calls
+        m = self._n_crumb
+        cs, cr = self._crumb_s_list, self._crumb_list
+        s_lo, c0 = cs[0], cr[0]
+        trail, s_l, hu = self.config.column_trail, self._s_leader, self._heading_list
+        hi_j = max(m - 1, 1)
+        rows = []
+        for r in self._col_rank_list[1:]:
+            s = s_l - r * trail
+            j = min(max(bisect.bisect_left(cs, s, 0, m), 1), hi_j)
+            if m >= 2:
+                s0 = cs[j - 1]
+                f = (s - s0) / max(cs[j] - s0, _EPS)
+                f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
+                p0, p1 = cr[j - 1], cr[j]
+                row = [(p1[0] - p0[0]) * f + p0[0], (p1[1] - p0[1]) * f + p0[1], (p1[2] - p0[2]) * f + p0[2]]
+            else:
+                row = list(c0)
+            if s < s_lo:  # behind the recorded path: extend it backwards along the heading
+                e = s - s_lo
+                row = [c0[0] + e * hu[0], c0[1] + e * hu[1], c0[2] + e * hu[2]]
+            rows.append(row)
+        col = self._col
+        col[1:] = rows
+        col[0] = self.goal
+        return col
+
+    def _column_slots_np(self) -> np.ndarray:
         m = self._n_crumb
         cs = self._crumb_s[:m]
         s = self._s_leader - self.col_rank * self.config.column_trail  # (n,)
@@ -590,7 +694,7 @@ class SwarmPlanner:
         """
         cfg = self.config
         blocked = False
-        if self.kernel.k:
+        if self.obstacles.count:
             v0 = self.v_ref[0]
             sp = math.hypot(v0[0], v0[1])
             u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else self.heading_u
@@ -624,21 +728,38 @@ class SwarmPlanner:
         """F <- (1 - g) F + g F_vir for UAVs with an engaged (g = 1) or decaying VT."""
         cfg = self.config
         g = self.vt_gain
-        dec = ~self.vt_engaged & np.isfinite(self.vt_t_release)
-        g[:] = 0.0
-        g[self.vt_engaged] = 1.0
-        g[dec] = np.exp(-(t - self.vt_t_release[dec]) / cfg.vt_decay_tau)
+        eng = self.vt_engaged.tolist()
+        rel = self.vt_t_release.tolist()
+        dec = [i for i in range(self.n) if not eng[i] and math.isfinite(rel[i])]
+        gl = [1.0 if e else 0.0 for e in eng]
+        if dec:  # np.exp on the decaying UAVs, as before (same values)
+            ex = np.exp(-(t - np.array([rel[i] for i in dec])) / cfg.vt_decay_tau).tolist()
+            for i, v in zip(dec, ex):
+                gl[i] = v
+        g[:] = gl
         np.greater(g, _VT_ACTIVE_GAIN, out=self.out.vt_active)
-        if not self.out.vt_active.any():
+        if not any(v > _VT_ACTIVE_GAIN for v in gl):
             g[:] = 0.0
             self.vt_t_release[:] = -np.inf
             self._vt_any = False
             return
-        f_vir = apf.saturate(apf.virtual_attraction(self.p_ref, self.vt_pos, cfg.phi * cfg.phi_scale),
-                             self._att_cap)
-        F *= (1.0 - g)[:, None]
-        F += g[:, None] * f_vir
-        self._ff *= (1.0 - g)[:, None]
+        # F_vir = -phi phi_scale (X - X_v), saturated at the attraction cap (apf.saturate's arithmetic)
+        fv = self._wv
+        np.subtract(self.p_ref, self.vt_pos, out=fv)
+        fv *= -(cfg.phi * cfg.phi_scale)
+        sq = self._tmp2
+        np.multiply(fv, fv, out=sq)
+        nv = np.sqrt(np.add.reduce(sq, axis=-1))
+        np.maximum(nv, _EPS, out=nv)
+        np.divide(self._att_cap, nv, out=nv)
+        np.minimum(nv, 1.0, out=nv)
+        fv *= nv[:, None]
+        fv *= g[:, None]
+        omg = 1.0 - g
+        omg = omg[:, None]
+        F *= omg
+        F += fv
+        self._ff *= omg
 
     def _update_virtual_targets(self, t: float, targets: np.ndarray, v_cmd: np.ndarray) -> None:
         """Trap detector (10 Hz ring buffer), VT placement and release; the rule in docs/planner.md."""
@@ -763,3 +884,16 @@ def _free_length(ok: np.ndarray, d: np.ndarray) -> float:
     if bad.size == 0:
         return float(d[-1])
     return float(d[bad[0] - 1]) if bad[0] > 0 else 0.0
+
+
+def _min(a: np.ndarray) -> float:
+    """Minimum of a small array: Python's min over tolist() (~3x faster than ndarray.min at n ~ 25)."""
+    return min(a.ravel().tolist())
+
+
+def _pymax(a: np.ndarray) -> float:
+    return max(a.tolist())
+
+
+def _npmax(a: np.ndarray) -> float:
+    return float(a.max())
