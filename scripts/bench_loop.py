@@ -6,8 +6,8 @@ Rows (best of --repeat, each on the same compiled model):
   raw mj_step         physics only, rotors at hover thrust, contacts on
   controller only     cascaded controller at 500/250/100 Hz + physics, a fixed hover setpoint
   full closed loop    planner (50 Hz) + controller + physics + contact checks + logging: a real run
-The real-time factor is simulated seconds per wall second. Also reported: the planner's cost per
-tick and the controller's cost per rate-loop step, timed in isolation.
+The real-time factor is simulated seconds per wall second. The controller's cost per step and the
+planner's per tick are the differences between the rows.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
 
 from controllers.trajectories import StepReference  # noqa: E402
 from swarm_mj.runner import fly, prepare  # noqa: E402
@@ -70,27 +69,19 @@ def main(argv: list[str] | None = None) -> int:
             best["full"] = rate
             full_info = {"status": r.status, "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3)}
 
-    # isolated costs
-    p = prepare(args.scenario, planner=args.planner, seed=0)
-    pos, vel = p.sim.pos.copy(), np.zeros_like(p.sim.pos)
-    k = 500
-    t0 = time.perf_counter()
-    for i in range(k):
-        p.planner.step(i * 0.02, pos, vel)
-    planner_us = (time.perf_counter() - t0) / k * 1e6
-    ctl, s = p.sim.controller, p.planner.out
-    quat, omega = p.sim.quat.copy(), np.zeros((n, 3))
-    k = 5000
-    t0 = time.perf_counter()
-    for i in range(k):
-        ctl.tick(i, pos, vel, quat, omega, s.pos_sp, s.vel_sp, s.acc_sp, s.yaw_sp)
-    ctrl_us = (time.perf_counter() - t0) / k * 1e6
+    # Costs per physics step, from the differences of the three loops (no isolated micro-benchmark:
+    # a controller ticked on a frozen state winds up and takes its saturation path, which it never
+    # does in flight).
+    us = {k: 1e6 / v for k, v in best.items()}
+    ctrl_us = us["ctrl"] - us["raw"]
+    planner_us = (us["full"] - us["ctrl"]) * (PHYSICS_HZ // 50)  # per planner tick (50 Hz)
 
     for name, key in (("raw mj_step", "raw"), ("controller only", "ctrl"), ("full closed loop", "full")):
         rows[name] = {"steps_per_s": round(best[key]), "realtime_factor": round(best[key] / PHYSICS_HZ, 1)}
     out = {
         "scenario": args.scenario, "planner": args.planner, "n_uav": n, "physics_hz": PHYSICS_HZ,
-        "rows": rows, "planner_us_per_tick": round(planner_us, 1), "controller_us_per_step": round(ctrl_us, 1),
+        "rows": rows, "physics_us_per_step": round(us["raw"], 1), "controller_us_per_step": round(ctrl_us, 1),
+        "planner_and_logging_us_per_planner_tick": round(planner_us, 1),
         "full_run": full_info,
         "ratio_full_to_raw": round(best["full"] / best["raw"], 3),
         "python": sys.version.split()[0], "mujoco": mujoco.__version__, "cpus": os.cpu_count(),
@@ -99,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'loop':<20}{'steps/s':>10}{'x real time':>14}")
     for name, row in rows.items():
         print(f"{name:<20}{row['steps_per_s']:>10}{row['realtime_factor']:>14}")
-    print(f"planner: {planner_us:.0f} us/tick (50 Hz) | controller: {ctrl_us:.1f} us/step (500 Hz)")
+    print(f"per step: physics {us['raw']:.1f} us, controller {ctrl_us:.1f} us (500 Hz); "
+          f"planner + checks + logging {planner_us:.0f} us per planner tick (50 Hz)")
     print(f"full loop / raw physics: {out['ratio_full_to_raw']:.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
