@@ -32,6 +32,12 @@ Pipeline per tick (``step``), for every UAV i at once:
 5. Every `_SLOW_EVERY` ticks (10 Hz): the formation-break detector and, improved only, the trap
    detector / virtual-target release.
 
+Every measured position above is first passed through a noise-gated complementary filter
+(measured-velocity prediction + 1/`position_filter_tau` correction, engaged while the online noise
+estimate exceeds `position_noise_floor`; ``_filter_positions``) so that centimetre
+state-estimate noise does not drive the slots, the pair limits or the detectors (docs/planner.md,
+section 9).
+
 The planner never reads simulator state, only what ``step`` receives.
 """
 
@@ -63,6 +69,7 @@ _SLOW_EVERY = 5  # ticks between runs of the break detector and the trap detecto
 _LOOKAHEAD_SAMPLES = 4  # points per follower in the break detector: slot + (0, 1/3, 2/3, 1) x lookahead
 _CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 _EPS = 1e-9
+_NOISE_EST_TAU_S = 1.0  # s, time constant of the online position-noise estimate (filter gate)
 _TWIST = [2, 0, 1]  # f = d + kappa [sgn dz, sgn dx, sgn dy] (paper section 3.1)
 
 
@@ -160,6 +167,10 @@ class SwarmPlanner:
         self._inv_dt = 1.0 / dt
         self._leader_only = np.arange(n) == 0
         idx = np.arange(n)
+        # position filter: alpha per tick (0 < alpha <= 1; 1 = raw measurements)
+        tau_f = cfg.position_filter_tau
+        self._pf_alpha = 1.0 if tau_f <= 0.0 else min(1.0, dt / tau_f)
+        self._noise_beta = min(1.0, dt / _NOISE_EST_TAU_S)
         self._lower = idx[:, None] < idx[None, :]
         self._tie = np.where(self._lower, 1.0, -1.0)  # sgn(0) of the twist: +1 for the lower index
         self._inv_l0e = 1.0 / (cfg.uav_influence - cfg.uav_core)
@@ -195,6 +206,8 @@ class SwarmPlanner:
         self.p_ref = np.zeros((n, 3))
         self.v_ref = np.zeros((n, 3))
         self._v_old = np.zeros((n, 3))
+        self._pos_f = np.zeros((n, 3))  # filtered measured positions
+        self._vel_f = np.zeros((n, 3))  # the measured velocities of the previous tick
         self._v_des = np.zeros((n, 3))
         self._F = np.zeros((n, 3))
         self._Fr = np.zeros((n, 3))
@@ -255,6 +268,11 @@ class SwarmPlanner:
         pos = self._check(pos, "pos")
         self.p_ref[:] = pos
         self.v_ref[:] = 0.0
+        self._pos_f[:] = pos
+        self._vel_f[:] = 0.0
+        self._pf_primed = False
+        self._pf_on = False  # the filter is engaged (noise estimate above position_noise_floor)
+        self._noise_var = 0.0  # m^2, online estimate of the position noise variance per axis
         self.out.pos_sp[:] = pos
         self.out.vel_sp[:] = 0.0
         self.out.acc_sp[:] = 0.0
@@ -308,6 +326,7 @@ class SwarmPlanner:
         improved = cfg.improved
         tmp = self._tmp
         _max = _pymax if self._small else _npmax
+        pos = self._filter_positions(pos, vel)
 
         # 1. targets: V slots from the parents' measured positions; formation error against them
         slot_v = self._slot_v
@@ -447,6 +466,43 @@ class SwarmPlanner:
         elif phase == 2 and improved:
             self._update_virtual_targets(t, tgt, v_des)
         return out
+
+    def _filter_positions(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """Noise-gated complementary filter of the measured positions (docs/planner.md, section 9).
+
+        Prediction x_p = x_f + (v_prev + v) dt / 2 (the measured velocities, trapezoid: no lag for a
+        constant acceleration); innovation e = pos - x_p. The position noise is estimated online:
+        s^2 = EMA of mean(e^2) over UAVs and axes, time constant `_NOISE_EST_TAU_S`. While
+        s > `position_noise_floor` (engage; release below 2/3 of it: hysteresis) x_f = x_p + alpha e,
+        alpha = dt / position_filter_tau, which cuts white noise sigma to
+        sigma sqrt(alpha / (2 - alpha)) (0.33 sigma at tau = 0.1 s, 50 Hz). Otherwise x_f = pos
+        exactly: a clean estimate (noise-free simulation, innovations ~0.1 mm) is used raw, bit for
+        bit as before the filter. Returns the (n, 3) positions the planner uses.
+        """
+        pf, e = self._pos_f, self._tmp2
+        if not self._pf_primed:
+            pf[:] = pos
+            self._vel_f[:] = vel
+            self._pf_primed = True
+            return pf
+        np.add(self._vel_f, vel, out=e)
+        e *= 0.5 * self.dt
+        pf += e  # prediction
+        np.subtract(pos, pf, out=e)  # innovation
+        self._vel_f[:] = vel
+        var = float(apf.einsum("ij,ij->", e, e)) / e.size
+        self._noise_var += self._noise_beta * (var - self._noise_var)
+        floor = self.config.position_noise_floor
+        if self._pf_on:
+            self._pf_on = self._noise_var > (2.0 / 3.0 * floor) ** 2
+        else:
+            self._pf_on = self._noise_var > floor * floor
+        if self._pf_on and self._pf_alpha < 1.0:
+            e *= self._pf_alpha
+            pf += e
+        else:
+            pf[:] = pos
+        return pf
 
     def _moved(self, X: np.ndarray) -> bool:
         """Has any reference point moved more than `_reach_move` since the last obstacle filter?"""

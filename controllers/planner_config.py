@@ -60,6 +60,8 @@ class PlannerConfig:
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
     track_gain: float = 1.8  # 1/s, the position loop's position gain (controllers.position kp) the limits assume
+    position_filter_tau: float = 0.1  # s, complementary filter of the measured positions (0: raw measurements)
+    position_noise_floor: float = 0.003  # m, the filter engages while the estimated position noise exceeds this
 
     follower_accel_ratio: float = 1.25  # followers may accelerate this x accel_max (to catch up; more costs tracking)
 
@@ -171,6 +173,7 @@ _RANGES: dict[str, tuple[float, bool]] = {
     "kappa": (0.0, True),
     "goal_weight_bounded": (0.0, True),
     "limit_override": (0.0, True),
+    "position_filter_tau": (0.0, True),
     "z_min": (-math.inf, True),
     "formation_slow_start": (0.0, True),
     "leader_min_speed_frac": (0.0, False),

@@ -33,8 +33,11 @@ class Flight:
     planner: SwarmPlanner
 
 
-def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 1, 1, 2, 3)) -> Flight:
-    cfg = PlannerConfig(kind=kind)
+def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 1, 1, 2, 3),
+        position_noise: float = 0.0, seed: int = 0, **params) -> Flight:
+    """position_noise: white Gaussian (m, per axis) on the positions the planner is given."""
+    cfg = PlannerConfig(kind=kind, **params)
+    rng = np.random.default_rng(seed)
     spec = FormationSpec(V_OFFSETS, np.array(parents), START, np.asarray(goal, float), 0.5)
     planner = SwarmPlanner(cfg, spec, obstacles, DT)
     pos = START + V_OFFSETS
@@ -44,9 +47,12 @@ def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 
     reached = None
     t = 0.0
     while t < duration:
-        out = planner.step(t, pos, vel)
+        meas = pos + rng.normal(0.0, position_noise, pos.shape) if position_noise > 0.0 else pos
+        out = planner.step(t, meas, vel)
         for _ in range(4):
-            vel = out.vel_sp + (out.pos_sp - pos) / TAU
+            # the vehicle's own position loop sees the same noisy estimate (fresh each substep)
+            fb = pos + rng.normal(0.0, position_noise, pos.shape) if position_noise > 0.0 else pos
+            vel = out.vel_sp + (out.pos_sp - fb) / TAU
             pos = pos + vel * (DT / 4)
         t += DT
         ts.append(t)
@@ -212,3 +218,49 @@ def test_planner_uav_repulsion_equals_apf_reference() -> None:
         got = planner._uav_repulsion(D, L2, near).copy()
         ref = apf.inter_uav_repulsion(pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, cfg.kappa, cfg.uav_cap)
         np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_robust_to_2cm_position_noise(seed: int) -> None:
+    """2 cm white position noise: open field in formation with no VT; the wall trap still escaped."""
+    f = fly("improved", ObstacleField.empty(), (40.0, 0.0, 2.0), 30.0, position_noise=0.02, seed=seed)
+    assert f.reached_at is not None and f.reached_at < 14.0
+    assert not f.planner.vt_events and not f.planner.break_events
+    assert min_pair_distance(f.pos) >= 1.0
+    p = f.planner
+    err = [np.linalg.norm(f.pos[k, 1:] - (f.pos[k, p.parent_idx] + p.rel_world)[1:], axis=1).max()
+           for k in range(len(f.t))]
+    assert max(err) < 0.2
+    w = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0, position_noise=0.02, seed=seed)
+    assert w.reached_at is not None and w.reached_at < 30.0
+    assert WALL.min_distance(w.pos.reshape(-1, 3)).min() >= 0.5
+    assert min_pair_distance(w.pos) >= 1.0
+    assert any(e[1] == 0 and e[2] == "on" for e in w.planner.vt_events)
+
+
+def test_position_filter_cuts_noise_without_lag() -> None:
+    """The gated filter: 2 cm white noise cut to < 0.4 x without lag; a clean estimate passes untouched."""
+    cfg = PlannerConfig()
+    spec = FormationSpec(V_OFFSETS, np.array([0, 1, 1, 2, 3]), START, np.array([40.0, 0, 2]), 0.5)
+    planner = SwarmPlanner(cfg, spec, ObstacleField.empty(), DT)
+    rng = np.random.default_rng(3)
+    pos0 = START + V_OFFSETS
+    planner.reset(pos0)
+    errs, lag = [], []
+    for k in range(500):
+        t = k * DT
+        truth = pos0 + np.array([0.5 * 2.0 * t * t, 0.0, 0.0])  # 2 m/s^2 along x
+        vel = np.tile([2.0 * t, 0.0, 0.0], (5, 1))
+        planner._filter_positions(truth + rng.normal(0.0, 0.02, truth.shape), vel)
+        errs.append(planner._pos_f - truth)
+    assert planner._pf_on  # the noise estimate engaged the filter
+    e = np.array(errs[50:])
+    assert abs(e.mean()) < 0.003  # no lag
+    assert e.std() < 0.4 * 0.02
+    planner.reset(pos0)
+    for k in range(200):
+        t = k * DT
+        truth = pos0 + np.array([t * t, 0.0, 0.0])
+        planner._filter_positions(truth, np.tile([2.0 * t, 0.0, 0.0], (5, 1)))
+        lag.append(np.abs(planner._pos_f - truth).max())
+    assert max(lag) == 0.0 and not planner._pf_on  # a clean estimate is used raw, bit for bit
