@@ -41,29 +41,26 @@ class Mixer:
         np.add(f_rpc, f_y, out=f)
         if f.min() >= 0.0 and f.max() <= self.f_max:
             return f
+        # Some UAV hit a limit: prioritise for all (no per-UAV indexing), keep it where needed.
         bad = (f.min(axis=1) < 0.0) | (f.max(axis=1) > self.f_max)
         self.saturated[:] = bad
-        c = collective[bad]
-        f[bad] = self._prioritise(c, f_rpc[bad] - (c * self.share)[:, None], f_y[bad])
+        share = collective * self.share
+        np.copyto(f, self._prioritise(share, f_rpc - share[:, None], f_y), where=bad[:, None])
         return f
 
-    def _prioritise(self, collective: np.ndarray, rp: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _prioritise(self, share: np.ndarray, rp: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """share (n,) collective per rotor, rp (n, 4) roll/pitch shares, y (n, 4) yaw shares -> (n, 4)."""
         fmax = self.f_max
-        rp = rp.copy()
-        y = y.copy()
         lo, hi = rp.min(axis=1), rp.max(axis=1)
-        spread = hi - lo
-        wide = spread > fmax
-        if wide.any():
-            s = fmax / spread[wide]
-            rp[wide] *= s[:, None]
-            lo[wide] *= s
-            hi[wide] *= s
-        base = np.clip(collective * self.share, -lo, fmax - hi)
+        # roll/pitch scaled down only where their spread alone exceeds the rotor range
+        s = np.minimum(1.0, fmax / np.maximum(hi - lo, 1e-12))
+        rp *= s[:, None]
+        lo *= s
+        hi *= s
+        base = np.minimum(np.maximum(share, -lo), fmax - hi)  # collective shifted into range
         f = rp + base[:, None]
+        # yaw into the headroom left, in the direction each rotor's yaw share pushes it
         room = np.where(y > 0.0, fmax - f, f)
-        mag = np.abs(y)
-        ratio = np.full_like(y, np.inf)
-        np.divide(room, mag, out=ratio, where=mag > 1e-12)
-        f += y * np.clip(ratio.min(axis=1), 0.0, 1.0)[:, None]
-        return np.clip(f, 0.0, fmax)
+        ratio = np.maximum(room, 0.0) / np.maximum(np.abs(y), 1e-12)
+        f += y * np.minimum(ratio.min(axis=1), 1.0)[:, None]
+        return np.clip(f, 0.0, fmax, out=f)
