@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     out = {
         "scenario": args.scenario, "planner": args.planner, "n_uav": n, "physics_hz": PHYSICS_HZ,
         "rows": rows, "physics_us_per_step": round(us["raw"], 1), "controller_us_per_step": round(ctrl_us, 1),
-        "planner_and_logging_us_per_planner_tick": round(planner_us, 1),
+        "planner_and_in_flight_extras_us_per_planner_tick": round(planner_us, 1),
         "full_run": full_info,
         "ratio_full_to_raw": round(best["full"] / best["raw"], 3),
         "python": sys.version.split()[0], "mujoco": mujoco.__version__, "cpus": os.cpu_count(),
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, row in rows.items():
         print(f"{name:<20}{row['steps_per_s']:>10}{row['realtime_factor']:>14}")
     print(f"per step: physics {us['raw']:.1f} us, controller {ctrl_us:.1f} us (500 Hz); "
-          f"planner + checks + logging {planner_us:.0f} us per planner tick (50 Hz)")
+          f"planner + in-flight extras (saturation handling, checks, logging) {planner_us:.0f} us per planner tick")
     print(f"full loop / raw physics: {out['ratio_full_to_raw']:.2f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
