@@ -71,6 +71,7 @@ class _Saboteur(StepReference):
         return super().step(t, pos, vel)
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # the controller fed NaN
 @pytest.mark.parametrize("bad", ["nan", "inf"])
 def test_non_finite_state_mid_run_is_divergence_at_that_time(bad):
     sim = arena_simulation([[0.0, 0.0, 2.0]])
