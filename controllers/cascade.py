@@ -71,11 +71,6 @@ class CascadedController:
         self.rate.reset(omega)
         self.attitude.collective[:] = self.vehicle.weight
 
-    @property
-    def torque(self) -> np.ndarray:
-        """The rate loop's last torque command (n, 3) N m, body (computed on demand, for logs and tests)."""
-        return self.rate.X @ self.rate.K
-
     def tick(self, k: int, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
              pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray,
              setpoint_age: float = 0.0) -> np.ndarray:

@@ -52,7 +52,6 @@ import numpy as np
 from controllers import apf
 from controllers.formation import (
     column_order,
-    follower_slots,
     formation_heading,
     formation_slots,
     relative_offsets,

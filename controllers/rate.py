@@ -85,9 +85,3 @@ class RateController:
         np.minimum(self._inew, self._imax, out=self._inew)
         np.maximum(self._inew, -self._imax, out=self.integral)
         self.prev[:] = self.omega
-
-    def compute(self, omega: np.ndarray) -> np.ndarray:
-        """The plain form, for tests and logs: omega (n, 3) -> torque (n, 3) N m body."""
-        torque = self.measure(omega) @ self.K
-        self.advance()
-        return torque

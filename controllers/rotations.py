@@ -35,22 +35,6 @@ def quat_to_body_z(q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(n, 4) wxyz -> (n, 3, 3) rotation matrices."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    r = np.empty((q.shape[0], 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - w * z)
-    r[:, 0, 2] = 2 * (x * z + w * y)
-    r[:, 1, 0] = 2 * (x * y + w * z)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - w * x)
-    r[:, 2, 0] = 2 * (x * z - w * y)
-    r[:, 2, 1] = 2 * (y * z + w * x)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
-
-
 def yaw_of(q: np.ndarray) -> np.ndarray:
     """Heading (rad) of the body x axis projected on the ground, (n, 4) -> (n,)."""
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]

@@ -248,10 +248,11 @@ def _check_writable(path: Path, what: str) -> None:
 
 def _plots(prep, result, out: Path) -> list[Path]:
     from swarm_mj.plots import write_plots
+    from swarm_mj.runner import L_SAFE_M
 
     sc = prep.scenario
     return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
-                            l_safe=1.0, d_collision=2 * prep.airframe.radius,
+                            l_safe=L_SAFE_M, d_collision=2 * prep.airframe.radius,
                             title=f"{sc.name} | {prep.planner_config.kind} | seed {prep.seed} | {result.status}"))
 
 
@@ -271,6 +272,8 @@ def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
 
 
 def _summary(m: dict, out: Path) -> None:
+    from swarm_mj.runner import L_SAFE_M, OBSTACLE_SAFE_M
+
     def f(v, unit="", nd=2):
         return "-" if v is None else (f"{v:.{nd}f}{unit}" if isinstance(v, float) else f"{v}{unit}")
 
@@ -279,8 +282,8 @@ def _summary(m: dict, out: Path) -> None:
         ("status", f"{m['status']}: {m.get('end_reason', '')}"),
         ("time to goal", f(m["time_to_goal_s"], " s")),
         ("contacts", f(m["contacts"])),
-        ("min obstacle clearance", f(m["min_obstacle_clearance_m"], " m") + "  (safe >= 0.5 m)"),
-        ("min inter-UAV distance", f(m["min_inter_uav_distance_m"], " m") + "  (safe >= 1.0 m)"),
+        ("min obstacle clearance", f(m["min_obstacle_clearance_m"], " m") + f"  (safe >= {OBSTACLE_SAFE_M:g} m)"),
+        ("min inter-UAV distance", f(m["min_inter_uav_distance_m"], " m") + f"  (safe >= {L_SAFE_M:g} m)"),
         ("max speed", f(m["max_speed_mps"], " m/s")),
         ("tracking error rms/max", f"{f(m['tracking_error_rms_m'], ' m', 3)} / {f(m['tracking_error_max_m'], ' m', 3)}"),
         ("formation error rms", f(m["formation_error_rms_m"], " m", 3)),

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.rotations import quat_mul
+
 
 @dataclass(frozen=True)
 class SensorNoise:
@@ -44,6 +46,8 @@ class Estimator:
         self.pos, self.vel = np.zeros((n, 3)), np.zeros((n, 3))
         self.quat, self.omega = np.zeros((n, 4)), np.zeros((n, 3))
         self._z = np.zeros((n, 12))  # standard normal draws: pos, vel, attitude, gyro
+        self._dq = np.zeros((n, 4))
+        self._dq[:, 0] = 1.0
         self._sigma = np.repeat([noise.position_m, noise.velocity_mps, 0.5 * noise.attitude_rad, noise.gyro_rads], 3)
         self.update()
 
@@ -58,11 +62,7 @@ class Estimator:
         np.add(vel, z[:, 3:6], out=self.vel)
         np.add(omega, z[:, 9:12], out=self.omega)
         # q_est = q * [1, d/2] normalised: a small rotation about a random body axis
-        w, x, y, zz = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-        bx, by, bz = z[:, 6], z[:, 7], z[:, 8]
-        q = self.quat
-        q[:, 0] = w - x * bx - y * by - zz * bz
-        q[:, 1] = w * bx + x + y * bz - zz * by
-        q[:, 2] = w * by - x * bz + y + zz * bx
-        q[:, 3] = w * bz + x * by - y * bx + zz
+        dq = self._dq
+        dq[:, 1:] = z[:, 6:9]
+        q = quat_mul(quat, dq, out=self.quat)
         q /= np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]

@@ -26,11 +26,11 @@ from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics
-from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
+from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
 from swarm_mj.world import build_world
 
-L_SAFE_M = 1.0  # paper Table 1: UAV-UAV safe distance
+L_SAFE_M = SAFE_SEPARATION_M  # paper Table 1: UAV-UAV safe distance, 1.0 m
 OBSTACLE_SAFE_M = 0.5  # paper Table 1: UAV-obstacle safe distance
 
 

@@ -89,7 +89,7 @@ def test_sensor_noise_is_flown_through_and_replayed_by_the_seed(tmp_path):
         r = fly(p)
         return metrics_of(p, r), r.log
 
-    (ma, la), (mb, lb), (mc, lc) = run(0), run(0), run(1)
+    (ma, la), (_, lb), (_, lc) = run(0), run(0), run(1)
     assert ma["status"] == "reached" and ma["contacts"] == 0, ma["end_reason"]
     assert ma["min_inter_uav_distance_m"] >= 1.0
     assert np.array_equal(la.qpos, lb.qpos)  # the same seed replays the same noise
