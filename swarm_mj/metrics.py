@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.obstacles import ObstacleField
+from controllers.planning.obstacles import ObstacleField
 from swarm_mj.log import RunLog
 
 FORMATION_BREAK_M = 0.5  # worst follower slot error above which the formation counts as broken

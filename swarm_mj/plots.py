@@ -180,7 +180,7 @@ def write_plots(
 ) -> list[Path]:
     """Write trajectory.png, speed.png, distances.png and formation_error.png into `out_dir`.
 
-    `obstacles`: an ObstacleField (controllers.obstacles) or anything with `cylinders` (kc, 4)
+    `obstacles`: an ObstacleField (controllers.planning.obstacles) or anything with `cylinders` (kc, 4)
     [x, y, r, h], `boxes` (kb, 7) [cx, cy, cz, hx, hy, hz, yaw_rad], `spheres` (ks, 4) [cx, cy, cz, r]
     (missing attributes count as none). `title` is prefixed to each figure's title. Returns the paths.
     """

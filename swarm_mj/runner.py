@@ -19,8 +19,8 @@ from typing import Callable, Iterator
 import mujoco
 import numpy as np
 
-from controllers.planner import FormationSpec, SwarmPlanner
-from controllers.planner_config import PlannerConfig
+from controllers.planning.planner import FormationSpec, SwarmPlanner
+from controllers.planning.planner_config import PlannerConfig
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.formation import formation_slots
-from controllers.obstacles import ObstacleField
+from controllers.planning.formation import formation_slots
+from controllers.planning.obstacles import ObstacleField
 from swarm_mj.errors import InputError
 from swarm_mj.estimator import SensorNoise
 

@@ -1,12 +1,12 @@
-"""Unit tests of the APF force terms (controllers.apf)."""
+"""Unit tests of the APF force terms (controllers.planning.apf)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from controllers import apf
-from controllers.obstacles import ObstacleField
+from controllers.planning import apf
+from controllers.planning.obstacles import ObstacleField
 
 ETA, RHO0, L, MARGIN = 50.0, 5.0, 5.0, 0.4
 

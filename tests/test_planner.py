@@ -11,9 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controllers.obstacles import ObstacleField
-from controllers.planner import FormationSpec, PlannerOutput, SwarmPlanner
-from controllers.planner_config import PlannerConfig
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner import FormationSpec, SwarmPlanner
+from controllers.protocols import Setpoints
+from controllers.planning.planner_config import PlannerConfig
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 START = np.array([0.0, 0.0, 2.0])
@@ -110,7 +111,7 @@ def test_outputs_preallocated_and_reused() -> None:
         out = planner.step(i * DT, pos + 0.01 * i, np.zeros_like(pos))
         assert out is out0
         assert {k: id(getattr(out, k)) for k in vars(out)} == ids
-    assert isinstance(out0, PlannerOutput)
+    assert isinstance(out0, Setpoints)
     assert out0.pos_sp.shape == (5, 3) and out0.yaw_sp.shape == (5,) and out0.vt_active.dtype == bool
 
 
@@ -203,7 +204,7 @@ def test_leader_feedforward_keeps_formation_in_open_field() -> None:
 
 def test_planner_uav_repulsion_equals_apf_reference() -> None:
     """The planner's fused inter-UAV term gives apf.inter_uav_repulsion's numbers, ties included."""
-    from controllers import apf
+    from controllers.planning import apf
 
     cfg = PlannerConfig()
     spec = FormationSpec(V_OFFSETS, np.array([0, 1, 1, 2, 3]), START, np.array([40.0, 0, 2]), 0.5)

@@ -1,7 +1,7 @@
 """Artificial-potential-field force terms, vectorised over UAVs and obstacles.
 
 Pure functions of arrays; no state. Forces are in the paper's point-mass units (Table 1 gains:
-K = 100, eta = 50, intra-formation eta = 10, phi = 10); `controllers.planner` maps them to
+K = 100, eta = 50, intra-formation eta = 10, phi = 10); `controllers.planning.planner` maps them to
 velocities. Notation as in ``docs/apf_math.md``: rho is the distance of a point to an obstacle's
 surface, rho_g its distance to the goal, rho0 the influence distance.
 
@@ -323,7 +323,7 @@ class DistanceKernel:
         if self.k == self.k_all:
             self.sub = f
         else:
-            from controllers.obstacles import ObstacleField  # same package (flight software)
+            from controllers.planning.obstacles import ObstacleField  # same package (flight software)
 
             names = tuple(f.names[j] for j in cols)
             self.sub = ObstacleField(cyl, box, sph, names) if self.k else f

@@ -49,16 +49,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import apf
-from controllers.formation import (
+from controllers.planning import apf
+from controllers.planning.formation import (
     column_order,
     formation_heading,
     formation_slots,
     relative_offsets,
     validate_topology,
 )
-from controllers.obstacles import ObstacleField
-from controllers.planner_config import PlannerConfig
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner_config import PlannerConfig
+from controllers.protocols import Setpoints
 
 _SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, VT candidate set-backs against the target direction
 _PATH_SAMPLES = 12  # samples per straight path in the clearance checks
@@ -81,33 +82,6 @@ class FormationSpec:
     start: np.ndarray  # (3,) m, leader start
     goal: np.ndarray  # (3,) m, leader goal
     goal_tolerance: float  # m
-
-
-@dataclass
-class PlannerOutput:
-    """Setpoints and diagnostics; preallocated once and filled in place every tick."""
-
-    pos_sp: np.ndarray  # (n, 3) m
-    vel_sp: np.ndarray  # (n, 3) m/s
-    acc_sp: np.ndarray  # (n, 3) m/s^2
-    yaw_sp: np.ndarray  # (n,) rad
-    slots: np.ndarray  # (n, 3) m, each UAV's current target (V slot or column slot; leader: goal)
-    virtual_target: np.ndarray  # (n, 3) m, last virtual target placed (meaningful where vt_active)
-    vt_active: np.ndarray  # (n,) bool, a virtual target is engaged or still decaying
-    formation_error: np.ndarray  # (n,) m, measured distance to the V slot (leader: 0)
-
-    @classmethod
-    def zeros(cls, n: int) -> "PlannerOutput":
-        return cls(
-            pos_sp=np.zeros((n, 3)),
-            vel_sp=np.zeros((n, 3)),
-            acc_sp=np.zeros((n, 3)),
-            yaw_sp=np.zeros(n),
-            slots=np.zeros((n, 3)),
-            virtual_target=np.zeros((n, 3)),
-            vt_active=np.zeros(n, dtype=bool),
-            formation_error=np.zeros(n),
-        )
 
 
 class SwarmPlanner:
@@ -200,7 +174,7 @@ class SwarmPlanner:
         self._small = n * n <= 64  # small arrays: Python min/max over tolist() beats ndarray.max()
 
         # preallocated buffers
-        self.out = PlannerOutput.zeros(n)
+        self.out = Setpoints.zeros(n)
         self.out.yaw_sp[:] = self.yaw
         self.p_ref = np.zeros((n, 3))
         self.v_ref = np.zeros((n, 3))
@@ -313,7 +287,7 @@ class SwarmPlanner:
         return bool(apf.einsum("ij,ij->i", d, d).max() <= self.formation.goal_tolerance**2)
 
     # ------------------------------------------------------------------------------------------
-    def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> PlannerOutput:
+    def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:
         """One planner tick from measured states pos (n, 3) m and vel (n, 3) m/s; returns `out`."""
         if pos.shape != (self.n, 3) or vel.shape != (self.n, 3):
             self._check(pos, "pos")
