@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 
-from controllers.trajectories import StepReference  # noqa: E402
+from controllers.flight.trajectories import StepReference  # noqa: E402
 from swarm_mj.runner import fly, prepare  # noqa: E402
 from swarm_mj.sim import PHYSICS_HZ  # noqa: E402
 

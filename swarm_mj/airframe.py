@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from dm_control import mjcf
 
-from controllers.vehicle import VehicleParams
+from controllers.flight.vehicle import VehicleParams
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 AIRFRAME_FILE = MODELS_DIR / "x2.toml"

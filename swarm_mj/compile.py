@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from controllers.cascade import ControllerGains
+from controllers.flight.cascade import ControllerGains
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.sim import Simulation
 from swarm_mj.world import build_arena

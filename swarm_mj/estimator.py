@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.rotations import quat_mul
+from controllers.flight.rotations import quat_mul
 
 
 @dataclass(frozen=True)

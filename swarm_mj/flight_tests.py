@@ -12,8 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from controllers.rotations import tilt_of, yaw_of
-from controllers.trajectories import CircleReference, LineReference, StepReference
+from controllers.flight.rotations import tilt_of, yaw_of
+from controllers.flight.trajectories import CircleReference, LineReference, StepReference
 from swarm_mj.log import RunLog
 from swarm_mj.sim import RunResult, Simulation
 

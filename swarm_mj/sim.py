@@ -1,7 +1,7 @@
 """The closed loop: planner tick -> controller ticks -> actuators -> `mj_step`, with contacts and logs.
 
 Rates are set by decimation of one physics step (`PHYSICS_HZ`): the rate loop runs every step, the
-attitude and position loops as `controllers.cascade` says, the planner at `PLANNER_HZ` and the log at
+attitude and position loops as `controllers.flight.cascade` says, the planner at `PLANNER_HZ` and the log at
 `LOG_HZ`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the planner
 and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
 
@@ -18,8 +18,8 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from controllers.cascade import CascadedController, ControllerGains
-from controllers.vehicle import VehicleParams
+from controllers.flight.cascade import CascadedController, ControllerGains
+from controllers.flight.vehicle import VehicleParams
 from swarm_mj.estimator import Estimator, SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 

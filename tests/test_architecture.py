@@ -12,7 +12,7 @@ FORBIDDEN = ("mujoco", "dm_control", "swarm_mj")
 
 
 def test_no_forbidden_import_statements():
-    for path in sorted(CONTROLLERS.glob("*.py")):
+    for path in sorted(CONTROLLERS.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             names = []
             if isinstance(node, ast.Import):
@@ -24,7 +24,8 @@ def test_no_forbidden_import_statements():
 
 
 def test_importing_every_controller_module_loads_no_simulator():
-    mods = [f"controllers.{p.stem}" for p in sorted(CONTROLLERS.glob("*.py")) if p.stem != "__init__"]
+    mods = [".".join(("controllers",) + p.relative_to(CONTROLLERS).with_suffix("").parts)
+            for p in sorted(CONTROLLERS.rglob("*.py")) if p.stem != "__init__"]
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in mods) + (
         "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')]\n"
         "assert not bad, bad\n")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.mixer import Mixer
+from controllers.flight.mixer import Mixer
 from swarm_mj import flight_tests as ft
 from swarm_mj.airframe import load_airframe
 from swarm_mj.compile import arena_simulation

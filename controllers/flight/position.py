@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.vehicle import GRAVITY, VehicleParams
+from controllers.flight.vehicle import GRAVITY, VehicleParams
 
 
 @dataclass(frozen=True)

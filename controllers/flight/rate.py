@@ -7,7 +7,7 @@ to another airframe of the same agility. As in PX4, no gyroscopic feed-forward.
 The PID is linear in its feature vector X = [rate_sp, omega, integral, omega_prev, collective]
 (n, 13), so `torque = X @ K` with a constant (13, 3) matrix K. The cascade folds K and the
 collective thrust into the mixer's matrices and computes rotor thrusts with two small matrix
-products a step (see `controllers.cascade`).
+products a step (see `controllers.flight.cascade`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.vehicle import VehicleParams
+from controllers.flight.vehicle import VehicleParams
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ the rotor commands, a range check, and the integrator update (one more small pro
 rotor limit is hit are the roll/pitch + collective and yaw shares formed separately for the mixer's
 priorities. The attitude setpoint (thrust direction
 and yaw) is formed with the position loop; the attitude loop only closes the quaternion error. The saturation priority runs only when a rotor limit
-is hit (`controllers.mixer`).
+is hit (`controllers.flight.mixer`).
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.attitude import AttitudeController, AttitudeGains
-from controllers.mixer import Mixer
-from controllers.position import PositionController, PositionGains
-from controllers.rate import RateController, RateGains
-from controllers.vehicle import VehicleParams
+from controllers.flight.attitude import AttitudeController, AttitudeGains
+from controllers.flight.mixer import Mixer
+from controllers.flight.position import PositionController, PositionGains
+from controllers.flight.rate import RateController, RateGains
+from controllers.flight.vehicle import VehicleParams
 
 RATE_HZ = 500
 ATTITUDE_HZ = 250

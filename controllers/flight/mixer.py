@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.vehicle import VehicleParams
+from controllers.flight.vehicle import VehicleParams
 
 
 class Mixer:
