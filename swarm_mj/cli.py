@@ -259,6 +259,7 @@ def _plots(prep, result, out: Path) -> list[Path]:
 def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
     import numpy as np
 
+    from swarm_mj.annotate import RunEvents
     from swarm_mj.overlays import OverlayData
     from swarm_mj.render import VideoSpec, render_video
 
@@ -266,7 +267,7 @@ def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
     path = out / "video.mp4"
     render_video(prep.model, result.log, path, VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera),
                  overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
-                 text=f"{prep.scenario.name} | {prep.planner_config.kind} | {result.status}",
+                 text=f"{prep.scenario.name} | {prep.planner_config.kind}", events=RunEvents.from_result(result),
                  progress=not args.quiet)
     return path
 

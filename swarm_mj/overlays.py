@@ -35,6 +35,8 @@ UAV_COLORS: np.ndarray = np.array(
 
 GOAL_COLOR = np.array([1.0, 0.84, 0.0])  # gold
 VT_COLOR = np.array([1.0, 0.0, 0.9])  # magenta
+SHADOW_RGBA = np.array([0.12, 0.12, 0.14, 0.32])  # translucent dark grey: reads as a shadow, not a hole
+SLOT_ALPHA = 0.35  # formation slot spheres, in the follower's colour
 
 
 def uav_color(i: int, alpha: float = 1.0) -> np.ndarray:
@@ -153,8 +155,28 @@ def add_overlays(scene: "mujoco.MjvScene", log: RunLog, k: int, overlay: Overlay
     """
     n_total = _n_samples(log)
     k = int(np.clip(k, 0, n_total - 1))
+    trail = None
+    if overlay.trails and k > 0:
+        dt = float(log.dt) if log.dt > 0 else float(np.median(np.diff(log.t[:n_total])))
+        first = 0 if overlay.trail_seconds is None else max(0, k - int(round(overlay.trail_seconds / dt)))
+        step = max(1, int(np.ceil((k - first) / max(1, overlay.trail_segments))))
+        idx = np.arange(k, first - 1, -step)[::-1]  # always ends exactly at k (the UAV's current position)
+        if idx[0] != first:
+            idx = np.concatenate([[first], idx])
+        trail = log.pos[idx]
+    add_markers(scene, overlay, log.pos[k], log.slots[k], log.vt_active[k], log.virtual_target[k], trail)
+
+
+def add_markers(scene: "mujoco.MjvScene", overlay: OverlayData, pos: np.ndarray, slots: np.ndarray | None,
+                vt_active: np.ndarray | None, virtual_target: np.ndarray | None,
+                trail: np.ndarray | None = None) -> None:
+    """Append the markers for one instant: UAV positions (n, 3), slots (n, 3), virtual targets (n, 3)
+    where vt_active (n,), and trail points (m, n, 3) oldest first (None: no trails).
+
+    The replay (`add_overlays`) and the live viewer (`viewer.py`, into `user_scn`) both draw with it.
+    """
     add = _GeomAdder(scene)
-    n = log.n_uav
+    n = len(pos)
 
     if overlay.goal is not None:
         goal = np.asarray(overlay.goal, float).reshape(3)
@@ -163,19 +185,12 @@ def add_overlays(scene: "mujoco.MjvScene", log: RunLog, k: int, overlay: Overlay
         if goal[2] > overlay.goal_radius:
             add.capsule(np.array([goal[0], goal[1], 0.0]), goal, 0.03, np.array([*GOAL_COLOR, 0.6], np.float32))
 
-    if overlay.trails and k > 0:
-        dt = float(log.dt) if log.dt > 0 else float(np.median(np.diff(log.t[:n_total])))
-        first = 0 if overlay.trail_seconds is None else max(0, k - int(round(overlay.trail_seconds / dt)))
-        step = max(1, int(np.ceil((k - first) / max(1, overlay.trail_segments))))
-        idx = np.arange(k, first - 1, -step)[::-1]  # always ends exactly at k (the UAV's current position)
-        if idx[0] != first:
-            idx = np.concatenate([[first], idx])
-        pts = log.pos[idx]  # (m, n, 3)
-        m = len(idx)
+    if overlay.trails and trail is not None and len(trail) > 1:
+        m = len(trail)
         for i in range(n):
             rgb = UAV_COLORS[i % len(UAV_COLORS)]
             for j in range(m - 1):
-                a, b = pts[j, i], pts[j + 1, i]
+                a, b = trail[j, i], trail[j + 1, i]
                 if np.dot(b - a, b - a) < 1e-8:
                     continue
                 fade = 0.3 + 0.7 * (j + 1) / (m - 1)  # older segments fainter
@@ -183,19 +198,19 @@ def add_overlays(scene: "mujoco.MjvScene", log: RunLog, k: int, overlay: Overlay
 
     if overlay.ground_shadows:
         for i in range(n):
-            x, y, z = log.pos[k, i]
+            x, y, z = pos[i]
             if z > 0.05:
-                alpha = 0.5 / (1.0 + 0.12 * z)
-                add.disc(np.array([x, y, 0.004]), 0.3 + 0.02 * z, np.array([0.0, 0.0, 0.0, alpha], np.float32))
+                alpha = SHADOW_RGBA[3] / (1.0 + 0.08 * z)
+                add.disc(np.array([x, y, 0.004]), 0.3 + 0.02 * z, np.array([*SHADOW_RGBA[:3], alpha], np.float32))
 
-    if overlay.show_slots:
+    if overlay.show_slots and slots is not None:
         for i in range(1, n):  # the leader's slot is the leader itself
-            add.sphere(log.slots[k, i], overlay.slot_radius, uav_color(i, 0.35), emission=0.3)
+            add.sphere(slots[i], overlay.slot_radius, uav_color(i, SLOT_ALPHA), emission=0.3)
 
-    if overlay.show_virtual_targets:
+    if overlay.show_virtual_targets and vt_active is not None and virtual_target is not None:
         magenta = np.array([*VT_COLOR, 0.9], np.float32)
         line = np.array([*VT_COLOR, 0.45], np.float32)
-        for i in np.flatnonzero(log.vt_active[k]):
-            vt = log.virtual_target[k, i]
+        for i in np.flatnonzero(vt_active):
+            vt = virtual_target[i]
             add.box(vt, 0.12, _DIAMOND, magenta)
-            add.capsule(log.pos[k, i], vt, 0.012, line)
+            add.capsule(pos[i], vt, 0.012, line)

@@ -3,15 +3,16 @@
 The simulation loop never renders; it logs `qpos` at the log rate (RunLog). Afterwards each video
 frame j, at time t0 + j / fps, takes qpos interpolated between the two nearest samples (quaternions
 re-normalised), runs `mj_kinematics` + `mj_camlight`, renders off-screen with `mujoco.Renderer`
-through a free camera planned from the whole log (smoothed, so it never jitters), adds the overlay
-markers (`overlays.py`) and a text line, and streams the frame to ffmpeg (`mediapy.VideoWriter`,
-with the ffmpeg binary that `imageio-ffmpeg` ships, so no system ffmpeg is needed).
+through a free camera planned from the whole log (`camera.py`: smoothed, so it never jitters; the
+overview climbs where an obstacle would hide the swarm), adds the overlay markers (`overlays.py`),
+the legend strip and the status line true at that frame (`annotate.py`), and streams the frame to
+ffmpeg (`mediapy.VideoWriter`, with the ffmpeg binary that `imageio-ffmpeg` ships, so no system
+ffmpeg is needed).
 
 Quality vs speed (640x480, llvmpipe on 2 CPU cores; numbers in `scripts/bench_render.py`): MuJoCo's
 defaults (4096^2 shadow map, ground reflection, 4x MSAA) are far too slow for a CPU rasteriser.
-`QUALITY_VIDEO` keeps the shadows (they show height above the ground, which matters for a swarm
-of flying bodies) from a smaller 1024^2 map, drops the reflection (it renders the scene twice for
-a mirror effect nobody needs) and uses 2x MSAA (thin rotor arms and trails stay smooth); see
+`QUALITY_VIDEO` turns shadows, the reflection (it renders the scene twice) and MSAA off; the
+translucent ground discs under the UAVs (overlays) give the height cue shadows would; see
 `RenderQuality`.
 """
 
@@ -29,6 +30,9 @@ gl.ensure_backend()  # before the first `import mujoco`, if nobody chose a backe
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from swarm_mj import camera  # noqa: E402
+from swarm_mj.annotate import Legend, RunEvents, TextDrawer  # noqa: E402
+from swarm_mj.camera import CameraPath  # noqa: E402
 from swarm_mj.errors import InputError  # noqa: E402
 from swarm_mj.log import RunLog  # noqa: E402
 from swarm_mj.overlays import OverlayData, add_overlays  # noqa: E402
@@ -66,10 +70,17 @@ class VideoSpec:
     quality: RenderQuality = field(default=QUALITY_VIDEO)
     crf: int = 20  # x264 constant rate factor: lower is better quality, bigger files
     smoothing_s: float = 0.7  # s, standard deviation of the camera path's Gaussian smoothing
+    hold_s: float = 1.5  # s the last frame is held at the end, with the run's outcome in the status text
+
+    @property
+    def hold_frames(self) -> int:
+        return int(round(self.hold_s * self.fps))
 
     def __post_init__(self) -> None:
         if self.camera not in CAMERAS:
             raise InputError(f"camera {self.camera!r} is not one of {', '.join(CAMERAS)}", key="camera")
+        if not 0.0 <= self.hold_s <= 10.0:
+            raise InputError(f"hold_s must be in 0..10 s, got {self.hold_s}", key="hold_s")
         if not 1 <= self.fps <= 240:
             raise InputError(f"fps must be in 1..240, got {self.fps}", key="fps")
         for name in ("width", "height"):
@@ -154,132 +165,14 @@ def _interp_rows(x: np.ndarray, fs: _FrameSamples) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------------------------
-# Camera planning: free cameras computed from the whole log, smoothed over time
-
-
-@dataclass(frozen=True)
-class CameraPath:
-    """A free camera per frame: lookat (F, 3) m, distance (F,) m, azimuth and elevation (F,) deg."""
-
-    lookat: np.ndarray
-    distance: np.ndarray
-    azimuth: np.ndarray
-    elevation: np.ndarray
-
-
-def _smooth(x: np.ndarray, sigma_frames: float) -> np.ndarray:
-    """Zero-phase Gaussian smoothing along axis 0, edges held (x: (F,) or (F, k))."""
-    if sigma_frames < 0.5 or len(x) < 3:
-        return x.copy()
-    half = int(np.ceil(3 * sigma_frames))
-    kern = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma_frames) ** 2)
-    kern /= kern.sum()
-    x2 = x.reshape(len(x), -1)
-    padded = np.concatenate([np.repeat(x2[:1], half, 0), x2, np.repeat(x2[-1:], half, 0)])
-    out = np.stack([np.convolve(padded[:, c], kern, mode="valid") for c in range(x2.shape[1])], axis=1)
-    return out.reshape(x.shape)
-
-
-def _headings(p: np.ndarray, fps: int, default: float) -> np.ndarray:
-    """Direction of travel (rad, unwrapped) of positions p (F, 3), held where the motion is slow."""
-    f = len(p)
-    lag = max(1, int(round(0.5 * fps)))
-    d = p[np.minimum(np.arange(f) + lag, f - 1)] - p[np.maximum(np.arange(f) - lag, 0)]
-    speed = np.linalg.norm(d[:, :2], axis=1) / (2 * lag / fps)
-    raw = np.arctan2(d[:, 1], d[:, 0])
-    out = np.empty(f)
-    last = default
-    valid = np.flatnonzero(speed > 0.2)
-    if len(valid):
-        last = raw[valid[0]]
-    for j in range(f):
-        if speed[j] > 0.2:
-            # unwrap relative to the previous heading
-            last = last + (raw[j] - last + np.pi) % (2 * np.pi) - np.pi
-        out[j] = last
-    return out
+# Camera planning (swarm_mj/camera.py)
 
 
 def plan_camera(model: mujoco.MjModel, log: RunLog, spec: VideoSpec) -> CameraPath:
     """The free-camera path of `spec.camera` for every frame of the video of `log`."""
     fs = _frame_samples(log, spec.fps)
-    n = _n_samples(log)
-    pos = _interp_rows(log.pos[:n], fs)  # (F, n, 3)
-    f = len(fs.times)
-    sigma = spec.smoothing_s * spec.fps
-    centroid = pos.mean(axis=1)  # (F, 3)
-    spread = np.linalg.norm(pos - centroid[:, None, :], axis=2).max(axis=1)  # (F,) m
-
-    # The whole run's direction of travel sets the overview and top azimuth (fixed: no swinging).
-    travel = centroid[-1] - centroid[0]
-    run_heading = float(np.arctan2(travel[1], travel[0])) if np.linalg.norm(travel[:2]) > 0.5 else np.pi / 2
-
-    half_v = np.deg2rad(model.vis.global_.fovy) / 2
-    half_h = np.arctan(np.tan(half_v) * spec.width / spec.height)
-    half = min(half_v, half_h)
-
-    if spec.camera == "overview":
-        radius = _smooth(spread, sigma) + 3.0
-        lookat = _smooth(centroid, sigma)
-        distance = np.maximum(radius / np.sin(half), 8.0)
-        azimuth = np.full(f, np.rad2deg(run_heading) + 35.0)
-        elevation = np.full(f, -40.0)
-    elif spec.camera == "top":
-        radius = _smooth(spread, sigma) + 3.0
-        lookat = _smooth(centroid, sigma)
-        distance = np.maximum(radius / np.tan(half), 16.0)
-        azimuth = np.full(f, np.rad2deg(run_heading))
-        elevation = np.full(f, -89.9)
-    else:  # chase: behind and above the leader, looking along the formation heading
-        leader = pos[:, 0, :]
-        heading = _smooth(_headings(_smooth(centroid, sigma), spec.fps, run_heading), sigma)
-        ahead = np.stack([np.cos(heading), np.sin(heading), np.zeros(f)], axis=1)
-        lookat = _smooth(leader, 0.5 * sigma) + 2.0 * ahead
-        distance = np.maximum(_smooth(spread, sigma) * 2.5, 7.0)
-        azimuth = np.rad2deg(heading)
-        elevation = np.full(f, -22.0)
-    return CameraPath(lookat, distance, azimuth, elevation)
-
-
-# ----------------------------------------------------------------------------------------------
-# Text line
-
-
-def _load_font(size: int):  # -> PIL.ImageFont.FreeTypeFont | ImageFont
-    from PIL import ImageFont
-
-    for name in ("DejaVuSans.ttf", "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"):
-        try:
-            return ImageFont.truetype(name, size)
-        except OSError:
-            pass
-    try:
-        return ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1
-        return ImageFont.load_default()
-
-
-class _TextDrawer:
-    """Draws one line of white text on a darkened box in the top-left corner of a frame, in place."""
-
-    def __init__(self, height: int) -> None:
-        from PIL import Image, ImageDraw
-
-        self.Image, self.ImageDraw = Image, ImageDraw
-        self.size = max(10, height // 28)
-        self.font = _load_font(self.size)
-        self.pad = max(3, self.size // 3)
-
-    def __call__(self, frame: np.ndarray, line: str) -> None:
-        h, w = frame.shape[:2]
-        left, top, right, bottom = self.font.getbbox(line)
-        bw = min(w, int(right) + 2 * self.pad)
-        bh = min(h, int(bottom) + 2 * self.pad)
-        region = frame[:bh, :bw]
-        region //= 3  # darken behind the text so it reads on sky and ground alike
-        img = self.Image.fromarray(region)
-        self.ImageDraw.Draw(img).text((self.pad, self.pad), line, font=self.font, fill=(255, 255, 255))
-        region[:] = np.asarray(img)
+    pos = _interp_rows(log.pos[:_n_samples(log)], fs)  # (F, n, 3)
+    return camera.plan(model, pos, spec.camera, spec.fps, spec.width, spec.height, spec.smoothing_s)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -312,6 +205,12 @@ def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
     return renderer
 
 
+def video_frame_count(log: RunLog, spec: VideoSpec, events: RunEvents | None = None) -> int:
+    """Frames `iter_frames` yields: the replay's, plus the end hold when the run's events are given."""
+    f = frame_count(log, spec.fps)
+    return f + (spec.hold_frames if events is not None and f else 0)
+
+
 def iter_frames(
     model: mujoco.MjModel,
     log: RunLog,
@@ -320,9 +219,15 @@ def iter_frames(
     text: str = "",
     progress: bool = False,
     out: np.ndarray | None = None,
+    events: RunEvents | None = None,
+    camera_path: CameraPath | None = None,
 ) -> Iterator[np.ndarray]:
     """Yield the video's frames, (H, W, 3) uint8 each, in order.
 
+    The corner line is "t = ... s | `text` | status", the status true at that frame (`events`:
+    flying, goal reached at t, contact at t, ...); with `events`, the last frame is held
+    `spec.hold_s` at the end with the final status. A legend strip names the overlay's markers.
+    `camera_path` (at least one frame; frames past its end hold its last) replaces the planned camera.
     `out` None or (H, W, 3): every frame is rendered into that one buffer (allocated here if None);
     consume it (encode or copy) before asking for the next. `out` (F, H, W, 3): frame j goes to out[j].
     """
@@ -332,7 +237,7 @@ def iter_frames(
     if log.nq != model.nq or log.qpos.shape[1] != model.nq:
         raise ValueError(f"the log holds qpos of size {log.qpos.shape[1]} but the model has nq = {model.nq}")
     fs = _frame_samples(log, spec.fps)
-    cams = plan_camera(model, log, spec)
+    cams = camera_path if camera_path is not None else plan_camera(model, log, spec)
     quats = _quat_slices(model)
     qpos = log.qpos[:n]
     data = mujoco.MjData(model)
@@ -340,34 +245,51 @@ def iter_frames(
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     option = mujoco.MjvOption()
     shape = (spec.height, spec.width, 3)
+    total = video_frame_count(log, spec, events)
     if out is None:
         out = np.empty(shape, np.uint8)
-    if out.shape not in (shape, (len(fs.times), *shape)) or out.dtype != np.uint8:
-        raise ValueError(f"out must be uint8 of shape {shape} or {(len(fs.times), *shape)}, got {out.shape}")
+    if out.shape not in (shape, (total, *shape)) or out.dtype != np.uint8:
+        raise ValueError(f"out must be uint8 of shape {shape} or {(total, *shape)}, got {out.shape}")
     per_frame = out.ndim == 4
-    draw_text = _TextDrawer(spec.height)
+    draw_text = TextDrawer(spec.height)
+    legend = Legend(overlay, spec.width, spec.height)
+
+    def annotate(buf: np.ndarray, t: float) -> None:
+        parts = [f"t = {t - fs.times[0]:5.1f} s"] + ([text] if text else [])
+        kind = "neutral"
+        if events is not None:
+            status, kind = events.status_at(t)
+            parts.append(status)
+        draw_text(buf, " | ".join(parts), kind)
+
     frames = range(len(fs.times))
     if progress:
         from tqdm import tqdm
 
         frames = tqdm(frames, desc="video", unit="frame")
+    last = np.empty(shape, np.uint8)
     with _make_renderer(model, spec) as renderer:
         for j in frames:
             _interp_qpos(qpos, int(fs.lo[j]), float(fs.w[j]), quats, data.qpos)
             mujoco.mj_kinematics(model, data)
             mujoco.mj_camlight(model, data)
-            cam.lookat[:] = cams.lookat[j]
-            cam.distance = float(cams.distance[j])
-            cam.azimuth = float(cams.azimuth[j])
-            cam.elevation = float(cams.elevation[j])
+            cams.apply(cam, j)
             buf = out[j] if per_frame else out
             renderer.update_scene(data, camera=cam, scene_option=option)
             if overlay is not None:
                 add_overlays(renderer.scene, log, int(fs.nearest[j]), overlay)
             renderer.render(out=buf)
-            line = f"t = {fs.times[j] - fs.times[0]:5.1f} s"
-            draw_text(buf, f"{line} | {text}" if text else line)
+            legend(buf)
+            if j == len(fs.times) - 1:
+                last[:] = buf
+            annotate(buf, float(fs.times[j]))
             yield buf
+    end_t = max(float(log.t[n - 1]), events.end_t) if events is not None else 0.0
+    for j in range(len(fs.times), total):  # the end hold: the last picture, the final status
+        buf = out[j] if per_frame else out
+        buf[:] = last
+        annotate(buf, end_t)
+        yield buf
 
 
 def render_frames(
@@ -377,10 +299,11 @@ def render_frames(
     overlay: OverlayData | None = None,
     text: str = "",
     progress: bool = False,
+    events: RunEvents | None = None,
 ) -> np.ndarray:
     """All frames of the video of `log` in one preallocated (F, H, W, 3) uint8 array (short clips only)."""
-    frames = np.empty((frame_count(log, spec.fps), spec.height, spec.width, 3), np.uint8)
-    for _ in iter_frames(model, log, spec, overlay, text, progress, out=frames):
+    frames = np.empty((video_frame_count(log, spec, events), spec.height, spec.width, 3), np.uint8)
+    for _ in iter_frames(model, log, spec, overlay, text, progress, out=frames, events=events):
         pass
     return frames
 
@@ -400,15 +323,18 @@ def render_video(
     overlay: OverlayData | None = None,
     text: str = "",
     progress: bool = False,
+    events: RunEvents | None = None,
 ) -> int:
     """Replay `log` into an H.264 MP4 at `out_path`; return the number of frames written.
 
-    Frames: round((t[-1] - t[0]) * fps). `text` is the fixed part of the corner line (e.g.
-    "improved | reached"); the time is prepended. The file appears only when complete (written
-    under a temporary name, then renamed). Raises InputError if off-screen rendering is impossible.
+    Frames: round((t[-1] - t[0]) * fps), plus `spec.hold_s` of end hold when `events` are given.
+    `text` is the fixed part of the corner line (e.g. "dense_gap | improved"); the time is
+    prepended, the status at each frame (from `events`) appended. The file appears only when
+    complete (written under a temporary name, then renamed). Raises InputError if off-screen
+    rendering is impossible.
     """
-    return write_mp4(out_path, iter_frames(model, log, spec, overlay, text, progress), spec.height, spec.width,
-                     spec.fps, spec.crf)
+    return write_mp4(out_path, iter_frames(model, log, spec, overlay, text, progress, events=events), spec.height,
+                     spec.width, spec.fps, spec.crf)
 
 
 def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: int, fps: int, crf: int = 20) -> int:

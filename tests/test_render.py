@@ -162,3 +162,82 @@ def test_egl_check_passes_here() -> None:
     from swarm_mj import gl
 
     gl.check_rendering()  # mujoco is imported in this process with EGL: probes in-process
+
+
+# ----------------------------------------------------------------------------------------------
+# What the frames say: the status true at each frame, the legend, the overview that climbs
+
+
+def test_status_says_what_is_true_at_that_time() -> None:
+    from swarm_mj.annotate import BAD, GOOD, NEUTRAL, RunEvents
+
+    reached = RunEvents("reached", end_t=15.22, goal_t=15.22)
+    assert reached.status_at(0.0) == ("flying", NEUTRAL)
+    assert reached.status_at(15.0) == ("flying", NEUTRAL)
+    assert reached.status_at(15.22) == ("goal reached at 15.2 s", GOOD)
+    timeout = RunEvents("timeout", end_t=60.0)
+    assert timeout.status_at(5.0) == ("flying", NEUTRAL)
+    assert timeout.status_at(60.0) == ("timeout: goal not reached in 60 s", BAD)
+    crash = RunEvents("collision", end_t=3.5, contacts=((3.41, "uav2/rotor_fl", "obstacle_01"),
+                                                         (3.45, "uav3/body", "ground")))
+    assert crash.status_at(3.4)[0] == "flying"
+    assert crash.status_at(3.42) == ("contact at 3.41 s: uav2/rotor_fl / obstacle_01", BAD)
+    assert crash.status_at(3.5)[0].endswith("(+1 more)")
+    m = {"status": "collision", "sim_time_s": 3.5, "time_to_goal_s": None, "end_reason": "contact",
+         "contact_events": [{"t": 3.41, "a": "uav2/rotor_fl", "b": "obstacle_01"}]}
+    assert RunEvents.from_metrics(m).status_at(3.42)[0] == "contact at 3.41 s: uav2/rotor_fl / obstacle_01"
+
+
+def test_status_text_changes_during_the_video(model: mujoco.MjModel, log: RunLog) -> None:
+    """Goal reached at t = 1.2 s of a 2 s clip: the text box is neutral before, green after, and the
+    end hold shows the final status."""
+    from swarm_mj.annotate import RunEvents
+
+    events = RunEvents("reached", end_t=2.0, goal_t=1.2)
+    spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
+    frames = render.render_frames(model, log, spec, OVERLAY, text="test", events=events)
+    assert len(frames) == 20 + 5
+    box = frames[:, 2:10, 2:150].astype(int)  # inside the status box (top left)
+    green_excess = (box[..., 1] - box[..., [0, 2]].max(axis=-1)).mean(axis=(1, 2))  # (F,)
+    assert green_excess[13:].min() > green_excess[:12].max() + 15  # "flying" (t < 1.2 s), then "goal reached"
+    assert np.array_equal(frames[-1], frames[-2])  # the hold repeats the last picture
+
+
+def test_legend_strip_names_the_markers(model: mujoco.MjModel, log: RunLog) -> None:
+    from swarm_mj.annotate import legend_items
+
+    assert [label for _, label, _ in legend_items(OVERLAY)] == [
+        "goal", "formation slot", "virtual target", "recent path", "shadow (below UAV)"]
+    spec = render.VideoSpec(fps=2, width=W, height=H)
+    plain, marked = render.render_frames(model, log, spec)[-1], render.render_frames(model, log, spec, OVERLAY)[-1]
+    strip = np.abs(marked[-14:, :120].astype(int) - plain[-14:, :120]).max(axis=2)
+    assert (strip > 40).mean() > 0.1  # the strip is there, bottom left
+    gold = (marked[-14:, :20, 0] > 200) & (marked[-14:, :20, 1] > 160) & (marked[-14:, :20, 2] < 80)
+    assert gold.sum() >= 4  # the goal's gold dot opens it
+
+
+WALL_XML = XML.replace('<geom name="post"', '<geom name="wall" type="box" pos="3 -1.9 1.7" size="8 0.1 1.7" '
+                                           'rgba=".6 .55 .5 1"/>\n    <geom name="post"')
+
+
+def test_overview_climbs_when_an_obstacle_would_hide_the_swarm(log: RunLog) -> None:
+    """A 3.4 m wall along the route on the overview's side hides UAVs from -40 deg; the planned
+    camera climbs so that no UAV is hidden, and stays smooth."""
+    from swarm_mj import camera
+
+    wall = mujoco.MjModel.from_xml_string(WALL_XML)
+    data = mujoco.MjData(wall)
+    mujoco.mj_kinematics(wall, data)
+    spec = render.VideoSpec(fps=FPS, width=W, height=H)
+    fs = render._frame_samples(log, FPS)
+    pos = render._interp_rows(log.pos[: log.count], fs)
+    flat = camera.plan(wall, pos, "overview", FPS, W, H, lift=False)
+    hidden_flat = [camera.hidden_fraction(wall, data, flat.eyes()[j], pos[j]) for j in range(0, len(pos), 5)]
+    assert max(hidden_flat) > 0.3, "the test wall should hide UAVs from the usual overview"
+    cam = render.plan_camera(wall, log, spec)
+    hidden = [camera.hidden_fraction(wall, data, cam.eyes()[j], pos[j]) for j in range(0, len(pos), 5)]
+    assert max(hidden) == 0.0
+    assert cam.elevation.max() < -50.0
+    assert np.abs(np.diff(cam.elevation)).max() < 3.0  # deg per frame: a smooth climb
+    # without the wall the overview stays at its usual -40 deg
+    assert np.all(render.plan_camera(mujoco.MjModel.from_xml_string(XML), log, spec).elevation == -40.0)

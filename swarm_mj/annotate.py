@@ -1,0 +1,174 @@
+"""What a video frame says in words: the status line (true at that frame) and the marker legend.
+
+`RunEvents` holds what happened in a run and when (goal reached, contacts, the end); `status_at(t)`
+is the status at simulated time t: "flying", then "goal reached at 15.2 s" from the moment the goal
+check passed, "contact at 3.41 s: uav2/rotor_fl / obstacle_01" from the first contact on, and
+"timeout: goal not reached in 60 s" / "diverged at ..." only at the end. `TextDrawer` draws the line
+top left on a box tinted by the kind of status (neutral, good, bad); `Legend` a strip at the bottom
+that names the overlay markers. Both are Pillow, drawn into the frame in place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from swarm_mj.overlays import GOAL_COLOR, SHADOW_RGBA, SLOT_ALPHA, UAV_COLORS, VT_COLOR, OverlayData
+
+NEUTRAL, GOOD, BAD = "neutral", "good", "bad"
+_TINT = {NEUTRAL: (0, 0, 0), GOOD: (0, 90, 20), BAD: (150, 0, 0)}  # box colour mixed in behind the text
+END_EPS_S = 1e-6
+GROUND_RGBA = (92, 110, 92, 255)  # about the checker ground's colour, behind the shadow swatch
+
+
+@dataclass(frozen=True)
+class RunEvents:
+    """A run's outcome with times (s of simulated time, the log's clock)."""
+
+    status: str  # "reached" | "timeout" | "collision" | "diverged" (the final one)
+    end_t: float  # s, when the run ended
+    goal_t: float | None = None  # s, when the goal check passed
+    contacts: tuple[tuple[float, str, str], ...] = ()  # (t, geom a, geom b), in time order
+    reason: str = ""  # the run's end reason (for "diverged")
+
+    @classmethod
+    def from_result(cls, result: Any) -> "RunEvents":
+        """From a `sim.RunResult`."""
+        return cls(result.status, float(result.sim_time_s), result.time_to_goal_s,
+                   tuple((c.t, c.a, c.b) for c in result.contacts), getattr(result, "reason", ""))
+
+    @classmethod
+    def from_metrics(cls, m: dict) -> "RunEvents":
+        """From a run's metrics.json dict (the replay of a run folder)."""
+        contacts = tuple((float(c["t"]), str(c["a"]), str(c["b"])) for c in m.get("contact_events", []))
+        return cls(str(m["status"]), float(m["sim_time_s"]), m.get("time_to_goal_s"), contacts,
+                   str(m.get("end_reason", "")))
+
+    def status_at(self, t: float) -> tuple[str, str]:
+        """(text, kind) true at simulated time t; kind is NEUTRAL, GOOD or BAD."""
+        hits = [c for c in self.contacts if c[0] <= t + END_EPS_S]
+        if hits:
+            tc, a, b = hits[0]
+            more = f" (+{len(hits) - 1} more)" if len(hits) > 1 else ""
+            return f"contact at {tc:.2f} s: {a} / {b}{more}", BAD
+        if self.goal_t is not None and t >= self.goal_t - END_EPS_S:
+            return f"goal reached at {self.goal_t:.1f} s", GOOD
+        if t >= self.end_t - END_EPS_S:
+            if self.status == "timeout":
+                return f"timeout: goal not reached in {self.end_t:.0f} s", BAD
+            if self.status == "diverged":
+                return f"diverged at {self.end_t:.2f} s", BAD
+        return "flying", NEUTRAL
+
+
+def load_font(size: int):  # -> PIL.ImageFont.FreeTypeFont | ImageFont
+    from PIL import ImageFont
+
+    for name in ("DejaVuSans.ttf", "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"):
+        try:
+            return ImageFont.truetype(name, size)
+        except OSError:
+            pass
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
+
+
+class TextDrawer:
+    """Draws one line of white text on a darkened (tinted) box in the top-left corner, in place."""
+
+    def __init__(self, height: int) -> None:
+        from PIL import Image, ImageDraw
+
+        self.Image, self.ImageDraw = Image, ImageDraw
+        self.size = max(10, height // 28)
+        self.font = load_font(self.size)
+        self.pad = max(3, self.size // 3)
+
+    def box(self, frame: np.ndarray, line: str) -> tuple[int, int]:
+        """(height, width) of the box `line` takes in `frame`."""
+        h, w = frame.shape[:2]
+        _, _, right, bottom = self.font.getbbox(line)
+        return min(h, int(bottom) + 2 * self.pad), min(w, int(right) + 2 * self.pad)
+
+    def __call__(self, frame: np.ndarray, line: str, kind: str = NEUTRAL) -> None:
+        bh, bw = self.box(frame, line)
+        region = frame[:bh, :bw]
+        region //= 3  # darken behind the text so it reads on sky and ground alike
+        region += np.asarray(_TINT[kind], np.uint8) // 3 * 2
+        img = self.Image.fromarray(region)
+        self.ImageDraw.Draw(img).text((self.pad, self.pad), line, font=self.font, fill=(255, 255, 255))
+        region[:] = np.asarray(img)
+
+
+def legend_items(overlay: OverlayData | None) -> list[tuple[str, str, tuple[int, ...]]]:
+    """(shape, label, RGBA 0-255) for each marker kind the overlay draws."""
+    if overlay is None:
+        return []
+
+    def rgba(rgb, a=1.0):
+        return tuple(int(round(255 * v)) for v in (*rgb, a))
+
+    items = []
+    if overlay.goal is not None:
+        items.append(("circle", "goal", rgba(GOAL_COLOR)))
+    if overlay.show_slots:
+        items.append(("circle", "formation slot", rgba(UAV_COLORS[1], 0.35 + SLOT_ALPHA)))
+    if overlay.show_virtual_targets:
+        items.append(("diamond", "virtual target", rgba(VT_COLOR)))
+    if overlay.trails:
+        items.append(("line", "recent path", rgba(UAV_COLORS[0])))
+    if overlay.ground_shadows:
+        items.append(("disc", "shadow (below UAV)", rgba(SHADOW_RGBA[:3], 0.85)))
+    return items
+
+
+class Legend:
+    """A one-line strip at the bottom left naming the overlay markers; prepared once, blended per frame."""
+
+    def __init__(self, overlay: OverlayData | None, width: int, height: int) -> None:
+        from PIL import Image, ImageDraw
+
+        items = legend_items(overlay)
+        self.patch = None
+        if not items:
+            return
+        size = max(9, height // 36)
+        font = load_font(size)
+        pad, mark = max(2, size // 3), size
+        x, widths = pad, []
+        for _, label, _ in items:
+            widths.append(mark + pad + int(font.getbbox(label)[2]) + 2 * pad)
+        bw, bh = min(width, pad + sum(widths)), size + 2 * pad + 2
+        img = Image.new("RGBA", (bw, bh), (0, 0, 0, 140))
+        draw = ImageDraw.Draw(img)
+        cy = bh // 2
+        for (shape, label, colour), wdt in zip(items, widths):
+            r = mark // 2
+            cx = x + r
+            if shape == "circle":
+                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=colour)
+            elif shape == "diamond":
+                draw.polygon([(cx, cy - r), (cx + r, cy), (cx, cy + r), (cx - r, cy)], fill=colour)
+            elif shape == "line":
+                draw.line((cx - r, cy + r // 2, cx + r, cy - r // 2), fill=colour, width=max(2, size // 6))
+            else:  # disc: a flat ellipse on a patch of ground, as the shadow under a UAV looks
+                draw.rectangle((cx - r - 2, cy - r, cx + r + 2, cy + r), fill=GROUND_RGBA)
+                draw.ellipse((cx - r, cy - r // 2, cx + r, cy + r // 2), fill=colour)
+            draw.text((x + mark + pad, cy), label, font=font, fill=(255, 255, 255, 255), anchor="lm")
+            x += wdt
+        a = np.asarray(img, np.uint16)
+        self.rgb_a = a[..., :3] * a[..., 3:4]  # premultiplied
+        self.inv_a = 255 - a[..., 3:4]
+        self.patch = (bh, bw)
+
+    def __call__(self, frame: np.ndarray) -> None:
+        if self.patch is None:
+            return
+        bh, bw = self.patch
+        h = frame.shape[0]
+        region = frame[h - bh:, :bw]
+        region[:] = ((region * self.inv_a + self.rgb_a) // 255).astype(np.uint8)
