@@ -1,43 +1,32 @@
 """PNG plots of a run, like the paper's figures: top-view trajectory, speeds, inter-UAV distances,
-formation error. Matplotlib with the Agg backend (no display); no MuJoCo import.
+obstacle clearance, formation error. Matplotlib with the Agg backend (no display); no MuJoCo import.
 
 Each figure is built by a `*_figure` function (returned open, for tests to inspect) and written and
-closed by `write_plots`. The threshold values drawn on distances.png are also stored in the PNG's
-text chunks (`l_safe_m`, `d_collision_m`), so a reader of the file can check them.
+closed by `write_plots`. The threshold values drawn on distances.png and clearance.png are also
+stored in the PNGs' text chunks (`l_safe_m`, `d_collision_m`; `obstacle_safe_m`, `contact_m`), so a
+reader of the file can check them. Up to 10 UAVs every UAV has its own labelled line; a bigger
+swarm is drawn as one LineCollection with the extremes on top (200 UAVs plot in seconds).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle, Polygon  # noqa: E402
+from swarm_mj.log import RunLog
+from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
+from swarm_mj.plot_style import DPI, FIGSIZE, MAX_LINES, color, label, n_samples, thin, times
+from swarm_mj.overlays import UAV_COLORS
 
-from swarm_mj.log import RunLog  # noqa: E402
-from swarm_mj.overlays import UAV_COLORS  # noqa: E402
-
-FIGSIZE = (8.0, 6.0)  # in
-DPI = 100
 OBSTACLE_FACE = "#9c8f80"
 OBSTACLE_EDGE = "#4d443b"
-
-
-def _n(log: RunLog) -> int:
-    return int(log.count) if log.count > 0 else len(log.t)
-
-
-def _color(i: int) -> tuple[float, float, float]:
-    return tuple(UAV_COLORS[i % len(UAV_COLORS)])
-
-
-def _label(i: int) -> str:
-    return f"UAV{i + 1}" + (" (leader)" if i == 0 else "")
 
 
 def _rows(obstacles: Any, name: str, width: int) -> np.ndarray:
@@ -48,9 +37,26 @@ def _rows(obstacles: Any, name: str, width: int) -> np.ndarray:
     return a.reshape(-1, width) if a.size else np.zeros((0, width))
 
 
+def _uav_lines(ax, x: np.ndarray, y: np.ndarray, first: int = 0, lw: float = 1.4) -> None:
+    """Lines y[:, i] against x ((T,) or (T, n)) for UAVs first..n-1: one labelled line each up to
+    MAX_LINES UAVs, else one LineCollection in the UAV colours plus the maximum over UAVs."""
+    n = y.shape[1]
+    xs = np.broadcast_to(x.reshape(len(x), -1), y.shape)
+    if n - first <= MAX_LINES:
+        for i in range(first, n):
+            ax.plot(xs[:, i], y[:, i], color=color(i), lw=lw, label=label(i))
+        return
+    k = thin(len(y))
+    segs = np.stack([xs[k, first:].T, y[k, first:].T], axis=2)  # (n, m, 2)
+    colours = UAV_COLORS[np.arange(first, n) % len(UAV_COLORS)]
+    ax.add_collection(LineCollection(segs, colors=np.c_[colours, np.full(len(colours), 0.35)], linewidths=0.6,
+                                     label=f"each of {n - first} UAVs"))
+    ax.autoscale_view()
+
+
 def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: np.ndarray, title: str = "") -> Figure:
     """Top view (x, y): each UAV's path, obstacles to scale, start and goal. Equal aspect."""
-    n = _n(log)
+    n = n_samples(log)
     fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
     first = True
     for x, y, r, _h in _rows(obstacles, "cylinders", 4):
@@ -67,12 +73,13 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
         ax.add_patch(Polygon(corners + [cx, cy], closed=True, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8,
                              zorder=1, label="obstacle" if first else None))
         first = False
-    for i in range(log.n_uav):
-        p = log.pos[:n, i]
-        ax.plot(p[:, 0], p[:, 1], color=_color(i), lw=1.6, label=_label(i), zorder=3)
-        if n:
-            ax.plot(*p[0, :2], "o", ms=4, mfc="white", mec=_color(i), zorder=4)
-            ax.plot(*p[-1, :2], "o", ms=5, color=_color(i), zorder=4)
+    p = log.pos[:n]
+    _uav_lines(ax, p[:, :, 0], p[:, :, 1], lw=1.6)
+    if n:
+        colours = UAV_COLORS[np.arange(log.n_uav) % len(UAV_COLORS)]
+        ms = 16 if log.n_uav <= MAX_LINES else 6
+        ax.scatter(p[0, :, 0], p[0, :, 1], s=ms, facecolors="white", edgecolors=colours, zorder=4)
+        ax.scatter(p[-1, :, 0], p[-1, :, 1], s=ms * 1.5, c=colours, zorder=4)
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     ax.plot(start[0], start[1], "s", ms=10, mfc="none", mec="black", mew=1.8, label="start", zorder=5)
     ax.plot(goal[0], goal[1], "*", ms=16, color="gold", mec="black", label="goal", zorder=5)
@@ -89,12 +96,13 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
 
 def speed_figure(log: RunLog, title: str = "") -> Figure:
     """Each UAV's speed |vel| [m/s] over time [s]."""
-    n = _n(log)
+    n = n_samples(log)
     fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
-    t = log.t[:n] - (log.t[0] if n else 0.0)
+    t = times(log)
     speed = np.linalg.norm(log.vel[:n], axis=2)
-    for i in range(log.n_uav):
-        ax.plot(t, speed[:, i], color=_color(i), lw=1.4, label=_label(i))
+    _uav_lines(ax, t, speed)
+    if log.n_uav > MAX_LINES and n:
+        ax.plot(t, speed.max(axis=1), color="0.1", lw=1.6, label="fastest UAV")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("speed [m/s]")
     ax.set_title(title or "UAV speeds")
@@ -105,49 +113,15 @@ def speed_figure(log: RunLog, title: str = "") -> Figure:
     return fig
 
 
-def pair_distances(log: RunLog) -> tuple[list[tuple[int, int]], np.ndarray]:
-    """All UAV pairs (i < j, 0-based) and their centre distances (T, n_pairs) [m]."""
-    n = _n(log)
-    pairs = [(i, j) for i in range(log.n_uav) for j in range(i + 1, log.n_uav)]
-    if not pairs:
-        return pairs, np.zeros((n, 0))
-    a = np.array([p[0] for p in pairs])
-    b = np.array([p[1] for p in pairs])
-    return pairs, np.linalg.norm(log.pos[:n, a] - log.pos[:n, b], axis=2)
-
-
-def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0.72, title: str = "") -> Figure:
-    """Inter-UAV centre distances [m] over time [s], all pairs, with the safe and collision thresholds."""
-    n = _n(log)
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
-    t = log.t[:n] - (log.t[0] if n else 0.0)
-    pairs, d = pair_distances(log)
-    cmap = plt.get_cmap("tab20" if len(pairs) > 10 else "tab10")
-    for k, (i, j) in enumerate(pairs):
-        ax.plot(t, d[:, k], color=cmap(k % cmap.N), lw=1.2, label=f"UAV{i + 1}–UAV{j + 1}")
-    if len(pairs) > 1 and n:
-        ax.plot(t, d.min(axis=1), color="0.2", lw=2.4, alpha=0.35, label="closest pair", zorder=1)
-    ax.axhline(l_safe, color="black", ls="--", lw=1.6, label=f"safe distance {l_safe:.1f} m", gid="l_safe")
-    ax.axhline(d_collision, color="red", ls="-", lw=1.6, label=f"collision distance {d_collision:.2f} m",
-               gid="d_collision")
-    top = max(float(d.max()) if d.size else 0.0, l_safe) * 1.1 + 0.1
-    ax.set_ylim(0, top)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("centre-to-centre distance [m]")
-    ax.set_title(title or "Inter-UAV distances")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
 def formation_error_figure(log: RunLog, title: str = "") -> Figure:
     """Each follower's distance to its formation slot [m] over time [s]."""
-    n = _n(log)
+    n = n_samples(log)
     fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
-    t = log.t[:n] - (log.t[0] if n else 0.0)
-    for i in range(1, log.n_uav):
-        ax.plot(t, log.formation_error[:n, i], color=_color(i), lw=1.4, label=_label(i))
+    t = times(log)
+    err = log.formation_error[:n]
+    _uav_lines(ax, t, err, first=1)
+    if log.n_uav - 1 > MAX_LINES and n:
+        ax.plot(t, err[:, 1:].max(axis=1), color="0.1", lw=1.6, label="worst follower")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to formation slot [m]")
     ax.set_title(title or "Formation error (followers)")
@@ -176,22 +150,39 @@ def write_plots(
     goal: np.ndarray,
     l_safe: float = 1.0,
     d_collision: float = 0.72,
+    obstacle_safe: float = 0.5,
     title: str = "",
+    timings: dict[str, float] | None = None,
 ) -> list[Path]:
-    """Write trajectory.png, speed.png, distances.png and formation_error.png into `out_dir`.
+    """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png.
 
-    `obstacles`: an ObstacleField (controllers.planning.obstacles) or anything with `cylinders` (kc, 4)
-    [x, y, r, h], `boxes` (kb, 7) [cx, cy, cz, hx, hy, hz, yaw_rad], `spheres` (ks, 4) [cx, cy, cz, r]
-    (missing attributes count as none). `title` is prefixed to each figure's title. Returns the paths.
+    `obstacles`: an ObstacleField (controllers.planning.obstacles) or anything with `cylinders`
+    (kc, 4) [x, y, r, h], `boxes` (kb, 7) [cx, cy, cz, hx, hy, hz, yaw_rad], `spheres` (ks, 4)
+    [cx, cy, cz, r] (missing attributes count as none). `d_collision` is the UAV centre distance
+    at which two airframes touch (twice the radius; half of it is the contact distance to an
+    obstacle). `title` is prefixed to each figure's title. `timings`, if given, receives the
+    seconds each PNG took. Returns the paths.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     pre = f"{title}: " if title else ""
-    return [
-        _save(trajectory_figure(log, obstacles=obstacles, start=start, goal=goal, title=pre + "Trajectories (top view)"),
-              out_dir / "trajectory.png"),
-        _save(speed_figure(log, title=pre + "UAV speeds"), out_dir / "speed.png"),
-        _save(distances_figure(log, l_safe=l_safe, d_collision=d_collision, title=pre + "Inter-UAV distances"),
-              out_dir / "distances.png", {"l_safe_m": f"{l_safe:g}", "d_collision_m": f"{d_collision:g}"}),
-        _save(formation_error_figure(log, title=pre + "Formation error (followers)"), out_dir / "formation_error.png"),
+    contact = d_collision / 2
+    jobs = [
+        ("trajectory.png", lambda: trajectory_figure(log, obstacles=obstacles, start=start, goal=goal,
+                                                     title=pre + "Trajectories (top view)"), None),
+        ("speed.png", lambda: speed_figure(log, title=pre + "UAV speeds"), None),
+        ("distances.png", lambda: distances_figure(log, l_safe=l_safe, d_collision=d_collision,
+                                                   title=pre + "Inter-UAV distances"),
+         {"l_safe_m": f"{l_safe:g}", "d_collision_m": f"{d_collision:g}"}),
+        ("clearance.png", lambda: clearance_figure(log, obstacles, safe=obstacle_safe, contact=contact,
+                                                   title=pre + "Obstacle clearance"),
+         {"obstacle_safe_m": f"{obstacle_safe:g}", "contact_m": f"{contact:g}"}),
+        ("formation_error.png", lambda: formation_error_figure(log, title=pre + "Formation error (followers)"), None),
     ]
+    paths = []
+    for name, make, meta in jobs:
+        t0 = time.perf_counter()
+        paths.append(_save(make(), out_dir / name, meta))
+        if timings is not None:
+            timings[name] = time.perf_counter() - t0
+    return paths

@@ -127,7 +127,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     }
 
 
-RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",
+RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png", "clearance.png",
                  "formation_error.png")
 
 

@@ -56,7 +56,7 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 def test_all_plots_written_decoded_and_not_blank(written: list[Path]) -> None:
     names = sorted(p.name for p in written)
-    assert names == ["distances.png", "formation_error.png", "speed.png", "trajectory.png"]
+    assert names == ["clearance.png", "distances.png", "formation_error.png", "speed.png", "trajectory.png"]
     for path in written:
         with Image.open(path) as im:
             assert im.format == "PNG"
@@ -89,9 +89,10 @@ def test_distances_figure_draws_both_threshold_lines() -> None:
         assert lines["l_safe"].get_label() == "safe distance 1.0 m"
         assert "collision distance" in lines["d_collision"].get_label()
         labels = [ln.get_label() for ln in fig.axes[0].get_lines()]
-        assert {"UAV1–UAV2", "UAV1–UAV3", "UAV2–UAV3"} <= set(labels)
+        assert {"UAV1–UAV2 (min 1.17 m)", "UAV1–UAV3 (min 1.17 m)", "UAV2–UAV3 (min 1.20 m)"} <= set(labels)
+        assert labels[2].startswith("UAV2–UAV3")  # closest pairs first: sqrt(1 + 0.6^2) m < 1.2 m
         # the plotted pair distance is the real one: UAV2-UAV3 at t=0 is 2 m, closest near t = 2 s
-        d23 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "UAV2–UAV3").get_ydata()
+        d23 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("UAV2–UAV3")).get_ydata()
         t = log.t[: log.count]
         np.testing.assert_allclose(d23, 2.0 * (1.0 - 0.4 * np.exp(-((t - 2.0) ** 2))), atol=1e-9)
         assert d23.min() == pytest.approx(1.2, abs=1e-3)
@@ -107,3 +108,68 @@ def test_write_plots_leaves_no_open_figures(tmp_path: Path) -> None:
     before = len(plt.get_fignums())
     plots.write_plots(_log(2), tmp_path, obstacles=None, start=np.zeros(3), goal=np.array([12.0, 0, 2]))
     assert len(plt.get_fignums()) == before
+
+
+def test_pair_lines_do_not_reuse_uav_or_threshold_colours() -> None:
+    from matplotlib.colors import to_rgb
+
+    from swarm_mj.overlays import UAV_COLORS
+
+    fig = plots.distances_figure(_log(5), l_safe=L_SAFE, d_collision=D_COLLISION)
+    try:
+        pair_lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("UAV")]
+        assert len(pair_lines) == 10
+        taken = np.vstack([UAV_COLORS[:5], [[0, 0, 0], [1, 0, 0]]])  # the five UAVs' colours, the thresholds
+        for ln in pair_lines:
+            rgb = np.array(to_rgb(ln.get_color()))
+            assert np.abs(taken - rgb).sum(axis=1).min() > 0.25, f"{ln.get_label()} looks like a UAV or a threshold"
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_clearance_png_decodes_and_has_the_safe_line(written: list[Path]) -> None:
+    path = next(p for p in written if p.name == "clearance.png")
+    with Image.open(path) as im:
+        assert im.format == "PNG" and im.size == (800, 600)
+        assert float(im.text["obstacle_safe_m"]) == pytest.approx(0.5)
+        assert float(im.text["contact_m"]) == pytest.approx(D_COLLISION / 2)
+    fig = plots.clearance_figure(_log(), _obstacles(), safe=0.5)
+    try:
+        ax = fig.axes[0]
+        lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+        assert set(np.unique(lines["obstacle_safe"].get_ydata())) == {0.5}
+        uav1 = next(ln for ln in ax.get_lines() if ln.get_label() == "UAV1 (leader)").get_ydata()
+        log = _log()
+        from swarm_mj.plot_distances import as_field
+
+        np.testing.assert_allclose(uav1, as_field(_obstacles()).min_distance(log.pos[: log.count, 0]), atol=1e-9)
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def test_two_hundred_uavs_plot_without_a_legend_per_uav(tmp_path: Path) -> None:
+    """A 200-UAV log: no per-UAV legend entries, the closest-pair reduction is exact."""
+    log = _log(5)
+    big = RunLog(n_uav=200, nq=7 * 200, dt=log.dt, capacity=201)
+    rng = np.random.default_rng(0)
+    big.pos[:] = rng.uniform(-20, 20, (201, 200, 3))
+    big.t[:] = np.arange(201) * log.dt
+    big.count = 201
+    from swarm_mj.plot_distances import pair_minima
+
+    i, j, per_pair, per_time = pair_minima(big.pos)
+    brute = np.linalg.norm(big.pos[:, i] - big.pos[:, j], axis=2)
+    np.testing.assert_allclose(per_pair, brute.min(axis=0), atol=1e-9)
+    np.testing.assert_allclose(per_time, brute.min(axis=1), atol=1e-9)
+    for fig in (plots.speed_figure(big), plots.distances_figure(big), plots.clearance_figure(big, _obstacles())):
+        try:
+            labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+            assert len(labels) <= 14, labels
+        finally:
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)

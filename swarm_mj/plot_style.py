@@ -1,0 +1,43 @@
+"""What every run plot shares: figure size, the UAV colours and labels, time axes, line thinning."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+
+from swarm_mj.log import RunLog  # noqa: E402
+from swarm_mj.overlays import UAV_COLORS  # noqa: E402
+
+FIGSIZE = (8.0, 6.0)  # in
+DPI = 100
+MAX_LINES = 10  # beyond this many UAVs (or pairs) lines are not labelled one by one
+MAX_POINTS = 1500  # samples per drawn line at most (an 800 px wide figure shows no more)
+
+
+def n_samples(log: RunLog) -> int:
+    return int(log.count) if log.count > 0 else len(log.t)
+
+
+def times(log: RunLog) -> np.ndarray:
+    """(T,) s since the log's first sample."""
+    n = n_samples(log)
+    return log.t[:n] - (log.t[0] if n else 0.0)
+
+
+def thin(n: int, max_points: int = MAX_POINTS) -> np.ndarray:
+    """Indices of at most about `max_points` of n samples, evenly spaced, the last one included."""
+    if n <= max_points:
+        return np.arange(n)
+    idx = np.arange(0, n, int(np.ceil(n / max_points)))
+    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
+def color(i: int) -> tuple[float, float, float]:
+    return tuple(UAV_COLORS[i % len(UAV_COLORS)])
+
+
+def label(i: int) -> str:
+    return f"UAV{i + 1}" + (" (leader)" if i == 0 else "")
