@@ -3,8 +3,11 @@
     python scripts/compare_planners.py [--scenario target_behind_obstacle] [--seed 0] [--out runs/compare]
 
 Flies the scenario with both planners (no video in the loop), then replays both logs frame by
-frame with the same camera framing and writes `compare.mp4` (traditional left, improved right), the
-two runs' metrics and plots. The shorter run holds its last frame until the longer one ends.
+frame and writes `compare.mp4` (traditional left, improved right), the two runs' metrics and plots.
+Both panes have the same camera: `--camera area` (default) is one fixed view that holds the start,
+the goal, both runs' paths and the obstacles; overview/chase/top follow both swarms together. Each
+pane's status line says what is true at that frame; the shorter run holds its last frame, with its
+outcome, until the longer one ends.
 """
 
 from __future__ import annotations
@@ -22,12 +25,31 @@ from swarm_mj import gl  # noqa: E402
 
 gl.select_backend()
 
-from swarm_mj import runner  # noqa: E402
+from swarm_mj import camera, runner  # noqa: E402
+from swarm_mj.annotate import RunEvents  # noqa: E402
 from swarm_mj.overlays import OverlayData  # noqa: E402
 from swarm_mj.plots import write_plots  # noqa: E402
-from swarm_mj.render import VideoSpec, iter_frames, write_mp4  # noqa: E402
+from swarm_mj.render import VideoSpec, _frame_samples, _interp_rows, iter_frames, write_mp4  # noqa: E402
 
 PLANNERS = ("traditional", "improved")
+
+
+def shared_camera(runs: list, spec: VideoSpec, kind: str) -> camera.CameraPath:
+    """One camera path for both panes: fixed over the whole task area, or following both swarms."""
+    model = runs[0][0].model
+    samples = [_interp_rows(r.log.pos[: r.log.count], _frame_samples(r.log, spec.fps)) for _, r, _ in runs]
+    frames = max(len(s) for s in samples)
+    held = [np.concatenate([s, np.repeat(s[-1:], frames - len(s), 0)]) for s in samples]  # (F, n, 3) each
+    if kind == "area":
+        sc = runs[0][0].scenario
+        start, goal = np.asarray(sc.swarm.start, float), np.asarray(sc.swarm.goal, float)
+        travel = goal - start
+        points = np.concatenate([start[None], goal[None], *(h.reshape(-1, 3) for h in held),
+                                 camera.obstacle_points(model)])
+        return camera.area_camera(model, points, frames, spec.width, spec.height,
+                                  float(np.arctan2(travel[1], travel[0])))
+    return camera.plan(model, np.concatenate(held, axis=1), kind, spec.fps, spec.width, spec.height,
+                       spec.smoothing_s)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="target_behind_obstacle")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=None, help="simulated-time limit, s")
-    ap.add_argument("--camera", default="top", choices=("overview", "chase", "top"))
+    ap.add_argument("--camera", default="area", choices=("area", "overview", "chase", "top"),
+                    help="area: one fixed view of start, goal, paths and obstacles (default)")
     ap.add_argument("--size", default="480x480", help="size of each half, WxH")
     ap.add_argument("--fps", type=int, default=30)
     ap.add_argument("--out", type=Path, default=None)
@@ -59,9 +82,12 @@ def main(argv: list[str] | None = None) -> int:
               f"t = {m['sim_time_s']} s, min clearance {m['min_obstacle_clearance_m']} m, "
               f"min inter-UAV {m['min_inter_uav_distance_m']} m")
 
-    spec = VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera)
-    streams = [iter_frames(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float)),
-                           text=f"{p.planner_config.kind} | {r.status}") for p, r, _ in runs]
+    spec = VideoSpec(fps=args.fps, width=w, height=h, camera="overview" if args.camera == "area" else args.camera)
+    path = shared_camera(runs, spec, args.camera)
+    streams = [iter_frames(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float),
+                                                             trail_seconds=None, trail_segments=80),
+                           text=p.planner_config.kind, events=RunEvents.from_result(r), camera_path=path)
+               for p, r, _ in runs]
 
     def side_by_side():
         last = [np.zeros((h, w, 3), np.uint8) for _ in streams]
@@ -80,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             yield frame
 
     n = write_mp4(out / "compare.mp4", side_by_side(), h, 2 * w, args.fps)
+    print(f"camera: {args.camera}, the same in both panes")
     print(f"wrote {out / 'compare.mp4'} ({n} frames, {n / args.fps:.1f} s)")
     return 0
 

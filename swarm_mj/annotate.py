@@ -137,11 +137,13 @@ class Legend:
         if not items:
             return
         size = max(9, height // 36)
-        font = load_font(size)
-        pad, mark = max(2, size // 3), size
-        x, widths = pad, []
-        for _, label, _ in items:
-            widths.append(mark + pad + int(font.getbbox(label)[2]) + 2 * pad)
+        while True:  # the largest font (down to 7 px) at which the strip fits the frame's width
+            font = load_font(size)
+            pad, mark = max(2, size // 3), size
+            x, widths = pad, [mark + pad + int(font.getbbox(label)[2]) + 2 * pad for _, label, _ in items]
+            if pad + sum(widths) <= width or size <= 7:
+                break
+            size -= 1
         bw, bh = min(width, pad + sum(widths)), size + 2 * pad + 2
         img = Image.new("RGBA", (bw, bh), (0, 0, 0, 140))
         draw = ImageDraw.Draw(img)

@@ -180,13 +180,24 @@ def lift_when_hidden(model: mujoco.MjModel, pos: np.ndarray, path: CameraPath, f
 
 
 def area_camera(model: mujoco.MjModel, points: np.ndarray, frames: int, width: int, height: int,
-                heading_rad: float, elevation_deg: float = -62.0) -> CameraPath:
-    """One fixed camera, looking along `heading_rad` from above, that keeps all `points` (k, 3) in view."""
+                heading_rad: float, elevation_deg: float = -62.0, margin: float = 1.08) -> CameraPath:
+    """One fixed camera, looking along `heading_rad` from above, as close as it can be while all
+    `points` (k, 3) stay in the picture (with `margin` to spare)."""
     pts = np.asarray(points, float).reshape(-1, 3)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre = (lo + hi) / 2
-    radius = float(np.linalg.norm(pts - centre, axis=1).max()) + 1.0
-    distance = radius / np.sin(half_fov(model, width, height))
+    az, el = heading_rad, np.deg2rad(elevation_deg)
+    forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    right = np.array([np.sin(az), -np.cos(az), 0.0])
+    up = np.cross(right, forward)
+    tan_v = np.tan(np.deg2rad(model.vis.global_.fovy) / 2) / margin
+    tan_h = tan_v * width / height
+    # centre the points in the picture plane, then back off until the widest one fits
+    x, y = pts @ right, pts @ up
+    centre = pts.mean(axis=0)
+    centre += right * ((x.max() + x.min()) / 2 - centre @ right) + up * ((y.max() + y.min()) / 2 - centre @ up)
+    rel = pts - centre
+    depth = rel @ forward
+    distance = float(np.max(np.maximum(np.abs(rel @ right) / tan_h, np.abs(rel @ up) / tan_v) - depth))
+    distance = max(distance, 5.0)
     return CameraPath(np.repeat(centre[None], frames, 0), np.full(frames, distance),
                       np.full(frames, np.rad2deg(heading_rad)), np.full(frames, elevation_deg))
 
@@ -199,6 +210,8 @@ def obstacle_points(model: mujoco.MjModel) -> np.ndarray:
     for g in range(model.ngeom):
         if model.geom_bodyid[g] != 0 or model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
             continue
-        c, r = data.geom_xpos[g], float(model.geom_rbound[g])
-        out.append([c - r * np.array([1, 1, 0]) * 0.7, c + r * np.array([1, 1, 0]) * 0.7])
+        # the corners of the geom's bounding box (model.geom_aabb: centre and half-sizes, geom frame)
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        corners = centre + half * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        out.append(data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T)
     return np.concatenate(out) if out else np.zeros((0, 3))
