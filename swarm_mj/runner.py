@@ -27,7 +27,7 @@ from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
-from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
+from swarm_mj.sim import RunResult, Simulation
 from swarm_mj.world import build_world
 
 L_SAFE_M = SAFE_SEPARATION_M  # paper Table 1: UAV-UAV safe distance, 1.0 m
@@ -88,7 +88,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
     )
     try:
-        plan = SwarmPlanner(cfg, formation, layout.field, 1.0 / PLANNER_HZ)
+        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt)
     except ValueError as e:
         if parents is not None:
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None

@@ -1,8 +1,8 @@
 """The closed loop: planner tick -> controller ticks -> actuators -> `mj_step`, with contacts and logs.
 
-Rates are set by decimation of one physics step (`PHYSICS_HZ`): the rate loop runs every step, the
-attitude and position loops as `controllers.flight.cascade` says, the planner at `PLANNER_HZ` and the log at
-`LOG_HZ`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the planner
+Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
+of one physics step: the rate loop runs every step, the attitude and position loops as
+`controllers.flight.cascade` says, the planner at `planner_hz` and the log at `log_hz`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the planner
 and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
 
 The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
@@ -19,13 +19,14 @@ import mujoco
 import numpy as np
 
 from controllers.flight.cascade import CascadedController, ControllerGains
+from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.vehicle import VehicleParams
 from swarm_mj.estimator import Estimator, SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 
-PHYSICS_HZ = 500
-PLANNER_HZ = 50
-LOG_HZ = 100
+PHYSICS_HZ = RATES.physics_hz  # the default rates, for scripts; a Simulation uses its own `rates`
+PLANNER_HZ = RATES.planner_hz
+LOG_HZ = RATES.log_hz
 
 MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
 MAX_ALTITUDE_M = 200.0
@@ -58,16 +59,17 @@ class Simulation:
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, rates: LoopRates = RATES) -> None:
         self.model = model
+        self.rates = rates
         # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
         self.data = mujoco.MjData(model)
         self.n = n_uav
         self.vehicle = vehicle
         self._check_layout()
-        if abs(model.opt.timestep * PHYSICS_HZ - 1.0) > 1e-9:
-            raise ValueError(f"model timestep {model.opt.timestep} s does not match PHYSICS_HZ = {PHYSICS_HZ}")
+        if abs(model.opt.timestep * rates.physics_hz - 1.0) > 1e-9:
+            raise ValueError(f"model timestep {model.opt.timestep} s does not match physics_hz = {rates.physics_hz}")
         d, n = self.data, n_uav
         self.qpos = d.qpos.reshape(n, 7)
         self.qvel = d.qvel.reshape(n, 6)
@@ -77,11 +79,12 @@ class Simulation:
         self.omega = self.qvel[:, 3:6]  # rad/s, body
         self.ctrl = d.ctrl.reshape(n, 4)
         self.act = d.act.reshape(n, 4)
-        self.controller = CascadedController(vehicle, n, gains, out=self.ctrl)
+        self.controller = CascadedController(vehicle, n, gains, out=self.ctrl, rates=rates)
         # what the planner and the controller see: the truth, or the truth plus sensor noise
         self.estimator = Estimator(self.pos, self.vel, self.quat, self.omega, noise, seed)
-        self.plan_every = PHYSICS_HZ // PLANNER_HZ
-        self.log_every = PHYSICS_HZ // LOG_HZ
+        self.plan_every = rates.steps("planner")
+        self.log_every = rates.steps("log")
+        self.rate_every = rates.steps("rate")
         # geom id -> UAV index (or -1), for contact classification
         root = model.body_rootid[model.geom_bodyid]
         self._uav_of_body = {model.jnt_bodyid[i]: i for i in range(n)}
@@ -125,15 +128,16 @@ class Simulation:
         progress: optional callable(sim_time_s) called about once per simulated second.
         """
         m, d, ctl, n = self.model, self.data, self.controller, self.n
-        n_steps = int(round(duration_s * PHYSICS_HZ))
-        log = RunLog(n_uav=n, nq=m.nq, dt=1.0 / LOG_HZ, capacity=n_steps // self.log_every + 2)
+        hz = self.rates.physics_hz
+        n_steps = int(round(duration_s * hz))
+        log = RunLog(n_uav=n, nq=m.nq, dt=self.rates.log_dt, capacity=n_steps // self.log_every + 2)
         est = self.estimator
         pos, vel, quat, omega = est.pos, est.vel, est.quat, est.omega  # estimates (MjData views if noise-free)
         truth = self.pos
         noisy = est.enabled
         step = mujoco.mj_step
-        plan_every, log_every = self.plan_every, self.log_every
-        dt = 1.0 / PHYSICS_HZ
+        plan_every, log_every, rate_every = self.plan_every, self.log_every, self.rate_every
+        dt = self.rates.physics_dt
         contacts: list[ContactEvent] = []
         active: set[tuple[int, int]] = set()
         status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
@@ -152,10 +156,12 @@ class Simulation:
                     break
                 sp = source.step(d.time, pos, vel)
             # writes d.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
-            ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp, (k % plan_every) * dt)
+            if k % rate_every == 0:
+                ctl.tick(k // rate_every, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp,
+                         (k % plan_every) * dt)
             if k % log_every == 0:  # the state at t_k with the targets the controller just formed for t_k
                 self._record(log, sp)
-                if progress is not None and log.count % LOG_HZ == 0:
+                if progress is not None and log.count % self.rates.log_hz == 0:
                     progress(d.time)
                 bad = self._diverged()
                 if bad:
@@ -181,7 +187,7 @@ class Simulation:
         if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
             self._record(log, sp)
         return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
-                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * PHYSICS_HZ)), reason=reason)
+                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * hz)), reason=reason)
 
     def _contacts(self, active: set[tuple[int, int]], events: list[ContactEvent]) -> bool:
         """Record contacts that start this step and involve a UAV geom; True if any started."""

@@ -13,10 +13,11 @@ import math
 import numpy as np
 from dm_control import mjcf
 
+from controllers.flight.rates import RATES
 from swarm_mj.airframe import Airframe, build_quadrotor, load_airframe
 from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
 
-TIMESTEP_S = 0.002  # physics step: 500 Hz, the rate loop's rate
+TIMESTEP_S = RATES.physics_dt  # physics step (2 ms at 500 Hz), from the one source of loop rates
 OBSTACLE_RGBA = (0.55, 0.50, 0.45, 1.0)
 
 # One colour a UAV, shared by the model, the overlays and the plots (tab10-like).

@@ -1,6 +1,6 @@
 """Thrust vector and yaw -> attitude setpoint -> attitude P on the quaternion error -> body rates.
 
-Runs at `ATTITUDE_HZ`. The desired attitude is the yaw rotation followed by the smallest tilt that
+Runs at `LoopRates.attitude_hz` (`controllers.flight.rates`). The desired attitude is the yaw rotation followed by the smallest tilt that
 points the body z axis along the thrust vector (singular only upside down, which the position
 stage's tilt limit excludes):
 

@@ -1,10 +1,11 @@
 """The cascaded flight controller: position -> velocity -> attitude -> body rate -> rotor thrusts.
 
-Loop rates are set by decimation of the rate loop, which runs every physics step:
+Loop rates come from `controllers.flight.rates` (`RATES` unless a `LoopRates` is handed in) and are
+set by decimation of the rate loop, which runs every physics step by default:
 
-    RATE_HZ = 500       body-rate PID and mixer (every step)
-    ATTITUDE_HZ = 250   attitude P (every 2nd step)
-    POSITION_HZ = 100   position P + velocity PID (every 5th step)
+    rate_hz = 500       body-rate PID and mixer (every step)
+    attitude_hz = 250   attitude P (every 2nd step)
+    position_hz = 100   position P + velocity PID (every 5th step)
 
 Everything is vectorised over n UAVs. The rate PID is linear in its feature buffer X (n, 12) and
 the allocation is linear too, so a rate-loop step is one (n, 13) @ (13, 4) product straight into
@@ -25,11 +26,8 @@ from controllers.flight.attitude import AttitudeController, AttitudeGains
 from controllers.flight.mixer import Mixer
 from controllers.flight.position import PositionController, PositionGains
 from controllers.flight.rate import RateController, RateGains
+from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.vehicle import VehicleParams
-
-RATE_HZ = 500
-ATTITUDE_HZ = 250
-POSITION_HZ = 100
 
 
 @dataclass(frozen=True)
@@ -43,13 +41,15 @@ class CascadedController:
     """Call `tick(k, ...)` once per rate-loop step k = 0, 1, 2, ...; it runs the outer loops when due."""
 
     def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains(),
-                 out: np.ndarray | None = None) -> None:
-        """out: optional (n, 4) array the rotor thrusts are written into (e.g. a view of MjData.ctrl)."""
+                 out: np.ndarray | None = None, rates: LoopRates = RATES) -> None:
+        """out: optional (n, 4) array the rotor thrusts are written into (e.g. a view of MjData.ctrl).
+        rates: the loop rates; `tick` is called at rates.rate_hz."""
         self.vehicle = vehicle
         self.n = n
-        self.dt = 1.0 / RATE_HZ
-        self.att_every = RATE_HZ // ATTITUDE_HZ
-        self.pos_every = RATE_HZ // POSITION_HZ
+        self.rates = rates
+        self.dt = rates.rate_dt
+        self.att_every = rates.rate_hz // rates.attitude_hz
+        self.pos_every = rates.rate_hz // rates.position_hz
         self.position = PositionController(vehicle, n, gains.position)
         self.attitude = AttitudeController(n, gains.attitude)
         self.rate = RateController(vehicle, n, self.dt, gains.rate)

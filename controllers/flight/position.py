@@ -1,6 +1,6 @@
 """Position P -> velocity PID (clamped integrator, conditional anti-windup) -> thrust vector.
 
-Runs at `POSITION_HZ`. Output is the force the rotors should produce, in the world frame, already
+Runs at `LoopRates.position_hz`. Output is the force the rotors should produce, in the world frame, already
 limited in tilt and in total thrust.
 """
 

@@ -1,4 +1,4 @@
-"""Body-rate PID -> body torques. Runs at `RATE_HZ`, every physics step.
+"""Body-rate PID -> body torques. Runs at `LoopRates.rate_hz`, every physics step.
 
 Derivative on the measured rate (no kick on set-point steps), integrator clamped. Gains are in
 angular-acceleration units (rad/s^2 per rad/s) and multiplied by the inertia, so they carry over
