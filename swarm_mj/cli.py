@@ -104,6 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scenario", help="a scenario file or the name of a shipped one")
     e.add_argument("out", type=Path, help="the .xml file to write")
     e.add_argument("--seed", type=_positive_int, help="random seed (default: the scenario's)")
+
+    from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
+
+    sweep.add_parser(sub)
     return p
 
 
@@ -126,6 +130,10 @@ def main(argv: list[str] | None = None) -> int:
             return _list()
         if args.command == "export":
             return _export(args)
+        if args.command == "sweep":
+            from swarm_mj import sweep
+
+            return sweep.main(args)
         return _run(args)
     except InputError as e:
         return _fail(e)

@@ -99,3 +99,75 @@ def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None,
         "formation_error_final_m": _num(float(worst[-1]) if worst.size else 0.0),  # worst follower, at the end
         "final_goal_distance_m": _num(float(np.linalg.norm(pos[-1, 0] - np.asarray(goal))) if len(pos) else None),
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# Flight indices (issue 8: the paper's Table 2 as it defines them, plus what it did not measure)
+AIR_DENSITY_KGPM3 = 1.225  # sea level, the drag model's air
+DEPART_M = 1.0  # the flight window opens when the leader is this far from its start position
+
+
+def flight_window_start(t: np.ndarray, pos: np.ndarray) -> float | None:
+    """First time the leader is DEPART_M from its start position (None: it never left)."""
+    if not len(pos):
+        return None
+    away = np.linalg.norm(pos[:, 0] - pos[0, 0], axis=-1) >= DEPART_M
+    return float(t[int(np.argmax(away))]) if away.any() else None
+
+
+def reference_jerk_sq_integral(vel_sp: np.ndarray, log_dt: float, planner_dt: float) -> float:
+    """Mean over UAVs of the integral of |jerk|^2 of the planner's velocity setpoint, m^2/s^5.
+
+    The setpoint changes at the planner rate, so it is sampled there (every planner_dt / log_dt log
+    samples) before differencing twice: a = dv/dt, j = da/dt, integral of |j|^2 dt.
+    """
+    k = max(1, int(round(planner_dt / log_dt)))
+    v = vel_sp[::k]
+    if len(v) < 3:
+        return 0.0
+    j = np.diff(v, n=2, axis=0) / planner_dt**2  # (T-2, n, 3)
+    return float((np.einsum("tnc,tnc->tn", j, j) * planner_dt).sum(axis=0).mean())
+
+
+def flight_indices(log: RunLog, obstacles: ObstacleField, l_safe: float, obstacle_safe: float,
+                   rotor_disk_radius_m: float, planner_dt: float) -> dict:
+    """Per-run figures beyond the contract (docs/RESULTS.md gives the definitions).
+
+    - min inter-UAV distance, centre to centre: at the start layout (t = 0) and over the flight
+      window [flight_window_start_s, end of run], the window opening when the leader is DEPART_M
+      from its start;
+    - time below each safe distance over the whole run: any pair closer than l_safe, any UAV
+      closer than obstacle_safe to an obstacle surface (sampled at the log rate);
+    - jerk integral of the reference (the planner's velocity setpoint);
+    - rotor thrust impulse, integral of the sum of the four actual (lagged) rotor thrusts over
+      all UAVs, N s; and ideal induced rotor energy from momentum theory, integral of the sum of
+      T^1.5 / sqrt(2 rho A) with rho = AIR_DENSITY_KGPM3 and A the prop disk area, J (a lower bound
+      of the electrical energy: no profile drag, motor or ESC losses).
+    """
+    t, pos, dt = log.t, log.pos, log.dt
+    n = pos.shape[1]
+    t0 = flight_window_start(t, pos)
+    start_min = flight_min = None
+    below_uav = 0.0
+    if n > 1 and len(pos):
+        pair_min = pair_distances(pos).min(axis=1)  # (T,)
+        start_min = float(pair_min[0])
+        if t0 is not None:
+            flight_min = float(pair_min[t >= t0].min())
+        below_uav = float(np.count_nonzero(pair_min < l_safe) * dt)
+    below_obs = 0.0
+    if obstacles.count and len(pos):
+        clear = obstacles.min_distance(pos.reshape(-1, 3)).reshape(len(pos), n).min(axis=1)
+        below_obs = float(np.count_nonzero(clear < obstacle_safe) * dt)
+    thrust = np.clip(log.rotor_thrust, 0.0, None)
+    area = math.pi * rotor_disk_radius_m**2
+    return {
+        "flight_window_start_s": _num(t0, 2),
+        "min_inter_uav_distance_start_m": _num(start_min),
+        "min_inter_uav_distance_flight_m": _num(flight_min),
+        "time_below_uav_safe_s": _num(below_uav, 2),
+        "time_below_obstacle_safe_s": _num(below_obs, 2),
+        "reference_jerk_sq_integral_m2ps5": _num(reference_jerk_sq_integral(log.vel_sp, dt, planner_dt), 2),
+        "rotor_thrust_impulse_Ns": _num(float(thrust.sum() * dt), 1),
+        "rotor_induced_energy_J": _num(float((thrust**1.5).sum() * dt / math.sqrt(2 * AIR_DENSITY_KGPM3 * area)), 1),
+    }

@@ -25,7 +25,7 @@ from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
-from swarm_mj.metrics import RunIdentity, compute_metrics
+from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
 from swarm_mj.world import build_world
@@ -124,7 +124,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
-    }
+    } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, 1.0 / PLANNER_HZ)
 
 
 RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",

@@ -1,0 +1,272 @@
+"""`swarm-mj sweep`: every scenario x planner x variant x seed, in parallel, resumable.
+
+    swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \
+        --variants paper,engineered --jobs 2 --out runs/sweep
+
+Each run is one `WorkItem` (plain, picklable data) flown by `run_item` in a worker: a local process
+pool by default (`concurrent.futures`, spawned interpreters, `--jobs` of them), or a Dask cluster
+with `--scheduler ADDRESS` (`--scheduler local` starts a `LocalCluster`; `pip install
+'swarm-mj[cluster]'`). Only the parent process writes: one JSON line per finished run, appended to
+DIR/runs.jsonl, flushed and fsynced as each run finishes, so Ctrl-C or a crash loses no finished
+run, and a rerun with the same DIR skips every key already there. A run that raises is recorded
+with its error (`"status": "error"`) and the sweep goes on. At the end (also after Ctrl-C) the
+statistics of everything recorded go to DIR/summary.csv and DIR/summary.md (`swarm_mj.summary`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import os
+import sys
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarm_mj.errors import InputError
+
+PLANNERS = ("traditional", "improved")
+
+
+@dataclass(frozen=True)
+class WorkItem:
+    """One flight: what a worker needs, nothing else (picklable, the same in any process)."""
+
+    scenario: str  # a shipped scenario's name or a path to a .toml (as given)
+    scenario_name: str  # the scenario's `name` (the record's key)
+    planner: str
+    variant: str | None  # None: the planner's default (prepare() is called without it)
+    seed: int
+    duration_s: float | None = None
+
+    @property
+    def key(self) -> str:
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+
+
+def run_item(item: WorkItem) -> dict:
+    """Fly one item; its metrics as a record. Any exception becomes an error record (never raised)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo
+    head = record_head(item)
+    try:
+        from swarm_mj.runner import fly, metrics_of, prepare
+
+        kwargs = {"variant": item.variant} if item.variant is not None else {}
+        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
+        m = metrics_of(p, fly(p))
+        return m | head | {"error": None}
+    except Exception as e:  # noqa: BLE001 - a failing run is data; the sweep goes on
+        tb = traceback.format_exception(type(e), e, e.__traceback__)
+        return error_record(item, e, "".join(tb[-3:]))
+
+
+def record_head(item: WorkItem) -> dict:
+    return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
+            "variant": item.variant or "default", "seed": item.seed}
+
+
+def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
+    """The record of a run that raised (or whose worker kept dying): it enters no index."""
+    return record_head(item) | {"status": "error", "error": f"{type(e).__name__}: {e}", "traceback": tb}
+
+
+# ---------------------------------------------------------------------------------------------
+# The record file
+def load_records(path: Path) -> list[dict]:
+    """The records of runs.jsonl, first occurrence of each key; a torn last line is ignored."""
+    if not path.exists():
+        return []
+    seen: dict[str, dict] = {}
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut short by a crash: that run is not done
+        if isinstance(rec, dict) and "key" in rec:
+            seen.setdefault(rec["key"], rec)
+    return list(seen.values())
+
+
+class RecordFile:
+    """Append-only runs.jsonl: one write, flush and fsync per record."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.fh = path.open("a+b")
+        self.fh.seek(0, os.SEEK_END)
+        if self.fh.tell() > 0:  # a torn last line (crash mid-write) must not swallow the next record
+            self.fh.seek(-1, os.SEEK_END)
+            if self.fh.read(1) != b"\n":
+                self.fh.write(b"\n")
+
+    def append(self, rec: dict) -> None:
+        self.fh.write((json.dumps(rec, separators=(",", ":")) + "\n").encode())
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Planning the sweep
+def parse_seeds(text: str) -> list[int]:
+    """'0-29' or '0,3,7' or '0-4,9' -> sorted unique seeds."""
+    seeds: set[int] = set()
+    try:
+        for part in (p.strip() for p in text.split(",")):
+            if "-" in part:
+                lo, hi = (int(v) for v in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            elif part:
+                seeds.add(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seeds: expected ranges like 0-29 or 0,3,7, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--seeds: expected whole numbers >= 0, got {text!r}")
+    return sorted(seeds)
+
+
+def _names(text: str) -> list[str]:
+    return [v.strip() for v in text.split(",") if v.strip()]
+
+
+def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
+         duration_s: float | None = None) -> list[WorkItem]:
+    """Every combination, validated (InputError before anything runs), seed-major order."""
+    from swarm_mj.runner import prepare
+    from swarm_mj.scenario import load_scenario
+
+    bad = [p for p in planners if p not in PLANNERS]
+    if bad or not planners:
+        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
+    if any(v is not None for v in variants) and "variant" not in inspect.signature(prepare).parameters:
+        raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
+    loaded = [(ref, load_scenario(ref)) for ref in scenarios]
+    for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
+        for pl in planners:
+            for v in variants:
+                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
+                        **({"variant": v} if v is not None else {}))
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s)
+            for s in seeds for ref, sc in loaded for v in variants for pl in planners]
+
+
+# ---------------------------------------------------------------------------------------------
+# Running it
+def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None = None,
+              progress: bool = True) -> dict:
+    """Fly every item not yet in out/runs.jsonl; returns counts. KeyboardInterrupt propagates
+    after the finished runs are on disk and the summary is written."""
+    from swarm_mj import executors
+    from swarm_mj.summary import write_summary
+
+    out.mkdir(parents=True, exist_ok=True)
+    runs_path = out / "runs.jsonl"
+    done = {r["key"] for r in load_records(runs_path)}
+    todo = [it for it in items if it.key not in done]
+    counts = {"planned": len(items), "skipped": len(items) - len(todo), "ran": 0, "errors": 0, "not_reached": 0}
+    bar = _bar(len(todo), progress)
+    records = RecordFile(runs_path)
+
+    def emit(rec: dict) -> None:
+        if rec["key"] in done:  # a rescheduled duplicate (worker lost after it finished): once only
+            return
+        records.append(rec)
+        done.add(rec["key"])
+        counts["ran"] += 1
+        if rec["status"] == "error":
+            counts["errors"] += 1
+            bar.write(f"  error {rec['key']}: {rec['error']}")
+        elif rec["status"] != "reached":
+            counts["not_reached"] += 1
+        bar.set_postfix(not_reached=counts["not_reached"], errors=counts["errors"], refresh=False)
+        bar.update(1)
+
+    try:
+        if todo:
+            if scheduler:
+                executors.run_dask(todo, scheduler, jobs, emit)
+            else:
+                executors.run_local(todo, jobs, emit)
+    finally:
+        bar.close()
+        records.close()
+        want = {it.key for it in items}
+        counts["rows"] = len(write_summary([r for r in load_records(runs_path) if r["key"] in want], out))
+    return counts
+
+
+def _bar(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="sweep", file=sys.stderr, disable=not enabled or total == 0,
+                dynamic_ncols=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line (registered by swarm_mj.cli)
+EXAMPLES = """examples:
+  swarm-mj sweep target_behind_obstacle --seeds 0-29 --out runs/tbo
+  swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \\
+      --variants paper,engineered --jobs 2 --out runs/table2
+  swarm-mj sweep random_forest --seeds 0-99 --scheduler tcp://10.0.0.5:8786 --out runs/rf
+Rerun the same command to resume: runs already in DIR/runs.jsonl are skipped.
+"""
+
+
+def add_parser(sub) -> None:
+    s = sub.add_parser("sweep", help="fly every scenario x planner x variant x seed; statistics with intervals",
+                       description="Fly every combination in parallel, one JSON line per finished run in "
+                                   "DIR/runs.jsonl (resumable), statistics in DIR/summary.csv and DIR/summary.md.",
+                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or shipped scenario names")
+    s.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"), help="e.g. 0-29 or 0,3,7 (default 0-29)")
+    s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
+    s.add_argument("--variants", type=_names, default=None,
+                   help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
+    s.add_argument("--duration", type=float, default=None, help="simulated-time limit per run, s (default: each scenario's)")
+    s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (runs.jsonl, summary.csv, summary.md)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def main(args: argparse.Namespace) -> int:
+    from swarm_mj import executors
+
+    if args.jobs < 1:
+        raise InputError(f"--jobs must be >= 1, got {args.jobs}")
+    _check_config(args.out, args.duration)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    _write_config(args.out, args.duration)
+    try:
+        c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"swarm-mj: interrupted; finished runs are in {args.out / 'runs.jsonl'} (rerun to resume)", file=sys.stderr)
+        return 130
+    except executors.SweepAborted as e:
+        print(f"swarm-mj: {e}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"{c['ran']} runs flown, {c['skipped']} already done, {c['not_reached']} not reached, "
+              f"{c['errors']} errors; wrote {args.out / 'summary.md'} and summary.csv")
+    return 1 if c["errors"] else 0
+
+
+def _check_config(out: Path, duration: float | None) -> None:
+    cfg = out / "sweep.json"
+    if cfg.exists():
+        old = json.loads(cfg.read_text()).get("duration_s")
+        if old != duration:
+            raise InputError(f"--out {out} holds a sweep flown with --duration {old}; this one asks {duration} "
+                             "(use another --out, or the same --duration to resume)")
+
+
+def _write_config(out: Path, duration: float | None) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps({"duration_s": duration}) + "\n")
