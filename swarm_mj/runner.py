@@ -74,6 +74,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
     layout = resolve(sc, seed)
+    sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav

@@ -10,6 +10,7 @@ Units are SI (m, s, m/s); the world frame is x east, y north, z up, ground at z 
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import re
@@ -140,6 +141,7 @@ class Scenario:
     wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [environment] steady wind, world frame, m/s
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
+    randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
 
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
@@ -196,6 +198,9 @@ def resolve(scenario: Scenario, seed: int | None = None) -> Layout:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be an integer >= 0, got {seed!r}", key="seed")
     seed = int(seed)
+    from swarm_mj import randomize
+
+    scenario = randomize.apply(scenario, seed)  # this seed's map, if the file has [randomize]
     sw = scenario.swarm
     offsets = np.array(sw.formation, dtype=np.float64)
     heading = sw.heading
@@ -273,7 +278,7 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment", "sensors", "faults")
+             "environment", "sensors", "faults", "randomize")
 _FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
 _ENV_KEYS = ("wind_mps",)
 # [sensors] key -> (SensorNoise field, factor to SI, largest accepted value in the file's unit)
@@ -441,6 +446,11 @@ class _Parser:
             wind, SensorNoise(**noise), faults,
         )
         self.geometry(scenario)
+        if "randomize" in data:
+            from swarm_mj import randomize
+
+            spec = randomize.parse(self, data["randomize"], obstacles, wind, MAX_WIND_MPS)
+            scenario = dataclasses.replace(scenario, randomize=spec)
         return scenario
 
     def fault(self, t: Any, i: int, n: int) -> FaultSpec:
