@@ -25,9 +25,9 @@ from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
-from swarm_mj.metrics import RunIdentity, compute_metrics
+from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
-from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
+from swarm_mj.sim import RunResult, Simulation
 from swarm_mj.world import build_world
 
 L_SAFE_M = SAFE_SEPARATION_M  # paper Table 1: UAV-UAV safe distance, 1.0 m
@@ -74,6 +74,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
     layout = resolve(sc, seed)
+    sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
@@ -88,7 +89,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
     )
     try:
-        plan = SwarmPlanner(cfg, formation, layout.field, 1.0 / PLANNER_HZ)
+        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt)
     except ValueError as e:
         if parents is not None:
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
@@ -124,7 +125,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
-    }
+    } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
 RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png", "clearance.png",
