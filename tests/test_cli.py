@@ -155,7 +155,7 @@ def test_full_run_writes_video_and_plots(tmp_path):
     meta = next(frames)
     video = [np.frombuffer(f, np.uint8).reshape(120, 160, 3) for f in frames]
     assert meta["size"] == (160, 120)
-    assert abs(len(video) - 30) <= 1
+    assert abs(len(video) - 30 - 15) <= 1  # 3 s at 10 fps, then 1.5 s holding the outcome ("timeout")
     assert video[0].std() > 10 and np.abs(video[-1].astype(int) - video[0]).mean() > 1
-    for name in ("trajectory.png", "speed.png", "distances.png", "formation_error.png"):
+    for name in ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png"):
         assert (out / name).stat().st_size > 10_000, name
