@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from controllers.planning import apf
+from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.obstacles import ObstacleField
 
 ETA, RHO0, L, MARGIN = 50.0, 5.0, 5.0, 0.4
@@ -230,7 +231,7 @@ def test_distance_kernel_matches_obstacle_field() -> None:
     for field in FIELDS.values():
         for _ in range(3):
             pts = rng.uniform([-6, -6, 0.2], [6, 6, 7.5], size=(7, 3))  # some above the 6 m tops
-            ker = apf.DistanceKernel(field, 7)
+            ker = DistanceKernel(field, 7)
             d, n = ker(pts)
             d0, n0 = field.surface_distance(pts)
             np.testing.assert_allclose(d, d0, atol=1e-12)

@@ -197,28 +197,9 @@ def test_leader_feedforward_keeps_formation_in_open_field() -> None:
     spec_err = []
     p = f.planner
     for k in range(len(f.t)):
-        slots = f.pos[k, p.parent_idx] + p.rel_world
+        slots = f.pos[k, p.st.parent_idx] + p.st.rel_world
         spec_err.append(np.linalg.norm(f.pos[k, 1:] - slots[1:], axis=1).max())
     assert max(spec_err) < 0.15  # parent velocity feed-forward: no lag chain down the tree
-
-
-def test_planner_uav_repulsion_equals_apf_reference() -> None:
-    """The planner's fused inter-UAV term gives apf.inter_uav_repulsion's numbers, ties included."""
-    from controllers.planning import apf
-
-    cfg = PlannerConfig()
-    spec = FormationSpec(V_OFFSETS, np.array([0, 1, 1, 2, 3]), START, np.array([40.0, 0, 2]), 0.5)
-    planner = SwarmPlanner(cfg, spec, ObstacleField.empty(), DT)
-    rng = np.random.default_rng(5)
-    cases = [rng.uniform([0, -1.5, 1.5], [2, 1.5, 2.5], size=(5, 3)) for _ in range(20)]
-    cases.append(np.array([[0, 0, 2.0], [1.0, 0, 2.0], [0.5, 0, 2.0], [0.5, 1.0, 2.0], [5, 5, 2.0]]))  # ties
-    for pos in cases:
-        D = pos[:, None, :] - pos[None, :, :]
-        L2 = np.einsum("ijc,ijc->ij", D, D)
-        near = (L2 < cfg.uav_influence**2) & ~np.eye(5, dtype=bool)
-        got = planner._uav_repulsion(D, L2, near).copy()
-        ref = apf.inter_uav_repulsion(pos, cfg.eta_uav, cfg.uav_influence, cfg.uav_core, cfg.kappa, cfg.uav_cap)
-        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -229,7 +210,7 @@ def test_robust_to_2cm_position_noise(seed: int) -> None:
     assert not f.planner.vt_events and not f.planner.break_events
     assert min_pair_distance(f.pos) >= 1.0
     p = f.planner
-    err = [np.linalg.norm(f.pos[k, 1:] - (f.pos[k, p.parent_idx] + p.rel_world)[1:], axis=1).max()
+    err = [np.linalg.norm(f.pos[k, 1:] - (f.pos[k, p.st.parent_idx] + p.st.rel_world)[1:], axis=1).max()
            for k in range(len(f.t))]
     assert max(err) < 0.2
     w = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0, position_noise=0.02, seed=seed)
@@ -252,9 +233,9 @@ def test_position_filter_cuts_noise_without_lag() -> None:
         t = k * DT
         truth = pos0 + np.array([0.5 * 2.0 * t * t, 0.0, 0.0])  # 2 m/s^2 along x
         vel = np.tile([2.0 * t, 0.0, 0.0], (5, 1))
-        planner._filter_positions(truth + rng.normal(0.0, 0.02, truth.shape), vel)
-        errs.append(planner._pos_f - truth)
-    assert planner._pf_on  # the noise estimate engaged the filter
+        planner.position_filter.apply(truth + rng.normal(0.0, 0.02, truth.shape), vel)
+        errs.append(planner.position_filter.filtered - truth)
+    assert planner.position_filter.engaged  # the noise estimate engaged the filter
     e = np.array(errs[50:])
     assert abs(e.mean()) < 0.003  # no lag
     assert e.std() < 0.4 * 0.02
@@ -262,6 +243,6 @@ def test_position_filter_cuts_noise_without_lag() -> None:
     for k in range(200):
         t = k * DT
         truth = pos0 + np.array([t * t, 0.0, 0.0])
-        planner._filter_positions(truth, np.tile([2.0 * t, 0.0, 0.0], (5, 1)))
-        lag.append(np.abs(planner._pos_f - truth).max())
-    assert max(lag) == 0.0 and not planner._pf_on  # a clean estimate is used raw, bit for bit
+        planner.position_filter.apply(truth, np.tile([2.0 * t, 0.0, 0.0], (5, 1)))
+        lag.append(np.abs(planner.position_filter.filtered - truth).max())
+    assert max(lag) == 0.0 and not planner.position_filter.engaged  # a clean estimate is used raw, bit for bit

@@ -15,7 +15,31 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
-KINDS = ("improved", "traditional")
+KINDS = ("improved", "traditional")  # the planner kinds (scenario [planner] kind, --planner)
+VARIANTS = ("engineered", "paper")  # --variant: the paper exactly, or the paper plus every addition
+UAV_LAWS = ("khatib", "paper")  # inter-UAV repulsion law
+VT_MODES = ("replace", "add")  # the virtual target replaces the attraction, or adds to the field
+TRAP_DETECTORS = ("window", "force")  # windowed progress test, or the paper's |F_total| < trap_force
+
+# The paper variant: the engineered defaults with every addition switched off (docs/planner.md, section 7).
+PAPER_VARIANT: dict[str, object] = {
+    "obstacle_margin": 0.0,
+    "goal_weight_bounded": False,
+    "phi_scale": 1.0,
+    "uav_repulsion": "paper",
+    "vt_mode": "add",
+    "trap_detector": "force",
+    "attraction_saturation": False,
+    "goal_braking": False,
+    "safety_filter": False,
+    "single_file": False,
+    "position_filter": False,
+    "leash_reference": False,
+}
+SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "single_file", "position_filter",
+            "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override")
+CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
+                                       "trap_detector": TRAP_DETECTORS}
 
 
 @dataclass(frozen=True)
@@ -23,6 +47,19 @@ class PlannerConfig:
     """All planner parameters. Units in each field's comment."""
 
     kind: str = "improved"  # "improved" (Ge-Cui + virtual targets + twist) or "traditional" (Khatib)
+    variant: str = "engineered"  # "engineered" (the paper + every addition) or "paper" (the paper as printed)
+
+    # --- stage switches (docs/planner.md, section 7: each is an addition to the paper) ----------
+    attraction_saturation: bool = True  # attraction saturated at attraction_cap (xy) and clipped (z)
+    goal_braking: bool = True  # |v_des| <= sqrt(2 brake_accel d_goal_slot)
+    safety_filter: bool = True  # velocity-level safety filter (stopping limits) on v_des and v_ref
+    single_file: bool = True  # break the V into a column on the leader's path in narrow passages
+    position_filter: bool = True  # noise-gated complementary filter of the measured positions
+    leash_reference: bool = True  # the reference never leads the measured position by more than leash
+    virtual_targets: bool = True  # trap detector + virtual targets (improved only)
+    uav_repulsion: str = "khatib"  # inter-UAV law: "khatib" (on l - uav_core, capped) or "paper" (cos l)
+    vt_mode: str = "replace"  # "replace": (1-g) F_att + g F_vir; "add": F + g F_vir (the paper)
+    trap_detector: str = "window"  # "window" (progress test) or "force" (the paper's |F| < trap_force)
 
     # --- the paper's Table 1 -------------------------------------------------------------------
     K: float = 100.0  # attraction gain (force per m)
@@ -37,7 +74,7 @@ class PlannerConfig:
     # --- improved APF (Ge-Cui) -------------------------------------------------------------------
     m: float = 2.0  # goal-distance exponent (> 1: both repulsive terms vanish at the goal)
     goal_weight_length: float = 5.0  # m, rho_g is measured in this unit: q = (rho_g/L)^m; = rho0
-    goal_weight_bounded: float = 1.0  # 1: w = q/(1+q) (-> 1 far from the goal); 0: w = q (Ge-Cui literal)
+    goal_weight_bounded: bool = True  # w = q/(1+q) (-> 1 far from the goal); false: w = q (Ge-Cui literal)
     rep_cap_ratio: float = 2.5  # obstacle repulsion cap, x the saturated attraction force (improved)
 
     # --- safety margins (X2 airframe, 0.72 m tip to tip) ----------------------------------------
@@ -56,7 +93,7 @@ class PlannerConfig:
     stop_margin: float = 0.3  # m, the reference can always stop obstacle_safe + this from a surface
     pair_margin: float = 0.4  # m, the reference can always stop l_safe + this from another UAV
     reaction_time: float = 0.25  # s, the vehicle's lag behind its reference, allowed for in both stop limits
-    limit_override: float = 0.0  # 1: the stop limits also cut v_ref after the slew (may exceed accel_max)
+    limit_override: bool = False  # the stop limits also cut v_ref after the slew (may exceed accel_max)
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
     track_gain: float = 1.8  # 1/s, the position loop's position gain (controllers.flight.position kp) the limits assume
@@ -94,8 +131,19 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"planner.kind must be one of {KINDS}, got {self.kind!r}")
+        if self.variant not in VARIANTS:
+            raise ValueError(f"planner.variant must be one of {VARIANTS}, got {self.variant!r}")
         for f in fields(self):
-            if f.name == "kind":
+            if f.name in ("kind", "variant"):
+                continue
+            v = getattr(self, f.name)
+            if f.name in SWITCHES:
+                if not isinstance(v, bool):
+                    raise TypeError(f"planner.{f.name} must be true or false, got {v!r}")
+                continue
+            if f.name in CHOICES:
+                if v not in CHOICES[f.name]:
+                    raise ValueError(f"planner.{f.name} must be one of {CHOICES[f.name]}, got {v!r}")
                 continue
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -133,21 +181,29 @@ class PlannerConfig:
     def improved(self) -> bool:
         return self.kind == "improved"
 
+    def switches(self) -> dict[str, object]:
+        """Every stage switch and law choice, by name (metrics.json records them)."""
+        return {k: getattr(self, k) for k in SWITCHES + tuple(CHOICES)} | {
+            "obstacle_margin": self.obstacle_margin, "phi_scale": self.phi_scale, "kappa": self.kappa}
+
     @classmethod
     def from_mapping(
-        cls, kind: str, params: Mapping[str, object], cruise_speed: float
+        cls, kind: str, params: Mapping[str, object], cruise_speed: float, variant: str = "engineered"
     ) -> "PlannerConfig":
-        """Build from a scenario's ``[planner]`` table; `kind` and `cruise_speed` win over params.
+        """Build from a scenario's ``[planner]`` table over the `variant`'s defaults; `kind`,
+        `variant` and `cruise_speed` win over params.
 
         Raises KeyError (unknown key, with the closest valid name), TypeError (wrong type) or
-        ValueError (out of range), each naming the key. A "kind" entry in params is accepted and
-        overridden by the `kind` argument; "cruise_speed" is set from the scenario's
+        ValueError (out of range), each naming the key. "kind" and "variant" entries in params are
+        accepted and overridden by the arguments; "cruise_speed" is set from the scenario's
         cruise_speed_mps, not from this table.
         """
+        if variant not in VARIANTS:
+            raise ValueError(f"planner.variant must be one of {VARIANTS}, got {variant!r}")
         names = [f.name for f in fields(cls)]
-        kw: dict[str, object] = {}
+        kw: dict[str, object] = dict(PAPER_VARIANT) if variant == "paper" else {}
         for key, value in params.items():
-            if key == "kind":
+            if key in ("kind", "variant"):
                 continue
             if key == "cruise_speed":
                 raise KeyError(
@@ -157,6 +213,16 @@ class PlannerConfig:
                 close = difflib.get_close_matches(key, names, n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise KeyError(f"planner: unknown key {key!r}{hint}")
+            if key in SWITCHES:
+                if not isinstance(value, bool):
+                    raise TypeError(f"planner.{key} must be true or false, got {value!r}")
+                kw[key] = value
+                continue
+            if key in CHOICES:
+                if value not in CHOICES[key]:
+                    raise ValueError(f"planner.{key} must be one of {CHOICES[key]}, got {value!r}")
+                kw[key] = value
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise TypeError(
                     f"planner.{key} must be a number, got {type(value).__name__} {value!r}"
@@ -164,15 +230,13 @@ class PlannerConfig:
             kw[key] = float(value)
         if isinstance(cruise_speed, bool) or not isinstance(cruise_speed, (int, float)):
             raise TypeError(f"cruise_speed_mps must be a number, got {cruise_speed!r}")
-        return cls(kind=kind, cruise_speed=float(cruise_speed), **kw)  # type: ignore[arg-type]
+        return cls(kind=kind, variant=variant, cruise_speed=float(cruise_speed), **kw)  # type: ignore[arg-type]
 
 
 # (lower bound, inclusive?) per field; fields not listed must be > 0.
 _RANGES: dict[str, tuple[float, bool]] = {
     "obstacle_margin": (0.0, True),
     "kappa": (0.0, True),
-    "goal_weight_bounded": (0.0, True),
-    "limit_override": (0.0, True),
     "position_filter_tau": (0.0, True),
     "z_min": (-math.inf, True),
     "formation_slow_start": (0.0, True),

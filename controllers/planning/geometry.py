@@ -1,0 +1,118 @@
+"""Per-tick geometry the force and safety stages share: obstacle distances at p_ref, UAV pair distances.
+
+`ObstacleGeometry` evaluates the exact surface distances and normals from every reference point to
+the obstacles once per tick (`DistanceKernel`), behind a 10 Hz reach pre-filter: an obstacle
+farther than `reach_keep` from every reference point neither repels (rho_e > rho0) nor binds the
+safety filter's stopping limit for an approach speed up to 1.25 x cruise; a margin `reach_move`
+covers the motion until the next filter (re-filtered at once if any reference point moved farther:
+distances are 1-Lipschitz, so the filter stays exact). `PairGeometry` forms x_i - x_j and the squared
+distances from the (filtered) measured positions. `DistanceQueries` answers the slow monitors'
+nearest-surface queries with a cached kernel per point count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.planning.apf import einsum
+from controllers.planning.distance_kernel import DistanceKernel
+from controllers.planning.state import SLOW_EVERY, PlanState, small_min
+
+REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
+
+
+class ObstacleGeometry:
+    def __init__(self, st: PlanState) -> None:
+        cfg = st.config
+        self.field = st.obstacles
+        n = st.n
+        self.kernel = DistanceKernel(st.obstacles, n)  # per tick, on the pre-filtered obstacles
+        self.kernel_all = DistanceKernel(st.obstacles, n)  # the 10 Hz filter's exact distances
+        self.repulsion_reach = cfg.rho0 + cfg.obstacle_margin  # m, surface distance where repulsion starts
+        stop = cfg.obstacle_safe + cfg.stop_margin
+        rt = cfg.brake_accel * cfg.reaction_time
+        vcap = 1.25 * cfg.cruise_speed + rt
+        self.reach_keep = max(self.repulsion_reach, stop + (vcap * vcap - rt**2) / (2.0 * cfg.brake_accel))
+        self.x_filtered = np.zeros((n, 3))  # reference points at the last filter
+        self.d2 = np.zeros(n)
+        self.moved_by = np.zeros((n, 3))
+        self.alloc(st)
+        self.reset(st)
+
+    def alloc(self, st: PlanState) -> None:
+        """(n, k) scratch for the force and safety stages, sized to the selected obstacles."""
+        k = self.kernel.k
+        self.buf_a = np.zeros((st.n, k))
+        self.buf_b = np.zeros((st.n, k))
+        self.small = st.n * k <= 64
+
+    def reset(self, st: PlanState) -> None:
+        self.refilter = True  # reach pre-filter at the first tick
+        self.near = False
+
+    def update(self, st: PlanState) -> None:
+        """st.dist, st.normal (None: nothing selected), st.dmin and `near` (repulsion acts) at p_ref."""
+        st.dist = st.normal = None
+        self.near = False
+        if not self.field.count:
+            return
+        X = st.p_ref
+        if self.refilter or st.tick % SLOW_EVERY == 0 or self._moved(X):
+            self._filter(st, X)
+        if self.kernel.k:
+            st.dist, st.normal = self.kernel(X)
+            st.dmin = small_min(st.dist) if self.small else float(st.dist.min())
+            self.near = st.dmin < self.repulsion_reach
+
+    def _moved(self, X: np.ndarray) -> bool:
+        """Has any reference point moved more than `REACH_MOVE_M` since the last filter?"""
+        np.subtract(X, self.x_filtered, out=self.moved_by)
+        einsum("ij,ij->i", self.moved_by, self.moved_by, out=self.d2)
+        return max(self.d2.tolist()) > REACH_MOVE_M**2
+
+    def _filter(self, st: PlanState, X: np.ndarray) -> None:
+        dist = self.kernel_all(X)[0]
+        keep = np.flatnonzero(dist.min(axis=0) < self.reach_keep + REACH_MOVE_M)
+        if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
+            self.kernel.select(keep)
+            self.alloc(st)
+        self.x_filtered[:] = X
+        self.refilter = False
+
+
+class PairGeometry:
+    """st.pair_diff = x_i - x_j and st.pair_dist2 (diagonal + 1e9: never binds) from st.pos."""
+
+    def __init__(self, st: PlanState) -> None:
+        self.diag_big = np.where(st.offdiag, 0.0, 1e9)
+        self.min_dist2 = math.inf
+
+    def reset(self, st: PlanState) -> None:
+        self.min_dist2 = math.inf
+
+    def update(self, st: PlanState) -> None:
+        if st.n < 2:
+            return
+        D, L2 = st.pair_diff, st.pair_dist2
+        np.subtract(st.pos[:, None, :], st.pos[None, :, :], out=D)
+        einsum("ijc,ijc->ij", D, D, out=L2)
+        L2 += self.diag_big
+        self.min_dist2 = small_min(L2) if st.small else float(L2.min())
+
+
+class DistanceQueries:
+    """Nearest-surface distances of arbitrary point sets, one cached `DistanceKernel` per point count."""
+
+    def __init__(self, field) -> None:
+        self.field = field
+        self._kernels: dict[int, DistanceKernel] = {}
+
+    def min_dist(self, pts: np.ndarray) -> np.ndarray:
+        """(m, 3) -> (m,) m."""
+        m = pts.shape[0]
+        ker = self._kernels.get(m)
+        if ker is None:
+            ker = self._kernels[m] = DistanceKernel(self.field, m)
+        return ker.min_distance(pts)

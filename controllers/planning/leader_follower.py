@@ -1,0 +1,69 @@
+"""Stage: leader-follower formation (paper, sections 3.2 to 3.4).
+
+Targets: follower i's V slot is its parent's measured position + R(psi)(d_i - d_parent), psi the
+formation heading (start -> goal, held fixed); the leader's target is the goal. Feed-forward: the
+parent's reference velocity predicted to this tick with its reference acceleration (the paper's
+follower law x_i' = -grad V_i + x_L'; the paper feeds the leader's velocity, this planner the
+parent's *reference* velocity: docs/planner.md, deviation list).
+
+Speed: the paper's leader step-size adjustment. The leader slows while its followers are far from
+their targets (worst error `formation_slow_start` .. + `formation_slow_span` maps cruise ->
+`leader_min_speed_frac` x cruise), rate limited at `brake_accel` so that a column behind it is never
+asked to stop faster than it can.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.planning.state import PlanState, small_max
+
+
+class LeaderFollower:
+    def __init__(self, st: PlanState) -> None:
+        self.cfg = st.config
+        self.reset(st)
+
+    def reset(self, st: PlanState) -> None:
+        self.leader_limit = self.cfg.cruise_speed  # m/s, the leader's rate-limited formation speed
+
+    def targets(self, t: float, st: PlanState) -> None:
+        """V slots from the parents' measured positions; targets = the V slots; the feed-forward."""
+        slot_v, tmp, ff = st.slot_v, st.tmp, st.feed_forward
+        np.matmul(st.select_parent, st.pos, out=slot_v)  # parents' positions (row 0: 0)
+        slot_v += st.slot_offset  # + R(psi)(d_i - d_parent); row 0: the goal
+        # parent's reference velocity, predicted to this tick with its reference acceleration
+        np.multiply(st.out.acc_sp, st.dt, out=tmp)
+        tmp += st.v_ref
+        np.matmul(st.select_parent, tmp, out=ff)  # row 0 (the leader): no feed-forward
+        st.targets[:] = slot_v
+
+    def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
+        """The leader's step-size adjustment: lim[0] <= its formation speed."""
+        if st.n < 2:
+            return
+        cfg = self.cfg
+        e_max = small_max(st.d_target[1:]) if st.small else float(st.d_target[1:].max())
+        frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
+        want = cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac))
+        # rate limited (brake_accel): a column behind the leader must not be asked to stop faster
+        self.leader_limit = max(want, self.leader_limit - cfg.brake_accel * st.dt)
+        if self.leader_limit < lim[0]:
+            lim[0] = self.leader_limit
+
+
+class GoalBraking:
+    """Engineered addition: |v_des| <= sqrt(2 brake_accel d_goal_slot), so each UAV can stop at its goal slot."""
+
+    def __init__(self, st: PlanState) -> None:
+        self.two_a = 2.0 * st.config.brake_accel
+        self.buf = np.zeros(st.n)
+
+    def reset(self, st: PlanState) -> None:
+        pass
+
+    def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
+        b = self.buf
+        np.multiply(st.d_goal_slot, self.two_a, out=b)
+        np.sqrt(b, out=b)
+        np.minimum(lim, b, out=lim)

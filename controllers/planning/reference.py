@@ -1,0 +1,67 @@
+"""Stage: the kinematic reference, from the commanded velocity v_des to the setpoints.
+
+The paper's point mass stepping on a grid becomes a reference a quadrotor can track (docs/planner.md,
+section 1): v_ref slews toward v_des by at most `accel_max` dt per tick (followers x
+`follower_accel_ratio`); the velocity limits of later stages (the safety filter's
+`limit_reference`) act on v_ref; p_ref integrates v_ref (trapezoid); with `leash_reference` it is kept
+within `leash` of the measured position (engineered); it is floored at `z_min` with a ground
+stopping-speed limit (the paper's world has no ground). Setpoints: p_ref, v_ref, the slew's own
+acceleration, yaw = the formation heading.
+
+A replacement (for example a jerk-limited shaping) is any object with ``reset(st)`` and
+``advance(t, st, limits)`` that writes st.p_ref, st.v_ref and st.out's pos_sp, vel_sp, acc_sp,
+calling each ``limits(t, st, v)`` on its velocity before integrating it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.planning import apf
+from controllers.planning.state import PlanState
+
+
+class AccelLimitedReference:
+    def __init__(self, st: PlanState) -> None:
+        cfg = self.cfg = st.config
+        n = st.n
+        acc = np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max)  # m/s^2
+        self.dv_lim = acc * st.dt  # m/s per tick
+        self.inv_dt = 1.0 / st.dt
+        self.z_reach = cfg.cruise_speed**2 / (2.0 * cfg.brake_accel)  # m, ground stop distance
+        self.leash = cfg.leash if cfg.leash_reference else None
+        self.v_old = np.zeros((n, 3))
+
+    def reset(self, st: PlanState) -> None:
+        pass
+
+    def advance(self, t: float, st: PlanState, limits) -> None:
+        cfg, dt, out = self.cfg, st.dt, st.out
+        X, V, pos, tmp, nrm = st.p_ref, st.v_ref, st.pos, st.tmp, st.nrm
+        v_old = self.v_old
+        v_old[:] = V
+        da = tmp  # accel-limited: v_ref moves toward v_des by at most accel_max dt per tick
+        np.subtract(st.v_des, V, out=da)
+        apf.saturate_inplace(da, self.dv_lim, nrm)
+        V += da
+        for limit in limits:
+            limit(t, st, V)
+        # acceleration feed-forward: the slew's own (the limits above are not fed forward: a jumpy
+        # acc_sp goes straight to the attitude setpoint)
+        np.multiply(da, self.inv_dt, out=out.acc_sp)
+        v_old += V
+        v_old *= 0.5 * dt
+        X += v_old
+        if self.leash is not None:
+            np.subtract(X, pos, out=tmp)
+            apf.saturate_inplace(tmp, self.leash, nrm)
+            np.add(pos, tmp, out=X)
+        if min(X[:, 2].tolist()) < cfg.z_min + self.z_reach:
+            # the ground: descent speed <= sqrt(2 a (z - z_min)) for the next tick, floor at z_min
+            vz = np.maximum(X[:, 2] - cfg.z_min, 0.0)
+            vz *= 2.0 * cfg.brake_accel
+            np.sqrt(vz, out=vz)
+            np.maximum(V[:, 2], -vz, out=V[:, 2])
+            np.maximum(X[:, 2], cfg.z_min, out=X[:, 2])
+        out.pos_sp[:] = X
+        out.vel_sp[:] = V

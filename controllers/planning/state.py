@@ -1,0 +1,167 @@
+"""The planner's shared state: the swarm's mission geometry and every per-tick array the stages share.
+
+One `PlanState` is built per planner; the stages (``controllers.planning.stages`` and the modules it
+lists) read and write its arrays in place. Everything is allocated here, once, and reused every tick
+(the hot path allocates almost nothing). The names follow docs/apf_math.md:
+
+- ``p_ref``, ``v_ref`` (n, 3): the kinematic reference (the paper's point mass), where the forces act;
+- ``pos`` (n, 3): this tick's (filtered) measured positions;
+- ``targets`` (n, 3): each UAV's attraction target (V slot or column slot; the leader's: the goal);
+- ``force`` (n, 3): the APF resultant F of this tick; ``feed_forward`` (n, 3): the parent's velocity;
+- ``v_des`` (n, 3): the commanded velocity derived from ``force``;
+- ``to_target``, ``to_goal_slot`` (n, 3) and their norms ``d_target``, ``d_goal_slot`` (n,);
+- obstacle geometry ``dist`` (n, k), ``normal`` (n, k, 3) at ``p_ref`` (None without obstacles in reach);
+- pair geometry ``pair_diff`` (n, n, 3) = x_i - x_j and ``pair_dist2`` (n, n) from ``pos``.
+
+NumPy only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.planning.apf import einsum
+from controllers.planning.formation import (
+    column_order,
+    formation_heading,
+    formation_slots,
+    relative_offsets,
+    validate_topology,
+)
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner_config import PlannerConfig
+from controllers.protocols import Setpoints
+
+SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap detector): 10 Hz at 50 Hz
+EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    """The swarm's mission: formation geometry, topology, start and goal."""
+
+    offsets: np.ndarray  # (n, 3) m, formation frame (x to goal, y left, z up); row 0 = leader = 0
+    parents: np.ndarray  # (n,) int, 1-based parent UAV number, 0 for the leader
+    start: np.ndarray  # (3,) m, leader start
+    goal: np.ndarray  # (3,) m, leader goal
+    goal_tolerance: float  # m
+
+
+class PlanState:
+    """Mission geometry (fixed) and the per-tick arrays of one planner (reused every tick)."""
+
+    def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
+                 dt: float) -> None:
+        if not dt > 0.0:
+            raise ValueError(f"planner dt must be > 0, got {dt!r}")
+        offsets = np.asarray(formation.offsets, dtype=float)
+        parents = np.asarray(formation.parents)
+        validate_topology(offsets, parents)
+        self.config = config
+        self.formation = formation
+        self.obstacles = obstacles
+        self.dt = float(dt)
+        self.n = n = offsets.shape[0]
+        self.offsets = offsets
+        self.start = np.asarray(formation.start, dtype=float).reshape(3)
+        self.goal = np.asarray(formation.goal, dtype=float).reshape(3)
+        self.yaw = formation_heading(self.start, self.goal)
+        self.heading_u = np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+        self.parent_idx = np.maximum(parents.astype(int) - 1, 0)  # (n,) 0-based, leader -> 0
+        self.rel_world = relative_offsets(offsets, parents, self.yaw)  # (n, 3)
+        self.goal_slots = formation_slots(self.goal, offsets, self.yaw)  # (n, 3)
+        self.start_slots = formation_slots(self.start, offsets, self.yaw)
+        self.small = n * n <= 64  # small arrays: Python min/max over tolist() beats ndarray.max()
+        idx = np.arange(n)
+        self.is_follower = idx > 0
+        self.leader_only = idx == 0
+        self.offdiag = ~np.eye(n, dtype=bool)
+        # 0/1 selection matrices (a matmul with them copies rows exactly; row 0, the leader, is 0)
+        self.select_parent = np.zeros((n, n))
+        self.select_parent[idx[1:], self.parent_idx[1:]] = 1.0  # follower i <- its parent
+        order = column_order(offsets)  # single-file order and each UAV's predecessor in it
+        self.column_rank = np.empty(n)
+        self.column_rank[order] = np.arange(n)
+        self.column_pred = np.zeros(n, dtype=int)
+        self.column_pred[order[1:]] = order[:-1]
+        self.select_pred = np.zeros((n, n))
+        self.select_pred[idx[1:], self.column_pred[1:]] = 1.0  # follower i <- its column predecessor
+        self.slot_offset = self.rel_world.copy()  # V slot = parent position + this; row 0: the goal
+        self.slot_offset[0] = self.goal
+
+        self.out = Setpoints.zeros(n)
+        self.out.yaw_sp[:] = self.yaw
+        self.p_ref = np.zeros((n, 3))
+        self.v_ref = np.zeros((n, 3))
+        self.pos = np.zeros((n, 3))  # replaced by the filtered positions every tick
+        self.force = np.zeros((n, 3))
+        self.feed_forward = np.zeros((n, 3))
+        self.v_des = np.zeros((n, 3))
+        self.speed_limit = np.zeros(n)
+        self.slot_v = np.zeros((n, 3))  # V slots
+        # pos - V slot, target - p_ref, own goal slot - p_ref share one buffer so that one einsum +
+        # sqrt gives the three norms (formation error, target distance, goal-slot distance)
+        self._diffs = np.zeros((3, n, 3))
+        self._norms = np.zeros((3, n))
+        self.slot_error, self.to_target, self.to_goal_slot = self._diffs
+        self._aim_diffs = self._diffs[1:]
+        self.d_target, self.d_goal_slot = self._norms[1], self._norms[2]
+        self._aims = np.zeros((2, n, 3))  # [targets, goal slots]: to_target and to_goal_slot at once
+        self._aims[1] = self.goal_slots
+        self.targets = self._aims[0]
+        self.out.slots = self.targets  # views: the output shows the targets and the V error
+        self.out.formation_error = self._norms[0]
+        # obstacle geometry (ObstacleGeometry) and pair geometry (PairGeometry) of this tick
+        self.dist: np.ndarray | None = None
+        self.normal: np.ndarray | None = None
+        self.dmin = math.inf
+        self.pair_diff = np.zeros((n, n, 3))
+        self.pair_dist2 = np.zeros((n, n))
+        # scratch rows
+        self.tmp = np.zeros((n, 3))
+        self.tmp2 = np.zeros((n, 3))
+        self.nrm = np.zeros(n)
+        self.nrm2 = np.zeros(n)
+        # cross-stage flags: the single-file blend (SingleFile) and engaged virtual targets
+        self.column_blend = 0.0  # 0 = V formation, 1 = column
+        self.vt_engaged = np.zeros(n, dtype=bool)
+        self.tick = 0
+
+    def reset(self, pos: np.ndarray) -> None:
+        """At rest on positions pos (n, 3)."""
+        self.p_ref[:] = pos
+        self.v_ref[:] = 0.0
+        self.out.pos_sp[:] = pos
+        self.out.vel_sp[:] = 0.0
+        self.out.acc_sp[:] = 0.0
+        self.dist = self.normal = None
+        self.dmin = math.inf
+        self.column_blend = 0.0
+        self.vt_engaged[:] = False
+        self.tick = 0
+
+    def measure_targets(self) -> None:
+        """Formation error (to the V slot), distance to the current target and to the own goal slot."""
+        np.subtract(self.pos, self.slot_v, out=self.slot_error)
+        np.subtract(self._aims, self.p_ref, out=self._aim_diffs)
+        einsum("kij,kij->ki", self._diffs, self._diffs, out=self._norms)
+        np.sqrt(self._norms, out=self._norms)
+        self.out.formation_error[0] = 0.0
+
+    def check(self, arr: np.ndarray, name: str) -> np.ndarray:
+        a = np.asarray(arr, dtype=float)
+        if a.shape != (self.n, 3):
+            raise ValueError(f"SwarmPlanner: {name} must have shape ({self.n}, 3), got {a.shape}")
+        return a
+
+
+def small_min(a: np.ndarray) -> float:
+    """Minimum of a small array: Python's min over tolist() (~3x faster than ndarray.min at n ~ 25)."""
+    return min(a.ravel().tolist())
+
+
+def small_max(a: np.ndarray) -> float:
+    return max(a.ravel().tolist())

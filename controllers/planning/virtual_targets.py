@@ -1,0 +1,197 @@
+"""Stage: virtual target points, the improved planner's escape from local minima (docs/apf_math.md).
+
+When the trap detector (`controllers.planning.trap_detection`) flags UAV i, a virtual target X_v is
+placed (`place`) and its attraction F_vir = -phi phi_scale (X - X_v) acts with gain g:
+
+- mode "add" (the paper: F_total = F_rep + F_att + F_vir): F += g F_vir;
+- mode "replace" (engineered): F <- (1 - g) F_att + g F_vir (and the feed-forward x (1 - g)), F_vir
+  saturated at the attraction cap: the UAV is pulled only toward X_v while engaged.
+
+g = 1 while engaged. Released when the UAV is within `vt_reach` of X_v, or (after
+`LOS_MIN_ENGAGED_S`) its straight path to its target keeps `vt_clearance`, or after `vt_timeout_s`;
+then g = exp(-(t - t_release) / vt_decay_tau): the exponential decay the paper describes.
+
+Placement rule (the paper gives none): with u the horizontal unit vector to the target and
+p = z x u (left), candidates C = X - b u + s d p for sides s = +-1, lateral offsets
+d = vt_step .. vt_max_offset and set-backs b in SETBACKS. Feasible: `vt_clearance` at C, the straight
+path X -> C never nearer a surface than the UAV is now (or vt_clearance), and C sees the target (path
+C -> target keeps vt_clearance). The VT is the feasible candidate with the least detour d + 2b; a tie
+(symmetric obstacle) goes to the side with more free lateral space, then to the left. If nothing is
+feasible: the free lateral point farthest out on the freer side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.planning.geometry import DistanceQueries
+from controllers.planning.state import EPS, SLOW_EVERY, PlanState
+
+SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, candidate set-backs against the target direction
+PATH_SAMPLES = 12  # samples per straight path in the clearance checks
+LOS_MIN_ENGAGED_S = 0.5  # s, VT kept at least this long before a line-of-sight release
+ACTIVE_GAIN = 1e-3  # vt_active while the (decaying) VT gain exceeds this
+PHASE = 2  # the slow tick (of SLOW_EVERY) on which the detector runs
+
+
+class VirtualTargets:
+    def __init__(self, st: PlanState, detector, queries: DistanceQueries, mode: str) -> None:
+        if mode not in ("add", "replace"):
+            raise ValueError(f"virtual-target mode must be 'add' or 'replace', got {mode!r}")
+        cfg = self.cfg = st.config
+        self.detector = detector
+        self.queries = queries
+        self.replace = mode == "replace"
+        self.saturate = cfg.attraction_saturation
+        self.gain_k = cfg.phi * cfg.phi_scale
+        self.cap = cfg.attraction_cap
+        n = st.n
+        self.pos = st.out.virtual_target  # alias: the output shows the VT positions
+        self.engaged = st.vt_engaged
+        self.t_on = np.full(n, -np.inf)
+        self.t_release = np.full(n, -np.inf)
+        self.gain = np.zeros(n)
+        self.f_vir = np.zeros((n, 3))
+        self.sq = np.zeros((n, 3))
+        self.events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off")
+
+    def reset(self, st: PlanState) -> None:
+        self.detector.reset(st)
+        self.engaged[:] = False
+        self.t_on[:] = -np.inf
+        self.t_release[:] = -np.inf
+        self.gain[:] = 0.0
+        self.any = False
+        st.out.vt_active[:] = False
+        self.events.clear()
+
+    # -- per tick ---------------------------------------------------------------------------------
+    def force(self, t: float, st: PlanState) -> None:
+        """The virtual targets' pull on st.force (after the attraction, before the repulsions)."""
+        if not self.any:
+            return
+        g = self.gain
+        eng = self.engaged.tolist()
+        rel = self.t_release.tolist()
+        dec = [i for i in range(st.n) if not eng[i] and math.isfinite(rel[i])]
+        gl = [1.0 if e else 0.0 for e in eng]
+        if dec:
+            ex = np.exp(-(t - np.array([rel[i] for i in dec])) / self.cfg.vt_decay_tau).tolist()
+            for i, v in zip(dec, ex):
+                gl[i] = v
+        g[:] = gl
+        np.greater(g, ACTIVE_GAIN, out=st.out.vt_active)
+        if not any(v > ACTIVE_GAIN for v in gl):
+            g[:] = 0.0
+            self.t_release[:] = -np.inf
+            self.any = False
+            return
+        fv = self.f_vir  # F_vir = -phi phi_scale (X - X_v) [saturated at the attraction cap]
+        np.subtract(st.p_ref, self.pos, out=fv)
+        fv *= -self.gain_k
+        if self.saturate:
+            sq = self.sq
+            np.multiply(fv, fv, out=sq)
+            nv = np.sqrt(np.add.reduce(sq, axis=-1))
+            np.maximum(nv, EPS, out=nv)
+            np.divide(self.cap, nv, out=nv)
+            np.minimum(nv, 1.0, out=nv)
+            fv *= nv[:, None]
+        fv *= g[:, None]
+        F = st.force
+        if self.replace:
+            omg = 1.0 - g
+            omg = omg[:, None]
+            F *= omg
+            F += fv
+            st.feed_forward *= omg
+        else:
+            F += fv
+
+    def monitor(self, t: float, st: PlanState) -> None:
+        """10 Hz: the detector, placement and release (take effect from the next tick)."""
+        if st.tick % SLOW_EVERY != PHASE:
+            return
+        cfg, X, targets = self.cfg, st.p_ref, st.targets
+        candidates = self.detector.candidates(st, st.v_des)
+        if self.engaged.any():
+            for i in np.flatnonzero(self.engaged):
+                on_for = t - self.t_on[i]
+                reached = float(np.linalg.norm(X[i] - self.pos[i])) <= cfg.vt_reach
+                clear = on_for >= LOS_MIN_ENGAGED_S and self.path_clear(X[i], targets[i])
+                if reached or clear or on_for >= cfg.vt_timeout_s:
+                    self.engaged[i] = False
+                    self.t_release[i] = t
+                    self.detector.restart(i)
+                    self.events.append((t, int(i), "off"))
+        trapped = candidates & ~self.engaged & (st.leader_only if st.column_blend > 0.0 else True)
+        if trapped.any():
+            for i in np.flatnonzero(trapped):
+                self.pos[i] = self.place(st, X[i], targets[i])
+                self.engaged[i] = True
+                self.t_on[i] = t
+                self.detector.restart(i)
+                self.events.append((t, int(i), "on"))
+            self.any = True
+
+    # -- slow helpers ----------------------------------------------------------------------------
+    def path_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Straight path a -> b never nearer a surface than min(vt_clearance, clearance at a)."""
+        if self.queries.field.count == 0:
+            return True
+        s = np.linspace(0.0, 1.0, PATH_SAMPLES)[:, None]
+        d = self.queries.min_dist(a[None, :] + s * (b - a)[None, :])
+        return bool(d[1:].min() >= min(self.cfg.vt_clearance, d[0]))
+
+    def place(self, st: PlanState, x: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The placement rule (module docstring); x, target (3,) -> X_v (3,)."""
+        cfg, field = self.cfg, self.queries.field
+        u = target - x
+        u[2] = 0.0
+        nu = float(np.linalg.norm(u))
+        u = u / nu if nu > 1e-9 else st.heading_u.copy()
+        p = np.array([-u[1], u[0], 0.0])  # left of the target direction
+        if field.count == 0:
+            return x + cfg.vt_max_offset * p
+        d = np.arange(1, int(cfg.vt_max_offset / cfg.vt_step) + 1) * cfg.vt_step  # (nd,)
+        sides = np.array([1.0, -1.0])
+        b = np.array(SETBACKS)
+        cand = (
+            x[None, None, None, :]
+            - b[:, None, None, None] * u
+            + sides[None, :, None, None] * d[None, None, :, None] * p
+        )  # (nb, 2, nd, 3)
+        flat = cand.reshape(-1, 3)
+        s = np.linspace(0.0, 1.0, PATH_SAMPLES)[None, :, None]
+        to_c = x[None, None, :] + s * (flat - x)[:, None, :]  # (N, S, 3)
+        to_t = flat[:, None, :] + s * (target - flat)[:, None, :]
+        md = field.min_distance(np.concatenate([to_c, to_t], axis=1).reshape(-1, 3))
+        md = md.reshape(flat.shape[0], 2 * PATH_SAMPLES)
+        d_here = float(field.min_distance(x[None, :])[0])
+        path_ok = md[:, 1:PATH_SAMPLES].min(axis=1) >= min(cfg.vt_clearance, d_here) * 0.95
+        cand_ok = md[:, PATH_SAMPLES - 1] >= cfg.vt_clearance
+        los_ok = md[:, PATH_SAMPLES:].min(axis=1) >= cfg.vt_clearance
+        ok = (path_ok & cand_ok & los_ok).reshape(len(b), 2, len(d))
+        lat_free = path_ok.reshape(len(b), 2, len(d))[0]
+        free = np.array([_free_length(lat_free[k], d) for k in range(2)])
+        if ok.any():
+            cost = np.where(ok, d[None, None, :] + 2.0 * b[:, None, None], np.inf)
+            best = cost.min(axis=(0, 2))  # per side
+            if abs(best[0] - best[1]) < 0.5 * cfg.vt_step:
+                k = 0 if free[0] >= free[1] else 1  # symmetric: more free space, then left
+            else:
+                k = int(np.argmin(best))
+            ib, idd = np.unravel_index(np.argmin(cost[:, k, :]), cost[:, k, :].shape)
+            return cand[ib, k, idd].copy()
+        k = 0 if free[0] >= free[1] else 1
+        return x + sides[k] * max(free[k], cfg.vt_step) * p
+
+
+def _free_length(ok: np.ndarray, d: np.ndarray) -> float:
+    """Largest offset d[j] such that ok[:j+1] all hold (0 if ok[0] fails); ok, d (nd,)."""
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return float(d[-1])
+    return float(d[bad[0] - 1]) if bad[0] > 0 else 0.0
