@@ -1,17 +1,26 @@
-"""The interfaces between the simulator and the flight software a user brings: `Setpoints`, `Planner`.
+"""The interfaces between the simulator and the flight software a user brings.
 
-A planner is any object with ``reset(pos)`` and ``step(t, pos, vel) -> Setpoints``; the simulator
-calls ``step`` at the planner rate with the swarm's estimated positions and velocities (n, 3) and
-flies the setpoints it returns. The built-in APF planners and the reference trajectories of the
-flight tests are two implementations among many. NumPy only: this module never imports MuJoCo.
+`Setpoints`, `Planner`: a planner is any object with ``reset(pos)`` and ``step(t, pos, vel) ->
+Setpoints``; the simulator calls ``step`` at the planner rate with the swarm's estimated positions
+and velocities (n, 3) and flies the setpoints it returns. The built-in APF planners and the
+reference trajectories of the flight tests are two implementations among many.
+
+`StateEstimate`, `Controller`: a controller is any object that declares the rate it runs at
+(``rate_hz``) and what it outputs (``output``: rotor thrusts, or collective thrust and body torques
+that the project's mixer allocates), and maps the state estimate and the setpoints to that output
+(``compute``). The built-in cascade (`controllers.flight.cascade`, with its own fused fast path) and
+the geometric SE(3) controller (`controllers.flight.se3`) are two of them. docs/api.md documents
+both protocols. NumPy only: this module never imports MuJoCo.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
+
+from controllers.flight.vehicle import VehicleParams
 
 
 @dataclass
@@ -52,3 +61,45 @@ class Planner(Protocol):
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:
         """Setpoints for time t (s) from the estimated positions (n, 3) m and velocities (n, 3) m/s."""
+
+
+ROTOR_THRUSTS = "rotor_thrusts"  # compute() -> (n, 4) N per rotor, in the airframe's rotor order (fl, fr, rl, rr)
+THRUST_TORQUES = "thrust_torques"  # compute() -> (n, 4): collective thrust N, body torques Mx, My, Mz N m
+ControllerOutput = Literal["rotor_thrusts", "thrust_torques"]
+
+
+@dataclass
+class StateEstimate:
+    """What the flight software knows of the swarm, per UAV (n rows), refreshed in place every
+    physics step: the truth, or the truth plus the scenario's sensor noise. Read it; never write it."""
+
+    pos: np.ndarray  # (n, 3) m, world (x, y, z up): body origin = centre of mass
+    vel: np.ndarray  # (n, 3) m/s, world
+    quat: np.ndarray  # (n, 4) wxyz, body to world (body x forward, y left, z up)
+    omega: np.ndarray  # (n, 3) rad/s, body frame (gyro)
+
+    @property
+    def n(self) -> int:
+        return self.pos.shape[0]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Anything the simulator can fly as the swarm's flight controller (one object for all n UAVs).
+
+    rate_hz: how often `compute` is called; must divide the physics rate (500 Hz). A controller with
+      inner loops at lower rates runs them by decimation of its calls.
+    output: ROTOR_THRUSTS or THRUST_TORQUES (see above); the simulator clips rotor thrusts to the
+      rotors' range, or allocates thrust and torques with the mixer's saturation priority
+      (roll/pitch > collective > yaw) when the rotors cannot give everything.
+    """
+
+    rate_hz: int
+    output: ControllerOutput
+
+    def reset(self, vehicle: VehicleParams, state: StateEstimate) -> None:
+        """Start a flight: the airframe's parameters (mass, inertia, rotors, limits) and the start state."""
+
+    def compute(self, t: float, state: StateEstimate, sp: Setpoints) -> np.ndarray:
+        """Output (n, 4) for time t (s). sp.pos_sp is the planner's position setpoint extrapolated to t
+        along its velocity and acceleration (the planner runs slower than the controller)."""

@@ -1,6 +1,6 @@
 """Print the controller's flight-test numbers (hover, steps, yaw, tracking, recovery, saturation).
 
-    python scripts/controller_report.py [--out bench/controller.json]
+    python scripts/controller_report.py [--controller cascade|se3] [--out bench/controller-<controller>.json]
 """
 
 from __future__ import annotations
@@ -17,13 +17,15 @@ import numpy as np  # noqa: E402
 
 from swarm_mj import flight_tests as ft  # noqa: E402
 from swarm_mj.compile import arena_simulation  # noqa: E402
+from swarm_mj.sim import BUILT_IN_CONTROLLERS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", type=Path, default=Path("bench/controller.json"))
+    ap.add_argument("--controller", choices=BUILT_IN_CONTROLLERS, default="cascade")
+    ap.add_argument("--out", type=Path, help="JSON file (default bench/controller-<controller>.json)")
     args = ap.parse_args(argv)
-    sim = arena_simulation([ft.P0])
+    sim = arena_simulation([ft.P0], controller=args.controller)
     rep: dict = {"hover": ft.hover(sim)}
     for axis, name in enumerate("xyz"):
         rep[f"step_{name}"] = ft.position_step(sim, axis).as_dict()
@@ -38,8 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     for name, row in rep.items():
         cells = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items())
         print(f"{name:<22} {cells}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(rep, indent=2) + "\n")
+    out = args.out or Path(f"bench/controller-{args.controller}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rep, indent=2) + "\n")
     return 0
 
 

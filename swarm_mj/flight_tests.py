@@ -3,7 +3,7 @@
 Hover drift and thrust, per-axis step responses (settling time, overshoot), a yaw step and its sign,
 straight-line and circle tracking, recovery from a large tilt, saturation. The regression tests in
 `tests/test_controller.py` assert on these numbers; `scripts/controller_report.py` prints them.
-A controller under test is anything `Simulation` flies (pass `gains=` to `arena_simulation`).
+A controller under test is anything `Simulation` flies (pass `controller=` or `gains=` to `arena_simulation`).
 """
 
 from __future__ import annotations
@@ -120,7 +120,7 @@ def recovery(sim: Simulation, roll_deg: float = 45.0, rate: float = 2.0, duratio
     half = np.radians(roll_deg) / 2
     sim.quat[0] = (np.cos(half), np.sin(half), 0.0, 0.0)
     sim.omega[0] = (rate, 0.0, 0.0)
-    sim.controller.reset(sim.omega)
+    sim.reset_controller()
     r = sim.run(StepReference(P0, P0), duration)
     end = r.log.t > duration - 2.0
     tilt = np.degrees(tilt_of(r.log.quat[:, 0]))

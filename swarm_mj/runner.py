@@ -21,6 +21,7 @@ import numpy as np
 
 from controllers.planner import FormationSpec, SwarmPlanner
 from controllers.planner_config import PlannerConfig
+from controllers.protocols import Controller
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
@@ -56,10 +57,11 @@ class Prepared:
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, float] | None = None) -> Prepared:
+            planner_params: dict[str, float] | None = None, controller: str | Controller = "cascade") -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps).
+    controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -77,7 +79,10 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
-    sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed)
+    try:
+        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller)
+    except ValueError as e:
+        raise InputError(f"--controller: {e}") from None
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(

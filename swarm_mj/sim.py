@@ -6,7 +6,10 @@ attitude and position loops as `controllers.flight.cascade` says, the planner at
 and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
 
 The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
-never MuJoCo state.
+never MuJoCo state. The controller is the built-in cascade (its fused fast path writes MjData.ctrl
+in place), or any `controllers.protocols.Controller` (the built-in "se3" or a user's object): called
+at its `rate_hz` with the state estimate and the setpoints, its rotor thrusts are clipped to the
+rotor range, or its collective thrust and body torques allocated by the mixer.
 """
 
 from __future__ import annotations
@@ -19,13 +22,18 @@ import mujoco
 import numpy as np
 
 from controllers.flight.cascade import CascadedController, ControllerGains
+from controllers.flight.mixer import Mixer
+from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
+from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Controller, Setpoints, StateEstimate
 from swarm_mj.estimator import Estimator, SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 
 PHYSICS_HZ = 500
 PLANNER_HZ = 50
 LOG_HZ = 100
+
+BUILT_IN_CONTROLLERS = ("cascade", "se3")
 
 MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
 MAX_ALTITUDE_M = 200.0
@@ -58,7 +66,8 @@ class Simulation:
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, controller: str | Controller = "cascade") -> None:
+        """controller: "cascade" (with `gains`), "se3", or any `Controller` object."""
         self.model = model
         # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
@@ -77,9 +86,11 @@ class Simulation:
         self.omega = self.qvel[:, 3:6]  # rad/s, body
         self.ctrl = d.ctrl.reshape(n, 4)
         self.act = d.act.reshape(n, 4)
-        self.controller = CascadedController(vehicle, n, gains, out=self.ctrl)
         # what the planner and the controller see: the truth, or the truth plus sensor noise
         self.estimator = Estimator(self.pos, self.vel, self.quat, self.omega, noise, seed)
+        est = self.estimator
+        self.state = StateEstimate(est.pos, est.vel, est.quat, est.omega)
+        self._set_controller(controller, gains)
         self.plan_every = PHYSICS_HZ // PLANNER_HZ
         self.log_every = PHYSICS_HZ // LOG_HZ
         # geom id -> UAV index (or -1), for contact classification
@@ -89,6 +100,67 @@ class Simulation:
         self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
         self._gain0 = model.actuator_gainprm[:, 0].copy()
         self.faults: list[tuple[float, int, float]] = []  # (t, actuator index, efficiency), time order
+
+    def _set_controller(self, controller: str | Controller, gains: ControllerGains) -> None:
+        self.fast = isinstance(controller, str) and controller == "cascade"
+        if self.fast:  # the built-in cascade: fused rate loop + mixer writing MjData.ctrl in place
+            self.controller = CascadedController(self.vehicle, self.n, gains, out=self.ctrl)
+            self.controller_name = "cascade"
+            return
+        if isinstance(controller, str):
+            if controller != "se3":
+                raise ValueError(f"unknown controller {controller!r}: one of {', '.join(BUILT_IN_CONTROLLERS)} "
+                                 "or an object with rate_hz, output, reset() and compute()")
+            controller = SE3Controller()
+        missing = [a for a in ("rate_hz", "output", "reset", "compute") if not hasattr(controller, a)]
+        if missing:
+            raise ValueError(f"the controller {type(controller).__name__} lacks {', '.join(missing)} "
+                             "(see controllers.protocols.Controller)")
+        rate = controller.rate_hz
+        if not (isinstance(rate, (int, float)) and rate > 0 and abs(PHYSICS_HZ / rate - round(PHYSICS_HZ / rate)) < 1e-9):
+            raise ValueError(f"controller rate_hz = {rate!r} must divide the physics rate {PHYSICS_HZ} Hz")
+        if controller.output not in (ROTOR_THRUSTS, THRUST_TORQUES):
+            raise ValueError(f"controller output = {controller.output!r}: {ROTOR_THRUSTS!r} or {THRUST_TORQUES!r}")
+        self.controller = controller
+        self.controller_name = getattr(controller, "name", type(controller).__name__)
+        self.ctl_every = int(round(PHYSICS_HZ / rate))
+        self.mixer = Mixer(self.vehicle, self.n, out=self.ctrl)
+        self._sp_now = Setpoints.zeros(self.n, overlays=False)  # the setpoints extrapolated to the tick
+
+    def reset_controller(self) -> None:
+        """Restart the controller from the current state (after `reset`, or after setting a state by hand)."""
+        mujoco.mj_forward(self.model, self.data)
+        self.estimator.update()
+        if self.fast:
+            self.controller.reset(self.estimator.omega)
+        else:
+            self.controller.reset(self.vehicle, self.state)
+
+    def _user_tick(self, t: float, sp, age: float) -> None:
+        """A protocol controller's tick: setpoints extrapolated by `age` s, output into MjData.ctrl."""
+        now = self._sp_now
+        if age > 0.0:  # as the cascade's position loop: pos_sp + vel_sp age + acc_sp age^2 / 2
+            np.multiply(sp.acc_sp, 0.5 * age, out=now.pos_sp)
+            now.pos_sp += sp.vel_sp
+            now.pos_sp *= age
+            now.pos_sp += sp.pos_sp
+        else:
+            now.pos_sp[:] = sp.pos_sp
+        now.vel_sp[:] = sp.vel_sp
+        now.acc_sp[:] = sp.acc_sp
+        now.yaw_sp[:] = sp.yaw_sp
+        u = np.asarray(self.controller.compute(t, self.state, now), float)
+        if u.shape != (self.n, 4):
+            raise ValueError(f"{self.controller_name}.compute returned shape {u.shape}, expected ({self.n}, 4)")
+        if self.controller.output == THRUST_TORQUES:
+            self.mixer.allocate(u[:, 0], u[:, 1:4])
+        else:
+            np.clip(u, 0.0, self.vehicle.thrust_max, out=self.ctrl)
+
+    @property
+    def pos_target(self) -> np.ndarray:
+        """(n, 3) m: the position the controller tracks now (the planner's setpoint, extrapolated)."""
+        return self.controller.position.target if self.fast else self._sp_now.pos_sp
 
     def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
         """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
@@ -113,9 +185,7 @@ class Simulation:
         self.quat[:, 3] = np.sin(half)
         self.act[:] = self.vehicle.hover_thrust
         self.ctrl[:] = self.vehicle.hover_thrust
-        mujoco.mj_forward(m, d)
-        self.estimator.update()
-        self.controller.reset(self.estimator.omega)
+        self.reset_controller()
 
     def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
             progress=None) -> RunResult:
@@ -125,6 +195,8 @@ class Simulation:
         progress: optional callable(sim_time_s) called about once per simulated second.
         """
         m, d, ctl, n = self.model, self.data, self.controller, self.n
+        fast = self.fast
+        ctl_every = 1 if fast else self.ctl_every
         n_steps = int(round(duration_s * PHYSICS_HZ))
         log = RunLog(n_uav=n, nq=m.nq, dt=1.0 / LOG_HZ, capacity=n_steps // self.log_every + 2)
         est = self.estimator
@@ -152,7 +224,10 @@ class Simulation:
                     break
                 sp = source.step(d.time, pos, vel)
             # writes d.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
-            ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp, (k % plan_every) * dt)
+            if fast:
+                ctl.tick(k, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp, (k % plan_every) * dt)
+            elif k % ctl_every == 0:
+                self._user_tick(d.time, sp, (k % plan_every) * dt)
             if k % log_every == 0:  # the state at t_k with the targets the controller just formed for t_k
                 self._record(log, sp)
                 if progress is not None and log.count % LOG_HZ == 0:
@@ -214,7 +289,7 @@ class Simulation:
         log.rotor_cmd[i] = self.ctrl
         log.rotor_thrust[i] = self.act
         if sp is not None:
-            log.pos_sp[i] = self.controller.position.target  # the planner's setpoint, extrapolated to now
+            log.pos_sp[i] = self.pos_target  # the planner's setpoint, extrapolated to now
             log.vel_sp[i] = sp.vel_sp
             log.yaw_sp[i] = sp.yaw_sp
             for name in ("slots", "virtual_target", "vt_active", "formation_error"):

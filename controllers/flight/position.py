@@ -95,18 +95,26 @@ class PositionController:
         return self._limit(f)
 
     def _limit(self, f: np.ndarray) -> np.ndarray:
-        """Tilt and total-thrust limits, keeping the vertical component first."""
-        fz = f[:, 2]
-        z_limited = (fz > self._f_max) | (fz < self._fz_min)
-        np.minimum(fz, self._f_max, out=fz)
-        np.maximum(fz, self._fz_min, out=fz)
-        h = np.hypot(f[:, 0], f[:, 1])
-        h_max = np.minimum(fz * self._tan_tilt, np.sqrt(np.maximum(self._f_max**2 - fz**2, 0.0)))
-        over = h > h_max
-        np.logical_or(over, z_limited, out=self.saturated)
+        limit_thrust_vector(f, self._f_max, self._fz_min, self._tan_tilt, self.saturated)
         np.logical_not(self.saturated, out=self._free[:, 0], casting="unsafe")
-        if over.any():
-            scale = h_max[over] / h[over]
-            f[over, 0] *= scale
-            f[over, 1] *= scale
         return f
+
+
+def limit_thrust_vector(f: np.ndarray, f_max: float, fz_min: float, tan_tilt: float,
+                        saturated: np.ndarray) -> np.ndarray:
+    """Tilt and total-thrust limits on thrust vectors f (n, 3) N, in place, keeping the vertical
+    component first: fz_min <= f_z <= f_max, horizontal part <= f_z tan(tilt max) and |f| <= f_max.
+    saturated (n,) bool is set where a limit acted."""
+    fz = f[:, 2]
+    z_limited = (fz > f_max) | (fz < fz_min)
+    np.minimum(fz, f_max, out=fz)
+    np.maximum(fz, fz_min, out=fz)
+    h = np.hypot(f[:, 0], f[:, 1])
+    h_max = np.minimum(fz * tan_tilt, np.sqrt(np.maximum(f_max**2 - fz**2, 0.0)))
+    over = h > h_max
+    np.logical_or(over, z_limited, out=saturated)
+    if over.any():
+        scale = h_max[over] / h[over]
+        f[over, 0] *= scale
+        f[over, 1] *= scale
+    return f
