@@ -1,1 +1,40 @@
-"""swarm-mj: a MuJoCo simulator for quadrotor swarms (the simulator side; flight software lives in `controllers`)."""
+"""swarm-mj: a MuJoCo simulator for quadrotor swarms (the simulator side; flight software lives in `controllers`).
+
+The Python API (README "Python API", docs/api.md) is loaded on first use, so ``import swarm_mj``
+imports neither MuJoCo nor any GL library and prints nothing:
+
+    fly, Run                       swarm_mj.api: fly a scenario, the finished run
+    load_scenario, list_scenarios  shipped name or .toml path -> Scenario; the shipped ones
+    Scenario                       Scenario.from_dict({...}): a scenario built in Python
+    Setpoints, Planner, StateEstimate, Controller, ROTOR_THRUSTS, THRUST_TORQUES
+                                   the planner and controller protocols (controllers.protocols)
+    InputError                     bad input: the message names the file, key and problem
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_LAZY = {
+    "fly": "swarm_mj.api", "Run": "swarm_mj.api",
+    "load_scenario": "swarm_mj.scenario", "list_scenarios": "swarm_mj.scenario", "Scenario": "swarm_mj.scenario",
+    "Setpoints": "controllers.protocols", "Planner": "controllers.protocols",
+    "StateEstimate": "controllers.protocols", "Controller": "controllers.protocols",
+    "ROTOR_THRUSTS": "controllers.protocols", "THRUST_TORQUES": "controllers.protocols",
+    "InputError": "swarm_mj.errors",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'swarm_mj' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

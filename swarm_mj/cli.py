@@ -81,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
     r.add_argument("--planner", choices=("improved", "traditional"), help="override the scenario's [planner] kind")
+    r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
+                   help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=Path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -171,7 +173,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from swarm_mj import runner
+    from swarm_mj import outputs, runner
     from swarm_mj.errors import InputError
     from swarm_mj.scenario import load_scenario
 
@@ -197,7 +199,8 @@ def _run(args: argparse.Namespace) -> int:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
-    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents)
+    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
+                          controller=args.controller)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:
@@ -217,15 +220,9 @@ def _run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     metrics = runner.metrics_of(prep, result)
-    # Everything is written into a staging folder first and moved into place at the end, so a
-    # failure half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
-    with runner.staged_output(out) as stage:
-        runner.save_log(stage / "log.npz", result.log)
-        if not args.no_plots:
-            _plots(prep, result, stage)
-        if not args.no_video:
-            _video(prep, result, stage, args)
-        runner.write_json_atomic(stage / "metrics.json", metrics)
+    outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
+        plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
+        progress=not args.quiet))
     if not args.quiet:
         _summary(metrics, out)
     return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
@@ -244,31 +241,6 @@ def _check_writable(path: Path, what: str) -> None:
         raise InputError(f"{what} {path}: {anchor} is a file, not a folder")
     if not os.access(anchor, os.W_OK | os.X_OK):
         raise InputError(f"{what} {path}: no permission to write in {anchor}")
-
-
-def _plots(prep, result, out: Path) -> list[Path]:
-    from swarm_mj.plots import write_plots
-    from swarm_mj.runner import L_SAFE_M
-
-    sc = prep.scenario
-    return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
-                            l_safe=L_SAFE_M, d_collision=2 * prep.airframe.radius,
-                            title=f"{sc.name} | {prep.planner_config.kind} | seed {prep.seed} | {result.status}"))
-
-
-def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
-    import numpy as np
-
-    from swarm_mj.overlays import OverlayData
-    from swarm_mj.render import VideoSpec, render_video
-
-    w, h = args.size
-    path = out / "video.mp4"
-    render_video(prep.model, result.log, path, VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera),
-                 overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
-                 text=f"{prep.scenario.name} | {prep.planner_config.kind} | {result.status}",
-                 progress=not args.quiet)
-    return path
 
 
 def _summary(m: dict, out: Path) -> None:

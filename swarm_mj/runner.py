@@ -21,7 +21,7 @@ import numpy as np
 
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import PlannerConfig
-from controllers.protocols import Controller
+from controllers.protocols import Controller, Planner
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
@@ -43,7 +43,7 @@ class Prepared:
     airframe: Airframe
     model: mujoco.MjModel
     sim: Simulation
-    planner: SwarmPlanner
+    planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
 
     @property
@@ -51,8 +51,22 @@ class Prepared:
         return self.layout.seed
 
     @property
+    def planner_name(self) -> str:
+        if isinstance(self.planner, SwarmPlanner):
+            return self.planner_config.kind
+        return str(getattr(self.planner, "name", type(self.planner).__name__))
+
+    @property
     def ident(self) -> RunIdentity:
-        return RunIdentity(self.scenario.name, self.planner_config.kind, self.seed)
+        return RunIdentity(self.scenario.name, self.planner_name, self.seed)
+
+    def use_planner(self, planner: Planner) -> None:
+        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one."""
+        if not (callable(getattr(planner, "reset", None)) and callable(getattr(planner, "step", None))):
+            raise InputError(f"the planner {type(planner).__name__} needs reset(pos) and step(t, pos, vel) "
+                             "(see controllers.protocols.Planner)")
+        self.planner = planner
+        planner.reset(self.sim.pos.copy())
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
@@ -127,6 +141,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     start, goal = p.layout.start_positions[0], np.asarray(p.scenario.swarm.goal, float)
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
+        "controller": p.sim.controller_name,
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
     }

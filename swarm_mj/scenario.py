@@ -14,7 +14,7 @@ import difflib
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -141,6 +141,11 @@ class Scenario:
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
 
+    @classmethod
+    def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
+        """A scenario built in Python: the TOML file's tables and keys as a dict, with the same checks."""
+        return scenario_from_dict(data, origin)
+
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
 class Layout:
@@ -176,6 +181,25 @@ def load_scenario(ref: str | Path) -> Scenario:
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
     scenario = _Parser(path).scenario(data)
+    resolve(scenario)  # the random field for the default seed must be placeable
+    return scenario
+
+
+def scenario_from_dict(data: dict, origin: str = "scenario dict") -> Scenario:
+    """Validate a dict laid out as a scenario file (tuples and NumPy arrays accepted where TOML has
+    arrays). Raises InputError naming `origin` and the key, as for a file."""
+    def plain(v: Any) -> Any:
+        if isinstance(v, np.ndarray):
+            return v.tolist()
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v.item() if isinstance(v, np.generic) else v
+
+    if not isinstance(data, dict):
+        raise InputError(f"a scenario is a dict of the scenario file's tables, got {_describe(data)}", file=origin)
+    scenario = replace(_Parser(Path(origin)).scenario(plain(data)), path=None)
     resolve(scenario)  # the random field for the default seed must be placeable
     return scenario
 

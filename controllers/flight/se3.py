@@ -13,10 +13,14 @@ body torques, which the simulator's mixer allocates to the rotors with its satur
 
 As in RotorPy the desired body rate W_d is zero (the planner gives no jerk). Gains are in
 acceleration units (1/s^2, 1/s) and are multiplied by the mass and the inertia, so they carry over
-to an airframe of the same agility. Two practical additions to the paper's law, the same as the
+to an airframe of the same agility. Practical additions to the paper's law, the first two as the
 cascade's: the position error is clipped per axis so that it alone asks for at most `v_max` of
 approach speed, and the thrust vector is limited in tilt and total thrust before the attitude is
-formed (`controllers.flight.position.limit_thrust_vector`). The integral term is off by default.
+formed (`controllers.flight.position.limit_thrust_vector`); the desired heading is kept within
+`yaw_error_max_deg` of the current one (a large yaw and a tilt at once otherwise follow a geodesic
+that tilts far beyond the limit); and an integral of the position error
+(as in Lee et al.'s later robust version), integrated only within `i_zone_m` of the setpoint so that
+steps and approaches do not wind it up: it removes the steady error of drag, wind and a weak rotor.
 """
 
 from __future__ import annotations
@@ -38,12 +42,15 @@ class SE3Gains:
 
     kx: tuple[float, float, float] = (6.5, 6.5, 8.0)  # 1/s^2: position error -> acceleration
     kv: tuple[float, float, float] = (4.0, 4.0, 5.0)  # 1/s: velocity error -> acceleration
-    ki: tuple[float, float, float] = (0.0, 0.0, 0.0)  # 1/s^3: integral of position error -> acceleration
+    ki: tuple[float, float, float] = (5.0, 5.0, 6.0)  # 1/s^3: integral of position error -> acceleration
     i_max: float = 2.0  # m/s^2, clamp of the integral term
+    i_zone_m: float = 0.15  # m: the position error is integrated where it is below this, per axis ...
+    i_stuck_mps: float = 0.2  # ... or, clipped to i_zone_m, where the velocity error is below this
     v_max: float = 4.0  # m/s: the position error is clipped to v_max kv / kx per axis
     kR: tuple[float, float, float] = (150.0, 150.0, 12.0)  # 1/s^2: attitude error -> angular acceleration
     kW: tuple[float, float, float] = (20.0, 20.0, 6.0)  # 1/s: body-rate error -> angular acceleration
     tilt_max_deg: float = 40.0
+    yaw_error_max_deg: float = 60.0  # the desired heading is kept within this of the current one
     thrust_frac_max: float = 0.9  # of 4 * thrust_max: headroom left for the torques
     thrust_frac_min: float = 0.1  # of m g, so the attitude stays defined
 
@@ -71,6 +78,7 @@ class SE3Controller:
         self._fz_min = g.thrust_frac_min * vehicle.weight
         self._tan_tilt = float(np.tan(np.radians(g.tilt_max_deg)))
         self._dt = 1.0 / self.rate_hz
+        self._yaw_err_max = np.radians(g.yaw_error_max_deg)
         self.integral = np.zeros((n, 3))  # m s, integral of the position error
         self.force = np.zeros((n, 3))  # N, world: the limited thrust vector
         self.saturated = np.zeros(n, dtype=bool)  # the thrust vector was limited this tick
@@ -87,7 +95,11 @@ class SE3Controller:
         f = self.force
         if g.ki[0] or g.ki[1] or g.ki[2]:
             # conditional integration: not while the thrust vector is limited (no wind-up)
-            self.integral += ex * (self._dt * ~self.saturated[:, None])
+            # conditional integration: near the setpoint, or (clipped to the zone) while the vehicle is
+            # stuck away from it; not during a step or an approach, which would wind it up into an
+            # overshoot, and not while the thrust vector is limited
+            near = ((np.abs(ex) < g.i_zone_m) | (np.abs(ev) < g.i_stuck_mps)) & ~self.saturated[:, None]
+            self.integral += np.clip(ex, -g.i_zone_m, g.i_zone_m) * (self._dt * near)
             np.clip(self.integral, -g.i_max / np.maximum(self._ki, 1e-12), g.i_max / np.maximum(self._ki, 1e-12),
                     out=self.integral)
             np.multiply(self.integral, -self._ki, out=f)
@@ -101,7 +113,11 @@ class SE3Controller:
         limit_thrust_vector(f, self._f_max, self._fz_min, self._tan_tilt, self.saturated)
 
         R = quat_to_matrix(state.quat, self.R)
-        Rd = desired_attitude(f, sp.yaw_sp, self.Rd)
+        # the heading asked for is at most yaw_error_max from the current one: a geodesic through a
+        # near-180 deg yaw error and a tilt at once would tilt the vehicle far beyond the tilt limit
+        yaw_now = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+        yaw_err = np.remainder(sp.yaw_sp - yaw_now + np.pi, 2 * np.pi) - np.pi
+        Rd = desired_attitude(f, yaw_now + np.clip(yaw_err, -self._yaw_err_max, self._yaw_err_max), self.Rd)
         out = self.out
         np.einsum("ij,ij->i", f, R[:, :, 2], out=out[:, 0])  # F . b3
         np.maximum(out[:, 0], 0.0, out=out[:, 0])

@@ -1,0 +1,102 @@
+"""The Python API: fly a scenario with a built-in or your own planner and controller.
+
+    import swarm_mj
+    run = swarm_mj.fly("dense_gap", planner="improved", controller="cascade", seed=0)
+    run.status, run.metrics, run.log           # "reached", the metrics.json dict, the RunLog (100 Hz)
+    run.write("runs/dense", video=True)        # log.npz, metrics.json, PNG plots, video.mp4
+
+`planner` is "improved", "traditional" (the built-in APF planners) or any object with
+``reset(pos)`` and ``step(t, pos, vel) -> Setpoints`` (`controllers.protocols.Planner`).
+`controller` is "cascade", "se3" or any `controllers.protocols.Controller`. docs/api.md documents
+both protocols. Bad input raises `swarm_mj.InputError` naming the file (or dict), key and problem.
+"""
+
+from __future__ import annotations
+
+import inspect
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from swarm_mj import gl
+from swarm_mj.errors import InputError
+
+if "mujoco" not in sys.modules:  # MuJoCo binds its GL backend at import: choose it first (EGL by default)
+    try:
+        gl.select_backend(None)
+    except InputError:
+        pass  # a MUJOCO_GL value MuJoCo rejects: its own import error will say so
+
+from controllers.protocols import Controller, Planner  # noqa: E402
+from swarm_mj import runner  # noqa: E402
+from swarm_mj.log import ContactEvent, RunLog  # noqa: E402
+from swarm_mj.outputs import OutputSpec, write_run  # noqa: E402
+from swarm_mj.scenario import Scenario  # noqa: E402
+from swarm_mj.sim import RunResult  # noqa: E402
+
+
+@dataclass
+class Run:
+    """One finished flight: its metrics (the metrics.json dict), its log, and everything to write it."""
+
+    prepared: runner.Prepared
+    result: RunResult
+    metrics: dict
+
+    @property
+    def status(self) -> str:
+        """"reached" | "timeout" | "collision" | "diverged"."""
+        return self.result.status
+
+    @property
+    def ok(self) -> bool:
+        """The goal was reached with no contact (the command line's exit status 0)."""
+        return self.status == "reached" and not self.result.contacts
+
+    @property
+    def log(self) -> RunLog:
+        return self.result.log
+
+    @property
+    def contacts(self) -> list[ContactEvent]:
+        return self.result.contacts
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.prepared.scenario
+
+    def write(self, out_dir: str | Path, *, video: bool = True, plots: bool = True, fps: int = 30,
+              size: tuple[int, int] = (640, 480), camera: str = "overview") -> Path:
+        """Write the run folder as `swarm-mj run` does (log.npz, metrics.json, plots, video.mp4); returns it."""
+        if video:
+            gl.check_rendering()  # InputError saying how to fix, before anything is written
+        return write_run(self.prepared, self.result, self.metrics, Path(out_dir),
+                         OutputSpec(plots=plots, video=video, fps=fps, size=size, camera=camera))
+
+
+def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
+        controller: str | Controller = "cascade", *, seed: int | None = None, duration_s: float | None = None,
+        variant: str | None = None, stop_on_contact: bool = True,
+        progress: Callable[[float], None] | None = None) -> Run:
+    """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
+
+    planner: None (the scenario's [planner] kind), "improved", "traditional", or a Planner object.
+    controller: "cascade" (default), "se3", or a Controller object.
+    seed: the scenario's seed when None. duration_s: the scenario's duration_s when None.
+    variant: passed to the runner where it supports variants.
+    stop_on_contact: False flies on after a contact (the status is then "collision" with all contacts).
+    progress: called with the simulated time about once per simulated second.
+    """
+    kwargs: dict = {}
+    if variant is not None:
+        if "variant" not in inspect.signature(runner.prepare).parameters:
+            raise InputError(f"variant={variant!r}: this version has no planner variants")
+        kwargs["variant"] = variant
+    own_planner = planner is not None and not isinstance(planner, str)
+    prep = runner.prepare(scenario, planner=None if own_planner else planner, seed=seed, duration_s=duration_s,
+                          controller=controller, **kwargs)
+    if own_planner:
+        prep.use_planner(planner)
+    result = runner.fly(prep, progress, stop_on_contact=stop_on_contact)
+    return Run(prep, result, runner.metrics_of(prep, result))

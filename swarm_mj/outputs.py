@@ -1,0 +1,66 @@
+"""A run folder: log.npz, the PNG plots, video.mp4 and metrics.json, written all-or-nothing.
+
+Shared by the command line (`swarm-mj run`) and the Python API (`Run.write`). Everything is written
+into a staging folder first and moved into place at the end (`runner.staged_output`), so a failure
+half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swarm_mj import runner
+from swarm_mj.sim import RunResult
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    plots: bool = True
+    video: bool = True
+    fps: int = 30
+    size: tuple[int, int] = (640, 480)  # pixels, width x height
+    camera: str = "overview"  # "overview" | "chase" | "top"
+    progress: bool = False  # a progress bar while rendering
+
+
+def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path,
+              spec: OutputSpec = OutputSpec()) -> Path:
+    """Write the run folder `out` (replacing an earlier run's artefacts there); returns `out`."""
+    out = Path(out)
+    with runner.staged_output(out) as stage:
+        runner.save_log(stage / "log.npz", result.log)
+        if spec.plots:
+            write_run_plots(prep, result, stage)
+        if spec.video:
+            write_run_video(prep, result, stage, spec)
+        runner.write_json_atomic(stage / "metrics.json", metrics)
+    return out
+
+
+def title_of(prep: runner.Prepared, result: RunResult) -> str:
+    return f"{prep.scenario.name} | {prep.planner_name} | seed {prep.seed} | {result.status}"
+
+
+def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:
+    from swarm_mj.plots import write_plots
+
+    sc = prep.scenario
+    return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
+                            l_safe=runner.L_SAFE_M, d_collision=2 * prep.airframe.radius,
+                            title=title_of(prep, result)))
+
+
+def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: OutputSpec) -> Path:
+    from swarm_mj.overlays import OverlayData
+    from swarm_mj.render import VideoSpec, render_video
+
+    w, h = spec.size
+    path = out / "video.mp4"
+    render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
+                 overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
+                 text=f"{prep.scenario.name} | {prep.planner_name} | {result.status}",
+                 progress=spec.progress)
+    return path
