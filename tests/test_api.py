@@ -130,7 +130,7 @@ def test_user_planner_and_controller_fly_and_get_metrics_plots_video(tmp_path, o
     out = run.write(tmp_path / "run", video=True, fps=10, size=(96, 72))
     assert all((out / f).stat().st_size > 1000 for f in PNGS)
     assert json.loads((out / "metrics.json").read_text())["controller"] == ctl.name
-    assert abs(_frames(out / "video.mp4") - 20) <= 1  # 2 s at 10 fps
+    assert abs(_frames(out / "video.mp4") - 20 - 15) <= 1  # 2 s at 10 fps, then 1.5 s holding the outcome
 
 
 def test_builtin_controllers_by_name_and_bad_controllers_refused():
