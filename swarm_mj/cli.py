@@ -15,6 +15,9 @@ import os
 import sys
 from pathlib import Path
 
+from controllers.planning.formation import PAPER_TREE
+from controllers.planning.planner_config import KINDS, VARIANTS
+
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
   swarm-mj run target_behind_obstacle --planner traditional --no-video
@@ -80,7 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "into --out (default runs/<scenario>-<planner>-seed<N>/).",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
-    r.add_argument("--planner", choices=("improved", "traditional"), help="override the scenario's [planner] kind")
+    r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
+    r.add_argument("--variant", choices=VARIANTS, help="engineered (default: the paper plus every addition) or "
+                   "paper (the paper's method as printed; docs/planner.md)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=Path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -189,7 +194,7 @@ def _run(args: argparse.Namespace) -> int:
         if sc.swarm.n_uav != 5:
             raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
                              f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
-        parents = (0, 1, 1, 2, 3)
+        parents = PAPER_TREE
     elif args.topology == "leader":
         parents = (0,) + (1,) * (sc.swarm.n_uav - 1)
     elif args.topology is not None:
@@ -199,13 +204,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
-                                             sc.seed if args.seed is None else args.seed)
+                                             sc.seed if args.seed is None else args.seed, args.variant or "engineered")
     _check_writable(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
-    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents)
+    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
+                          variant=args.variant)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

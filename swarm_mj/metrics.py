@@ -22,6 +22,7 @@ class RunIdentity:
     scenario: str
     planner: str
     seed: int
+    variant: str = "engineered"  # the planner variant: "paper" or "engineered"
 
 
 def pair_distances(pos: np.ndarray) -> np.ndarray:
@@ -90,6 +91,7 @@ def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None,
         "sim_time_s": _num(sim_time, 3),
         "wall_time_s": _num(wall_time, 3),
         # extensions
+        "variant": ident.variant,
         "realtime_factor": _num(sim_time / wall_time if wall_time > 0 else None, 1),
         "formation_error_rms_m": _num(float(np.sqrt(np.mean(ferr**2))) if ferr.size else 0.0),
         "formation_error_max_m": _num(float(worst.max()) if worst.size else 0.0),

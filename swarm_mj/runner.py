@@ -20,18 +20,16 @@ import mujoco
 import numpy as np
 
 from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import PlannerConfig
+from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
-from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
+from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
 from swarm_mj.world import build_world
 
-L_SAFE_M = SAFE_SEPARATION_M  # paper Table 1: UAV-UAV safe distance, 1.0 m
-OBSTACLE_SAFE_M = 0.5  # paper Table 1: UAV-obstacle safe distance
 
 
 @dataclass
@@ -51,15 +49,18 @@ class Prepared:
 
     @property
     def ident(self) -> RunIdentity:
-        return RunIdentity(self.scenario.name, self.planner_config.kind, self.seed)
+        return RunIdentity(self.scenario.name, self.planner_config.kind, self.seed, self.planner_config.variant)
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, float] | None = None) -> Prepared:
+            planner_params: dict[str, object] | None = None, variant: str | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
-    planner_params: overrides of the scenario's [planner] table (for parameter sweeps).
+    planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
+    switches such as ``safety_filter=False`` included). variant: "engineered" (the default) or
+    "paper" (the paper's method as printed: docs/planner.md); the [planner] table's keys apply on
+    top of the variant's defaults.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -67,9 +68,11 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
+    if variant is not None and variant not in VARIANTS:
+        raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     try:
         cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params) | dict(planner_params or {}),
-                                         sc.swarm.cruise_speed_mps)
+                                         sc.swarm.cruise_speed_mps, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
@@ -125,6 +128,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
+        "planner_switches": p.planner_config.switches(),
     } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
@@ -132,8 +136,10 @@ RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "spee
                  "formation_error.png")
 
 
-def default_out_dir(scenario: str, planner: str, seed: int) -> Path:
-    return Path("runs") / f"{scenario}-{planner}-seed{seed}"
+def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered") -> Path:
+    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>."""
+    tag = "" if variant == "engineered" else f"-{variant}"
+    return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"
 
 
 @contextlib.contextmanager

@@ -21,8 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from controllers.planning.formation import formation_slots
+from controllers.planning.formation import PAPER_TREE, formation_slots
 from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner_config import KINDS as PLANNER_KINDS
+from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
 from swarm_mj.errors import InputError
 from swarm_mj.estimator import SensorNoise
 
@@ -30,7 +32,6 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 MIN_DURATION_S = 0.1  # a run is at least a few planner ticks
 MAX_DURATION_S = 3600.0  # a run's log is allocated up front: about 40 MB an hour for five UAVs
-SAFE_SEPARATION_M = 1.0  # the paper's UAV-UAV safe distance (Table 1)
 UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
 DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.0, 0.0),
@@ -39,8 +40,7 @@ DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (-2.0, 2.0, 0.0),
     (-2.0, -2.0, 0.0),
 )
-DEFAULT_PARENTS: tuple[int, ...] = (0, 1, 1, 2, 3)  # the paper's tree for the default V
-PLANNER_KINDS = ("improved", "traditional")
+DEFAULT_PARENTS: tuple[int, ...] = PAPER_TREE  # the paper's tree for the default V
 RANDOM_SHAPES = ("cylinder", "box")
 _NAME_RE = re.compile(r"[a-z0-9_-]+")
 _MAX_CANDIDATES_PER_OBSTACLE = 100  # rejection-sampling budget: tries per random obstacle

@@ -18,6 +18,7 @@ import pytest  # noqa: E402
 
 from swarm_mj.runner import fly, metrics_of, prepare  # noqa: E402
 from swarm_mj.scenario import load_scenario  # noqa: E402
+from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M  # noqa: E402
 
 SCENARIOS = (
     "open_field",
@@ -28,8 +29,6 @@ SCENARIOS = (
     "local_minimum",
     "random_forest",
 )
-OBSTACLE_SAFE_M = 0.5  # paper Table 1
-UAV_SAFE_M = 1.0  # paper Table 1
 
 RANDOMIZED = ("target_behind_obstacle", "dense_gap")  # [randomize]: seed k >= 1 flies another map
 VARIED_CLEARANCE_FLOOR_M = 0.2  # measured shortfall on varied walls (docs/RESULTS.md); the goal is 0.5
@@ -63,7 +62,7 @@ def test_improved_reaches_safely_seeds_0_to_9(scenario: str) -> None:
             m["status"] == "reached"
             and m["contacts"] == 0
             and (m["min_obstacle_clearance_m"] is None or m["min_obstacle_clearance_m"] >= OBSTACLE_SAFE_M)
-            and m["min_inter_uav_distance_m"] >= UAV_SAFE_M
+            and m["min_inter_uav_distance_m"] >= L_SAFE_M
         )
         if not ok:
             bad.append((seed, m["status"], m["contacts"], m["min_obstacle_clearance_m"], m["min_inter_uav_distance_m"]))
@@ -80,7 +79,7 @@ def test_improved_on_varied_maps_seeds_0_to_9(scenario: str) -> None:
         _, _, m = flight(scenario, "improved", seed)
         ok = (m["status"] == "reached" and m["contacts"] == 0
               and m["min_obstacle_clearance_m"] >= VARIED_CLEARANCE_FLOOR_M
-              and m["min_inter_uav_distance_flight_m"] >= UAV_SAFE_M)
+              and m["min_inter_uav_distance_flight_m"] >= L_SAFE_M)
         if not ok:
             bad.append((seed, m["status"], m["contacts"], m["min_obstacle_clearance_m"], m["min_inter_uav_distance_flight_m"]))
     assert not bad, f"{scenario}: (seed, status, contacts, clearance, separation) failing: {bad}"

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
+L_SAFE_M = 1.0  # m, Table 1: minimum safe distance between UAVs (centre to centre)
+OBSTACLE_SAFE_M = 0.5  # m, Table 1: minimum safe distance UAV centre to obstacle surface
 KINDS = ("improved", "traditional")  # the planner kinds (scenario [planner] kind, --planner)
 VARIANTS = ("engineered", "paper")  # --variant: the paper exactly, or the paper plus every addition
 UAV_LAWS = ("khatib", "paper")  # inter-UAV repulsion law
@@ -67,8 +69,8 @@ class PlannerConfig:
     eta_uav: float = 10.0  # intra-formation (UAV-UAV) repulsion gain
     phi: float = 10.0  # virtual-target attraction gain (force per m), before `phi_scale`
     rho0: float = 5.0  # m, obstacle influence distance (on the effective distance, see margin)
-    l_safe: float = 1.0  # m, UAV-UAV minimum safe centre distance (Table 1)
-    obstacle_safe: float = 0.5  # m, UAV-obstacle minimum centre-to-surface distance (Table 1)
+    l_safe: float = L_SAFE_M  # m, UAV-UAV minimum safe centre distance (Table 1)
+    obstacle_safe: float = OBSTACLE_SAFE_M  # m, UAV-obstacle minimum centre-to-surface distance (Table 1)
     trap_force: float = 0.1  # force units, Table 1's local-optimum threshold |F_total| < 0.1 (see trap_speed)
 
     # --- improved APF (Ge-Cui) -------------------------------------------------------------------
