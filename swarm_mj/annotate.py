@@ -78,29 +78,39 @@ def load_font(size: int):  # -> PIL.ImageFont.FreeTypeFont | ImageFont
 
 
 class TextDrawer:
-    """Draws one line of white text on a darkened (tinted) box in the top-left corner, in place."""
+    """Draws one line of white text on a darkened (tinted) box in the top-left corner, in place.
+    A line wider than the frame is drawn in a smaller font (down to 8 px) so that it fits."""
 
     def __init__(self, height: int) -> None:
         from PIL import Image, ImageDraw
 
         self.Image, self.ImageDraw = Image, ImageDraw
         self.size = max(10, height // 28)
-        self.font = load_font(self.size)
-        self.pad = max(3, self.size // 3)
+        self._fonts: dict[int, object] = {}
 
-    def box(self, frame: np.ndarray, line: str) -> tuple[int, int]:
-        """(height, width) of the box `line` takes in `frame`."""
-        h, w = frame.shape[:2]
-        _, _, right, bottom = self.font.getbbox(line)
-        return min(h, int(bottom) + 2 * self.pad), min(w, int(right) + 2 * self.pad)
+    def _font(self, size: int):
+        if size not in self._fonts:
+            self._fonts[size] = load_font(size)
+        return self._fonts[size]
+
+    def fit(self, line: str, width: int) -> tuple[object, int, int, int]:
+        """(font, pad, box height, box width) of the largest font (<= the default) that fits `width`."""
+        size = self.size
+        while True:
+            font, pad = self._font(size), max(3, size // 3)
+            _, _, right, bottom = font.getbbox(line)
+            if int(right) + 2 * pad <= width or size <= 8:
+                return font, pad, int(bottom) + 2 * pad, int(right) + 2 * pad
+            size -= 1
 
     def __call__(self, frame: np.ndarray, line: str, kind: str = NEUTRAL) -> None:
-        bh, bw = self.box(frame, line)
-        region = frame[:bh, :bw]
+        h, w = frame.shape[:2]
+        font, pad, bh, bw = self.fit(line, w)
+        region = frame[:min(h, bh), :min(w, bw)]
         region //= 3  # darken behind the text so it reads on sky and ground alike
         region += np.asarray(_TINT[kind], np.uint8) // 3 * 2
         img = self.Image.fromarray(region)
-        self.ImageDraw.Draw(img).text((self.pad, self.pad), line, font=self.font, fill=(255, 255, 255))
+        self.ImageDraw.Draw(img).text((pad, pad), line, font=font, fill=(255, 255, 255))
         region[:] = np.asarray(img)
 
 

@@ -180,7 +180,7 @@ def lift_when_hidden(model: mujoco.MjModel, pos: np.ndarray, path: CameraPath, f
 
 
 def area_camera(model: mujoco.MjModel, points: np.ndarray, frames: int, width: int, height: int,
-                heading_rad: float, elevation_deg: float = -62.0, margin: float = 1.08) -> CameraPath:
+                heading_rad: float, elevation_deg: float = -62.0, margin: float = 1.15) -> CameraPath:
     """One fixed camera, looking along `heading_rad` from above, as close as it can be while all
     `points` (k, 3) stay in the picture (with `margin` to spare)."""
     pts = np.asarray(points, float).reshape(-1, 3)

@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
 
     sweep.add_parser(sub)
+    from swarm_mj import viewer  # `swarm-mj view` and `swarm-mj replay` (swarm_mj/viewer.py)
+
+    viewer.add_parsers(sub)
     return p
 
 
@@ -137,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
             return _list()
         if args.command == "export":
             return _export(args)
+        if args.command in ("view", "replay"):
+            from swarm_mj import viewer
+
+            return viewer.main(args)
         if args.command == "sweep":
             from swarm_mj import sweep
 
