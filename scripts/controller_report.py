@@ -16,7 +16,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from swarm_mj import flight_tests as ft  # noqa: E402
-from swarm_mj.compile import arena_simulation  # noqa: E402
+from swarm_mj.arena import arena_simulation  # noqa: E402
 from swarm_mj.sim import BUILT_IN_CONTROLLERS  # noqa: E402
 
 

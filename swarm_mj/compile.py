@@ -1,30 +1,11 @@
-"""MJCF -> MjModel, and the assembled simulation for a list of UAV start positions."""
+"""MJCF -> MjModel (model building: knows nothing of the closed loop)."""
 
 from __future__ import annotations
 
 import mujoco
-import numpy as np
 from dm_control import mjcf
-
-from controllers.flight.cascade import ControllerGains
-from swarm_mj.airframe import Airframe, load_airframe
-from swarm_mj.sim import Simulation
-from swarm_mj.world import build_arena
 
 
 def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:
     """Compile a generated model with its assets (raises ValueError with MuJoCo's message on failure)."""
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
-
-
-def arena_simulation(start_positions: np.ndarray, heading: float = 0.0, obstacles=(), goal=None,
-                     airframe: Airframe | None = None, gains: ControllerGains = ControllerGains(),
-                     name: str = "arena", controller="cascade") -> Simulation:
-    """A ready-to-run simulation of UAVs hovering at start_positions (n, 3), for tests and scripts."""
-    airframe = airframe or load_airframe()
-    starts = np.atleast_2d(np.asarray(start_positions, float))
-    goal = starts[0] + (10.0, 0.0, 0.0) if goal is None else np.asarray(goal, float)
-    model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe))
-    sim = Simulation(model, starts.shape[0], airframe.vehicle, gains, controller=controller)
-    sim.reset(starts, heading)
-    return sim

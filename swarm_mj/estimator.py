@@ -9,25 +9,10 @@ same noise. Attitude noise is a small random rotation, applied on the right (bod
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from controllers.flight.rotations import quat_mul
-
-
-@dataclass(frozen=True)
-class SensorNoise:
-    """Standard deviations of the estimate errors (white, per step, independent per axis)."""
-
-    position_m: float = 0.0
-    velocity_mps: float = 0.0
-    attitude_rad: float = 0.0
-    gyro_rads: float = 0.0
-
-    @property
-    def enabled(self) -> bool:
-        return any(v > 0.0 for v in (self.position_m, self.velocity_mps, self.attitude_rad, self.gyro_rads))
+from swarm_mj.sensor_noise import SensorNoise
 
 
 class Estimator:

@@ -25,8 +25,9 @@ from controllers.planning.formation import PAPER_TREE, formation_slots
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import KINDS as PLANNER_KINDS
 from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
+from controllers.planning.planner_config import PlannerConfig
 from swarm_mj.errors import InputError
-from swarm_mj.estimator import SensorNoise
+from swarm_mj.sensor_noise import SensorNoise
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -442,6 +443,10 @@ class _Parser:
         planner = self.table(data.get("planner", {}), "planner")
         kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
         params = tuple((k, v) for k, v in planner.items() if k != "kind")
+        try:  # checked at load, so that every command (run, export, sweep) refuses the same bad key
+            PlannerConfig.from_mapping(kind, dict(params), swarm.cruise_speed_mps)
+        except (KeyError, TypeError, ValueError) as e:
+            raise self.fail(None, str(e.args[0] if e.args else e)) from None
 
         env = self.table(data.get("environment", {}), "environment")
         self.check_keys(env, "environment", _ENV_KEYS, "[environment]")

@@ -27,7 +27,8 @@ from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Controller, Setpoints, StateEstimate
-from swarm_mj.estimator import Estimator, SensorNoise
+from swarm_mj.estimator import Estimator
+from swarm_mj.sensor_noise import SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 
 PHYSICS_HZ = RATES.physics_hz  # the default rates, for scripts; a Simulation uses its own `rates`

@@ -31,3 +31,16 @@ def test_importing_every_controller_module_loads_no_simulator():
         "assert not bad, bad\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def test_input_and_model_building_know_nothing_of_the_loop():
+    """scenario.py (input) and compile.py / world.py (model building) never import the closed loop."""
+    loop = {"swarm_mj.sim", "swarm_mj.estimator", "swarm_mj.runner"}
+    root = CONTROLLERS.parent / "swarm_mj"
+    for name in ("scenario.py", "compile.py", "world.py"):
+        path = root / name
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert node.module not in loop, f"{name} imports {node.module}"
+            elif isinstance(node, ast.Import):
+                assert not {a.name for a in node.names} & loop, f"{name} imports the loop"

@@ -159,3 +159,29 @@ def test_full_run_writes_video_and_plots(tmp_path):
     assert video[0].std() > 10 and np.abs(video[-1].astype(int) - video[0]).mean() > 1
     for name in ("trajectory.png", "speed.png", "distances.png", "formation_error.png"):
         assert (out / name).stat().st_size > 10_000, name
+
+
+def test_export_and_run_refuse_a_bad_planner_key_alike(tmp_path):
+    """[planner] is checked when the scenario loads: export refuses what run refuses (exit 2, one line)."""
+    scn = tmp_path / "bad.toml"
+    scn.write_text('name = "bad"\n[swarm]\nstart = [0.0, 0.0, 2.0]\ngoal = [20.0, 0.0, 2.0]\n'
+                   '[planner]\nsafety_filtr = false\n')
+    for args in (("export", str(scn), str(tmp_path / "w.xml")), ("run", str(scn), "--no-video", "--out",
+                                                                 str(tmp_path / "run"))):
+        r = swarm_mj(*args)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "bad.toml" in lines[0] and "safety_filtr" in lines[0] and "safety_filter" in lines[0]
+    assert not (tmp_path / "w.xml").exists() and not (tmp_path / "run").exists()
+
+
+def test_run_records_variant_and_switches(tmp_path):
+    out = tmp_path / "p"
+    r = swarm_mj("run", "open_field", "--variant", "paper", "--duration", "2", "--no-video", "--no-plots",
+                 "--quiet", "--out", str(out))
+    assert r.returncode in (0, 1), r.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["planner"] == "improved" and m["variant"] == "paper"
+    sw = m["planner_switches"]
+    assert sw["safety_filter"] is False and sw["single_file"] is False and sw["uav_repulsion"] == "paper"
+    assert sw["vt_mode"] == "add" and sw["trap_detector"] == "force" and sw["obstacle_margin"] == 0.0

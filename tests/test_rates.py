@@ -8,7 +8,7 @@ import pytest
 
 from controllers.flight.rates import RATES, LoopRates
 from swarm_mj import flight_tests as ft
-from swarm_mj.compile import arena_simulation
+from swarm_mj.arena import arena_simulation
 from swarm_mj.world import TIMESTEP_S
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -129,13 +130,13 @@ radius = [0.3, 0.8]
 height = 4.0
 [planner]
 kind = "traditional"
-k_att = 1.5
+K = 150.0
 """
     s = load_scenario(_write(tmp_path, text))
     assert [o.name for o in s.obstacles] == ["obstacle_00", "obstacle_01", "obstacle_02"]
     assert isinstance(s.obstacles[0], BoxSpec) and s.obstacles[0].yaw_deg == 0.0
     assert isinstance(s.obstacles[1], SphereSpec) and isinstance(s.obstacles[2], CylinderSpec)
-    assert s.planner_kind == "traditional" and s.planner_params == (("k_att", 1.5),)
+    assert s.planner_kind == "traditional" and s.planner_params == (("K", 150.0),)
     r = s.random_obstacles
     assert r is not None and (r.min_gap_m, r.keep_clear_m) == (2.0, 3.0)
     layout = resolve(s)
@@ -328,3 +329,20 @@ def test_random_field_unplaceable_for_another_seed_names_count(tmp_path: Path) -
 
 def test_uav_radius_constant() -> None:
     assert UAV_RADIUS_M == 0.4
+
+
+@pytest.mark.parametrize("line, fragment", [
+    ("safety_filtr = false", "did you mean 'safety_filter'"),
+    ("safety_filter = 1", "true or false"),
+    ("uav_repulsion = \"cosine\"", "uav_repulsion must be one of"),
+    ("eta = -1.0", "planner.eta must be >"),
+    ("variant = \"paper\"", "--variant"),
+])
+def test_planner_table_checked_at_load(tmp_path, line: str, fragment: str) -> None:
+    with pytest.raises(InputError, match=re.escape(fragment)):
+        load_scenario(_write(tmp_path, HEAD + "[planner]\n" + line + "\n"))
+
+
+def test_planner_switches_accepted(tmp_path) -> None:
+    s = load_scenario(_write(tmp_path, HEAD + "[planner]\nsafety_filter = false\ntrap_detector = \"force\"\n"))
+    assert dict(s.planner_params) == {"safety_filter": False, "trap_detector": "force"}

@@ -10,7 +10,7 @@ from controllers.protocols import Setpoints, StateEstimate
 from swarm_mj import flight_tests as ft
 from swarm_mj import runner
 from swarm_mj.airframe import load_airframe
-from swarm_mj.compile import arena_simulation
+from swarm_mj.arena import arena_simulation
 from swarm_mj.scenario import list_scenarios
 
 

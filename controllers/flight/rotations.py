@@ -1,13 +1,8 @@
-"""Quaternions, MuJoCo's convention: w, x, y, z; body-to-world. Vectorised over a leading axis.
-
-This module is the one conversion point to and from SciPy (`to_scipy`, `from_scipy`), whose
-`Rotation` uses x, y, z, w.
-"""
+"""Quaternions, MuJoCo's convention: w, x, y, z; body-to-world. Vectorised over a leading axis."""
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -44,13 +39,3 @@ def yaw_of(q: np.ndarray) -> np.ndarray:
 def tilt_of(q: np.ndarray) -> np.ndarray:
     """Angle (rad) between the body z axis and the world z axis, (n, 4) -> (n,)."""
     return np.arccos(np.clip(quat_to_body_z(q)[:, 2], -1.0, 1.0))
-
-
-def to_scipy(q: np.ndarray) -> Rotation:
-    """wxyz (n, 4) -> scipy Rotation."""
-    return Rotation.from_quat(np.asarray(q)[..., [1, 2, 3, 0]])
-
-
-def from_scipy(r: Rotation) -> np.ndarray:
-    """scipy Rotation -> wxyz (n, 4) (or (4,))."""
-    return np.asarray(r.as_quat())[..., [3, 0, 1, 2]]

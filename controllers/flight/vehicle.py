@@ -1,12 +1,11 @@
 """What the flight software knows about its airframe: mass, inertia, rotor layout, limits.
 
-The simulator builds its MuJoCo model from the same numbers (`models/x2.toml`), so a test of
-model mismatch only has to hand the controller a perturbed copy of this dataclass.
+The simulator builds its MuJoCo model from the same numbers (`models/x2.toml`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,11 +46,3 @@ class VehicleParams:
     def hover_thrust(self) -> float:
         """Per-rotor thrust at hover, N."""
         return self.weight / 4.0
-
-    def perturbed(self, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> "VehicleParams":
-        """A copy with scaled mass and inertia, for model-mismatch tests."""
-        return replace(
-            self,
-            mass=self.mass * mass_scale,
-            inertia=tuple(i * inertia_scale for i in self.inertia),  # type: ignore[arg-type]
-        )

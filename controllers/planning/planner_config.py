@@ -196,17 +196,19 @@ class PlannerConfig:
         `variant` and `cruise_speed` win over params.
 
         Raises KeyError (unknown key, with the closest valid name), TypeError (wrong type) or
-        ValueError (out of range), each naming the key. "kind" and "variant" entries in params are
-        accepted and overridden by the arguments; "cruise_speed" is set from the scenario's
-        cruise_speed_mps, not from this table.
+        ValueError (out of range), each naming the key. A "kind" entry in params is accepted and
+        overridden by the argument; "variant" is refused (the variant is chosen per run, --variant);
+        "cruise_speed" is set from the scenario's cruise_speed_mps, not from this table.
         """
         if variant not in VARIANTS:
             raise ValueError(f"planner.variant must be one of {VARIANTS}, got {variant!r}")
         names = [f.name for f in fields(cls)]
         kw: dict[str, object] = dict(PAPER_VARIANT) if variant == "paper" else {}
         for key, value in params.items():
-            if key in ("kind", "variant"):
+            if key == "kind":
                 continue
+            if key == "variant":
+                raise KeyError("planner.variant: choose the variant with --variant (or prepare(..., variant=...))")
             if key == "cruise_speed":
                 raise KeyError(
                     "planner.cruise_speed: set [swarm] cruise_speed_mps instead of the planner table"

@@ -1,0 +1,24 @@
+"""A ready-to-run simulation of UAVs hovering in an arena, for tests and scripts (model + loop)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.flight.cascade import ControllerGains
+from swarm_mj.airframe import Airframe, load_airframe
+from swarm_mj.compile import compile_model
+from swarm_mj.sim import Simulation
+from swarm_mj.world import build_arena
+
+
+def arena_simulation(start_positions: np.ndarray, heading: float = 0.0, obstacles=(), goal=None,
+                     airframe: Airframe | None = None, gains: ControllerGains = ControllerGains(),
+                     name: str = "arena", controller="cascade") -> Simulation:
+    """A ready-to-run simulation of UAVs hovering at start_positions (n, 3), for tests and scripts."""
+    airframe = airframe or load_airframe()
+    starts = np.atleast_2d(np.asarray(start_positions, float))
+    goal = starts[0] + (10.0, 0.0, 0.0) if goal is None else np.asarray(goal, float)
+    model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe))
+    sim = Simulation(model, starts.shape[0], airframe.vehicle, gains, controller=controller)
+    sim.reset(starts, heading)
+    return sim
