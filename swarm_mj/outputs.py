@@ -54,6 +54,7 @@ def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list
 
 
 def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: OutputSpec) -> Path:
+    from swarm_mj.annotate import RunEvents
     from swarm_mj.overlays import OverlayData
     from swarm_mj.render import VideoSpec, render_video
 
@@ -61,6 +62,6 @@ def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: O
     path = out / "video.mp4"
     render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
                  overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
-                 text=f"{prep.scenario.name} | {prep.planner_name} | {result.status}",
+                 text=f"{prep.scenario.name} | {prep.planner_name}", events=RunEvents.from_result(result),
                  progress=spec.progress)
     return path
