@@ -86,6 +86,7 @@ class SE3Controller:
         self.Rd = np.zeros((n, 3, 3))  # desired attitude
         self.e_R = np.zeros((n, 3))
         self.out = np.zeros((n, 4))  # [f, Mx, My, Mz]
+        self._jw = np.zeros((n, 3))
 
     def compute(self, t: float, state: StateEstimate, sp: Setpoints) -> np.ndarray:
         """State estimate and setpoints -> (n, 4): collective thrust N, body torques N m."""
@@ -130,7 +131,7 @@ class SE3Controller:
         M = out[:, 1:4]
         np.multiply(e_R, -self._kR, out=M)
         M -= self._kW * w
-        M += np.cross(w, self._J * w)  # gyroscopic term W x J W
+        M += cross(w, self._J * w, self._jw)  # gyroscopic term W x J W
         return out
 
 
@@ -149,14 +150,25 @@ def quat_to_matrix(q: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
+def cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (n, 3) arrays, into `out` (np.cross costs ten times as much for small n)."""
+    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
+    bx, by, bz = b[:, 0], b[:, 1], b[:, 2]
+    out[:, 0] = ay * bz - az * by
+    out[:, 1] = az * bx - ax * bz
+    out[:, 2] = ax * by - ay * bx
+    return out
+
+
 def desired_attitude(force: np.ndarray, yaw: np.ndarray, out: np.ndarray) -> np.ndarray:
     """Thrust vector (n, 3) and yaw (n,) -> R_d (n, 3, 3): body z along the force, body x toward the yaw."""
-    b3 = force / np.linalg.norm(force, axis=1, keepdims=True)
-    b1c = np.zeros_like(b3)
-    b1c[:, 0], b1c[:, 1] = np.cos(yaw), np.sin(yaw)
-    b2 = np.cross(b3, b1c)
-    b2 /= np.linalg.norm(b2, axis=1, keepdims=True)  # singular only with the thrust horizontal (tilt-limited)
-    out[:, :, 0] = np.cross(b2, b3)
-    out[:, :, 1] = b2
-    out[:, :, 2] = b3
+    b3 = out[:, :, 2]
+    np.divide(force, np.sqrt(np.einsum("ij,ij->i", force, force))[:, None], out=b3)
+    c, s = np.cos(yaw), np.sin(yaw)
+    b2 = out[:, :, 1]  # b3 x (cos yaw, sin yaw, 0)
+    b2[:, 0] = -b3[:, 2] * s
+    b2[:, 1] = b3[:, 2] * c
+    b2[:, 2] = b3[:, 0] * s - b3[:, 1] * c
+    b2 /= np.sqrt(np.einsum("ij,ij->i", b2, b2))[:, None]  # singular only with the thrust horizontal (tilt-limited)
+    cross(b2, b3, out[:, :, 0])
     return out
