@@ -1,0 +1,53 @@
+"""The docs stand alone and stay complete: every scenario key in docs/scenarios.md, every
+metrics.json key in docs/metrics.md, no link out of the repository from the README or docs/."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import fields
+from pathlib import Path
+
+from controllers.planning.planner_config import PlannerConfig
+from swarm_mj import randomize, scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS_MD = (ROOT / "docs" / "scenarios.md").read_text()
+METRICS_MD = (ROOT / "docs" / "metrics.md").read_text()
+
+
+def _documented(text: str, key: str) -> bool:
+    return f"`{key}`" in text or f"`{key} =" in text or f"[{key}]" in text or f"[[{key}]]" in text
+
+
+def test_every_scenario_key_is_in_docs_scenarios() -> None:
+    keys = set(scenario._TOP_KEYS) | set(scenario._SWARM_KEYS) | set(scenario._ENV_KEYS) | set(scenario._FAULT_KEYS)
+    keys |= set(scenario._SENSOR_KEYS) | set(scenario._RANDOM_KEYS)
+    keys |= {k for ks in scenario._SHAPE_KEYS.values() for k in ks}
+    keys |= set(randomize._KEYS) | set(randomize._OBSTACLE_KEYS)
+    missing = sorted(k for k in keys if not _documented(SCENARIOS_MD, k))
+    assert not missing, f"docs/scenarios.md does not document {missing}"
+
+
+def test_every_planner_parameter_is_in_docs_scenarios() -> None:
+    names = [f.name for f in fields(PlannerConfig) if f.name not in ("variant", "cruise_speed")]
+    missing = [n for n in names if f"`{n}`" not in SCENARIOS_MD]
+    assert not missing, f"docs/scenarios.md [planner] table lacks {missing}"
+
+
+def test_every_metrics_key_is_in_docs_metrics() -> None:
+    from swarm_mj import runner
+
+    p = runner.prepare("sparse_columns", duration_s=0.5)
+    m = runner.metrics_of(p, runner.fly(p))
+    missing = [k for k in m if f"`{k}`" not in METRICS_MD]
+    assert not missing, f"docs/metrics.md does not define {missing}"
+
+
+def test_readme_and_docs_point_nowhere_outside_the_repository() -> None:
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = path.read_text()
+        assert "../shared" not in text and "contracts.md" not in text, path.name
+        for target in re.findall(r"\]\(([^)#]+)", text):  # markdown links
+            if "://" in target:
+                continue
+            assert (path.parent / target).exists(), f"{path.name} links to {target}, which is not in the repository"
