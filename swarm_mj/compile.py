@@ -19,12 +19,12 @@ def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:
 
 def arena_simulation(start_positions: np.ndarray, heading: float = 0.0, obstacles=(), goal=None,
                      airframe: Airframe | None = None, gains: ControllerGains = ControllerGains(),
-                     name: str = "arena") -> Simulation:
+                     name: str = "arena", engine: str = "compiled") -> Simulation:
     """A ready-to-run simulation of UAVs hovering at start_positions (n, 3), for tests and scripts."""
     airframe = airframe or load_airframe()
     starts = np.atleast_2d(np.asarray(start_positions, float))
     goal = starts[0] + (10.0, 0.0, 0.0) if goal is None else np.asarray(goal, float)
     model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe))
-    sim = Simulation(model, starts.shape[0], airframe.vehicle, gains)
+    sim = Simulation(model, starts.shape[0], airframe.vehicle, gains, engine=engine)
     sim.reset(starts, heading)
     return sim

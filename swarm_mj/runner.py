@@ -56,10 +56,11 @@ class Prepared:
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, float] | None = None) -> Prepared:
+            planner_params: dict[str, float] | None = None, engine: str = "compiled") -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps).
+    engine: "compiled" or "numpy" inner loop (see `swarm_mj.sim.Simulation`).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -78,7 +79,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
-    sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed)
+    sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, engine=engine)
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(

@@ -59,7 +59,9 @@ class Simulation:
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
-                 seed: int = 0, rates: LoopRates = RATES) -> None:
+                 seed: int = 0, rates: LoopRates = RATES, engine: str = "compiled") -> None:
+        """engine: "compiled" (the built-in cascade and mj_step in one numba call per planner tick,
+        `swarm_mj.engine`; where it cannot run, the NumPy loop runs and `engine_note` says why) or "numpy"."""
         self.model = model
         self.rates = rates
         # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
@@ -92,6 +94,19 @@ class Simulation:
         self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
         self._gain0 = model.actuator_gainprm[:, 0].copy()
         self.faults: list[tuple[float, int, float]] = []  # (t, actuator index, efficiency), time order
+        self.engine, self.engine_note = self._pick_engine(engine)
+
+    def _pick_engine(self, engine: str) -> tuple[str, str]:
+        """(engine that runs, why the compiled one does not, or '')."""
+        if engine not in ("compiled", "numpy"):
+            raise ValueError(f"engine = {engine!r}: 'compiled' or 'numpy'")
+        if engine == "numpy":
+            return "numpy", ""
+        if self.estimator.enabled:
+            return "numpy", "sensor noise is drawn by the estimator's NumPy stream: the NumPy loop runs"
+        from swarm_mj.engine import availability  # numba is imported only when the compiled loop is wanted
+        why = availability()
+        return ("numpy", f"compiled loop unavailable ({why}): the NumPy loop runs") if why else ("compiled", "")
 
     def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
         """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
@@ -127,6 +142,10 @@ class Simulation:
         reached: optional callable(pos) -> bool, checked at the planner rate; True ends the run ("reached").
         progress: optional callable(sim_time_s) called about once per simulated second.
         """
+        if self.engine == "compiled":
+            from swarm_mj.engine import run_compiled
+            return run_compiled(self, source, duration_s, reached=reached, stop_on_contact=stop_on_contact,
+                                progress=progress)
         m, d, ctl, n = self.model, self.data, self.controller, self.n
         hz = self.rates.physics_hz
         n_steps = int(round(duration_s * hz))
@@ -148,9 +167,7 @@ class Simulation:
             if noisy:
                 est.update()
             if k % plan_every == 0 and k > 0:
-                while faults and d.time >= faults[0][0] - 1e-9:
-                    _, act_id, eff = faults.pop(0)
-                    m.actuator_gainprm[act_id, 0] = self._gain0[act_id] * eff
+                self._apply_faults(faults)
                 if reached is not None and reached(truth):  # judged on the truth
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
@@ -180,14 +197,25 @@ class Simulation:
                     break
             elif active:
                 active.clear()
-        wall = time.perf_counter() - t0
+        return self._result(status, reason, t_goal, contacts, log, sp, time.perf_counter() - t0)
+
+    def _apply_faults(self, faults: list[tuple[float, int, float]]) -> None:
+        """Apply (and pop) the pending faults that are due by now."""
+        while faults and self.data.time >= faults[0][0] - 1e-9:
+            _, act_id, eff = faults.pop(0)
+            self.model.actuator_gainprm[act_id, 0] = self._gain0[act_id] * eff
+
+    def _result(self, status: str, reason: str, t_goal, contacts: list[ContactEvent], log: RunLog, sp,
+                wall: float) -> RunResult:
+        d = self.data
         if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
             status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
                 f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
         if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
             self._record(log, sp)
         return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
-                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * hz)), reason=reason)
+                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * self.rates.physics_hz)),
+                         reason=reason)
 
     def _contacts(self, active: set[tuple[int, int]], events: list[ContactEvent]) -> bool:
         """Record contacts that start this step and involve a UAV geom; True if any started."""

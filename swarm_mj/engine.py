@@ -1,0 +1,282 @@
+"""The compiled closed loop: every physics step between two planner ticks in one numba call.
+
+`run_steps` runs, for each physics step k of one planner period, what `Simulation.run`'s NumPy loop
+does: the built-in cascade (`controllers.flight.compiled.cascade_tick`, on the NumPy controller's
+own arrays), the 100 Hz log row and divergence check, and MuJoCo's `mj_step`, called through its C
+library from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python
+per step). Contacts are still caught at every step: the kernel reads `mjData.ncon` after each step
+and returns to Python when it is non-zero, so Python classifies them exactly as the NumPy loop does
+and then resumes the kernel. Python keeps what needs Python: the planner, faults, the goal check,
+the setpoint columns of the log, progress callbacks and the reasons written into the result.
+
+What it cannot fly falls back to the NumPy loop (`Simulation.engine` says which one runs and why):
+a controller other than the built-in cascade, and sensor noise (the estimator's NumPy random stream).
+
+The `mjData` fields the kernel reads (`ncon`, `time`, warning counters) are found once per process
+from the binding's own array views and verified on a probe model with a known contact; if anything
+does not check out, the compiled engine is reported unavailable and the NumPy loop runs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+import sys
+import time
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+from controllers.flight.compiled import CompiledCascade, cascade_tick
+
+DONE, DIVERGED, CONTACT = 0, 1, 2  # run_steps return codes
+
+
+@intrinsic
+def _mj_step(typingctx, fn, m, d):
+    """Call the C function at address `fn` as void f(const mjModel*, mjData*)."""
+    sig = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        f, mm, dd = args
+        voidp = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [voidp, voidp])
+        builder.call(builder.inttoptr(f, fnty.as_pointer()), [builder.inttoptr(mm, voidp), builder.inttoptr(dd, voidp)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _bad_state(qpos, qvel, vel, pos, warn, warn_idx, max_speed, max_alt):
+    """The NumPy loop's `_diverged` test (True/False only; Python writes the reason)."""
+    for x in qpos:
+        if not np.isfinite(x):
+            return True
+    for x in qvel:
+        if not np.isfinite(x):
+            return True
+    for i in range(vel.shape[0]):
+        if np.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2]) > max_speed:
+            return True
+        if pos[i, 2] > max_alt:
+            return True
+    for w in warn_idx:
+        if warn[w] > 0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl, act, n,
+              pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits):
+    """Physics steps k0 <= k < k1 of the closed loop -> (code, k).
+
+    DONE, k1: all steps ran. DIVERGED, k: the state at the log tick k (before its step) failed the
+    divergence check. CONTACT, k: step k ran and left contacts (ncon > 0) for Python to classify.
+    every = (plan_every, log_every, rate_every); L = the log's state columns; count[0] its row count.
+    """
+    q2 = qpos.reshape(n, 7)
+    v2 = qvel.reshape(n, 6)
+    pos, quat, vel, omega = q2[:, 0:3], q2[:, 3:7], v2[:, 0:3], v2[:, 3:6]
+    lt, lqpos, lpos, lvel, lquat, lomega, lcmd, lthrust, lpsp = L
+    target = S[12]
+    plan_every, log_every, rate_every = every[0], every[1], every[2]
+    for k in range(k0, k1):
+        if k % rate_every == 0:
+            cascade_tick(k // rate_every, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp,
+                         (k % plan_every) * dt, P, I, S)
+        if k % log_every == 0:
+            i = count[0]
+            if i < lt.shape[0]:
+                lt[i] = tnow[0]
+                lqpos[i, :] = qpos
+                lpos[i] = pos
+                lvel[i] = vel
+                lquat[i] = quat
+                lomega[i] = omega
+                lcmd[i] = ctrl.reshape(n, 4)
+                lthrust[i] = act.reshape(n, 4)
+                lpsp[i] = target
+                count[0] = i + 1
+            if _bad_state(qpos, qvel, vel, pos, warn, warn_idx, limits[0], limits[1]):
+                return DIVERGED, k
+        _mj_step(fn, m_addr, d_addr)
+        if ncon[0] > 0:
+            return CONTACT, k
+    return DONE, k1
+
+
+@lru_cache(maxsize=1)
+def _mj_step_address() -> int:
+    here = os.path.dirname(mujoco.__file__)
+    libs = sorted(glob.glob(os.path.join(here, "libmujoco.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib"))
+                  + glob.glob(os.path.join(here, "mujoco.dll")))
+    if not libs:
+        raise RuntimeError(f"no MuJoCo C library in {here}")
+    lib = ctypes.CDLL(libs[0])
+    return int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value)
+
+
+def _field_views(d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ncon int32[1], time float64[1], warning counters int32[nwarning]) viewing `d`'s struct in place.
+
+    mjData's header (mjdata.h): ... warning[mjNWARNING], timer[mjNTIMER], int ncon, ...; double time,
+    double energy[2]. The binding hands out views of `timer` and `energy`, which locate the two.
+    """
+    base = d._address
+    dur = d.timer.duration  # (mjNTIMER,) strided view: its stride is sizeof(mjTimerStat)
+    off_ncon = dur.__array_interface__["data"][0] - base + dur.strides[0] * dur.shape[0]  # just past timer[]
+    off_time = d.energy.__array_interface__["data"][0] - base - 8  # just before energy[]
+    ncon = np.ctypeslib.as_array((ctypes.c_int32 * 1).from_address(base + off_ncon))
+    tnow = np.ctypeslib.as_array((ctypes.c_double * 1).from_address(base + off_time))
+    return ncon, tnow, d.warning.number
+
+
+@lru_cache(maxsize=1)
+def availability() -> str:
+    """'' when the compiled engine works in this process, else why not (checked once on a probe model)."""
+    try:
+        _mj_step_address()
+        m = mujoco.MjModel.from_xml_string(
+            "<mujoco><option timestep='0.002'/><worldbody><geom type='plane' size='1 1 .1'/>"
+            "<body pos='0 0 0.5'><freejoint/><geom size='.1'/></body></worldbody></mujoco>")
+        d = mujoco.MjData(m)
+        ncon, tnow, warn = _field_views(d)
+        mujoco.mj_forward(m, d)
+        seen = []
+        for _ in range(400):  # falls onto the plane: ncon goes 0 -> 1
+            mujoco.mj_step(m, d)
+            seen.append((int(ncon[0]) == d.ncon, float(tnow[0]) == d.time))
+        if not all(a and b for a, b in seen) or d.ncon == 0 or warn.shape[0] != len(d.warning):
+            return "the mjData fields ncon/time could not be located in this MuJoCo build"
+    except Exception as e:  # noqa: BLE001 - any failure means: use the NumPy loop
+        return f"{type(e).__name__}: {e}"
+    return ""
+
+
+class CompiledLoop:
+    """Everything `run_steps` needs about one Simulation, gathered once per run."""
+
+    def __init__(self, sim, warn_idx: np.ndarray, max_speed: float, max_alt: float) -> None:
+        m, d = sim.model, sim.data
+        self.sim = sim
+        self.twin = CompiledCascade(sim.controller)
+        self.fn, self.m_addr, self.d_addr = _mj_step_address(), m._address, d._address
+        self.ncon, self.tnow, self.warn = _field_views(d)
+        self.warn_idx = np.asarray(warn_idx, np.int64)
+        self.every = np.array([sim.plan_every, sim.log_every, sim.rate_every], np.int64)
+        self.limits = np.array([max_speed, max_alt])
+        self.count = np.zeros(1, np.int64)
+
+        self._call = run_steps  # the dispatcher; `warm` swaps in the compiled entry point
+        self._log = None
+
+    def warm(self, sp, log) -> None:
+        """Load (or compile) the kernel for these argument types, then call its entry point directly:
+        the dispatcher's type check of ~40 arguments costs more than the unboxing (15 vs 6 us a call here)."""
+        args = self._args(0, 0, sp, log)
+        run_steps(*args)
+        try:
+            sig = tuple(run_steps.typeof_pyval(a) for a in args)
+            self._call = run_steps.overloads[sig].entry_point
+        except (AttributeError, KeyError):  # another numba: keep the dispatcher
+            self._call = run_steps
+
+    def _args(self, k0: int, k1: int, sp, log) -> tuple:
+        d, sim = self.sim.data, self.sim
+        if self._log is not log:
+            self._log = log
+            self._L = (log.t, log.qpos, log.pos, log.vel, log.quat, log.omega, log.rotor_cmd, log.rotor_thrust,
+                       log.pos_sp)
+        return (k0, k1, self.fn, self.m_addr, self.d_addr, self.ncon, self.warn, self.warn_idx, self.tnow, d.qpos,
+                d.qvel, d.ctrl, d.act, sim.n, _f64(sp.pos_sp), _f64(sp.vel_sp), _f64(sp.acc_sp), _f64(sp.yaw_sp),
+                self.twin.params, self.twin.ints, self.twin.state, self._L, self.count, self.every,
+                sim.rates.physics_dt, self.limits)
+
+    def steps(self, k0: int, k1: int, sp, log) -> tuple[int, int]:
+        """Run physics steps k0..k1-1 with setpoints `sp`; the log's rows are filled in place."""
+        c0 = self.count[0] = log.count
+        code, k = self._call(*self._args(k0, k1, sp, log))
+        c1 = log.count = int(self.count[0])
+        if c1 > c0:  # the setpoint columns, constant over the planner period
+            log.vel_sp[c0:c1] = sp.vel_sp
+            log.yaw_sp[c0:c1] = sp.yaw_sp
+            for name in ("slots", "virtual_target", "vt_active", "formation_error"):
+                v = getattr(sp, name, None)
+                if v is not None:
+                    getattr(log, name)[c0:c1] = v
+        return code, k
+
+
+def _f64(a) -> np.ndarray:
+    """A C-contiguous float64 array (the same object when it already is one)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+_TOLD = []
+
+
+def _warm(loop: CompiledLoop, sp, log) -> None:
+    """Load the compiled loop (or compile it, the first time: then say so once) before the flight's clock starts."""
+    t = time.perf_counter()
+    loop.warm(sp, log)
+    if run_steps.stats.cache_misses and not _TOLD:
+        _TOLD.append(True)
+        print(f"swarm-mj: compiled the flight loop in {time.perf_counter() - t:.1f} s; later runs load it from "
+              "numba's cache", file=sys.stderr)
+
+
+def run_compiled(sim, source, duration_s: float, *, reached=None, stop_on_contact: bool = True, progress=None):
+    """`Simulation.run` with the compiled inner loop: the same steps, checks, log and result."""
+    from swarm_mj.log import RunLog
+    from swarm_mj.sim import _INSTABILITY, MAX_ALTITUDE_M, MAX_SPEED_MPS
+
+    d, n, rates = sim.data, sim.n, sim.rates
+    n_steps = int(round(duration_s * rates.physics_hz))
+    log = RunLog(n_uav=n, nq=sim.model.nq, dt=rates.log_dt, capacity=n_steps // sim.log_every + 2)
+    loop = CompiledLoop(sim, [int(w) for w in _INSTABILITY], MAX_SPEED_MPS, MAX_ALTITUDE_M)
+    pos, vel, truth = sim.estimator.pos, sim.estimator.vel, sim.pos
+    plan_every, log_hz = sim.plan_every, rates.log_hz
+    contacts, active = [], set()
+    status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
+    sp = source.step(d.time, pos, vel)
+    faults = list(sim.faults)
+    _warm(loop, sp, log)
+    t0 = time.perf_counter()
+    k = 0
+    while k < n_steps:
+        if k % plan_every == 0 and k > 0:
+            sim._apply_faults(faults)
+            if reached is not None and reached(truth):  # judged on the truth
+                status, reason, t_goal = "reached", "goal reached", float(d.time)
+                break
+            sp = source.step(d.time, pos, vel)
+        k_end = min((k // plan_every + 1) * plan_every, n_steps)
+        c0 = log.count
+        code, kr = loop.steps(k, k_end, sp, log)
+        if progress is not None and log.count // log_hz > c0 // log_hz:
+            progress(d.time)
+        if code == DIVERGED:
+            status, reason = "diverged", sim._diverged() or f"diverged at t = {d.time:.3f} s"
+            break
+        if (kr if code == CONTACT else k_end) > k:  # the steps before were free of contacts
+            active.clear()
+        if code == DONE:
+            k = k_end
+            continue
+        bad = sim._diverged()  # a NaN state makes contacts of its own: diverged wins
+        if bad:
+            status, reason = "diverged", bad
+            break
+        if sim._contacts(active, contacts) and stop_on_contact:
+            status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
+            sim._record(log, sp)
+            break
+        k = kr + 1
+    return sim._result(status, reason, t_goal, contacts, log, sp, time.perf_counter() - t0)
