@@ -11,7 +11,7 @@ from controllers.flight.cascade import CascadedController
 from controllers.flight.compiled import CompiledCascade
 from swarm_mj import flight_tests as ft
 from swarm_mj.airframe import load_airframe
-from swarm_mj.compile import arena_simulation
+from swarm_mj.arena import arena_simulation
 
 TOL_N = 1e-9
 
