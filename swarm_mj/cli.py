@@ -22,6 +22,7 @@ EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
   swarm-mj run target_behind_obstacle --planner traditional --no-video
   swarm-mj run scenarios/dense_gap.toml --seed 3 --out /tmp/dense3 --camera chase
+  swarm-mj run dense_gap --controller se3      the geometric SE(3) flight controller instead of the cascade
 """
 
 EXAMPLES_MAIN = """examples:

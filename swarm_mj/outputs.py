@@ -40,8 +40,14 @@ def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path
     return out
 
 
+def label_of(prep: runner.Prepared) -> str:
+    """Scenario and planner, and the controller when it is not the default cascade."""
+    ctl = prep.sim.controller_name
+    return f"{prep.scenario.name} | {prep.planner_name}" + ("" if ctl == "cascade" else f" | {ctl}")
+
+
 def title_of(prep: runner.Prepared, result: RunResult) -> str:
-    return f"{prep.scenario.name} | {prep.planner_name} | seed {prep.seed} | {result.status}"
+    return f"{label_of(prep)} | seed {prep.seed} | {result.status}"
 
 
 def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:
@@ -62,6 +68,6 @@ def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: O
     path = out / "video.mp4"
     render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
                  overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
-                 text=f"{prep.scenario.name} | {prep.planner_name}", events=RunEvents.from_result(result),
+                 text=label_of(prep), events=RunEvents.from_result(result),
                  progress=spec.progress)
     return path
