@@ -143,8 +143,11 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     bad = [p for p in planners if p not in PLANNERS]
     if bad or not planners:
         raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
-    if any(v is not None for v in variants) and "variant" not in inspect.signature(prepare).parameters:
+    param = inspect.signature(prepare).parameters.get("variant")
+    if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
+    if variants == [None] and param is not None and isinstance(param.default, str):
+        variants = [param.default]  # name the default variant in every record
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
