@@ -11,6 +11,8 @@ DIR/runs.jsonl, flushed and fsynced as each run finishes, so Ctrl-C or a crash l
 run, and a rerun with the same DIR skips every key already there. A run that raises is recorded
 with its error (`"status": "error"`) and the sweep goes on. At the end (also after Ctrl-C) the
 statistics of everything recorded go to DIR/summary.csv and DIR/summary.md (`swarm_mj.summary`).
+On a remote cluster every worker needs the same swarm-mj installed, and scenario files at the same
+paths (shipped scenarios are found by name).
 """
 
 from __future__ import annotations
