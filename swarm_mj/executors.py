@@ -92,19 +92,32 @@ def run_local(items: list[WorkItem], jobs: int, emit: Emit) -> None:
                                    "(finished runs are recorded; rerun to resume)")
 
 
-def _client(address: str, jobs: int):
+def _client_classes():
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise InputError("--scheduler needs dask.distributed: pip install 'swarm-mj[cluster]'") from None
+    return Client, LocalCluster
+
+
+def _client(address: str, jobs: int):
+    Client, LocalCluster = _client_classes()
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would bury the progress bar
     if address == "local":
         cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
         return Client(cluster), cluster
     try:
-        return Client(address, timeout="20s"), None
+        return Client(address, timeout="10s"), None
     except (OSError, TimeoutError, ValueError) as e:
         raise InputError(f"--scheduler {address}: cannot connect ({e})") from None
+
+
+def check_scheduler(address: str) -> None:
+    """Refuse (InputError) a scheduler we cannot use, before the sweep writes anything."""
+    if address == "local":
+        _client_classes()
+    else:
+        _client(address, 1)[0].close()
 
 
 def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit) -> None:

@@ -248,6 +248,8 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    if args.scheduler:
+        executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet)
