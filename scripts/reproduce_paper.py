@@ -55,9 +55,11 @@ def run_sweeps(out: Path, seeds: list[int], jobs: int, variants: list[str | None
         wall = time.perf_counter() - t0
         print(f"{name}: {c['ran']} flown, {c['skipped']} already done, {wall:.0f} s")
         if c["ran"]:
+            keys = {it.key for it in items}
+            cpu = sum(r.get("cpu_time_s") or 0.0 for r in load_records(out / name / "runs.jsonl") if r["key"] in keys)
             timings[f"{name} ({', '.join(scenarios)})" if name == "table2" else name] = {
                 "planned": c["planned"], "ran": c["ran"], "wall_s": wall, "flights_per_min": 60 * c["ran"] / wall,
-                "load_before": load0, "load_after": os.getloadavg()[0], "jobs": jobs}
+                "cpu_s": cpu, "load_before": load0, "load_after": os.getloadavg()[0], "jobs": jobs}
     out.mkdir(parents=True, exist_ok=True)
     rt.save_json(timings_path, timings)
     return timings

@@ -90,11 +90,11 @@ def environment_block(env: dict, command: str) -> str:
 
 
 def timings_block(timings: dict) -> str:
-    rows = ["| sweep | flights flown | wall time | flights / minute | load average (1 min) before / after |",
-            "|---|---|---|---|---|"]
+    rows = ["| sweep | flights flown | wall time | flights / minute | CPU time of the runs (sum) | "
+            "load average (1 min) before / after |", "|---|---|---|---|---|---|"]
     for name, t in timings.items():
         rows.append(f"| {name} | {t['ran']} of {t['planned']} | {t['wall_s']:.0f} s | {t['flights_per_min']:.0f} | "
-                    f"{t['load_before']:.1f} / {t['load_after']:.1f} |")
+                    f"{t.get('cpu_s', 0):.0f} s | {t['load_before']:.1f} / {t['load_after']:.1f} |")
     return "\n".join(rows)
 
 

@@ -22,6 +22,7 @@ import inspect
 import json
 import os
 import sys
+import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,13 +52,15 @@ def run_item(item: WorkItem) -> dict:
     """Fly one item; its metrics as a record. Any exception becomes an error record (never raised)."""
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo
     head = record_head(item)
+    cpu0 = time.process_time()
     try:
         from swarm_mj.runner import fly, metrics_of, prepare
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
         m = metrics_of(p, fly(p))
-        return m | head | {"error": None}
+        # CPU seconds of this run in its worker: the work, whatever else loads the machine
+        return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
     except Exception as e:  # noqa: BLE001 - a failing run is data; the sweep goes on
         tb = traceback.format_exception(type(e), e, e.__traceback__)
         return error_record(item, e, "".join(tb[-3:]))
@@ -148,8 +151,10 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
-    if variants == [None] and param is not None and isinstance(param.default, str):
-        variants = [param.default]  # name the default variant in every record
+    if variants == [None] and param is not None:  # name the default variant in every record
+        from controllers.planning.planner_config import PlannerConfig
+
+        variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:

@@ -26,8 +26,8 @@ from swarm_mj.sweep import WorkItem, load_records, plan, run_item, run_sweep  # 
 SCENARIO = "target_behind_obstacle"
 SEEDS = "0-1"
 DURATION = 25.0
-KEYS = {f"{SCENARIO}|{p}|default|{s}" for p in ("traditional", "improved") for s in (0, 1)}
-VOLATILE = {"wall_time_s", "realtime_factor"}  # the only fields that may differ between two flights
+KEYS = {f"{SCENARIO}|{p}|engineered|{s}" for p in ("traditional", "improved") for s in (0, 1)}
+VOLATILE = {"wall_time_s", "realtime_factor", "cpu_time_s"}  # the only fields that may differ between two flights
 
 
 def _cmd(out: Path) -> list[str]:
@@ -112,8 +112,8 @@ def reference(tmp_path_factory) -> dict[str, dict]:
     _assert_complete_once(out)
     recs = _records_by_key(out)
     # the sweep measured something: improved reaches, traditional stalls (25 s are enough here)
-    assert all(recs[f"{SCENARIO}|improved|default|{s}"]["status"] == "reached" for s in (0, 1))
-    assert all(recs[f"{SCENARIO}|traditional|default|{s}"]["status"] == "timeout" for s in (0, 1))
+    assert all(recs[f"{SCENARIO}|improved|engineered|{s}"]["status"] == "reached" for s in (0, 1))
+    assert all(recs[f"{SCENARIO}|traditional|engineered|{s}"]["status"] == "timeout" for s in (0, 1))
     return recs
 
 
