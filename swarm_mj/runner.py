@@ -70,7 +70,7 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None) -> Prepared:
+            variant: str | None = None, engine: str = "compiled") -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
@@ -78,6 +78,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
     the [planner] table's keys apply on top of the variant's defaults.
+    engine: "compiled" or "numpy" inner loop (see `swarm_mj.sim.Simulation`).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -99,7 +100,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
     try:
-        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller)
+        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
+                         engine=engine)
     except ValueError as e:
         raise InputError(f"--controller: {e}") from None
     sim.reset(layout.start_positions, layout.heading)
