@@ -11,6 +11,8 @@ DIR/runs.jsonl, flushed and fsynced as each run finishes, so Ctrl-C or a crash l
 run, and a rerun with the same DIR skips every key already there. A run that raises is recorded
 with its error (`"status": "error"`) and the sweep goes on. At the end (also after Ctrl-C) the
 statistics of everything recorded go to DIR/summary.csv and DIR/summary.md (`swarm_mj.summary`).
+On a remote cluster every worker needs the same swarm-mj installed, and scenario files at the same
+paths (shipped scenarios are found by name).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import inspect
 import json
 import os
 import sys
+import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,13 +52,15 @@ def run_item(item: WorkItem) -> dict:
     """Fly one item; its metrics as a record. Any exception becomes an error record (never raised)."""
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo
     head = record_head(item)
+    cpu0 = time.process_time()
     try:
         from swarm_mj.runner import fly, metrics_of, prepare
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
         m = metrics_of(p, fly(p))
-        return m | head | {"error": None}
+        # CPU seconds of this run in its worker: the work, whatever else loads the machine
+        return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
     except Exception as e:  # noqa: BLE001 - a failing run is data; the sweep goes on
         tb = traceback.format_exception(type(e), e, e.__traceback__)
         return error_record(item, e, "".join(tb[-3:]))
@@ -143,8 +148,13 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     bad = [p for p in planners if p not in PLANNERS]
     if bad or not planners:
         raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
-    if any(v is not None for v in variants) and "variant" not in inspect.signature(prepare).parameters:
+    param = inspect.signature(prepare).parameters.get("variant")
+    if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
+    if variants == [None] and param is not None:  # name the default variant in every record
+        from controllers.planning.planner_config import PlannerConfig
+
+        variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
@@ -243,6 +253,8 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    if args.scheduler:
+        executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet)
