@@ -50,4 +50,7 @@ def test_readme_and_docs_point_nowhere_outside_the_repository() -> None:
         for target in re.findall(r"\]\(([^)#]+)", text):  # markdown links
             if "://" in target:
                 continue
-            assert (path.parent / target).exists(), f"{path.name} links to {target}, which is not in the repository"
+            where = (path.parent / target).resolve()
+            assert where.is_relative_to(ROOT), f"{path.name} links to {target}, outside the repository"
+            if path.name == "README.md":  # (docs may link to figures that scripts generate)
+                assert where.exists(), f"README.md links to {target}, which is not in the repository"
