@@ -20,9 +20,11 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from dm_control import mjcf
 
 from controllers.vehicle import VehicleParams
+from swarm_mj.gl import import_mjcf
+
+mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 AIRFRAME_FILE = MODELS_DIR / "x2.toml"

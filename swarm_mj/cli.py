@@ -150,9 +150,8 @@ def _list() -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from dm_control import mjcf
-
     from swarm_mj.errors import InputError
+    from swarm_mj.gl import import_mjcf
     from swarm_mj.scenario import load_scenario, resolve
     from swarm_mj.world import build_world
 
@@ -163,7 +162,7 @@ def _export(args: argparse.Namespace) -> int:
     _check_writable(args.out.parent, "OUT")
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        mjcf.export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
+        import_mjcf().export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
     except OSError as e:
         raise InputError(f"cannot write {args.out}: {e.strerror or e}") from None
     print(f"wrote {args.out} ({layout.scenario.name}, seed {layout.seed})")

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from dm_control import mjcf
 
 from controllers.cascade import ControllerGains
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.sim import Simulation
 from swarm_mj.world import build_arena
+from swarm_mj.gl import import_mjcf
+
+mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
 
 
 def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:

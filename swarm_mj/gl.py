@@ -98,6 +98,33 @@ def ensure_backend() -> None:
         select_backend()
 
 
+def import_mjcf():  # -> the dm_control.mjcf module
+    """`dm_control.mjcf`, imported without setting up dm_control's own renderer.
+
+    Importing `dm_control.mjcf` imports `dm_control._render`, which opens the GL backend named by
+    `MUJOCO_GL` at import time (and raises ImportError when EGL is broken, or prints GLFW warnings
+    without a display). swarm-mj renders with `mujoco.Renderer` only, so dm_control's renderer is
+    imported disabled: building, exporting and flying models never need GL. MuJoCo itself binds
+    its backend first, from the real `MUJOCO_GL`, and tolerates a broken one until it renders.
+    """
+    if "dm_control._render" not in sys.modules:
+        ensure_backend()
+        import mujoco  # noqa: F401 - binds MuJoCo's backend from the real MUJOCO_GL
+
+        saved = os.environ.get("MUJOCO_GL")
+        os.environ["MUJOCO_GL"] = "disabled"
+        try:
+            import dm_control._render  # noqa: F401
+        finally:
+            if saved is None:
+                os.environ.pop("MUJOCO_GL", None)
+            else:
+                os.environ["MUJOCO_GL"] = saved
+    from dm_control import mjcf
+
+    return mjcf
+
+
 #: The shared library each backend loads; a missing one gives a clearer message than PyOpenGL's.
 _LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
 
@@ -138,6 +165,7 @@ def _probe_in_process() -> str | None:
     try:
         import mujoco
 
+        warnings.filterwarnings("ignore", module="glfw")  # GLFW's "no DISPLAY" warnings: we report the error
         xml = (
             '<mujoco><worldbody><light pos="0 0 3"/>'
             '<geom type="plane" size="2 2 0.1" rgba="0.8 0.8 0.8 1"/></worldbody></mujoco>'

@@ -24,11 +24,12 @@ from controllers.formation import formation_slots
 from controllers.obstacles import ObstacleField
 from swarm_mj.errors import InputError
 from swarm_mj.estimator import SensorNoise
+from swarm_mj.limits import CEILING_MARGIN_M, MAX_ALTITUDE_M, MAX_NAME_CHARS, MAX_OBSTACLES, MAX_UAVS, RANGES, range_of
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
-MIN_DURATION_S = 0.1  # a run is at least a few planner ticks
-MAX_DURATION_S = 3600.0  # a run's log is allocated up front: about 40 MB an hour for five UAVs
+MIN_DURATION_S = RANGES["duration_s"].lo  # a run is at least a few planner ticks
+MAX_DURATION_S = RANGES["duration_s"].hi  # a run's log is allocated up front: about 40 MB an hour for five UAVs
 SAFE_SEPARATION_M = 1.0  # the paper's UAV-UAV safe distance (Table 1)
 UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
 DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
@@ -169,15 +170,25 @@ def load_scenario(ref: str | Path) -> Scenario:
     try:
         with path.open("rb") as fh:
             data = tomllib.load(fh)
+    except RecursionError:
+        raise _too_deep(path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"TOML syntax error: {exc}", file=path) from None
     except UnicodeDecodeError:
         raise InputError("not UTF-8 text (a scenario file is TOML, UTF-8 encoded)", file=path) from None
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
-    scenario = _Parser(path).scenario(data)
+    try:
+        scenario = _Parser(path).scenario(data)
+    except RecursionError:
+        raise _too_deep(path) from None
     resolve(scenario)  # the random field for the default seed must be placeable
     return scenario
+
+
+def _too_deep(path: Path) -> InputError:
+    return InputError("arrays or inline tables are nested too deeply (a scenario nests at most 3 levels: "
+                      "swarm.formation is an array of [x, y, z] rows)", file=path)
 
 
 def list_scenarios() -> list[Scenario]:
@@ -264,6 +275,8 @@ def _locate(ref: str | Path) -> Path:
             key="scenario",
         )
     path = Path(ref)
+    if not path.exists() and isinstance(ref, str) and path.name == text and (SCENARIO_DIR / text).is_file():
+        return SCENARIO_DIR / text  # a shipped name given with its extension: open_field.toml
     if path.is_dir():
         raise InputError("is a directory; expected a scenario file (.toml)", file=path)
     if not path.is_file():
@@ -276,12 +289,12 @@ _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", 
              "environment", "sensors", "faults")
 _FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
 _ENV_KEYS = ("wind_mps",)
-# [sensors] key -> (SensorNoise field, factor to SI, largest accepted value in the file's unit)
+# [sensors] key -> (SensorNoise field, factor to SI); the accepted ranges are in swarm_mj.limits
 _SENSOR_KEYS = {
-    "position_noise_m": ("position_m", 1.0, 1.0),
-    "velocity_noise_mps": ("velocity_mps", 1.0, 2.0),
-    "attitude_noise_deg": ("attitude_rad", math.pi / 180.0, 10.0),
-    "gyro_noise_dps": ("gyro_rads", math.pi / 180.0, 30.0),
+    "position_noise_m": ("position_m", 1.0),
+    "velocity_noise_mps": ("velocity_mps", 1.0),
+    "attitude_noise_deg": ("attitude_rad", math.pi / 180.0),
+    "gyro_noise_dps": ("gyro_rads", math.pi / 180.0),
 }
 MAX_WIND_MPS = 20.0  # beyond this an X2-class quadrotor cannot hold station (tilt limit 40 deg)
 _SWARM_KEYS = ("start", "goal", "formation", "parents", "start_jitter_m", "goal_tolerance_m", "cruise_speed_mps")
@@ -359,6 +372,7 @@ class _Parser:
             raise self.fail(key, f"must be positive (> 0), got {value!r}")
         if nonneg and x < 0.0:
             raise self.fail(key, f"must not be negative (>= 0), got {value!r}")
+        self.in_range(value, key)
         return x
 
     def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
@@ -366,7 +380,14 @@ class _Parser:
             raise self.fail(key, f"expected an integer, got {_describe(value)}")
         if minimum is not None and value < minimum:
             raise self.fail(key, f"must be an integer >= {minimum}, got {value!r}")
+        self.in_range(value, key)
         return value
+
+    def in_range(self, value: int | float, key: str) -> None:
+        """The key's physical range (swarm_mj.limits.RANGES), checked for every number read."""
+        r = range_of(key)
+        if r is not None and not r.contains(value):
+            raise self.fail(key, f"{value!r} is out of range: expected {r.text()} ({r.why})")
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str):
@@ -394,16 +415,19 @@ class _Parser:
         name = self.string(self.get(data, "", "name", _MISSING), "name")
         if not _NAME_RE.fullmatch(name):
             raise self.fail("name", f"{name!r} is not a valid name (expected lowercase letters, digits, '_' or '-')")
+        if len(name) > MAX_NAME_CHARS:
+            raise self.fail("name", f"is {len(name)} characters long (expected at most {MAX_NAME_CHARS}: it names "
+                            "the run folder)")
         description = self.string(data.get("description", ""), "description")
         duration = self.number(data.get("duration_s", 60.0), "duration_s", positive=True)
-        if not MIN_DURATION_S <= duration <= MAX_DURATION_S:
-            raise self.fail("duration_s", f"must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration:g}")
         seed = self.integer(data.get("seed", 0), "seed", minimum=0)
         swarm = self.swarm(self.table(self.get(data, "", "swarm", _MISSING), "swarm"))
 
         raw_obs = data.get("obstacles", [])
         if not isinstance(raw_obs, list):
             raise self.fail("obstacles", f"expected an array of tables ([[obstacles]]), got {_describe(raw_obs)}")
+        if len(raw_obs) > MAX_OBSTACLES:
+            raise self.fail("obstacles", f"has {len(raw_obs)} obstacles (expected at most {MAX_OBSTACLES})")
         obstacles = tuple(self.obstacle(o, i) for i, o in enumerate(raw_obs))
 
         random_spec = None
@@ -413,6 +437,9 @@ class _Parser:
         planner = self.table(data.get("planner", {}), "planner")
         kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
         params = tuple((k, v) for k, v in planner.items() if k != "kind")
+        for k, v in params:  # types and lower bounds are the planner's to check; magnitudes are ours
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                self.in_range(v, f"planner.{k}")
 
         env = self.table(data.get("environment", {}), "environment")
         self.check_keys(env, "environment", _ENV_KEYS, "[environment]")
@@ -424,12 +451,8 @@ class _Parser:
         sensors = self.table(data.get("sensors", {}), "sensors")
         self.check_keys(sensors, "sensors", tuple(_SENSOR_KEYS), "[sensors]")
         noise = {}
-        for key, (field_name, factor, limit) in _SENSOR_KEYS.items():
-            v = self.number(sensors.get(key, 0.0), f"sensors.{key}", nonneg=True)
-            if v > limit:
-                raise self.fail(f"sensors.{key}", f"{v:g} is more noise than a flight controller can use "
-                                f"(expected 0 to {limit:g})")
-            noise[field_name] = v * factor
+        for key, (field_name, factor) in _SENSOR_KEYS.items():
+            noise[field_name] = self.number(sensors.get(key, 0.0), f"sensors.{key}", nonneg=True) * factor
 
         raw_faults = data.get("faults", [])
         if not isinstance(raw_faults, list):
@@ -453,8 +476,6 @@ class _Parser:
         rotor = self.choice(self.get(t, key, "rotor", _MISSING), f"{key}.rotor", ROTOR_NAMES)
         t_s = self.number(self.get(t, key, "t_s", _MISSING), f"{key}.t_s", nonneg=True)
         eff = self.number(self.get(t, key, "efficiency", _MISSING), f"{key}.efficiency", nonneg=True)
-        if eff > 1.0:
-            raise self.fail(f"{key}.efficiency", f"must be between 0 (rotor lost) and 1 (healthy), got {eff:g}")
         return FaultSpec(uav, rotor, t_s, eff)
 
     def swarm(self, t: dict) -> SwarmSpec:
@@ -475,6 +496,8 @@ class _Parser:
             raw = t["formation"]
             if not isinstance(raw, list) or not raw:
                 raise self.fail("swarm.formation", f"expected a non-empty array of [x, y, z] rows, got {_describe(raw)}")
+            if len(raw) > MAX_UAVS:
+                raise self.fail("swarm.formation", f"has {len(raw)} rows: a swarm has at most {MAX_UAVS} UAVs")
             formation = tuple(self.vector(r, f"swarm.formation[{i}]", 3) for i, r in enumerate(raw))
             if formation[0] != (0.0, 0.0, 0.0):
                 raise self.fail(
@@ -503,6 +526,10 @@ class _Parser:
         jitter = self.number(t.get("start_jitter_m", 0.0), "swarm.start_jitter_m", nonneg=True)
         tol = self.number(t.get("goal_tolerance_m", 0.5), "swarm.goal_tolerance_m", positive=True)
         speed = self.number(t.get("cruise_speed_mps", 6.0), "swarm.cruise_speed_mps", positive=True)
+        distance = math.hypot(goal[0] - start[0], goal[1] - start[1])
+        if tol >= distance:
+            raise self.fail("swarm.goal_tolerance_m", f"{tol:g} m is not below the start-goal distance {distance:.2f} m "
+                            "(the run would count as reached before it flies)")
         if jitter > 0:
             min_sep = min(
                 (math.dist(formation[i], formation[j]) for i in range(n) for j in range(i + 1, n)), default=math.inf
@@ -612,6 +639,12 @@ class _Parser:
                     raise self.fail(
                         key, f"{who} is {slot[2]:.2f} m above the ground (expected at least {UAV_RADIUS_M:g} m)"
                     )
+                if slot[2] > MAX_ALTITUDE_M - CEILING_MARGIN_M:
+                    raise self.fail(
+                        key, f"{who} is {slot[2]:.2f} m above the ground (expected at most "
+                        f"{MAX_ALTITUDE_M - CEILING_MARGIN_M:g} m, {CEILING_MARGIN_M:g} m below the simulator's "
+                        f"{MAX_ALTITUDE_M:g} m ceiling)",
+                    )
             if field.count == 0:
                 continue
             dist = field.surface_distance(slots)[0]
@@ -642,6 +675,20 @@ def _footprint_radius(o: ObstacleSpec) -> float:
     return o.radius
 
 
+def _most_that_fit(spec: RandomObstaclesSpec) -> int:
+    """An upper bound on how many random obstacles can be placed: the densest packing of their discs.
+
+    Each footprint contains a disc of radius rho = (least footprint radius) + min_gap_m / 2 around its
+    centre, and these discs are disjoint; their centres lie in the region, so they lie in the region
+    grown by rho, and no packing of equal discs in the plane is denser than pi / (2 sqrt 3).
+    """
+    (xmin, ymin), (xmax, ymax) = spec.region
+    foot = spec.radius[0] * (math.sqrt(2.0) if spec.shape == "box" else 1.0)
+    rho = foot + spec.min_gap_m / 2
+    area = (xmax - xmin + 2 * rho) * (ymax - ymin + 2 * rho)
+    return int(math.pi / (2 * math.sqrt(3.0)) * area / (math.pi * rho * rho)) + 1
+
+
 def _place_random(
     scenario: Scenario, rng: np.random.Generator, slots: np.ndarray, seed: int
 ) -> tuple[ObstacleSpec, ...]:
@@ -657,6 +704,15 @@ def _place_random(
     assert spec is not None
     (xmin, ymin), (xmax, ymax) = spec.region
     rmin, rmax = spec.radius
+    fits = _most_that_fit(spec)
+    if spec.count > fits:
+        raise InputError(
+            f"{spec.count} random obstacles cannot fit: discs of radius {rmin:g} m{' x sqrt 2 (boxes)' if spec.shape == 'box' else ''}"
+            f" kept {spec.min_gap_m:g} m apart fit at most {fits} times in the region {list(spec.region[0])} .. "
+            f"{list(spec.region[1])}; expected a count of at most {fits}, a larger region, or a smaller radius or min_gap_m",
+            file=scenario.path,
+            key="random_obstacles.count",
+        )
     first = k0 = len(scenario.obstacles)
     cap = k0 + spec.count
     placed_xy = np.empty((cap, 2))

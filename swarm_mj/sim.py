@@ -21,14 +21,13 @@ import numpy as np
 from controllers.cascade import CascadedController, ControllerGains
 from controllers.vehicle import VehicleParams
 from swarm_mj.estimator import Estimator, SensorNoise
+from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS  # beyond these a UAV has diverged
 from swarm_mj.log import ContactEvent, RunLog
 
 PHYSICS_HZ = 500
 PLANNER_HZ = 50
 LOG_HZ = 100
 
-MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
-MAX_ALTITUDE_M = 200.0
 
 
 _INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,

@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dm_control import mjcf
 
 from swarm_mj.airframe import Airframe, build_quadrotor, load_airframe
 from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
+from swarm_mj.gl import import_mjcf
+
+mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
 
 TIMESTEP_S = 0.002  # physics step: 500 Hz, the rate loop's rate
 OBSTACLE_RGBA = (0.55, 0.50, 0.45, 1.0)

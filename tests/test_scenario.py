@@ -261,7 +261,7 @@ BAD = [
     ("follower-parent-zero", HEAD + "parents = [0, 1, 1, 0, 3]\n", "swarm.parents[3]", "only the leader"),
     ("parent-self", HEAD + "parents = [0, 2, 1, 2, 3]\n", "swarm.parents[1]", "its own parent"),
     ("parent-cycle", HEAD + "parents = [0, 3, 2, 2, 3]\n", "swarm.parents", "cycle"),
-    ("start-underground", HEAD.replace("[0.0, 0.0, 2.0]", "[0.0, 0.0, 0.0]"), "swarm.start", "z > 0"),
+    ("start-underground", HEAD.replace("[0.0, 0.0, 2.0]", "[0.0, 0.0, 0.0]"), "swarm.start[2]", "> 0"),
     ("start-equals-goal", HEAD.replace("[40.0, 0.0, 2.0]", "[0.0, 0.0, 2.0]"), "swarm.goal", "not horizontally away"),
     ("slot-near-ground", HEAD.replace("[0.0, 0.0, 2.0]", "[0.0, 0.0, 0.3]"), "swarm.start", "above the ground"),
     ("bad-shape", OBST.replace('"cylinder"', '"cube"'), "obstacles[0].shape", "unknown value 'cube'"),
@@ -281,7 +281,8 @@ BAD = [
     ("random-radius-order", RANDOM.replace("[0.3, 0.8]", "[0.8, 0.3]"), "random_obstacles.radius", "not ordered"),
     ("random-unknown-key", RANDOM + "gap = 1.0\n", "random_obstacles.gap", "unknown key"),
     ("random-keep-clear", RANDOM + "keep_clear_m = 0.2\n", "random_obstacles.keep_clear_m", "too small"),
-    ("random-unplaceable", RANDOM.replace("count = 20", "count = 400"), "random_obstacles.count", "could place only"),
+    ("random-cannot-fit", RANDOM.replace("count = 20", "count = 400"), "random_obstacles.count", "fit at most 103"),
+    ("random-unplaceable", RANDOM.replace("count = 20", "count = 100"), "random_obstacles.count", "could place only"),
 ]
 
 
@@ -320,8 +321,8 @@ def test_bad_seed_at_resolve() -> None:
 def test_random_field_unplaceable_for_another_seed_names_count(tmp_path: Path) -> None:
     # tight but placeable for most seeds would be flaky; instead check the error path per seed
     s = load_scenario(_write(tmp_path, RANDOM))
-    tight = dataclasses.replace(s, random_obstacles=dataclasses.replace(s.random_obstacles, count=300))
-    with pytest.raises(InputError) as info:
+    tight = dataclasses.replace(s, random_obstacles=dataclasses.replace(s.random_obstacles, count=100))
+    with pytest.raises(InputError) as info:  # under the packing bound (103), beyond what sampling places
         resolve(tight, 5)
     assert info.value.key == "random_obstacles.count" and "seed 5" in str(info.value)
 

@@ -1,0 +1,111 @@
+"""The physical range of every numeric scenario key, in one table, and the simulator's hard bounds.
+
+`scenario.py` checks every number it reads against `RANGES` (`check_range`), so a value outside its
+range is refused on load with the key, the value and the range; nothing downstream (the planner, the
+random placement, the plots) ever sees 1e300. docs/ROBUSTNESS.md prints this table
+(`ranges_markdown()`; a test keeps the two equal).
+
+Keys are the dotted keys of the messages with array indices written `[]`; a vector component may
+have its own entry (`swarm.start[2]` is the altitude), else the vector's `[]` entry applies.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+#: The simulator's ceiling: a UAV above it has diverged (sim.py ends the run).
+MAX_ALTITUDE_M = 200.0
+#: Start and goal slots must stay this far below the ceiling (an overshoot must not end the run).
+CEILING_MARGIN_M = 10.0
+#: Horizontal half-size of the world: positions, obstacle centres and the random region lie within it.
+WORLD_HALF_M = 1000.0
+#: The largest swarm: the planner's pairwise terms grow as N^2 and the model compiles N quadrotors.
+MAX_UAVS = 256
+#: The most obstacles (explicit plus random) a world holds: the planner checks every one each tick.
+MAX_OBSTACLES = 1000
+#: The longest scenario name: it names the run folder (and its staging folder beside it).
+MAX_NAME_CHARS = 100
+#: The simulator's speed bound: a UAV faster than this has diverged (sim.py ends the run).
+MAX_SPEED_MPS = 40.0
+#: The most a [planner] number may be in magnitude (the planner checks its own lower bounds).
+PLANNER_VALUE_MAX = 1.0e6
+
+
+@dataclass(frozen=True)
+class Range:
+    lo: float
+    hi: float
+    unit: str
+    why: str
+    lo_open: bool = False  # True: lo itself is refused (the value must be > lo)
+
+    def contains(self, x: float) -> bool:
+        return (x > self.lo if self.lo_open else x >= self.lo) and x <= self.hi
+
+    def text(self) -> str:
+        lo = f"{self.lo:g}" if math.isfinite(self.lo) else "-inf"
+        return f"{'>' if self.lo_open else '>='} {lo} and <= {self.hi:g}{' ' + self.unit if self.unit else ''}"
+
+
+_Z_TOP = MAX_ALTITUDE_M - CEILING_MARGIN_M
+_XY = Range(-WORLD_HALF_M, WORLD_HALF_M, "m", "inside the world")
+
+RANGES: dict[str, Range] = {
+    "duration_s": Range(0.1, 3600.0, "s", "a few planner ticks to an hour (the log is allocated up front)"),
+    "seed": Range(0, 2**63 - 1, "", "a TOML integer"),
+    "swarm.start[]": _XY,
+    "swarm.start[2]": Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling", lo_open=True),
+    "swarm.goal[]": _XY,
+    "swarm.goal[2]": Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling", lo_open=True),
+    "swarm.formation[][]": Range(-50.0, 50.0, "m", "a formation offset: a swarm within 100 m"),
+    "swarm.start_jitter_m": Range(0.0, 10.0, "m", "a scatter of the starts, not a new start"),
+    "swarm.goal_tolerance_m": Range(0.0, 5.0, "m", "'reached' means at the goal (also below the start-goal distance)", lo_open=True),
+    "swarm.cruise_speed_mps": Range(0.0, 20.0, "m/s", f"what an X2-class quadrotor flies (the simulator stops at {MAX_SPEED_MPS:g} m/s)", lo_open=True),
+    "obstacles[].center[]": Range(-WORLD_HALF_M, WORLD_HALF_M, "m", "inside the world"),
+    "obstacles[].radius": Range(0.0, 500.0, "m", "cylinder and sphere radius", lo_open=True),
+    "obstacles[].height": Range(0.0, 1000.0, "m", "cylinder height", lo_open=True),
+    "obstacles[].size[]": Range(0.0, 500.0, "m", "box half-extents", lo_open=True),
+    "obstacles[].yaw_deg": Range(-360.0, 360.0, "deg", "one turn either way"),
+    "random_obstacles.count": Range(0, MAX_OBSTACLES, "", "obstacles the planner checks every tick"),
+    "random_obstacles.region[][]": _XY,
+    "random_obstacles.radius[]": Range(0.0, 100.0, "m", "footprint radius (boxes: half-extent)", lo_open=True),
+    "random_obstacles.height": Range(0.0, 1000.0, "m", "obstacle height", lo_open=True),
+    "random_obstacles.min_gap_m": Range(0.0, 100.0, "m", "gap between footprints"),
+    "random_obstacles.keep_clear_m": Range(0.0, 100.0, "m", "clearance around the start and goal slots"),
+    "environment.wind_mps[]": Range(-20.0, 20.0, "m/s", "steady wind the airframe can hold station in (also |w| <= 20)"),
+    "sensors.position_noise_m": Range(0.0, 1.0, "m", "noise a flight controller can use"),
+    "sensors.velocity_noise_mps": Range(0.0, 2.0, "m/s", "noise a flight controller can use"),
+    "sensors.attitude_noise_deg": Range(0.0, 10.0, "deg", "noise a flight controller can use"),
+    "sensors.gyro_noise_dps": Range(0.0, 30.0, "deg/s", "noise a flight controller can use"),
+    "faults[].uav": Range(1, MAX_UAVS, "", "a UAV number (also <= the swarm's size)"),
+    "faults[].t_s": Range(0.0, 3600.0, "s", "within the longest run"),
+    "faults[].efficiency": Range(0.0, 1.0, "", "0 rotor lost .. 1 healthy"),
+    "planner.*": Range(-PLANNER_VALUE_MAX, PLANNER_VALUE_MAX, "", "a finite planner parameter (the planner checks its own lower bounds)"),
+}
+
+_INDEX = re.compile(r"\[\d+\]")
+
+
+def range_of(key: str) -> Range | None:
+    """The range of a dotted key such as `obstacles[3].center[1]` (None: a key without a range)."""
+    generic = _INDEX.sub("[]", key)
+    last = re.search(r"\[\d+\]$", key)
+    if last:  # a vector component may have its own entry: swarm.start[2]
+        specific = _INDEX.sub("[]", key[: last.start()]) + last.group()
+        if specific in RANGES:
+            return RANGES[specific]
+    if generic in RANGES:
+        return RANGES[generic]
+    if key.startswith("planner."):
+        return RANGES["planner.*"]
+    return None
+
+
+def ranges_markdown() -> str:
+    """The table of RANGES as Markdown (what docs/ROBUSTNESS.md shows)."""
+    rows = ["| key | accepted | why |", "|---|---|---|"]
+    for key, r in RANGES.items():
+        rows.append(f"| `{key}` | {r.text()} | {r.why} |")
+    return "\n".join(rows)
