@@ -11,7 +11,7 @@ inside the commands.
 from __future__ import annotations
 
 import argparse
-import os
+import signal
 import sys
 from pathlib import Path
 
@@ -54,6 +54,12 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _out_path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--out is empty (expected a folder name; '.' for the current folder)")
+    return Path(text)
+
+
 def _fps(text: str) -> int:
     v = _positive_int(text)
     if not 1 <= v <= 240:
@@ -82,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
     r.add_argument("--planner", choices=("improved", "traditional"), help="override the scenario's [planner] kind")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
-    r.add_argument("--out", type=Path, help="output folder")
+    r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
     r.add_argument("--topology", type=_parents, default=None,
                    help="information topology: 'tree' (the paper's: UAV4<-UAV2, UAV5<-UAV3), 'leader' (all follow UAV1), or parents like 0,1,1,2,3")
@@ -102,13 +108,34 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example:\n  swarm-mj export dense_gap /tmp/dense/world.xml --seed 2",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("scenario", help="a scenario file or the name of a shipped one")
-    e.add_argument("out", type=Path, help="the .xml file to write")
+    e.add_argument("out", type=_out_path, help="the .xml file to write")
     e.add_argument("--seed", type=_positive_int, help="random seed (default: the scenario's)")
     return p
 
 
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, handled as Ctrl-C: every `finally` runs (the encoder ends, the staging
+    folder goes), then one line and exit status 128 + the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame) -> None:
+    raise Interrupted(signum)
+
+
+def _handle_signals() -> None:
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) in (signal.SIG_DFL, None):
+            signal.signal(sig, _raise_interrupted)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if __name__ == "__main__" or _is_console_script():
+        _handle_signals()
     from swarm_mj import gl
 
     from swarm_mj.errors import InputError
@@ -129,9 +156,15 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args)
     except InputError as e:
         return _fail(e)
-    except KeyboardInterrupt:
-        print("swarm-mj: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        signum = e.signum if isinstance(e, Interrupted) else signal.SIGINT
+        print(f"swarm-mj: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
+
+
+def _is_console_script() -> bool:
+    """True when this process is the `swarm-mj` command (not a test or a script calling main())."""
+    return sys.argv[0].endswith(("swarm-mj", "swarm_mj/cli.py"))
 
 
 def _fail(e: Exception) -> int:
@@ -152,6 +185,7 @@ def _list() -> int:
 def _export(args: argparse.Namespace) -> int:
     from swarm_mj.errors import InputError
     from swarm_mj.gl import import_mjcf
+    from swarm_mj.rundir import check_output_dir
     from swarm_mj.scenario import load_scenario, resolve
     from swarm_mj.world import build_world
 
@@ -159,7 +193,7 @@ def _export(args: argparse.Namespace) -> int:
         raise InputError(f"OUT must be a .xml file name, got {str(args.out)!r}")
     layout = resolve(load_scenario(args.scenario), args.seed)
     root = build_world(layout)
-    _check_writable(args.out.parent, "OUT")
+    check_output_dir(args.out.parent, "OUT", staged=False)
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         import_mjcf().export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
@@ -191,7 +225,7 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
                                              sc.seed if args.seed is None else args.seed)
-    _check_writable(out, "--out")
+    runner.check_output_dir(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
@@ -218,31 +252,21 @@ def _run(args: argparse.Namespace) -> int:
     metrics = runner.metrics_of(prep, result)
     # Everything is written into a staging folder first and moved into place at the end, so a
     # failure half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
-    with runner.staged_output(out) as stage:
-        runner.save_log(stage / "log.npz", result.log)
-        if not args.no_plots:
-            _plots(prep, result, stage)
-        if not args.no_video:
-            _video(prep, result, stage, args)
-        runner.write_json_atomic(stage / "metrics.json", metrics)
+    try:
+        with runner.staged_output(out) as stage:
+            runner.save_log(stage / "log.npz", result.log)
+            if not args.no_plots:
+                _plots(prep, result, stage)
+            if not args.no_video:
+                _video(prep, result, stage, args)
+            runner.write_json_atomic(stage / "metrics.json", metrics)
+    except OSError as e:  # a full disk, a folder removed under us: the run flew, but nothing is kept
+        where = f" ({e.filename})" if e.filename else ""
+        raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "
+                         f"'{metrics['status']}' but nothing was written ({out} is as it was before)") from None
     if not args.quiet:
         _summary(metrics, out)
     return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
-
-
-def _check_writable(path: Path, what: str) -> None:
-    """The folder `path` (existing, or to be created) must be creatable and writable."""
-    from swarm_mj.errors import InputError
-
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{what} {path} exists and is not a folder")
-    anchor = path
-    while not anchor.exists():
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise InputError(f"{what} {path}: {anchor} is a file, not a folder")
-    if not os.access(anchor, os.W_OK | os.X_OK):
-        raise InputError(f"{what} {path}: no permission to write in {anchor}")
 
 
 def _plots(prep, result, out: Path) -> list[Path]:

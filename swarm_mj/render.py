@@ -4,8 +4,8 @@ The simulation loop never renders; it logs `qpos` at the log rate (RunLog). Afte
 frame j, at time t0 + j / fps, takes qpos interpolated between the two nearest samples (quaternions
 re-normalised), runs `mj_kinematics` + `mj_camlight`, renders off-screen with `mujoco.Renderer`
 through a free camera planned from the whole log (smoothed, so it never jitters), adds the overlay
-markers (`overlays.py`) and a text line, and streams the frame to ffmpeg (`mediapy.VideoWriter`,
-with the ffmpeg binary that `imageio-ffmpeg` ships, so no system ffmpeg is needed).
+markers (`overlays.py`) and a text line, and streams the frame to ffmpeg (`encode.py`: the ffmpeg binary that `imageio-ffmpeg` ships, so
+no system ffmpeg is needed).
 
 Quality vs speed (640x480, llvmpipe on 2 CPU cores; numbers in `scripts/bench_render.py`): MuJoCo's
 defaults (4096^2 shadow map, ground reflection, 4x MSAA) are far too slow for a CPU rasteriser.
@@ -29,6 +29,7 @@ gl.ensure_backend()  # before the first `import mujoco`, if nobody chose a backe
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from swarm_mj.encode import write_mp4  # noqa: E402 - the encoder (also for scripts: render.write_mp4)
 from swarm_mj.errors import InputError  # noqa: E402
 from swarm_mj.log import RunLog  # noqa: E402
 from swarm_mj.overlays import OverlayData, add_overlays  # noqa: E402
@@ -385,13 +386,6 @@ def render_frames(
     return frames
 
 
-def _ffmpeg_ready() -> None:
-    import imageio_ffmpeg
-    import mediapy
-
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-
-
 def render_video(
     model: mujoco.MjModel,
     log: RunLog,
@@ -409,28 +403,3 @@ def render_video(
     """
     return write_mp4(out_path, iter_frames(model, log, spec, overlay, text, progress), spec.height, spec.width,
                      spec.fps, spec.crf)
-
-
-def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: int, fps: int, crf: int = 20) -> int:
-    """Encode (H, W, 3) uint8 frames to an H.264 MP4 with the bundled ffmpeg; return the frame count.
-
-    The file appears only when complete: it is written under a temporary name, then renamed.
-    """
-    import mediapy
-
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(f".{out_path.stem}.partial{out_path.suffix or '.mp4'}")
-    _ffmpeg_ready()
-    written = 0
-    try:
-        with mediapy.VideoWriter(tmp, shape=(height, width), fps=fps, codec="h264", crf=crf,
-                                 ffmpeg_args=["-preset", "veryfast"]) as writer:
-            for frame in frames:
-                writer.add_image(frame)
-                written += 1
-        os.replace(tmp, out_path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return written

@@ -1,20 +1,15 @@
 """One scenario run, end to end: scenario -> layout -> world -> simulation + planner -> result -> files.
 
 `prepare()` does every check that can fail on bad input (and raises `InputError`) before anything
-is simulated or written; `fly()` runs the closed loop; `write_outputs()` writes the run folder.
+is simulated or written; `fly()` runs the closed loop; the run folder is written through `rundir.staged_output`.
 Scripts and tests call these directly; the command line is a thin layer over them.
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -26,6 +21,7 @@ from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.log import RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics
+from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import PLANNER_HZ, RunResult, Simulation
 from swarm_mj.world import build_world
@@ -127,54 +123,5 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     }
 
 
-RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",
-                 "formation_error.png")
-
-
 def default_out_dir(scenario: str, planner: str, seed: int) -> Path:
     return Path("runs") / f"{scenario}-{planner}-seed{seed}"
-
-
-@contextlib.contextmanager
-def staged_output(out: Path) -> Iterator[Path]:
-    """A staging folder beside `out`; on success its files replace the run artefacts in `out`.
-
-    On any exception the staging folder is removed and `out` is left as it was.
-    """
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        yield stage
-        out.mkdir(exist_ok=True)
-        for name in RUN_ARTEFACTS:  # no stale video or plots from an earlier run in the same folder
-            (out / name).unlink(missing_ok=True)
-        for f in stage.iterdir():
-            os.replace(f, out / f.name)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-
-
-def write_json_atomic(path: Path, obj: object) -> None:
-    """Write JSON to a temporary file in the same folder, then rename: never a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
-            f.write("\n")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; metrics are for everyone
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def save_log(path: Path, log: RunLog) -> None:
-    """The run's time series as a compressed .npz (arrays named as RunLog's fields)."""
-    arrays = {k: v for k, v in log.__dict__.items() if isinstance(v, np.ndarray)}
-    tmp = path.with_name(f".{path.name}.tmp.npz")
-    np.savez_compressed(tmp, **arrays, dt=log.dt)
-    os.replace(tmp, path)
