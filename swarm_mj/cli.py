@@ -261,7 +261,7 @@ def _run(args: argparse.Namespace) -> int:
                 _video(prep, result, stage, args)
             runner.write_json_atomic(stage / "metrics.json", metrics)
     except OSError as e:  # a full disk, a folder removed under us: the run flew, but nothing is kept
-        where = f" ({e.filename})" if e.filename else ""
+        where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
         raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "
                          f"'{metrics['status']}' but nothing was written ({out} is as it was before)") from None
     if not args.quiet:

@@ -11,7 +11,6 @@ have its own entry (`swarm.start[2]` is the altitude), else the vector's `[]` en
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
@@ -45,8 +44,10 @@ class Range:
         return (x > self.lo if self.lo_open else x >= self.lo) and x <= self.hi
 
     def text(self) -> str:
-        lo = f"{self.lo:g}" if math.isfinite(self.lo) else "-inf"
-        return f"{'>' if self.lo_open else '>='} {lo} and <= {self.hi:g}{' ' + self.unit if self.unit else ''}"
+        def f(v: float) -> str:
+            return str(v) if isinstance(v, int) else f"{v:g}"
+
+        return f"{'>' if self.lo_open else '>='} {f(self.lo)} and <= {f(self.hi)}{' ' + self.unit if self.unit else ''}"
 
 
 _Z_TOP = MAX_ALTITUDE_M - CEILING_MARGIN_M
@@ -60,6 +61,7 @@ RANGES: dict[str, Range] = {
     "swarm.goal[]": _XY,
     "swarm.goal[2]": Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling", lo_open=True),
     "swarm.formation[][]": Range(-50.0, 50.0, "m", "a formation offset: a swarm within 100 m"),
+    "swarm.parents[]": Range(0, MAX_UAVS, "", "a UAV number, 0 for the leader (also <= the swarm's size)"),
     "swarm.start_jitter_m": Range(0.0, 10.0, "m", "a scatter of the starts, not a new start"),
     "swarm.goal_tolerance_m": Range(0.0, 5.0, "m", "'reached' means at the goal (also below the start-goal distance)", lo_open=True),
     "swarm.cruise_speed_mps": Range(0.0, 20.0, "m/s", f"what an X2-class quadrotor flies (the simulator stops at {MAX_SPEED_MPS:g} m/s)", lo_open=True),

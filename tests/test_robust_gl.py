@@ -1,0 +1,76 @@
+"""A machine without working GL still flies, exports and plots; imports print nothing.
+
+Each case runs the command in a fresh interpreter, because the GL backend is bound at import.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+BROKEN_EGL = {"__EGL_VENDOR_LIBRARY_FILENAMES": "/nonexistent.json"}
+
+
+def _env(unset_gl: bool = True, **extra: str) -> dict:
+    env = dict(os.environ)
+    if unset_gl:
+        env.pop("MUJOCO_GL", None)
+        env.pop("PYOPENGL_PLATFORM", None)
+    env.update(extra)
+    return env
+
+
+def _cli(*args: str, env: dict) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "swarm_mj.cli", *args], capture_output=True, text=True,
+                          env=env, timeout=120)
+
+
+def test_no_video_run_with_plots_needs_no_egl(tmp_path):
+    out = tmp_path / "run"
+    r = _cli("run", "open_field", "--no-video", "--quiet", "--duration", "0.5", "--out", str(out),
+             env=_env(**BROKEN_EGL))
+    assert r.returncode == 1, r.stderr  # 0.5 s is too short to arrive: a clean "timeout"
+    assert "Traceback" not in r.stderr and r.stderr.strip() == "", r.stderr
+    assert json.loads((out / "metrics.json").read_text())["status"] == "timeout"
+    assert (out / "trajectory.png").stat().st_size > 10_000 and (out / "log.npz").exists()
+
+
+def test_export_needs_no_egl(tmp_path):
+    out = tmp_path / "w" / "world.xml"
+    r = _cli("export", "sparse_columns", str(out), env=_env(**BROKEN_EGL))
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert out.stat().st_size > 1000
+
+
+def test_a_video_run_without_egl_is_one_clean_line_before_flying(tmp_path):
+    out = tmp_path / "run"
+    r = _cli("run", "open_field", "--quiet", "--duration", "0.5", "--out", str(out), env=_env(**BROKEN_EGL))
+    if r.returncode == 1:  # OSMesa is installed here and the fallback rendered: a good outcome too
+        assert (out / "video.mp4").exists()
+        return
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "rendering is impossible" in lines[0] and "--no-video" in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_glfw_without_a_display_prints_only_its_clean_error(tmp_path):
+    env = _env(MUJOCO_GL="glfw")
+    env.pop("DISPLAY", None)
+    r = _cli("run", "open_field", "--quiet", "--duration", "0.5", "--out", str(tmp_path / "run"), env=env)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: off-screen rendering is impossible"), r.stderr
+
+
+@pytest.mark.parametrize("gl", [None, "glfw", "egl"])
+def test_importing_the_package_and_its_modules_prints_nothing(gl):
+    mods = "swarm_mj, swarm_mj.scenario, swarm_mj.world, swarm_mj.runner, swarm_mj.render, swarm_mj.plots, swarm_mj.cli"
+    env = _env(**BROKEN_EGL) if gl is None else _env(MUJOCO_GL=gl)
+    env.pop("DISPLAY", None)
+    r = subprocess.run([sys.executable, "-c", f"import {mods}"], capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == "", r.stderr
