@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.vehicle import VehicleParams
+from controllers.flight.vehicle import VehicleParams
 from swarm_mj.gl import import_mjcf
 
 mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
