@@ -52,19 +52,24 @@ class Range:
 
 _Z_TOP = MAX_ALTITUDE_M - CEILING_MARGIN_M
 _XY = Range(-WORLD_HALF_M, WORLD_HALF_M, "m", "inside the world")
+_ALT = Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling",
+             lo_open=True)
 
 RANGES: dict[str, Range] = {
     "duration_s": Range(0.1, 3600.0, "s", "a few planner ticks to an hour (the log is allocated up front)"),
     "seed": Range(0, 2**63 - 1, "", "a TOML integer"),
     "swarm.start[]": _XY,
-    "swarm.start[2]": Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling", lo_open=True),
+    "swarm.start[2]": _ALT,
     "swarm.goal[]": _XY,
-    "swarm.goal[2]": Range(0.0, _Z_TOP, "m", f"above the ground, {CEILING_MARGIN_M:g} m below the {MAX_ALTITUDE_M:g} m ceiling", lo_open=True),
+    "swarm.goal[2]": _ALT,
     "swarm.formation[][]": Range(-50.0, 50.0, "m", "a formation offset: a swarm within 100 m"),
     "swarm.parents[]": Range(0, MAX_UAVS, "", "a UAV number, 0 for the leader (also <= the swarm's size)"),
     "swarm.start_jitter_m": Range(0.0, 10.0, "m", "a scatter of the starts, not a new start"),
-    "swarm.goal_tolerance_m": Range(0.0, 5.0, "m", "'reached' means at the goal (also below the start-goal distance)", lo_open=True),
-    "swarm.cruise_speed_mps": Range(0.0, 20.0, "m/s", f"what an X2-class quadrotor flies (the simulator stops at {MAX_SPEED_MPS:g} m/s)", lo_open=True),
+    "swarm.goal_tolerance_m": Range(0.0, 5.0, "m",
+                                    "'reached' means at the goal (also below the start-goal distance)", lo_open=True),
+    "swarm.cruise_speed_mps": Range(0.0, 20.0, "m/s",
+                                    f"an X2-class quadrotor's (the simulator stops at {MAX_SPEED_MPS:g} m/s)",
+                                    lo_open=True),
     "obstacles[].center[]": Range(-WORLD_HALF_M, WORLD_HALF_M, "m", "inside the world"),
     "obstacles[].radius": Range(0.0, 500.0, "m", "cylinder and sphere radius", lo_open=True),
     "obstacles[].height": Range(0.0, 1000.0, "m", "cylinder height", lo_open=True),
@@ -76,7 +81,9 @@ RANGES: dict[str, Range] = {
     "random_obstacles.height": Range(0.0, 1000.0, "m", "obstacle height", lo_open=True),
     "random_obstacles.min_gap_m": Range(0.0, 100.0, "m", "gap between footprints"),
     "random_obstacles.keep_clear_m": Range(0.0, 100.0, "m", "clearance around the start and goal slots"),
-    "environment.wind_mps[]": Range(-20.0, 20.0, "m/s", "steady wind the airframe can hold station in (also |w| <= 20)"),
+    "environment.wind_mps[]": Range(-20.0, 20.0, "m/s",
+                                    "a gale; also a magnitude <= 20 (open_field: reached in 12 m/s crosswind, "
+                                    "fails at 15)"),
     "sensors.position_noise_m": Range(0.0, 1.0, "m", "noise a flight controller can use"),
     "sensors.velocity_noise_mps": Range(0.0, 2.0, "m/s", "noise a flight controller can use"),
     "sensors.attitude_noise_deg": Range(0.0, 10.0, "deg", "noise a flight controller can use"),
@@ -84,7 +91,8 @@ RANGES: dict[str, Range] = {
     "faults[].uav": Range(1, MAX_UAVS, "", "a UAV number (also <= the swarm's size)"),
     "faults[].t_s": Range(0.0, 3600.0, "s", "within the longest run"),
     "faults[].efficiency": Range(0.0, 1.0, "", "0 rotor lost .. 1 healthy"),
-    "planner.*": Range(-PLANNER_VALUE_MAX, PLANNER_VALUE_MAX, "", "a finite planner parameter (the planner checks its own lower bounds)"),
+    "planner.*": Range(-PLANNER_VALUE_MAX, PLANNER_VALUE_MAX, "",
+                       "a finite planner parameter (the planner checks its own lower bounds)"),
 }
 
 _INDEX = re.compile(r"\[\d+\]")

@@ -172,10 +172,10 @@ def load_scenario(ref: str | Path) -> Scenario:
             data = tomllib.load(fh)
     except RecursionError:
         raise _too_deep(path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"TOML syntax error: {exc}", file=path) from None
     except UnicodeDecodeError:
         raise InputError("not UTF-8 text (a scenario file is TOML, UTF-8 encoded)", file=path) from None
+    except ValueError as exc:  # TOMLDecodeError, and tomllib's own int() of a number over 4300 digits
+        raise InputError(f"TOML syntax error: {exc}", file=path) from None
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
     try:
@@ -365,7 +365,10 @@ class _Parser:
     def number(self, value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(key, f"expected a number, got {_describe(value)}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer beyond any float (TOML integers are 64-bit; tomllib reads more)
+            x = math.inf
         if not math.isfinite(x):
             raise self.fail(key, f"expected a finite number, got {value!r}")
         if positive and x <= 0.0:

@@ -202,3 +202,24 @@ def test_a_valid_file_mutated_in_memory_is_not_changed_by_loading(tmp_path):
     before = copy.deepcopy(data)
     _load(tmp_path, data)
     assert json.dumps(data) == json.dumps(before)
+
+
+# -- every shape's sizes ---------------------------------------------------------------------------
+SIZES = [("obstacles[0].radius", (("obstacles", 0, "radius"),)), ("obstacles[0].height", (("obstacles", 0, "height"),)),
+         ("obstacles[1].size[0]", (("obstacles", 1, "size", 0),)), ("obstacles[1].size[1]", (("obstacles", 1, "size", 1),)),
+         ("obstacles[1].size[2]", (("obstacles", 1, "size", 2),)), ("obstacles[2].radius", (("obstacles", 2, "radius"),)),
+         ("random_obstacles.radius[0]", (("random_obstacles", "radius", 0),)),
+         ("random_obstacles.height", (("random_obstacles", "height"),))]
+
+
+@pytest.mark.parametrize("key,paths", SIZES, ids=[k for k, _ in SIZES])
+@pytest.mark.parametrize("value", [0.0, -1.0, -1e300])
+def test_every_shape_size_that_is_not_positive_is_exit_2_naming_it(tmp_path, capsys, key, paths, value):
+    data = se.kitchen_sink()
+    for p in paths:
+        se.set_at(data, p, value)
+    path = se.write(tmp_path / "shape.toml", data)
+    assert main(["run", str(path), "--no-video", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"key '{key}'" in err[0], err
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,133 @@
+"""Plant realistic bugs one at a time in a scratch copy of the repository; report which fast test catches each.
+
+    python scripts/plant_bugs.py                 # every bug, prints a table
+    python scripts/plant_bugs.py --only contacts-zero speed-check-off
+
+Each bug is one textual edit (it must match exactly once, or the script says the code moved). The
+copy is the tracked files of this worktree; the tests run there with `-m "not slow" -x` on the
+files listed for the bug (the ones meant to catch it; a bug they miss is reported as missed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# name -> (file, old text, new text, test files that should catch it)
+BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
+    "min-distance-first-pair": (
+        "swarm_mj/metrics.py", "inter = float(pair_distances(pos).min())", "inter = float(pair_distances(pos)[:, 0].min())",
+        ("tests/test_metrics_exact.py",)),
+    "contacts-zero": (
+        "swarm_mj/metrics.py", '"contacts": len(contacts),', '"contacts": 0,', ("tests/test_metrics_exact.py",)),
+    "speed-check-off": (
+        "swarm_mj/sim.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
+    "altitude-check-off": (
+        "swarm_mj/sim.py", "if self.pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
+    "sphere-radius-unchecked": (
+        "swarm_mj/scenario.py",
+        'radius = self.number(self.get(t, prefix, "radius", _MISSING), f"{prefix}.radius", positive=True)\n'
+        "        return SphereSpec",
+        'radius = float(self.get(t, prefix, "radius", _MISSING))\n        return SphereSpec',
+        ("tests/test_robust_input.py",)),
+    "box-size-unchecked": (
+        "swarm_mj/scenario.py",
+        'size = self.vector(self.get(t, prefix, "size", _MISSING), f"{prefix}.size", 3, positive=True)',
+        'size = tuple(float(v) for v in self.get(t, prefix, "size", _MISSING))',
+        ("tests/test_robust_input.py",)),
+    "cylinder-height-unchecked": (
+        "swarm_mj/scenario.py",
+        'height = self.number(self.get(t, prefix, "height", _MISSING), f"{prefix}.height", positive=True)',
+        'height = float(self.get(t, prefix, "height", _MISSING))',
+        ("tests/test_robust_input.py",)),
+    "attitude-every-step": (
+        "controllers/flight/cascade.py", "self.att_every = RATE_HZ // ATTITUDE_HZ", "self.att_every = 1",
+        ("tests/test_loop_rates.py",)),
+    "position-every-step": (
+        "controllers/flight/cascade.py", "self.pos_every = RATE_HZ // POSITION_HZ", "self.pos_every = 1",
+        ("tests/test_loop_rates.py",)),
+    "planner-every-step": (
+        "swarm_mj/sim.py", "self.plan_every = PHYSICS_HZ // PLANNER_HZ", "self.plan_every = 1",
+        ("tests/test_loop_rates.py",)),
+    "range-entry-missing": (
+        "swarm_mj/limits.py", '    "swarm.cruise_speed_mps": Range(', '    "swarm.cruise_speed_mps_": Range(',
+        ("tests/test_robust_input.py",)),
+    "nesting-uncaught": (
+        "swarm_mj/scenario.py", "    except RecursionError:\n        raise _too_deep(path) from None\n    except UnicodeDecodeError",
+        "    except UnicodeDecodeError", ("tests/test_robust_input.py",)),
+    "placement-bound-off": (
+        "swarm_mj/scenario.py", "if spec.count > fits:", "if False:", ("tests/test_robust_input.py",)),
+    "tolerance-vs-distance-off": (
+        "swarm_mj/scenario.py", "if tol >= distance:", "if False:", ("tests/test_robust_input.py",)),
+    "ceiling-check-off": (
+        "swarm_mj/scenario.py", "if slot[2] > MAX_ALTITUDE_M - CEILING_MARGIN_M:", "if False:",
+        ("tests/test_robust_input.py",)),
+    "output-checked-late": (
+        "swarm_mj/cli.py", '    runner.check_output_dir(out, "--out")\n', "", ("tests/test_robust_output.py",)),
+    "stale-stages-kept": (
+        "swarm_mj/rundir.py", "    remove_stale_stages(out.parent)\n", "", ("tests/test_robust_output.py",)),
+    "dm-control-renderer-on": (
+        "swarm_mj/gl.py", 'os.environ["MUJOCO_GL"] = "disabled"', "pass", ("tests/test_robust_gl.py",)),
+    "enospc-uncaught": (
+        "swarm_mj/cli.py", "    except OSError as e:  # a full disk", "    except ZeroDivisionError as e:  # a full disk",
+        ("tests/test_robust_output.py",)),
+    "encoder-in-our-group": (
+        "swarm_mj/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
+}
+
+
+def _copy(dest: Path) -> None:
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    for f in files:
+        src = ROOT / f
+        if src.is_file():
+            (dest / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / f)
+
+
+def plant(name: str, scratch: Path) -> tuple[str, str, float]:
+    file, old, new, tests = BUGS[name]
+    path = scratch / file
+    text = path.read_text()
+    if text.count(old) != 1:
+        return "code moved", f"{file}: the text to replace occurs {text.count(old)} times", 0.0
+    path.write_text(text.replace(old, new))
+    t0 = time.perf_counter()
+    env = dict(os.environ, PYTHONPATH=str(scratch), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-m", "not slow", "-p", "no:cacheprovider", *tests],
+                       cwd=scratch, env=env, capture_output=True, text=True)
+    path.write_text(text)
+    failed = [ln.split(" ")[1] for ln in r.stdout.splitlines() if ln.startswith("FAILED ")]
+    if r.returncode == 0:
+        return "MISSED", "all fast tests pass", time.perf_counter() - t0
+    return "caught", failed[0] if failed else r.stdout.strip().splitlines()[-1], time.perf_counter() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", nargs="*", choices=sorted(BUGS), help="plant only these")
+    args = ap.parse_args()
+    names = args.only or list(BUGS)
+    with tempfile.TemporaryDirectory(prefix="plant-") as tmp:
+        scratch = Path(tmp)
+        _copy(scratch)
+        print(f"| bug | planted in | outcome | first failing fast test | s |\n|---|---|---|---|---|")
+        missed = 0
+        for name in names:
+            outcome, detail, secs = plant(name, scratch)
+            missed += outcome != "caught"
+            print(f"| {name} | `{BUGS[name][0]}` | {outcome} | `{detail}` | {secs:.0f} |", flush=True)
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

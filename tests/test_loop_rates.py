@@ -1,0 +1,90 @@
+"""The loop's rates counted, not inferred from flight quality, and the divergence checks each tripped.
+
+Rates (docs: README, controllers/flight/cascade.py, swarm_mj/sim.py): physics and the rate loop at
+500 Hz (every step), attitude at 250 Hz (every 2nd step), position at 100 Hz (every 5th), the planner
+at 50 Hz (every 10th). A loop run at the wrong rate flies almost as well, so only counting finds it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.flight.trajectories import StepReference
+from swarm_mj.compile import arena_simulation
+from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
+
+STEPS = 100  # 0.2 s
+
+
+class _Counted:
+    """Wraps a bound method; records the physics step index at each call."""
+
+    def __init__(self, sim, fn) -> None:
+        self.sim, self.fn, self.steps = sim, fn, []
+
+    def __call__(self, *args, **kwargs):
+        self.steps.append(int(round(self.sim.data.time * 500)))
+        return self.fn(*args, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def counted():
+    sim = arena_simulation([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]])
+    ctl = sim.controller
+    calls = {}
+    for name, owner, attr in (("position", ctl.position, "compute"), ("attitude", ctl.attitude, "compute"),
+                              ("rate", ctl.rate, "measure")):
+        calls[name] = _Counted(sim, getattr(owner, attr))
+        setattr(owner, attr, calls[name])
+    ref = StepReference([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]], [[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]])
+    calls["planner"] = _Counted(sim, ref.step)
+    ref.step = calls["planner"]
+    result = sim.run(ref, STEPS / 500)
+    return result, calls
+
+
+def test_the_run_takes_the_steps_asked_for(counted):
+    result, _ = counted
+    assert result.steps == STEPS and result.status == "timeout"
+
+
+@pytest.mark.parametrize("loop,every", [("rate", 1), ("attitude", 2), ("position", 5)])
+def test_each_controller_loop_runs_at_its_rate(counted, loop, every):
+    _, calls = counted
+    assert calls[loop].steps == list(range(0, STEPS, every))
+
+
+def test_the_planner_runs_every_10th_step(counted):
+    _, calls = counted
+    assert calls["planner"].steps == list(range(0, STEPS, 10))  # at t = 0, then every planner tick
+
+
+# -- divergence ------------------------------------------------------------------------------------
+def _hover_from(pos, vel=(0.0, 0.0, 0.0), duration=0.2):
+    sim = arena_simulation([pos])
+    sim.vel[0] = vel
+    return sim.run(StepReference([pos], [pos]), duration)
+
+
+def test_a_uav_faster_than_the_bound_is_diverged_at_once():
+    r = _hover_from([0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS + 5.0, 0.0, 0.0))
+    assert r.status == "diverged" and "speed" in r.reason, r.reason
+    assert r.sim_time_s < 0.011
+
+
+def test_a_uav_just_under_the_speed_bound_is_not():
+    r = _hover_from([0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS - 5.0, 0.0, 0.0), duration=0.1)
+    assert r.status == "timeout", r.reason
+
+
+def test_a_uav_above_the_ceiling_is_diverged_at_once():
+    r = _hover_from([0.0, 0.0, MAX_ALTITUDE_M + 1.0])
+    assert r.status == "diverged" and "above" in r.reason, r.reason
+    assert r.sim_time_s < 0.011
+
+
+def test_a_uav_under_the_ceiling_is_not():
+    r = _hover_from([0.0, 0.0, MAX_ALTITUDE_M - 2.0], duration=0.1)
+    assert r.status == "timeout", r.reason
+    assert np.isfinite(r.log.pos).all()

@@ -1,0 +1,121 @@
+"""Property: any mutation of a valid scenario file ends cleanly, never with a traceback, within 30 s.
+
+Valid files (the kitchen sink with every key, and shipped scenarios) are mutated one to three times:
+a value of another type, an extreme finite number, a value nested deep in arrays or inline tables,
+a dropped key, an unknown key. Each mutant goes through the real command in-process
+(`main([...])`, far cheaper than a subprocess): a clean run is exit 0/1 with metrics.json holding a
+status; a clean refusal is exit 2 with one line on stderr and nothing written. Any exception
+escaping `main` is the traceback a user would see, and fails the test.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+import scenario_edit as se
+from swarm_mj.cli import main
+from swarm_mj.scenario import SCENARIO_DIR
+
+BASES = [se.kitchen_sink()] + [tomllib.loads((SCENARIO_DIR / f"{n}.toml").read_text())
+                               for n in ("open_field", "dense_gap", "random_forest")]
+STATUSES = {"reached", "timeout", "collision", "diverged"}
+EXTREMES = [1.7976931348623157e308, -1.7976931348623157e308, 1e300, -1e300, 5e-324, -5e-324, 1e-300, 0.0, -0.0,
+            2**63 - 1, -(2**63), 10**30, 10**12, -1, 3, 1e15, 123456.789]
+KEYS = ["speed", "radius", "count", "kind", "swarm", "name", "x", "duration", "Name", "obstacles", "éé", ""]
+
+scalars = st.one_of(st.booleans(), st.integers(-(2**70), 2**70), st.floats(allow_nan=True, allow_infinity=True),
+                    st.text(max_size=12), st.sampled_from(EXTREMES))
+values = st.recursive(scalars, lambda c: st.one_of(st.lists(c, max_size=4),
+                                                   st.dictionaries(st.sampled_from(KEYS), c, max_size=3)),
+                      max_leaves=8)
+
+
+def _nodes(data, path=()):
+    """Every (path, value) below the top, containers included."""
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
+    for k, v in items:
+        yield path + (k,), v
+        yield from _nodes(v, path + (k,))
+
+
+def _tables(data, path=()):
+    if isinstance(data, dict):
+        yield path
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else ()
+    for k, v in items:
+        yield from _tables(v, path + (k,))
+
+
+@st.composite
+def mutants(draw):
+    data = json.loads(json.dumps(draw(st.sampled_from(BASES))))  # a deep copy
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["type", "extreme", "extreme", "scale", "scale", "nest", "drop", "drop",
+                                     "unknown"]))
+        nodes = list(_nodes(data))
+        if kind == "unknown" or not nodes:
+            table = draw(st.sampled_from(list(_tables(data))))
+            se.get_at(data, table)[draw(st.sampled_from(KEYS))] = draw(values)
+            continue
+        path, value = draw(st.sampled_from(nodes))
+        if kind == "type":
+            se.set_at(data, path, draw(values))
+        elif kind == "extreme":
+            numeric = [(p, v) for p, v in nodes if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            if numeric:
+                path, _ = draw(st.sampled_from(numeric))
+            se.set_at(data, path, draw(st.one_of(st.sampled_from(EXTREMES),
+                                                 st.floats(allow_nan=False, allow_infinity=False))))
+        elif kind == "scale":  # a plausible edit: often still valid, so some mutants fly
+            numeric = [(p, v) for p, v in nodes if isinstance(v, float)]
+            if numeric:
+                path, value = draw(st.sampled_from(numeric))
+                se.set_at(data, path, value * draw(st.sampled_from([0.0, 0.5, 0.9, 1.1, 2.0, -1.0])))
+        elif kind == "nest":
+            depth = draw(st.sampled_from([1, 2, 5, 50, 400, 600]))
+            wrap = draw(st.booleans())
+            for _ in range(depth):
+                value = [value] if wrap else {"a": value}
+            se.set_at(data, path, value)
+        else:  # drop
+            parent = se.get_at(data, path[:-1])
+            del parent[path[-1]]
+    return data
+
+
+@settings(max_examples=150, deadline=30_000, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(mutants())
+def test_every_mutant_is_a_clean_run_or_a_clean_refusal(data):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mutant.toml"
+        try:
+            path.write_text(se.dumps(data))
+        except (TypeError, RecursionError, ValueError):  # not expressible as TOML by our writer: nothing to test
+            event("skipped")
+            return
+        out = Path(tmp) / "run"
+        err = io.StringIO()
+        t0 = time.perf_counter()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            code = main(["run", str(path), "--no-video", "--no-plots", "--quiet", "--duration", "0.3",
+                         "--out", str(out)])
+        elapsed = time.perf_counter() - t0
+        event(f"exit {code}")
+        assert elapsed < 30.0, elapsed
+        lines = err.getvalue().strip().splitlines()
+        if code == 2:
+            assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: "), err.getvalue()
+            assert not out.exists()
+        else:
+            assert code in (0, 1), (code, err.getvalue())
+            assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
