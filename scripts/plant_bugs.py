@@ -81,6 +81,9 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         ("tests/test_robust_output.py",)),
     "encoder-in-our-group": (
         "swarm_mj/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
+    "encoder-outlives-parent": (
+        "swarm_mj/encode.py", "preexec_fn=lambda: _die_with_parent(parent)", "preexec_fn=None",
+        ("tests/test_robust_signals.py",)),
 }
 
 

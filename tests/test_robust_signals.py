@@ -131,3 +131,47 @@ def test_sigint_during_the_flight_in_process_is_exit_130(tmp_path, capsys, monke
     assert cli.main(["run", "open_field", "--no-video", "--quiet", "--duration", "3", "--out", str(out)]) == 130
     assert capsys.readouterr().err.strip() == "swarm-mj: interrupted (SIGINT)"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_encoder_runs_in_a_session_of_its_own_and_is_killed_on_an_exception(tmp_path):
+    """Fast: a terminal's Ctrl-C (to our process group) cannot reach ffmpeg; an exception ends it."""
+    import numpy as np
+
+    from swarm_mj.encode import Mp4Writer
+
+    with pytest.raises(KeyboardInterrupt):
+        with Mp4Writer(tmp_path / "v.mp4", 32, 32, 10) as w:
+            w.write(np.zeros((32, 32, 3), np.uint8))
+            assert os.getsid(w.pid) == w.pid != os.getsid(0)
+            assert os.getpgid(w.pid) != os.getpgid(0)
+            raise KeyboardInterrupt
+    assert not _alive(w.pid)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_encoder_dies_with_its_parent_even_on_kill_9(tmp_path):
+    """Fast: a parent that dies without any clean-up takes its ffmpeg along (PR_SET_PDEATHSIG), even
+    when ffmpeg's input stays open (here a forked child holds the pipe, so ffmpeg never sees EOF)."""
+    code = ("import os, signal, sys, time, numpy as np\n"
+            "from swarm_mj.encode import Mp4Writer\n"
+            f"w = Mp4Writer({str(tmp_path / 'v.mp4')!r}, 32, 32, 10)\n"
+            "w.write(np.zeros((32, 32, 3), np.uint8))\n"
+            "holder = os.fork()\n"
+            "if holder == 0:  # keeps ffmpeg's stdin open, lets go of ours\n"
+            "    null = os.open(os.devnull, os.O_RDWR); os.dup2(null, 1); os.dup2(null, 2)\n"
+            "    time.sleep(20); os._exit(0)\n"
+            "print(w.pid, holder, flush=True)\n"
+            "os.kill(os.getpid(), signal.SIGKILL)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    encoder, holder = (int(v) for v in r.stdout.split())
+    try:
+        t_end = time.monotonic() + 5
+        while _alive(encoder) and time.monotonic() < t_end:
+            time.sleep(0.02)
+        assert not _alive(encoder), "ffmpeg outlived a killed parent"
+    finally:
+        os.kill(holder, signal.SIGKILL)
+        for pid in (encoder,):
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
