@@ -64,6 +64,23 @@ velocity_noise_mps = 0.02
 attitude_noise_deg = 0.1
 gyro_noise_dps = 0.2
 
+[randomize]
+nominal_seed = 0
+start_shift_m = 0.2
+goal_shift_m = 0.2
+wind_mps = [[0.0, -1.0, 0.0], [2.0, 1.0, 0.0]]
+
+[[randomize.obstacles]]
+index = 0
+shift = [[-1.0, -1.0], [1.0, 1.0]]
+radius = [0.5, 1.5]
+height = [4.0, 6.0]
+
+[[randomize.obstacles]]
+index = 1
+size = [[0.5, 0.5, 1.0], [1.5, 1.5, 2.0]]
+yaw_deg = [0.0, 45.0]
+
 [[faults]]
 uav = 2
 rotor = "fl"

@@ -39,7 +39,7 @@ def _refused(tmp_path: Path, data: dict) -> InputError:
 def test_the_kitchen_sink_is_valid_and_every_number_in_it_has_a_range(tmp_path):
     sc = _load(tmp_path, se.kitchen_sink())
     assert sc.name == "kitchen_sink" and len(sc.obstacles) == 3 and sc.random_obstacles.count == 3
-    assert len(LEAVES) == 67
+    assert len(LEAVES) == 94
     assert [k for k, _, _ in LEAVES if range_of(k) is None] == []
 
 
@@ -137,7 +137,7 @@ def test_the_swarm_size_is_bounded_with_the_bound_in_the_message(tmp_path):
 def test_a_swarm_of_100_is_accepted(tmp_path):
     data = se.kitchen_sink()
     data["swarm"]["formation"] = [[-1.5 * (i // 10), 1.5 * (i % 10), 0.0] for i in range(100)]
-    del data["swarm"]["parents"], data["obstacles"], data["random_obstacles"]
+    del data["swarm"]["parents"], data["obstacles"], data["random_obstacles"], data["randomize"]
     assert _load(tmp_path, data).swarm.n_uav == 100
 
 
@@ -154,7 +154,7 @@ def test_a_goal_tolerance_that_would_count_as_reached_at_once_is_refused(tmp_pat
     data["swarm"]["goal_tolerance_m"] = 50.0
     assert _refused(tmp_path, data).key == "swarm.goal_tolerance_m"
     data["swarm"].update(goal=[4.0, 0.0, 2.0], goal_tolerance_m=4.5)  # in range, but beyond the distance
-    del data["obstacles"], data["random_obstacles"]
+    del data["obstacles"], data["random_obstacles"], data["randomize"]
     err = _refused(tmp_path, data)
     assert err.key == "swarm.goal_tolerance_m" and "start-goal distance" in str(err)
 
