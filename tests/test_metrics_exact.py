@@ -83,6 +83,8 @@ def test_metrics_json_of_a_run_carries_the_counts(tmp_path):
         layout=SimpleNamespace(start_positions=np.array([[0.0, 0.0, 2.0]]), field=COLUMN),
         scenario=SimpleNamespace(swarm=SimpleNamespace(goal=(40.0, 0.0, 2.0))),
         planner=SimpleNamespace(vt_events=[1, 2, 3]),
+        airframe=SimpleNamespace(disk_radius=0.13),
+        sim=SimpleNamespace(rates=SimpleNamespace(planner_dt=0.02)),
     )
     write_json_atomic(tmp_path / "metrics.json", metrics_of(prep, result))
     m = json.loads((tmp_path / "metrics.json").read_text())

@@ -99,7 +99,8 @@ height = [4.0, 8.0]
     ("[[randomize.obstacles]]\nindex = 0\nradius = [0.9, 0.2]", "randomize.obstacles[0].radius", "not ordered"),
     ("[[randomize.obstacles]]\nindex = 0\nsize = [[1, 1, 1], [2, 2, 2]]", "randomize.obstacles[0].size",
      "is a cylinder"),
-    ("[randomize]\nwind_mps = [[-30.0, 0.0, 0.0], [1.0, 0.0, 0.0]]", "randomize.wind_mps", "beyond"),
+    ("[randomize]\nwind_mps = [[-15.0, -15.0, 0.0], [1.0, 0.0, 0.0]]", "randomize.wind_mps", "beyond"),
+    ("[randomize]\nwind_mps = [[-30.0, 0.0, 0.0], [1.0, 0.0, 0.0]]", "randomize.wind_mps[0][0]", "out of range"),
 ])
 def test_bad_tables_name_the_key(tmp_path: Path, table: str, key: str, words: str) -> None:
     f = tmp_path / "bad.toml"
