@@ -15,6 +15,9 @@ import signal
 import sys
 from pathlib import Path
 
+from controllers.planning.formation import PAPER_TREE
+from controllers.planning.planner_config import KINDS, VARIANTS
+
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
   swarm-mj run target_behind_obstacle --planner traditional --no-video
@@ -86,7 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "into --out (default runs/<scenario>-<planner>-seed<N>/).",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
-    r.add_argument("--planner", choices=("improved", "traditional"), help="override the scenario's [planner] kind")
+    r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
+    r.add_argument("--variant", choices=VARIANTS, help="engineered (default: the paper plus every addition) or "
+                   "paper (the paper's method as printed; docs/planner.md)")
+    r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
+                   help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -212,7 +219,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from swarm_mj import runner
+    from swarm_mj import outputs, runner
     from swarm_mj.errors import InputError
     from swarm_mj.scenario import load_scenario
 
@@ -222,7 +229,7 @@ def _run(args: argparse.Namespace) -> int:
         if sc.swarm.n_uav != 5:
             raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
                              f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
-        parents = (0, 1, 1, 2, 3)
+        parents = PAPER_TREE
     elif args.topology == "leader":
         parents = (0,) + (1,) * (sc.swarm.n_uav - 1)
     elif args.topology is not None:
@@ -232,13 +239,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
-                                             sc.seed if args.seed is None else args.seed)
+                                             sc.seed if args.seed is None else args.seed, args.variant or "engineered")
     runner.check_output_dir(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
-    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents)
+    prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
+                          controller=args.controller, variant=args.variant)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:
@@ -258,17 +266,11 @@ def _run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     metrics = runner.metrics_of(prep, result)
-    # Everything is written into a staging folder first and moved into place at the end, so a
-    # failure half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
-    try:
-        with runner.staged_output(out) as stage:
-            runner.save_log(stage / "log.npz", result.log)
-            if not args.no_plots:
-                _plots(prep, result, stage)
-            if not args.no_video:
-                _video(prep, result, stage, args)
-            runner.write_json_atomic(stage / "metrics.json", metrics)
-    except OSError as e:  # a full disk, a folder removed under us: the run flew, but nothing is kept
+    try:  # a full disk, a folder removed under us: the run flew, but nothing is kept (outputs stages it)
+        outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
+            plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
+            progress=not args.quiet))
+    except OSError as e:
         where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
         raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "
                          f"'{metrics['status']}' but nothing was written ({out} is as it was before)") from None
@@ -277,29 +279,6 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
 
 
-def _plots(prep, result, out: Path) -> list[Path]:
-    from swarm_mj.plots import write_plots
-    from swarm_mj.runner import L_SAFE_M
-
-    sc = prep.scenario
-    return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
-                            l_safe=L_SAFE_M, d_collision=2 * prep.airframe.radius,
-                            title=f"{sc.name} | {prep.planner_config.kind} | seed {prep.seed} | {result.status}"))
-
-
-def _video(prep, result, out: Path, args: argparse.Namespace) -> Path:
-    import numpy as np
-
-    from swarm_mj.overlays import OverlayData
-    from swarm_mj.render import VideoSpec, render_video
-
-    w, h = args.size
-    path = out / "video.mp4"
-    render_video(prep.model, result.log, path, VideoSpec(fps=args.fps, width=w, height=h, camera=args.camera),
-                 overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
-                 text=f"{prep.scenario.name} | {prep.planner_config.kind} | {result.status}",
-                 progress=not args.quiet)
-    return path
 
 
 def _summary(m: dict, out: Path) -> None:

@@ -15,18 +15,16 @@ import mujoco
 import numpy as np
 
 from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import PlannerConfig
+from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
+from controllers.protocols import Controller, Planner
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
 from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
-from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, SAFE_SEPARATION_M, Layout, Scenario, load_scenario, resolve
+from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
 from swarm_mj.world import build_world
-
-L_SAFE_M = SAFE_SEPARATION_M  # paper Table 1: UAV-UAV safe distance, 1.0 m
-OBSTACLE_SAFE_M = 0.5  # paper Table 1: UAV-obstacle safe distance
 
 
 @dataclass
@@ -37,7 +35,7 @@ class Prepared:
     airframe: Airframe
     model: mujoco.MjModel
     sim: Simulation
-    planner: SwarmPlanner
+    planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
 
     @property
@@ -45,16 +43,35 @@ class Prepared:
         return self.layout.seed
 
     @property
+    def planner_name(self) -> str:
+        if isinstance(self.planner, SwarmPlanner):
+            return self.planner_config.kind
+        return str(getattr(self.planner, "name", type(self.planner).__name__))
+
+    @property
     def ident(self) -> RunIdentity:
-        return RunIdentity(self.scenario.name, self.planner_config.kind, self.seed)
+        return RunIdentity(self.scenario.name, self.planner_name, self.seed, self.planner_config.variant)
+
+    def use_planner(self, planner: Planner) -> None:
+        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one."""
+        if not (callable(getattr(planner, "reset", None)) and callable(getattr(planner, "step", None))):
+            raise InputError(f"the planner {type(planner).__name__} needs reset(pos) and step(t, pos, vel) "
+                             "(see controllers.protocols.Planner)")
+        self.planner = planner
+        planner.reset(self.sim.pos.copy())
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, float] | None = None) -> Prepared:
+            planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
+            variant: str | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
-    planner_params: overrides of the scenario's [planner] table (for parameter sweeps).
+    planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
+    switches such as ``safety_filter=False`` included).
+    controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
+    variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
+    the [planner] table's keys apply on top of the variant's defaults.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -62,9 +79,11 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
+    if variant is not None and variant not in VARIANTS:
+        raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     try:
         cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params) | dict(planner_params or {}),
-                                         sc.swarm.cruise_speed_mps)
+                                         sc.swarm.cruise_speed_mps, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
@@ -73,7 +92,10 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     airframe = load_airframe()
     model = compile_model(build_world(layout, airframe))
     n = sc.swarm.n_uav
-    sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed)
+    try:
+        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller)
+    except ValueError as e:
+        raise InputError(f"--controller: {e}") from None
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
@@ -118,10 +140,14 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     start, goal = p.layout.start_positions[0], np.asarray(p.scenario.swarm.goal, float)
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
+        "controller": p.sim.controller_name,
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
+        "planner_switches": p.planner_config.switches() if isinstance(p.planner, SwarmPlanner) else None,
     } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
-def default_out_dir(scenario: str, planner: str, seed: int) -> Path:
-    return Path("runs") / f"{scenario}-{planner}-seed{seed}"
+def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered") -> Path:
+    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>."""
+    tag = "" if variant == "engineered" else f"-{variant}"
+    return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"

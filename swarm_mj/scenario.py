@@ -15,14 +15,16 @@ import difflib
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from controllers.planning.formation import formation_slots
+from controllers.planning.formation import PAPER_TREE, formation_slots
 from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner_config import KINDS as PLANNER_KINDS
+from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
 from swarm_mj.errors import InputError
 from swarm_mj.estimator import SensorNoise
 from swarm_mj.limits import CEILING_MARGIN_M, MAX_ALTITUDE_M, MAX_NAME_CHARS, MAX_OBSTACLES, MAX_UAVS, RANGES, range_of
@@ -31,7 +33,6 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 MIN_DURATION_S = RANGES["duration_s"].lo  # a run is at least a few planner ticks
 MAX_DURATION_S = RANGES["duration_s"].hi  # a run's log is allocated up front: about 40 MB an hour for five UAVs
-SAFE_SEPARATION_M = 1.0  # the paper's UAV-UAV safe distance (Table 1)
 UAV_RADIUS_M = 0.4  # least clearance of a UAV centre from any obstacle surface or the ground
 DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (0.0, 0.0, 0.0),
@@ -40,8 +41,7 @@ DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (-2.0, 2.0, 0.0),
     (-2.0, -2.0, 0.0),
 )
-DEFAULT_PARENTS: tuple[int, ...] = (0, 1, 1, 2, 3)  # the paper's tree for the default V
-PLANNER_KINDS = ("improved", "traditional")
+DEFAULT_PARENTS: tuple[int, ...] = PAPER_TREE  # the paper's tree for the default V
 RANDOM_SHAPES = ("cylinder", "box")
 _NAME_RE = re.compile(r"[a-z0-9_-]+")
 _MAX_CANDIDATES_PER_OBSTACLE = 100  # rejection-sampling budget: tries per random obstacle
@@ -144,6 +144,11 @@ class Scenario:
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
     randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
 
+    @classmethod
+    def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
+        """A scenario built in Python: the TOML file's tables and keys as a dict, with the same checks."""
+        return scenario_from_dict(data, origin)
+
 
 @dataclass(frozen=True, eq=False)  # eq=False: holds arrays
 class Layout:
@@ -191,6 +196,28 @@ def load_scenario(ref: str | Path) -> Scenario:
 def _too_deep(path: Path) -> InputError:
     return InputError("arrays or inline tables are nested too deeply (a scenario nests at most 3 levels: "
                       "swarm.formation is an array of [x, y, z] rows)", file=path)
+
+
+def scenario_from_dict(data: dict, origin: str = "scenario dict") -> Scenario:
+    """Validate a dict laid out as a scenario file (tuples and NumPy arrays accepted where TOML has
+    arrays). Raises InputError naming `origin` and the key, as for a file."""
+    def plain(v: Any) -> Any:
+        if isinstance(v, np.ndarray):
+            return v.tolist()
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v.item() if isinstance(v, np.generic) else v
+
+    if not isinstance(data, dict):
+        raise InputError(f"a scenario is a dict of the scenario file's tables, got {_describe(data)}", file=origin)
+    try:
+        scenario = replace(_Parser(Path(origin)).scenario(plain(data)), path=None)
+    except RecursionError:
+        raise _too_deep(Path(origin)) from None
+    resolve(scenario)  # the random field for the default seed must be placeable
+    return scenario
 
 
 def list_scenarios() -> list[Scenario]:
