@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.log import ContactEvent, RunLog
 from swarm_mj.metrics import RunIdentity, compute_metrics, pair_distances
-from swarm_mj.runner import metrics_of
+from swarm_mj.runner import metrics_of, prepare
 from swarm_mj.rundir import write_json_atomic
 from swarm_mj.sim import RunResult
 
@@ -78,19 +76,12 @@ def test_metrics_json_of_a_run_carries_the_counts(tmp_path):
     """Through runner.metrics_of and the atomic writer: what metrics.json says."""
     result = RunResult(status="collision", sim_time_s=0.04, wall_time_s=0.01, time_to_goal_s=None,
                        contacts=CONTACTS, log=synthetic_log(), steps=20, reason="contact")
-    prep = SimpleNamespace(
-        ident=RunIdentity("synthetic", "improved", 0),
-        layout=SimpleNamespace(start_positions=np.array([[0.0, 0.0, 2.0]]), field=COLUMN),
-        scenario=SimpleNamespace(swarm=SimpleNamespace(goal=(40.0, 0.0, 2.0))),
-        planner=SimpleNamespace(vt_events=[1, 2, 3]),
-        airframe=SimpleNamespace(disk_radius=0.13),
-        sim=SimpleNamespace(rates=SimpleNamespace(planner_dt=0.02)),
-    )
+    prep = prepare("open_field", duration_s=1.0)  # a real run's context, the synthetic log's result
     write_json_atomic(tmp_path / "metrics.json", metrics_of(prep, result))
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["contacts"] == 2 and len(m["contact_events"]) == 2
     assert m["min_inter_uav_distance_m"] == 0.9
-    assert m["status"] == "collision" and m["end_reason"] == "contact" and m["virtual_target_events"] == 3
+    assert m["status"] == "collision" and m["end_reason"] == "contact" and m["scenario"] == "open_field"
 
 
 @pytest.mark.parametrize("n", [2, 5])
