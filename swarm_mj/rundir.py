@@ -24,7 +24,7 @@ import numpy as np
 from swarm_mj.errors import InputError
 
 RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",
-                 "formation_error.png")
+                 "clearance.png", "formation_error.png")
 _STAGE = re.compile(r"^\..+\.partial-(\d+)-[A-Za-z0-9_]{8}$")
 _STAGE_EXTRA_CHARS = len(".") + len(".partial-") + 10 + len("-") + 8  # around NAME in the staging folder's name
 _PATH_MAX_MARGIN = 64  # the longest file written inside (".formation_error.png.tmp" and the like) and then some
