@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from controllers.flight.trajectories import StepReference
-from swarm_mj.compile import arena_simulation
+from swarm_mj.arena import arena_simulation
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
 
 STEPS = 100  # 0.2 s
