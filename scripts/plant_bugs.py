@@ -32,6 +32,11 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "swarm_mj/sim.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
     "altitude-check-off": (
         "swarm_mj/sim.py", "if self.pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
+    "speed-check-off-compiled": (
+        "swarm_mj/engine.py", "vel[i, 2] * vel[i, 2]) > max_speed:", "vel[i, 2] * vel[i, 2]) > 1e300:",
+        ("tests/test_loop_rates.py",)),
+    "altitude-check-off-compiled": (
+        "swarm_mj/engine.py", "if pos[i, 2] > max_alt:", "if pos[i, 2] > 1e300:", ("tests/test_loop_rates.py",)),
     "sphere-radius-unchecked": (
         "swarm_mj/scenario.py",
         'radius = self.number(self.get(t, prefix, "radius", _MISSING), f"{prefix}.radius", positive=True)\n'

@@ -3,6 +3,9 @@
 Rates (docs: README, controllers/flight/cascade.py, swarm_mj/sim.py): physics and the rate loop at
 500 Hz (every step), attitude at 250 Hz (every 2nd step), position at 100 Hz (every 5th), the planner
 at 50 Hz (every 10th). A loop run at the wrong rate flies almost as well, so only counting finds it.
+The calls are counted in the NumPy loop (the compiled loop calls no Python; it takes its decimations
+from the same CascadedController and is checked against the NumPy loop in tests/test_compiled.py).
+The divergence checks are tripped in both loops: each has its own.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ class _Counted:
 
 @pytest.fixture(scope="module")
 def counted():
-    sim = arena_simulation([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]])
+    sim = arena_simulation([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]], engine="numpy")
     ctl = sim.controller
     calls = {}
     for name, owner, attr in (("position", ctl.position, "compute"), ("attitude", ctl.attitude, "compute"),
@@ -61,30 +64,37 @@ def test_the_planner_runs_every_10th_step(counted):
 
 
 # -- divergence ------------------------------------------------------------------------------------
-def _hover_from(pos, vel=(0.0, 0.0, 0.0), duration=0.2):
-    sim = arena_simulation([pos])
+def _hover_from(engine, pos, vel=(0.0, 0.0, 0.0), duration=0.2):
+    sim = arena_simulation([pos], engine=engine)
     sim.vel[0] = vel
     return sim.run(StepReference([pos], [pos]), duration)
 
 
-def test_a_uav_faster_than_the_bound_is_diverged_at_once():
-    r = _hover_from([0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS + 5.0, 0.0, 0.0))
+ENGINES = pytest.mark.parametrize("engine", ["numpy", "compiled"])
+
+
+@ENGINES
+def test_a_uav_faster_than_the_bound_is_diverged_at_once(engine):
+    r = _hover_from(engine, [0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS + 5.0, 0.0, 0.0))
     assert r.status == "diverged" and "speed" in r.reason, r.reason
     assert r.sim_time_s < 0.011
 
 
-def test_a_uav_just_under_the_speed_bound_is_not():
-    r = _hover_from([0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS - 5.0, 0.0, 0.0), duration=0.1)
+@ENGINES
+def test_a_uav_just_under_the_speed_bound_is_not(engine):
+    r = _hover_from(engine, [0.0, 0.0, 20.0], vel=(MAX_SPEED_MPS - 5.0, 0.0, 0.0), duration=0.1)
     assert r.status == "timeout", r.reason
 
 
-def test_a_uav_above_the_ceiling_is_diverged_at_once():
-    r = _hover_from([0.0, 0.0, MAX_ALTITUDE_M + 1.0])
+@ENGINES
+def test_a_uav_above_the_ceiling_is_diverged_at_once(engine):
+    r = _hover_from(engine, [0.0, 0.0, MAX_ALTITUDE_M + 1.0])
     assert r.status == "diverged" and "above" in r.reason, r.reason
     assert r.sim_time_s < 0.011
 
 
-def test_a_uav_under_the_ceiling_is_not():
-    r = _hover_from([0.0, 0.0, MAX_ALTITUDE_M - 2.0], duration=0.1)
+@ENGINES
+def test_a_uav_under_the_ceiling_is_not(engine):
+    r = _hover_from(engine, [0.0, 0.0, MAX_ALTITUDE_M - 2.0], duration=0.1)
     assert r.status == "timeout", r.reason
     assert np.isfinite(r.log.pos).all()
