@@ -11,7 +11,7 @@ inside the commands.
 from __future__ import annotations
 
 import argparse
-import os
+import signal
 import sys
 from pathlib import Path
 
@@ -58,6 +58,12 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _out_path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--out is empty (expected a folder name; '.' for the current folder)")
+    return Path(text)
+
+
 def _fps(text: str) -> int:
     v = _positive_int(text)
     if not 1 <= v <= 240:
@@ -90,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
                    help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
-    r.add_argument("--out", type=Path, help="output folder")
+    r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
     r.add_argument("--topology", type=_parents, default=None,
                    help="information topology: 'tree' (the paper's: UAV4<-UAV2, UAV5<-UAV3), 'leader' (all follow UAV1), or parents like 0,1,1,2,3")
@@ -110,7 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example:\n  swarm-mj export dense_gap /tmp/dense/world.xml --seed 2",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("scenario", help="a scenario file or the name of a shipped one")
-    e.add_argument("out", type=Path, help="the .xml file to write")
+    e.add_argument("out", type=_out_path, help="the .xml file to write")
     e.add_argument("--seed", type=_positive_int, help="random seed (default: the scenario's)")
 
     from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
@@ -122,8 +128,29 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, handled as Ctrl-C: every `finally` runs (the encoder ends, the staging
+    folder goes), then one line and exit status 128 + the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame) -> None:
+    raise Interrupted(signum)
+
+
+def _handle_signals() -> None:
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) in (signal.SIG_DFL, None):
+            signal.signal(sig, _raise_interrupted)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if __name__ == "__main__" or _is_console_script():
+        _handle_signals()
     from swarm_mj import gl
 
     from swarm_mj.errors import InputError
@@ -152,9 +179,15 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args)
     except InputError as e:
         return _fail(e)
-    except KeyboardInterrupt:
-        print("swarm-mj: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        signum = e.signum if isinstance(e, Interrupted) else signal.SIGINT
+        print(f"swarm-mj: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
+
+
+def _is_console_script() -> bool:
+    """True when this process is the `swarm-mj` command (not a test or a script calling main())."""
+    return sys.argv[0].endswith(("swarm-mj", "swarm_mj/cli.py"))
 
 
 def _fail(e: Exception) -> int:
@@ -173,9 +206,9 @@ def _list() -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from dm_control import mjcf
-
     from swarm_mj.errors import InputError
+    from swarm_mj.gl import import_mjcf
+    from swarm_mj.rundir import check_output_dir
     from swarm_mj.scenario import load_scenario, resolve
     from swarm_mj.world import build_world
 
@@ -183,10 +216,10 @@ def _export(args: argparse.Namespace) -> int:
         raise InputError(f"OUT must be a .xml file name, got {str(args.out)!r}")
     layout = resolve(load_scenario(args.scenario), args.seed)
     root = build_world(layout)
-    _check_writable(args.out.parent, "OUT")
+    check_output_dir(args.out.parent, "OUT", staged=False)
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        mjcf.export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
+        import_mjcf().export_with_assets(root, str(args.out.parent), out_file_name=args.out.name)
     except OSError as e:
         raise InputError(f"cannot write {args.out}: {e.strerror or e}") from None
     print(f"wrote {args.out} ({layout.scenario.name}, seed {layout.seed})")
@@ -215,7 +248,7 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
                                              sc.seed if args.seed is None else args.seed, args.variant or "engineered")
-    _check_writable(out, "--out")
+    runner.check_output_dir(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
@@ -241,27 +274,19 @@ def _run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     metrics = runner.metrics_of(prep, result)
-    outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
-        plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
-        progress=not args.quiet))
+    try:  # a full disk, a folder removed under us: the run flew, but nothing is kept (outputs stages it)
+        outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
+            plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
+            progress=not args.quiet))
+    except OSError as e:
+        where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
+        raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "
+                         f"'{metrics['status']}' but nothing was written ({out} is as it was before)") from None
     if not args.quiet:
         _summary(metrics, out)
     return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
 
 
-def _check_writable(path: Path, what: str) -> None:
-    """The folder `path` (existing, or to be created) must be creatable and writable."""
-    from swarm_mj.errors import InputError
-
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{what} {path} exists and is not a folder")
-    anchor = path
-    while not anchor.exists():
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise InputError(f"{what} {path}: {anchor} is a file, not a folder")
-    if not os.access(anchor, os.W_OK | os.X_OK):
-        raise InputError(f"{what} {path}: no permission to write in {anchor}")
 
 
 def _summary(m: dict, out: Path) -> None:

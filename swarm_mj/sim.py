@@ -28,6 +28,7 @@ from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Controller, Setpoints, StateEstimate
 from swarm_mj.estimator import Estimator
+from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS  # beyond these a UAV has diverged
 from swarm_mj.sensor_noise import SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
 
@@ -36,9 +37,6 @@ PLANNER_HZ = RATES.planner_hz
 LOG_HZ = RATES.log_hz
 
 BUILT_IN_CONTROLLERS = ("cascade", "se3")
-
-MAX_SPEED_MPS = 40.0  # beyond this a UAV has diverged
-MAX_ALTITUDE_M = 200.0
 
 
 _INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
