@@ -26,6 +26,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from swarm_mj.errors import InputError
 
@@ -168,9 +169,12 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
 # ---------------------------------------------------------------------------------------------
 # Running it
 def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None = None,
-              progress: bool = True) -> dict:
+              progress: bool = True, after_record: Callable[[dict], None] | None = None) -> dict:
     """Fly every item not yet in out/runs.jsonl; returns counts. KeyboardInterrupt propagates
-    after the finished runs are on disk and the summary is written."""
+    after the finished runs are on disk and the summary is written.
+
+    after_record(record) is called in this process after each record is on disk (tests use it to
+    act at a known point of a sweep)."""
     from swarm_mj import executors
     from swarm_mj.summary import write_summary
 
@@ -195,6 +199,8 @@ def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None
             counts["not_reached"] += 1
         bar.set_postfix(not_reached=counts["not_reached"], errors=counts["errors"], refresh=False)
         bar.update(1)
+        if after_record is not None:
+            after_record(rec)
 
     try:
         if todo:
@@ -257,7 +263,8 @@ def main(args: argparse.Namespace) -> int:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
     try:
-        c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet)
+        c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet,
+                      after_record=_hold_hook(os.environ.get(HOLD_ENV)))
     except KeyboardInterrupt:
         print(f"swarm-mj: interrupted; finished runs are in {args.out / 'runs.jsonl'} (rerun to resume)", file=sys.stderr)
         return 130
@@ -268,6 +275,23 @@ def main(args: argparse.Namespace) -> int:
         print(f"{c['ran']} runs flown, {c['skipped']} already done, {c['not_reached']} not reached, "
               f"{c['errors']} errors; wrote {args.out / 'summary.md'} and summary.csv")
     return 1 if c["errors"] else 0
+
+
+HOLD_ENV = "SWARM_MJ_SWEEP_HOLD_AFTER"  # test hook: after N records, stop taking results and wait for a signal
+
+
+def _hold_hook(value: str | None) -> Callable[[dict], None] | None:
+    if not value:
+        return None
+    count = [0]
+
+    def hold(_rec: dict) -> None:
+        count[0] += 1
+        if count[0] >= int(value):
+            while True:  # until Ctrl-C / kill: a deterministic "part-way" for tests/test_sweep.py
+                time.sleep(0.5)
+
+    return hold
 
 
 def _check_config(out: Path, duration: float | None) -> None:

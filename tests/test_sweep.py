@@ -12,7 +12,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -21,7 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import pytest  # noqa: E402
 
 from swarm_mj import summary  # noqa: E402
-from swarm_mj.sweep import WorkItem, load_records, plan, run_item, run_sweep  # noqa: E402
+from swarm_mj.sweep import HOLD_ENV, WorkItem, load_records, plan, run_item, run_sweep  # noqa: E402
 
 SCENARIO = "target_behind_obstacle"
 SEEDS = "0-1"
@@ -59,12 +58,16 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _interrupt_after_first_record(out: Path, sig: int) -> tuple[int, list[int]]:
-    """Start the sweep, send `sig` to it when the first record lands; (exit code, its workers)."""
-    proc = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def _interrupt_after_first_record(out: Path, sig: int, before: int = 0) -> tuple[int, list[int]]:
+    """Start the sweep, send `sig` to it after its first new record (`before` were there); (exit code, its workers).
+
+    The sweep holds after its first new record (the test hook HOLD_ENV), so the signal always lands
+    part-way, however loaded the machine."""
+    env = os.environ | {HOLD_ENV: "1"}
+    proc = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     runs = out / "runs.jsonl"
     deadline = time.monotonic() + 120
-    while not _lines(runs) and proc.poll() is None and time.monotonic() < deadline:
+    while len(_lines(runs)) <= before and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     workers = _children(proc.pid)
     proc.send_signal(sig)
@@ -117,24 +120,28 @@ def reference(tmp_path_factory) -> dict[str, dict]:
     return recs
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "kill-9"])
-def test_killed_part_way_then_resumed(tmp_path: Path, sig: int, reference: dict) -> None:
-    rc, workers = _interrupt_after_first_record(tmp_path, sig)
+def _stop_part_way(out: Path, sig: int, expect_records: int) -> None:
+    rc, workers = _interrupt_after_first_record(out, sig, before=expect_records - 1)
     assert rc == (130 if sig == signal.SIGINT else -signal.SIGKILL)
-    first = [line for line in _lines(tmp_path / "runs.jsonl") if line.strip()]
-    assert 1 <= len(first) < 4, "the sweep must have been stopped part-way"
+    lines = [line for line in _lines(out / "runs.jsonl") if line.strip()]
+    assert len(lines) == expect_records, "the sweep holds after its first new record until the signal"
     assert workers, "the sweep ran worker processes"
     deadline = time.monotonic() + 10  # no orphan keeps a core busy: workers end with their parent
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(w) for w in workers)
 
+
+@pytest.mark.slow
+def test_ctrl_c_then_kill_9_part_way_then_resumed(tmp_path: Path, reference: dict) -> None:
+    """Ctrl-C after the first record, a rerun killed with SIGKILL after its first, a rerun to the end."""
+    _stop_part_way(tmp_path, signal.SIGINT, expect_records=1)
+    _stop_part_way(tmp_path, signal.SIGKILL, expect_records=2)  # the rerun skipped the first run
     res = subprocess.run(_cmd(tmp_path), capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     _assert_complete_once(tmp_path)
     _same_records(_records_by_key(tmp_path), reference)
-    # a second rerun flies nothing
+    # a further rerun flies nothing
     again = subprocess.run(_cmd(tmp_path)[:-1], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "0 runs flown, 4 already done" in again.stdout
 
@@ -156,21 +163,21 @@ def test_dask_worker_killed_mid_sweep(tmp_path: Path, reference: dict) -> None:
     client = distributed.Client(cluster)
     killed: list[int] = []
 
-    def kill_one_worker() -> None:
-        runs = tmp_path / "runs.jsonl"
-        deadline = time.monotonic() + 120
-        while not _lines(runs) and time.monotonic() < deadline:
-            time.sleep(0.02)
-        pid = next(iter(client.run(os.getpid).values()))
+    def kill_a_busy_worker(_rec: dict) -> None:
+        """After the first record (the sweep waits for this to return): SIGKILL a worker that is
+        flying a run at this moment."""
+        if killed:
+            return
+        busy = [w for w, keys in client.processing().items() if keys]
+        assert busy, "three runs are left: some worker is flying one"
+        pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
         os.kill(pid, signal.SIGKILL)
         killed.append(pid)
 
     try:
         items = plan([SCENARIO], [0, 1], ["traditional", "improved"], [None], DURATION)
-        killer = threading.Thread(target=kill_one_worker, daemon=True)
-        killer.start()
-        c = run_sweep(items, tmp_path, jobs=2, scheduler=cluster.scheduler_address, progress=False)
-        killer.join(timeout=5)
+        c = run_sweep(items, tmp_path, jobs=2, scheduler=cluster.scheduler_address, progress=False,
+                      after_record=kill_a_busy_worker)
     finally:
         client.close()
         cluster.close()
