@@ -24,8 +24,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--controller", choices=BUILT_IN_CONTROLLERS, default="cascade")
     ap.add_argument("--out", type=Path, help="JSON file (default bench/controller-<controller>.json)")
+    ap.add_argument("--physics", default="as_built", help="a world physics variant to compare (docs/PERFORMANCE.md): "
+                    "as_built, no_drag, euler, euler_no_drag, static_contype0")
     args = ap.parse_args(argv)
     sim = arena_simulation([ft.P0], controller=args.controller)
+    if args.physics != "as_built":
+        from swarm_mj.bench_cases import physics_variant  # the model is changed in place: same Simulation
+
+        v = physics_variant(sim.model, args.physics)
+        sim.model.opt.integrator, sim.model.opt.density, sim.model.opt.viscosity = v.opt.integrator, v.opt.density, v.opt.viscosity
+        sim.model.geom_contype[:] = v.geom_contype
     rep: dict = {"hover": ft.hover(sim)}
     for axis, name in enumerate("xyz"):
         rep[f"step_{name}"] = ft.position_step(sim, axis).as_dict()

@@ -115,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
 
     sweep.add_parser(sub)
+    from swarm_mj import bench  # `swarm-mj bench` (options and help in swarm_mj/bench.py)
+
+    bench.add_parser(sub)
     return p
 
 
@@ -141,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
             from swarm_mj import sweep
 
             return sweep.main(args)
+        if args.command == "bench":
+            from swarm_mj import bench
+
+            return bench.main(args)
         return _run(args)
     except InputError as e:
         return _fail(e)

@@ -1,0 +1,219 @@
+"""What `swarm-mj bench` measures, one function per row kind. All loop timings of one model are taken
+in the same process, back to back, so their ratios hold on a loaded machine even when the absolute
+numbers do not. Times are wall-clock (time.perf_counter); memory is tracemalloc's peak (Python and
+NumPy allocations; MuJoCo's own arena is reported apart as mjData's size)."""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+
+import mujoco
+import numpy as np
+
+from controllers.flight.trajectories import StepReference
+from swarm_mj.formations import formation
+from swarm_mj.log import RunLog
+from swarm_mj.runner import goal_check, prepare
+
+
+class TimedPlanner:
+    """Wraps a planner; adds up the wall time of its `step` calls."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.ns, self.ticks, self.calls = inner, 0, 0, 0
+
+    def reset(self, pos):
+        return self.inner.reset(pos)
+
+    def step(self, t, pos, vel):
+        t0 = time.perf_counter_ns()
+        sp = self.inner.step(t, pos, vel)
+        if self.calls:  # the first call comes before the loop's clock starts: not counted
+            self.ns += time.perf_counter_ns() - t0
+            self.ticks += 1
+        self.calls += 1
+        return sp
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def raw_steps_per_s(model: mujoco.MjModel, hover: float, n_steps: int) -> float:
+    """Bare `mujoco.mj_step` in a Python loop, rotors at hover thrust, contacts on."""
+    data = mujoco.MjData(model)
+    data.ctrl[:] = hover
+    data.act[:] = hover
+    mujoco.mj_forward(model, data)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(model, data)
+    return n_steps / (time.perf_counter() - t0)
+
+
+def _hover_run(p, duration_s: float):
+    starts = p.layout.start_positions
+    p.sim.reset(starts, p.layout.heading)
+    return p.sim.run(StepReference(starts, starts, p.layout.heading), duration_s)
+
+
+def _flight(p, duration_s: float | None, stop_on_contact: bool = True):
+    """The closed loop with a timed planner -> (result, planner seconds, planner ticks)."""
+    timed = TimedPlanner(p.planner)
+    reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
+    r = p.sim.run(timed, duration_s or p.duration_s, reached=reached, stop_on_contact=stop_on_contact)
+    return r, timed.ns * 1e-9, timed.ticks
+
+
+def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", duration_s: float | None = None,
+              numpy_too: bool = True) -> dict:
+    """raw mj_step / controller only / full closed loop (compiled and NumPy engines) of one model,
+    best of `repeat`, plus the per-component costs per physics step."""
+    best: dict[str, float] = {}
+    info: dict = {}
+
+    def keep(key: str, rate: float) -> None:
+        best[key] = max(best.get(key, 0.0), rate)
+
+    for _ in range(repeat):
+        p = prepare(scenario, planner=planner, seed=0)
+        hz = p.sim.rates.physics_hz
+        keep("raw", raw_steps_per_s(p.model, p.airframe.vehicle.hover_thrust, int(ctrl_s * hz)))
+        r = _hover_run(p, ctrl_s)
+        keep("ctrl", r.steps / r.wall_time_s)
+        for engine in ("compiled", "numpy") if numpy_too else ("compiled",):
+            q = prepare(scenario, planner=planner, seed=0, engine=engine)
+            r, plan_s, ticks = _flight(q, duration_s)
+            key = "full" if engine == "compiled" else "full_numpy"
+            if r.steps / r.wall_time_s > best.get(key, 0.0):
+                info[key] = {"status": r.status, "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
+                             "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1), "engine": q.sim.engine}
+                keep(key, r.steps / r.wall_time_s)
+                if engine == "compiled":
+                    keep("no_planner", r.steps / max(r.wall_time_s - plan_s, 1e-9))
+        if numpy_too:
+            q = prepare(scenario, planner=planner, seed=0, engine="numpy")
+            r = _hover_run(q, ctrl_s)
+            keep("ctrl_numpy", r.steps / r.wall_time_s)
+    n = p.scenario.swarm.n_uav
+    us = {k: 1e6 / v for k, v in best.items()}
+    plan_us_tick = info["full"]["planner_us_per_tick"]
+    per_step = {
+        "physics": us["raw"],
+        "controller": us["ctrl"] - us["raw"],
+        "planner": plan_us_tick / p.sim.plan_every,
+        "contact_checks_logging_and_tick_overhead": us["full"] - us["ctrl"] - plan_us_tick / p.sim.plan_every,
+    }
+    rows = {k: {"steps_per_s": round(v), "realtime_factor": round(v / hz, 1), "ratio_to_raw": round(v / best["raw"], 3)}
+            for k, v in best.items()}
+    return {"scenario": p.scenario.name, "n_uav": n, "n_obstacles": len(p.layout.obstacles), "planner": planner,
+            "repeat": repeat, "rows": rows, "per_step_us": {k: round(v, 2) for k, v in per_step.items()},
+            "planner_us_per_tick": plan_us_tick, "runs": info}
+
+
+def log_cost(scenario, n_steps: int) -> dict:
+    """The compiled kernel's own cost with and without writing log rows (hover, no planner, no Python per step)."""
+    from swarm_mj.engine import CompiledLoop
+    from swarm_mj.sim import _INSTABILITY, MAX_ALTITUDE_M, MAX_SPEED_MPS
+
+    out = {}
+    for name, cap in (("with_log", n_steps), ("without_log", 0)):
+        p = prepare(scenario, seed=0)
+        sim = p.sim
+        starts = p.layout.start_positions
+        sp = StepReference(starts, starts, p.layout.heading).step(0.0, sim.pos, sim.vel)
+        log = RunLog(n_uav=sim.n, nq=sim.model.nq, dt=sim.rates.log_dt, capacity=cap)
+        loop = CompiledLoop(sim, [int(w) for w in _INSTABILITY], MAX_SPEED_MPS, MAX_ALTITUDE_M)
+        loop.warm(sp, log)
+        t0 = time.perf_counter()
+        for k in range(0, n_steps, sim.plan_every):
+            loop.steps(k, k + sim.plan_every, sp, log)
+        out[name] = (time.perf_counter() - t0) / n_steps * 1e6
+    return {"kernel_us_per_step": {k: round(v, 2) for k, v in out.items()},
+            "logging_us_per_step": round(out["with_log"] - out["without_log"], 2)}
+
+
+def scaled_scenario(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "grid"):
+    """n UAVs in a V or grid (>= 1.5 m apart) flying 60 m through n_obstacles random columns."""
+    from swarm_mj.scenario import Scenario
+
+    off = formation(n_uav, kind)
+    width = max(24.0, 2.0 * (abs(off[:, 1]).max() + 6.0))
+    length = max(24.0, 30.0 * n_obstacles / width)  # ~30 m^2 per column
+    data = {"name": f"bench_{n_uav}uav_{n_obstacles}obs", "duration_s": duration_s,
+            "swarm": {"start": [0.0, 0.0, 2.0], "goal": [length + 20.0, 0.0, 2.0], "formation": off,
+                      "parents": [0] + [1] * (n_uav - 1)}}
+    if n_obstacles:
+        data["random_obstacles"] = {"count": n_obstacles, "shape": "cylinder", "radius": [0.3, 0.6], "height": 6.0,
+                                    "region": [[8.0, -width / 2], [8.0 + length, width / 2]], "min_gap_m": 1.5,
+                                    "keep_clear_m": 2.0}
+    return Scenario.from_dict(data, origin=f"bench scaling case {n_uav} UAVs / {n_obstacles} obstacles")
+
+
+def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "grid") -> dict:
+    """One scaling case: raw physics of that model, the full loop, planner cost, peak memory."""
+    sc = scaled_scenario(n_uav, n_obstacles, duration_s, kind)
+    t0 = time.perf_counter()
+    p = prepare(sc, seed=0)
+    build_s = time.perf_counter() - t0
+    hz = p.sim.rates.physics_hz
+    raw = raw_steps_per_s(p.model, p.airframe.vehicle.hover_thrust, int(duration_s * hz))
+    r, plan_s, ticks = _flight(p, duration_s, stop_on_contact=False)
+    full = r.steps / r.wall_time_s
+    tracemalloc.start()
+    q = prepare(sc, seed=0)
+    _flight(q, duration_s, stop_on_contact=False)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return {"n_uav": n_uav, "n_obstacles": n_obstacles, "formation": kind, "sim_s": round(r.sim_time_s, 3),
+            "build_s": round(build_s, 2), "raw_steps_per_s": round(raw), "raw_realtime_factor": round(raw / hz, 2),
+            "full_steps_per_s": round(full), "full_realtime_factor": round(full / hz, 2),
+            "ratio_full_to_raw": round(full / raw, 3),
+            "no_planner_ratio_to_raw": round(r.steps / max(r.wall_time_s - plan_s, 1e-9) / raw, 3),
+            "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1),
+            "peak_traced_mb": round(peak / 2**20, 2), "mjdata_mb": round(p.sim.data.nbuffer / 2**20 + p.sim.data.narena / 2**20, 2),
+            "status": r.status}
+
+
+def log_memory(n_uav: int = 5, duration_s: float = 60.0, nq: int | None = None) -> dict:
+    """Bytes of the preallocated RunLog of a `duration_s` run of n UAVs."""
+    from controllers.flight.rates import RATES
+
+    cap = int(round(duration_s * RATES.physics_hz)) // RATES.steps("log") + 2
+    log = RunLog(n_uav=n_uav, nq=nq or 7 * n_uav, dt=RATES.log_dt, capacity=cap)
+    nbytes = sum(v.nbytes for v in log.__dict__.values() if isinstance(v, np.ndarray))
+    return {"n_uav": n_uav, "duration_s": duration_s, "rows": cap, "mb": round(nbytes / 2**20, 2)}
+
+
+def physics_variant(model: mujoco.MjModel, name: str) -> mujoco.MjModel:
+    """A copy of `model` with one of the world's physics cost choices changed (see docs/PERFORMANCE.md)."""
+    import copy
+
+    m = copy.copy(model)
+    if "no_drag" in name:  # the inertia-box fluid model: off with zero density and viscosity
+        m.opt.density, m.opt.viscosity = 0.0, 0.0
+    if "euler" in name:
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    if "static_contype0" in name:  # world-body geoms never test each other (they cannot collide anyway)
+        static = m.geom_bodyid == 0
+        m.geom_contype[static] = 0
+    if "no_collisions" in name:  # reference only: no contacts at all
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return m
+
+
+PHYSICS_VARIANTS = ("as_built", "no_drag", "euler", "euler_no_drag", "static_contype0", "no_collisions")
+
+
+def physics_options(scenario, n_steps: int, repeat: int) -> dict:
+    """Raw mj_step rate of the scenario's world under each physics choice, best of `repeat`, interleaved."""
+    p = prepare(scenario, seed=0)
+    hover = p.airframe.vehicle.hover_thrust
+    models = {v: physics_variant(p.model, v) for v in PHYSICS_VARIANTS}
+    best = {v: 0.0 for v in PHYSICS_VARIANTS}
+    for _ in range(repeat):
+        for v, m in models.items():
+            best[v] = max(best[v], raw_steps_per_s(m, hover, n_steps))
+    return {"scenario": p.scenario.name, "n_steps": n_steps, "repeat": repeat,
+            "steps_per_s": {v: round(x) for v, x in best.items()},
+            "ratio_to_as_built": {v: round(x / best["as_built"], 3) for v, x in best.items()}}

@@ -1,0 +1,70 @@
+"""`swarm-mj bench --quick` runs end to end and writes every section with positive numbers (no timing asserts),
+and the formation helper scales to any swarm size with the promised spacing."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from swarm_mj.formations import MIN_SPACING_M, formation, min_separation
+
+
+@pytest.mark.parametrize("kind", ["v", "grid"])
+@pytest.mark.parametrize("n", [1, 2, 5, 10, 20, 50, 100])
+def test_formations_for_any_n_keep_the_spacing(kind, n):
+    off = formation(n, kind)
+    assert off.shape == (n, 3) and np.all(off[0] == 0.0)
+    assert min_separation(off) >= MIN_SPACING_M - 1e-12
+    assert np.all(off[1:, 0] < 0.0)  # followers behind the leader
+    if kind == "v" and n == 5:
+        assert np.allclose(formation(5, "v", 1.5) / 1.5, [[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]])
+
+
+def test_formation_refuses_bad_input():
+    with pytest.raises(ValueError, match="1.5 m"):
+        formation(5, "grid", spacing=1.0)
+    with pytest.raises(ValueError, match="kind"):
+        formation(5, "ring")
+
+
+def _positive_numbers(obj, path=""):
+    """Every number in obj (bools, exit statuses, error counts and load aside) must be > 0."""
+    skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if not any(s in k for s in skip):
+                yield from _positive_numbers(v, f"{path}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _positive_numbers(v, f"{path}[{i}]")
+    elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        if not obj > 0:
+            yield path
+
+
+@pytest.mark.slow
+def test_bench_quick_writes_every_section(tmp_path):
+    out = tmp_path / "bench.json"
+    p = subprocess.run([sys.executable, "-m", "swarm_mj.cli", "bench", "--quick", "--out", str(out)],
+                       capture_output=True, text=True, env=os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert p.returncode == 0, p.stderr[-2000:]
+    r = json.loads(out.read_text())
+    for key in ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup"):
+        assert key in r, key
+    loop = r["loop"][0]
+    assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
+    assert {"physics", "controller", "planner"} <= set(loop["per_step_us"])
+    assert [s["n_uav"] for s in r["scaling_uavs"]] == [5, 10]
+    assert [s["n_obstacles"] for s in r["scaling_obstacles"]] == [10, 50]
+    assert r["campaign"]["flights"] == 2 and r["campaign"]["errors"] == 0
+    assert r["startup"]["flight_wall_s"] is not None
+    if "error" in r["render"]:  # a machine without OpenGL: the rest of the bench still ran
+        r.pop("render")
+    bad = list(_positive_numbers(r))
+    assert not bad, bad
+    assert "raw mj_step" in p.stdout and "scaling_uavs" in p.stdout
