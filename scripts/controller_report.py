@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", choices=BUILT_IN_CONTROLLERS, default="cascade")
     ap.add_argument("--out", type=Path, help="JSON file (default bench/controller-<controller>.json)")
     ap.add_argument("--physics", default="as_built", help="a world physics variant to compare (docs/PERFORMANCE.md): "
-                    "as_built, no_drag, euler, euler_no_drag, static_contype0")
+                    "as_built, static_contype0, no_drag, euler, euler_no_drag")
     args = ap.parse_args(argv)
     sim = arena_simulation([ft.P0], controller=args.controller)
     if args.physics != "as_built":

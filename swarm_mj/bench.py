@@ -31,7 +31,7 @@ EXAMPLES = """examples:
 
 FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behind_obstacle", "random_forest"],
         "uavs": [5, 10, 20, 50, 100], "uav_obstacles": 20, "obstacles": [10, 20, 50, 100, 200, 500],
-        "scale_s": 2.0, "kernel_steps": 5000, "frames": 120, "campaign_flights": 2 * (os.cpu_count() or 1),
+        "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "campaign_flights": 2 * (os.cpu_count() or 1),
         "campaign_s": None, "startup_s": None}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
@@ -179,7 +179,7 @@ def _machine() -> dict:
 def print_tables(r: dict) -> None:
     for row in r.get("loop", []):
         print(f"\n{row['scenario']} ({row['n_uav']} UAVs, {row['n_obstacles']} obstacles), best of {row['repeat']}, one process")
-        print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}")
+        print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}  (best; ratio: median over repeats)")
         names = {"raw": "raw mj_step", "ctrl": "controller only (compiled)", "ctrl_numpy": "controller only (numpy)",
                  "full": "full closed loop (compiled)", "no_planner": "full loop without planner time",
                  "full_numpy": "full closed loop (numpy)"}

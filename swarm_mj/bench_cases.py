@@ -70,31 +70,43 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
     """raw mj_step / controller only / full closed loop (compiled and NumPy engines) of one model,
     best of `repeat`, plus the per-component costs per physics step."""
     best: dict[str, float] = {}
+    ratios: dict[str, list[float]] = {}
     info: dict = {}
 
-    def keep(key: str, rate: float) -> None:
+    def keep(key: str, rate: float, raw: float | None) -> None:
         best[key] = max(best.get(key, 0.0), rate)
+        if raw:  # the ratio to raw physics measured just before: robust to the machine's load drifting
+            ratios.setdefault(key, []).append(rate / raw)
 
     for _ in range(repeat):
         p = prepare(scenario, planner=planner, seed=0)
         hz = p.sim.rates.physics_hz
-        keep("raw", raw_steps_per_s(p.model, p.airframe.vehicle.hover_thrust, int(ctrl_s * hz)))
+        hover, n_raw = p.airframe.vehicle.hover_thrust, int(ctrl_s * hz)
+
+        def raw_now() -> float:
+            r = raw_steps_per_s(p.model, hover, n_raw)
+            keep("raw", r, None)
+            return r
+
+        raw = raw_now()
         r = _hover_run(p, ctrl_s)
-        keep("ctrl", r.steps / r.wall_time_s)
+        keep("ctrl", r.steps / r.wall_time_s, raw)
         for engine in ("compiled", "numpy") if numpy_too else ("compiled",):
+            raw = raw_now()
             q = prepare(scenario, planner=planner, seed=0, engine=engine)
             r, plan_s, ticks = _flight(q, duration_s)
             key = "full" if engine == "compiled" else "full_numpy"
             if r.steps / r.wall_time_s > best.get(key, 0.0):
                 info[key] = {"status": r.status, "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
                              "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1), "engine": q.sim.engine}
-                keep(key, r.steps / r.wall_time_s)
-                if engine == "compiled":
-                    keep("no_planner", r.steps / max(r.wall_time_s - plan_s, 1e-9))
+            keep(key, r.steps / r.wall_time_s, raw)
+            if engine == "compiled":
+                keep("no_planner", r.steps / max(r.wall_time_s - plan_s, 1e-9), raw)
         if numpy_too:
+            raw = raw_now()
             q = prepare(scenario, planner=planner, seed=0, engine="numpy")
             r = _hover_run(q, ctrl_s)
-            keep("ctrl_numpy", r.steps / r.wall_time_s)
+            keep("ctrl_numpy", r.steps / r.wall_time_s, raw)
     n = p.scenario.swarm.n_uav
     us = {k: 1e6 / v for k, v in best.items()}
     plan_us_tick = info["full"]["planner_us_per_tick"]
@@ -104,7 +116,8 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
         "planner": plan_us_tick / p.sim.plan_every,
         "contact_checks_logging_and_tick_overhead": us["full"] - us["ctrl"] - plan_us_tick / p.sim.plan_every,
     }
-    rows = {k: {"steps_per_s": round(v), "realtime_factor": round(v / hz, 1), "ratio_to_raw": round(v / best["raw"], 3)}
+    rows = {k: {"steps_per_s": round(v), "realtime_factor": round(v / hz, 1),
+                "ratio_to_raw": round(float(np.median(ratios[k])), 3) if k in ratios else 1.0}
             for k, v in best.items()}
     return {"scenario": p.scenario.name, "n_uav": n, "n_obstacles": len(p.layout.obstacles), "planner": planner,
             "repeat": repeat, "rows": rows, "per_step_us": {k: round(v, 2) for k, v in per_step.items()},
@@ -116,19 +129,26 @@ def log_cost(scenario, n_steps: int) -> dict:
     from swarm_mj.engine import CompiledLoop
     from swarm_mj.sim import _INSTABILITY, MAX_ALTITUDE_M, MAX_SPEED_MPS
 
-    out = {}
+    loops = {}
     for name, cap in (("with_log", n_steps), ("without_log", 0)):
         p = prepare(scenario, seed=0)
         sim = p.sim
         starts = p.layout.start_positions
         sp = StepReference(starts, starts, p.layout.heading).step(0.0, sim.pos, sim.vel)
-        log = RunLog(n_uav=sim.n, nq=sim.model.nq, dt=sim.rates.log_dt, capacity=cap)
         loop = CompiledLoop(sim, [int(w) for w in _INSTABILITY], MAX_SPEED_MPS, MAX_ALTITUDE_M)
+        log = RunLog(n_uav=sim.n, nq=sim.model.nq, dt=sim.rates.log_dt, capacity=cap)
         loop.warm(sp, log)
-        t0 = time.perf_counter()
-        for k in range(0, n_steps, sim.plan_every):
-            loop.steps(k, k + sim.plan_every, sp, log)
-        out[name] = (time.perf_counter() - t0) / n_steps * 1e6
+        loops[name] = (p, loop, sp, cap)
+    out = {name: float("inf") for name in loops}
+    for _ in range(5):  # interleaved rounds, best of each: the load drifts less within a round
+        for name, (p, loop, sp, cap) in loops.items():
+            sim = p.sim
+            sim.reset(p.layout.start_positions, p.layout.heading)
+            log = RunLog(n_uav=sim.n, nq=sim.model.nq, dt=sim.rates.log_dt, capacity=cap)
+            t0 = time.perf_counter()
+            for k in range(0, n_steps, sim.plan_every):
+                loop.steps(k, k + sim.plan_every, sp, log)
+            out[name] = min(out[name], (time.perf_counter() - t0) / n_steps * 1e6)
     return {"kernel_us_per_step": {k: round(v, 2) for k, v in out.items()},
             "logging_us_per_step": round(out["with_log"] - out["without_log"], 2)}
 
@@ -194,26 +214,29 @@ def physics_variant(model: mujoco.MjModel, name: str) -> mujoco.MjModel:
         m.opt.density, m.opt.viscosity = 0.0, 0.0
     if "euler" in name:
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    if "static_contype0" in name:  # world-body geoms never test each other (they cannot collide anyway)
-        static = m.geom_bodyid == 0
-        m.geom_contype[static] = 0
+    if "static_contype0" in name:  # world-body geoms (ground, obstacles) never pair with each other
+        m.geom_contype[m.geom_bodyid == 0] = 0
     if "no_collisions" in name:  # reference only: no contacts at all
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     return m
 
 
-PHYSICS_VARIANTS = ("as_built", "no_drag", "euler", "euler_no_drag", "static_contype0", "no_collisions")
+PHYSICS_VARIANTS = ("as_built", "static_contype0", "no_drag", "euler", "euler_no_drag", "no_collisions")
 
 
 def physics_options(scenario, n_steps: int, repeat: int) -> dict:
-    """Raw mj_step rate of the scenario's world under each physics choice, best of `repeat`, interleaved."""
+    """Raw mj_step rate of the scenario's world under each physics choice: 4 x `repeat` rounds of short
+    interleaved runs (rotating the order), each variant's ratio to the as-built run of the same round,
+    median over rounds; the machine's drifting load cancels in the ratios."""
     p = prepare(scenario, seed=0)
     hover = p.airframe.vehicle.hover_thrust
     models = {v: physics_variant(p.model, v) for v in PHYSICS_VARIANTS}
-    best = {v: 0.0 for v in PHYSICS_VARIANTS}
-    for _ in range(repeat):
-        for v, m in models.items():
-            best[v] = max(best[v], raw_steps_per_s(m, hover, n_steps))
-    return {"scenario": p.scenario.name, "n_steps": n_steps, "repeat": repeat,
-            "steps_per_s": {v: round(x) for v, x in best.items()},
-            "ratio_to_as_built": {v: round(x / best["as_built"], 3) for v, x in best.items()}}
+    rates: dict[str, list[float]] = {v: [] for v in PHYSICS_VARIANTS}
+    names = list(PHYSICS_VARIANTS)
+    for k in range(4 * repeat):
+        for v in names[k % len(names):] + names[:k % len(names)]:
+            rates[v].append(raw_steps_per_s(models[v], hover, max(n_steps // 4, 200)))
+    ratio = {v: float(np.median(np.array(rates[v]) / np.array(rates["as_built"]))) for v in names}
+    return {"scenario": p.scenario.name, "n_steps": max(n_steps // 4, 200), "rounds": 4 * repeat,
+            "steps_per_s": {v: round(max(x)) for v, x in rates.items()},
+            "ratio_to_as_built": {v: round(x, 3) for v, x in ratio.items()}}

@@ -93,16 +93,20 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
                          (k % plan_every) * dt, P, I, S)
         if k % log_every == 0:
             i = count[0]
-            if i < lt.shape[0]:
+            if i < lt.shape[0]:  # element loops: slice assignment would allocate temporaries
                 lt[i] = tnow[0]
-                lqpos[i, :] = qpos
-                lpos[i] = pos
-                lvel[i] = vel
-                lquat[i] = quat
-                lomega[i] = omega
-                lcmd[i] = ctrl.reshape(n, 4)
-                lthrust[i] = act.reshape(n, 4)
-                lpsp[i] = target
+                for j in range(qpos.shape[0]):
+                    lqpos[i, j] = qpos[j]
+                for u in range(n):
+                    for c in range(3):
+                        lpos[i, u, c] = q2[u, c]
+                        lvel[i, u, c] = v2[u, c]
+                        lomega[i, u, c] = v2[u, 3 + c]
+                        lpsp[i, u, c] = target[u, c]
+                    for c in range(4):
+                        lquat[i, u, c] = q2[u, 3 + c]
+                        lcmd[i, u, c] = ctrl[4 * u + c]
+                        lthrust[i, u, c] = act[4 * u + c]
                 count[0] = i + 1
             if _bad_state(qpos, qvel, vel, pos, warn, warn_idx, limits[0], limits[1]):
                 return DIVERGED, k

@@ -19,10 +19,6 @@ from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
 
 TIMESTEP_S = RATES.physics_dt  # physics step (2 ms at 500 Hz), from the one source of loop rates
 OBSTACLE_RGBA = (0.55, 0.50, 0.45, 1.0)
-# The ground and the obstacles are static geoms of the world body: they never collide with each other,
-# only with the UAVs (contype 1, conaffinity 1). contype 0 keeps MuJoCo from even pairing them in its
-# broad phase: the same contacts, ~15 % faster steps on random_forest (docs/PERFORMANCE.md).
-STATIC_COLLISION = {"contype": 0, "conaffinity": 1}
 
 # One colour a UAV, shared by the model, the overlays and the plots (tab10-like).
 UAV_RGBA = (
@@ -85,7 +81,7 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
     half = max(extent[2] - extent[0], extent[3] - extent[1]) / 2 + 20.0
     centre = ((extent[0] + extent[2]) / 2, (extent[1] + extent[3]) / 2)
     world.worldbody.add("geom", name="ground", type="plane", size=(half, half, 0.1),
-                        pos=(centre[0], centre[1], 0), material="ground", **STATIC_COLLISION)
+                        pos=(centre[0], centre[1], 0), material="ground", contype=1, conaffinity=1)
     world.worldbody.add("light", name="sun", pos=(centre[0], centre[1], 60), dir=(0.3, 0.2, -1),
                         directional=True, diffuse=(0.7, 0.7, 0.7), castshadow=True)
 
@@ -115,15 +111,14 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
 def _add_obstacle(world: mjcf.RootElement, spec: CylinderSpec | BoxSpec | SphereSpec) -> None:
     if isinstance(spec, CylinderSpec):
         world.worldbody.add("geom", name=spec.name, type="cylinder", size=(spec.radius, spec.height / 2),
-                            pos=(spec.center[0], spec.center[1], spec.height / 2), rgba=OBSTACLE_RGBA,
-                            **STATIC_COLLISION)
+                            pos=(spec.center[0], spec.center[1], spec.height / 2), rgba=OBSTACLE_RGBA)
     elif isinstance(spec, BoxSpec):
         yaw = math.radians(spec.yaw_deg)
         world.worldbody.add("geom", name=spec.name, type="box", size=spec.size, pos=spec.center,
-                            quat=(math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)), rgba=OBSTACLE_RGBA, **STATIC_COLLISION)
+                            quat=(math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)), rgba=OBSTACLE_RGBA)
     elif isinstance(spec, SphereSpec):
         world.worldbody.add("geom", name=spec.name, type="sphere", size=(spec.radius,), pos=spec.center,
-                            rgba=OBSTACLE_RGBA, **STATIC_COLLISION)
+                            rgba=OBSTACLE_RGBA)
     else:  # pragma: no cover - the scenario loader admits only these
         raise TypeError(f"unknown obstacle spec {spec!r}")
 
