@@ -22,6 +22,7 @@ EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
   swarm-mj run target_behind_obstacle --planner traditional --no-video
   swarm-mj run scenarios/dense_gap.toml --seed 3 --out /tmp/dense3 --camera chase
+  swarm-mj run dense_gap --controller se3      the geometric SE(3) flight controller instead of the cascade
 """
 
 EXAMPLES_MAIN = """examples:
@@ -115,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
 
     sweep.add_parser(sub)
+    from swarm_mj import viewer  # `swarm-mj view` and `swarm-mj replay` (swarm_mj/viewer.py)
+
+    viewer.add_parsers(sub)
     from swarm_mj import bench  # `swarm-mj bench` (options and help in swarm_mj/bench.py)
 
     bench.add_parser(sub)
@@ -140,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
             return _list()
         if args.command == "export":
             return _export(args)
+        if args.command in ("view", "replay"):
+            from swarm_mj import viewer
+
+            return viewer.main(args)
         if args.command == "sweep":
             from swarm_mj import sweep
 
