@@ -14,7 +14,9 @@ rotor thrust commands (`rotor_cmd`) is at 0 or at the rotor maximum (13 N for th
 the percentage is over every UAV-sample of the flight (t > 0.5 s). Reported as the mean over the
 seeds and the worst seed.
 
-`--set KEY=VALUE` (repeatable) overrides the scenario's [planner] table, as `prepare(planner_params=)`.
+`--set KEY=VALUE` (repeatable) overrides the scenario's [planner] table, as `prepare(planner_params=)`:
+`--set route=false --set jerk_limit=false --set reform_guard=false` flies the planner without this
+project's trap and smoothness stages (the "before" of docs/planner.md's numbers).
 Each run is a closed-loop MuJoCo flight in a worker process (spawned, MUJOCO_GL=egl).
 """
 
@@ -129,16 +131,21 @@ def table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def parse_set(items: list[str]) -> dict[str, float]:
-    out: dict[str, float] = {}
+def parse_set(items: list[str]) -> dict[str, float | bool | str]:
+    """KEY=VALUE items -> [planner] overrides: true/false -> bool, numbers -> float, else the text."""
+    out: dict[str, float | bool | str] = {}
     for it in items:
         key, sep, val = it.partition("=")
         if not sep:
             raise argparse.ArgumentTypeError(f"--set wants KEY=VALUE, got {it!r}")
+        val = val.strip()
+        if val.lower() in ("true", "false"):
+            out[key.strip()] = val.lower() == "true"
+            continue
         try:
             out[key.strip()] = float(val)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"--set {key}: {val!r} is not a number") from None
+            out[key.strip()] = val
     return out
 
 

@@ -116,7 +116,7 @@ def test_outputs_preallocated_and_reused() -> None:
 
 
 def test_goal_behind_wide_wall_improved_reaches_via_virtual_target() -> None:
-    f = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0)
+    f = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0, route=False)  # the route would avoid the trap
     assert f.reached_at is not None and f.reached_at < 30.0
     assert min_pair_distance(f.pos) >= 1.0
     assert WALL.min_distance(f.pos.reshape(-1, 3)).min() >= 0.5
@@ -213,7 +213,7 @@ def test_robust_to_2cm_position_noise(seed: int) -> None:
     err = [np.linalg.norm(f.pos[k, 1:] - (f.pos[k, p.st.parent_idx] + p.st.rel_world)[1:], axis=1).max()
            for k in range(len(f.t))]
     assert max(err) < 0.2
-    w = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0, position_noise=0.02, seed=seed)
+    w = fly("improved", WALL, (30.0, 0.0, 2.0), 40.0, position_noise=0.02, seed=seed, route=False)
     assert w.reached_at is not None and w.reached_at < 30.0
     assert WALL.min_distance(w.pos.reshape(-1, 3)).min() >= 0.5
     assert min_pair_distance(w.pos) >= 1.0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.shaping import JerkLimitedShaper, SlewShaper
+from controllers.planning.shaping import JerkLimitedShaper
 
 DT = 0.02  # the planner period (50 Hz)
 
@@ -59,12 +59,16 @@ def test_reset_zeroes_the_acceleration_and_a_zero_error_stays_still():
     assert np.abs(sh.acc).max() == 0.0 and np.all(v == 2.0)
 
 
-def test_slew_shaper_is_the_acceleration_limited_reference():
-    sh = SlewShaper(2, DT, np.array([3.5, 4.375]))
-    v, a = _fly(sh, lambda k: np.array([[6.0, 0.0, 0.0], [6.0, 0.0, 0.0]]), 150, 2)
-    dv = np.linalg.norm(np.diff(np.concatenate([np.zeros((1, 2, 3)), v]), axis=0), axis=-1)
-    assert np.allclose(dv.max(axis=0), [3.5 * DT, 4.375 * DT])
-    assert np.array_equal(v[-1], [[6.0, 0.0, 0.0], [6.0, 0.0, 0.0]])  # exactly there, no overshoot
+def test_after_limits_drops_the_acceleration_against_a_cut_only():
+    sh = JerkLimitedShaper(2, DT, 3.5, 40.0)
+    sh.acc[:] = [[2.0, 1.0, 0.0], [2.0, 1.0, 0.0]]
+    before = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
+    after = np.array([[1.0, 0.0, 0.0], [3.0, 0.0, 0.0]])  # UAV 1's approach speed cut, UAV 2 untouched
+    sh.after_limits(before, after)
+    assert np.allclose(sh.acc, [[0.0, 1.0, 0.0], [2.0, 1.0, 0.0]])
+    sh.acc[:] = [[-2.0, 1.0, 0.0], [0.0, 0.0, 0.0]]  # already braking along the cut: kept
+    sh.after_limits(before, after)
+    assert np.allclose(sh.acc[0], [-2.0, 1.0, 0.0])
 
 
 def test_bad_parameters_are_refused():
@@ -73,4 +77,19 @@ def test_bad_parameters_are_refused():
     with pytest.raises(ValueError):
         JerkLimitedShaper(1, DT, 3.5, 10.0, settle_tau=0.001)
     with pytest.raises(ValueError):
-        SlewShaper(1, 0.0, 3.5)
+        JerkLimitedShaper(1, 0.0, 3.5, 10.0)
+
+
+def test_acceleration_feed_forward_follows_a_ramp_without_lag():
+    """A follower's v_des ramps with its parent's acceleration: with a_ff it keeps up, without it lags."""
+    ramp_a = np.array([[2.0, 0.0, 0.0]])
+    lags = {}
+    for use_ff in (False, True):
+        sh = JerkLimitedShaper(1, DT, 4.375, 40.0, settle_tau=0.04)
+        v = np.zeros((1, 3))
+        for k in range(100):  # 2 s of a 2 m/s^2 ramp
+            v_des = ramp_a * (k + 1) * DT
+            sh.step(v, v_des, ramp_a if use_ff else None)
+        lags[use_ff] = float(v_des[0, 0] - v[0, 0])
+    assert lags[False] > 0.05  # the plain chase lags (about a^2/(2 j) + a tau)
+    assert abs(lags[True]) <= 2.0 * DT + 1e-9  # within one tick of the ramp

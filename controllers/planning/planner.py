@@ -10,16 +10,17 @@ the rare virtual-target placement and release):
 
 1. ``filter``: the measured positions (`PositionFilter`, or raw);
 2. ``targets``: V slots and feed-forward (`LeaderFollower`), blended to a column (`SingleFile`);
-   then the distances to the targets and goal slots; the obstacle and pair geometry;
+   the leader's target moved along a precomputed route (`RouteGuidance`, route_guidance.py); then the distances to the targets and goal slots; the obstacle and pair geometry;
 3. ``force``: attraction (`AttractiveField`, overwrites), virtual targets (`VirtualTargets`),
    obstacle repulsion (`KhatibRepulsion` / `GeCuiRepulsion`), inter-UAV repulsion with the twist
    (`KhatibPairRepulsion` / `PaperPairRepulsion`), each adding to st.force;
 4. v_des = speed_per_force F + feed-forward, saturated at the cruise speed and the ``limit_speed``
    stages (`GoalBraking`, the leader's step-size adjustment);
 5. ``limit_command``: velocity limits on v_des (`SafetyFilter`);
-6. the reference (`AccelLimitedReference`): slew, ``limit_reference`` (`SafetyFilter`), integrate;
-7. ``monitor``: slow checks that act from the next tick (`SingleFile` break detector, the trap
-   detector of `VirtualTargets`).
+6. the reference (`AccelLimitedReference`): slew (or the jerk-limited `JerkLimitedShaper`,
+   shaping.py), ``limit_reference`` (`SafetyFilter`), integrate;
+7. ``monitor``: slow checks that act from the next tick (`SingleFile` break detector, `ReformGuard`,
+   the route progress of `RouteGuidance`, the trap detector of `VirtualTargets`).
 
 Adding a stage: write a class with ``reset(st)`` and any of the hook methods ``targets(t, st)``,
 ``force(t, st)``, ``limit_speed(t, st, lim)``, ``limit_command(t, st, v)``,
@@ -41,7 +42,9 @@ from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import PlannerConfig
 from controllers.planning.position_filter import PositionFilter
 from controllers.planning.reference import AccelLimitedReference
+from controllers.planning.route_guidance import ReformGuard, RouteGuidance
 from controllers.planning.safety_filter import SafetyFilter
+from controllers.planning.shaping import JerkLimitedShaper
 from controllers.planning.single_file import SingleFile
 from controllers.planning.state import FormationSpec, PlanState
 from controllers.planning.trap_detection import ForceTrapDetector, WindowedTrapDetector
@@ -64,6 +67,10 @@ def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry
     if cfg.single_file and st.n > 1:
         stages.append(SingleFile(st, queries))
     stages.append(AttractiveField(st))
+    if cfg.single_file and cfg.reform_guard and st.n > 1:
+        stages.append(ReformGuard(st, queries))
+    if cfg.improved and cfg.route:
+        stages.append(RouteGuidance(st, queries))  # before VirtualTargets: its monitor feeds the detector
     if cfg.improved and cfg.virtual_targets:
         detector = ForceTrapDetector(st) if cfg.trap_detector == "force" else WindowedTrapDetector(st)
         stages.append(VirtualTargets(st, detector, queries, cfg.vt_mode))
@@ -90,10 +97,19 @@ class SwarmPlanner:
         self._has_obstacles = obstacles.count > 0
         self.position_filter = PositionFilter(st) if config.position_filter else None
         self.stages = build_stages(st, self.obstacle_geometry, self.pair_geometry, self.queries)
-        self.reference = AccelLimitedReference(st)
+        shaper = None
+        if config.jerk_limit:
+            shaper = JerkLimitedShaper(st.n, st.dt, self._accel_limits(config, st.n), config.jerk_max,
+                                       max(config.jerk_settle_tau, st.dt))
+        self.reference = AccelLimitedReference(st, shaper)
         self._bind()
         self.reset(st.start_slots)  # at rest on the start slots
         self._reset_done = False
+
+    @staticmethod
+    def _accel_limits(cfg: PlannerConfig, n: int) -> np.ndarray:
+        """(n,) m/s^2: accel_max for the leader, x follower_accel_ratio for the followers."""
+        return np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max)
 
     def _bind(self) -> None:
         """Per-hook lists of bound methods (only the stages that define the hook)."""

@@ -35,9 +35,13 @@ PAPER_VARIANT: dict[str, object] = {
     "single_file": False,
     "position_filter": False,
     "leash_reference": False,
+    "route": False,
+    "reform_guard": False,
+    "jerk_limit": False,
 }
 SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "single_file", "position_filter",
-            "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override")
+            "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
+            "route", "reform_guard", "jerk_limit")
 CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
                                        "trap_detector": TRAP_DETECTORS}
 
@@ -57,6 +61,9 @@ class PlannerConfig:
     position_filter: bool = True  # noise-gated complementary filter of the measured positions
     leash_reference: bool = True  # the reference never leads the measured position by more than leash
     virtual_targets: bool = True  # trap detector + virtual targets (improved only)
+    route: bool = True  # coarse global route for the leader (route_guidance.py; improved only)
+    reform_guard: bool = True  # no re-form while a follower's straight way to its V slot is blocked
+    jerk_limit: bool = True  # jerk-limited reference (shaping.py) instead of the slew
     uav_repulsion: str = "khatib"  # inter-UAV law: "khatib" (on l - uav_core, capped) or "paper" (cos l)
     vt_mode: str = "replace"  # "replace": (1-g) F_att + g F_vir; "add": F + g F_vir (the paper)
     trap_detector: str = "window"  # "window" (progress test) or "force" (the paper's |F| < trap_force)
@@ -114,6 +121,15 @@ class PlannerConfig:
     break_blend_s: float = 0.5  # s, ramp time between V and column targets
     column_trail: float = 2.0  # m, spacing along the leader's path in the column (single file)
     crumb_step: float = 0.1  # m, spacing of the recorded leader path (breadcrumbs)
+
+    # --- coarse global route and reference shaping (engineered; docs/planner.md) ---------------
+    route_cell: float = 0.25  # m, grid cell of the route search
+    route_inflation: float = 0.9  # m, clearance every route cell keeps (obstacle_safe + obstacle_margin)
+    route_prefer: float = 3.0  # m, clearance the route keeps where there is room
+    route_weight: float = 1.0  # extra cost per metre flown at route_inflation instead of route_prefer
+    route_lookahead: float = 8.0  # m, the leader's carrot runs this far ahead along the route
+    jerk_max: float = 40.0  # m/s^3, |da/dt| of the jerk-limited reference
+    jerk_settle_tau: float = 0.04  # s, time constant of its last approach to v_des (>= the planner period)
 
     # --- trap detector and virtual targets (improved only) ---------------------------------------
     trap_window_s: float = 1.5  # s, the window of ticks the detector looks back over
@@ -244,4 +260,5 @@ _RANGES: dict[str, tuple[float, bool]] = {
     "trap_force": (0.0, True),
     "rep_cap_ratio": (1.0, False),
     "uav_cap_ratio": (1.0, False),
+    "route_weight": (0.0, True),
 }

@@ -6,12 +6,16 @@ saturated (cruise speed) round the corners instead of slowing at every waypoint.
 the arc length of the leader's nearest route point, searched from the current progress onwards
 (it never runs backwards, so the carrot cannot oscillate). The carrot is pulled back toward s when
 the straight line from the leader to it would pass nearer a surface than `need` (or than the leader
-is now): first to the next waypoint, then to the nearest route point. Once the carrot is the goal
+is now; see Pull-back below). Once the carrot is the goal
 and in sight, the target is the goal itself: the final approach is the untouched field.
 
 `remaining(x)` is the distance still to fly (route arc length left + distance to the route): the
 trap detector's progress measure for a leader that follows a route (the distance to a carrot that
 moves ahead with the leader says nothing about progress).
+
+Pull-back: the carrot halves its lead (lookahead, 1/2, 1/4, ...) until the straight line to it keeps
+min(`need`, the leader's own clearance); at worst it stays `MIN_AHEAD_M` ahead along the route, so
+the leader is never given its own position as a target.
 
 NumPy only: flight software, never imports MuJoCo or the simulator.
 """
@@ -26,16 +30,20 @@ from controllers.planning.obstacles import ObstacleField
 from controllers.planning.route import Route
 
 _LOS_SAMPLES = 10  # samples of the leader -> carrot segment in the line-of-sight check
+MIN_AHEAD_M = 1.0  # m, the carrot is never nearer than this along the route
 
 
 class RouteFollower:
     """Pure pursuit along a route; state: the progress s (m of arc length)."""
 
-    def __init__(self, route: Route, field: ObstacleField, lookahead: float, need: float) -> None:
+    def __init__(self, route: Route, field: ObstacleField, lookahead: float, need: float,
+                 min_dist=None) -> None:
+        """min_dist: optional faster (m, 3) -> (m,) nearest-surface query on `field` (the planner's cache)."""
         if not lookahead > 0.0:
             raise ValueError(f"route lookahead must be > 0, got {lookahead!r}")
         self.route = route
         self.field = field
+        self.min_dist = min_dist if min_dist is not None else field.min_distance
         self.lookahead = float(lookahead)
         self.need = float(need)
         w = np.asarray(route.waypoints, dtype=float)
@@ -76,7 +84,7 @@ class RouteFollower:
     def _visible(self, x: np.ndarray, p: np.ndarray, need: float) -> bool:
         if self.field.count == 0:
             return True
-        d = self.field.min_distance(x + self._frac * (p - x))
+        d = self.min_dist(x + self._frac * (p - x))
         return bool(d.min() >= need)
 
     def target(self, x: np.ndarray) -> np.ndarray:
@@ -85,19 +93,17 @@ class RouteFollower:
         if not self.active:
             return self.goal
         self.s = max(self.s, self._project(x))
-        here = float(self.field.min_distance(x[None])[0]) if self.field.count else math.inf
+        here = float(self.min_dist(x[None])[0]) if self.field.count else math.inf
         need = min(self.need, here)
         s_end = float(self._s[-1])
-        s_c = min(self.s + self.lookahead, s_end)
-        p = self.point(s_c)
-        if self._visible(x, p, need):
-            return self.goal if s_c >= s_end else p
-        j = int(np.searchsorted(self._s, self.s, side="right"))  # the next waypoint
-        if j < len(self._s) and self._s[j] < s_c:
-            p = self._w[j]
+        ahead = self.lookahead
+        while ahead > MIN_AHEAD_M:  # the farthest of lookahead, 1/2, 1/4, ... that is in sight
+            s_c = min(self.s + ahead, s_end)
+            p = self.point(s_c)
             if self._visible(x, p, need):
-                return p
-        return self.point(self.s)
+                return self.goal if s_c >= s_end else p
+            ahead *= 0.5
+        return self.point(self.s + MIN_AHEAD_M)  # never the leader's own projection: no stall
 
     def remaining(self, x: np.ndarray) -> float:
         """Distance still to fly along the route from x (3,): arc length left + distance to the route."""

@@ -7,20 +7,26 @@ loop asks for full torque and a rotor runs into 0 N. `JerkLimitedShaper` makes t
 acceleration continuous as well:
 
     e   = v_des - v_ref                                   (velocity error, per UAV)
-    e_p = e - a |a| / (2 j_max)                           (the error left once a is ramped to 0)
-    a*  = e_p / |e_p| * min(a_max, sqrt(2 j_max |e_p|), |e_p| / tau)
+    e_p = e - r |r| / (2 j_max),  r = a - a_ff           (the error left once r is ramped to 0)
+    a*  = a_ff + e_p / |e_p| * min(a_max, sqrt(2 j_max |e_p|), |e_p| / tau)
     a  <- a + sat(a* - a, j_max dt);   v_ref <- v_ref + a dt
 
 sqrt(2 j |e_p|) is the braking curve of a jerk-limited double integrator (the acceleration that
 can still be ramped to zero by the time the error is), so a step of v_des is followed with a ramp
 of acceleration up, a plateau at a_max and a ramp down, with no overshoot beyond one tick's
 rounding; the linear branch |e_p| / tau (tau = `settle_tau`) settles the last centimetres per
-second without chattering between ticks. Vector form: the direction of the acceleration turns
+second without chattering between ticks. a_ff is the known acceleration of v_des (a follower's
+feed-forward is its parent's reference velocity, so a_ff is the parent's reference acceleration;
+the leader's is 0): without it a follower chasing an accelerating parent lags by a^2/(2 j) + a tau
+in velocity, 0.2 m in position at the start. Vector form: the direction of the acceleration turns
 toward the error at the jerk limit too, so a turn is a smooth arc.
 
-`SlewShaper` is the earlier reference (acceleration-limited only, infinite jerk), kept as the
-paper-variant and as the ablation's baseline. Both shape in place: ``step(v_ref, v_des)`` updates
-v_ref and returns the reference acceleration (the acceleration feed-forward).
+The planner's reference (`controllers.planning.reference.AccelLimitedReference`) uses it in place
+of its slew (acceleration-limited only, infinite jerk; the paper variant and the ablation's
+baseline) when `jerk_limit` is on: ``step(v_ref, v_des)`` updates v_ref in place and returns the
+reference acceleration (the acceleration feed-forward); ``after_limits(v_before, v_after)`` drops
+the part of that acceleration that a later velocity limit (the safety filter's backstop) has just
+cut, so the feed-forward never pushes on into a surface the limit is holding the reference off.
 
 NumPy only: flight software, never imports MuJoCo or the simulator.
 """
@@ -39,32 +45,6 @@ def _saturate_rows(vec: np.ndarray, limit: np.ndarray, nrm: np.ndarray) -> None:
     np.divide(limit, nrm, out=nrm)
     np.minimum(nrm, 1.0, out=nrm)
     vec *= nrm[:, None]
-
-
-class SlewShaper:
-    """v_ref moves toward v_des by at most accel_max dt per tick (acceleration limit, no jerk limit)."""
-
-    def __init__(self, n: int, dt: float, accel_max: np.ndarray | float) -> None:
-        if not dt > 0.0:
-            raise ValueError(f"shaper dt must be > 0, got {dt!r}")
-        self.dt = float(dt)
-        self.accel_max = np.broadcast_to(np.asarray(accel_max, dtype=float), (n,)).copy()
-        if np.any(self.accel_max <= 0.0):
-            raise ValueError("shaper accel_max must be > 0")
-        self.acc = np.zeros((n, 3))
-        self._dv_lim = self.accel_max * self.dt
-        self._nrm = np.zeros(n)
-
-    def reset(self) -> None:
-        self.acc[:] = 0.0
-
-    def step(self, v_ref: np.ndarray, v_des: np.ndarray) -> np.ndarray:
-        da = self.acc
-        np.subtract(v_des, v_ref, out=da)
-        _saturate_rows(da, self._dv_lim, self._nrm)
-        v_ref += da
-        da /= self.dt
-        return self.acc
 
 
 class JerkLimitedShaper:
@@ -94,11 +74,19 @@ class JerkLimitedShaper:
     def reset(self) -> None:
         self.acc[:] = 0.0
 
-    def step(self, v_ref: np.ndarray, v_des: np.ndarray) -> np.ndarray:
+    def step(self, v_ref: np.ndarray, v_des: np.ndarray, a_ff: np.ndarray | None = None) -> np.ndarray:
+        """v_ref (n, 3) updated in place toward v_des (n, 3); returns the acceleration (n, 3).
+
+        a_ff (n, 3), optional: the known acceleration of v_des itself (a follower's: its parent's
+        reference acceleration, which its feed-forward carries). The shaping then acts on the
+        relative motion (a - a_ff against v_des - v_ref), so a ramping v_des is followed without
+        the lag of a jerk-limited chase; the total acceleration keeps both bounds.
+        """
         a, ep, mag, j = self.acc, self._ep, self._mag, self.jerk_max
-        np.sqrt(np.einsum("ij,ij->i", a, a), out=mag)
+        rel = a if a_ff is None else a - a_ff
+        np.sqrt(np.einsum("ij,ij->i", rel, rel), out=mag)
         np.subtract(v_des, v_ref, out=ep)
-        ep -= a * (mag / (2.0 * j))[:, None]  # the error left once a is ramped to zero
+        ep -= rel * (mag / (2.0 * j))[:, None]  # the error left once a - a_ff is ramped to zero
         e = np.sqrt(np.einsum("ij,ij->i", ep, ep))
         # |a*| = min(a_max, sqrt(2 j |e_p|), |e_p| / tau), along e_p
         np.multiply(e, 2.0 * j, out=mag)
@@ -107,10 +95,23 @@ class JerkLimitedShaper:
         np.minimum(mag, e / self.settle_tau, out=mag)
         mag /= np.maximum(e, _EPS)
         da = self._da
-        np.multiply(ep, mag[:, None], out=da)  # a*
+        np.multiply(ep, mag[:, None], out=da)  # a* (relative)
+        if a_ff is not None:
+            da += a_ff
         da -= a
         _saturate_rows(da, self._da_lim, self._nrm)
         a += da
         _saturate_rows(a, self.accel_max, self._nrm)
         v_ref += a * self.dt
         return a
+
+    def after_limits(self, v_before: np.ndarray, v_after: np.ndarray) -> None:
+        """Remove from the acceleration its component against a velocity cut v_after - v_before (n, 3)."""
+        cut = v_after - v_before
+        c2 = np.einsum("ij,ij->i", cut, cut)
+        if not np.any(c2 > 0.0):
+            return
+        a = self.acc
+        along = np.einsum("ij,ij->i", a, cut) / np.maximum(c2, _EPS * _EPS)  # a.cut / |cut|^2
+        np.minimum(along, 0.0, out=along)  # only the part pushing against the cut
+        a -= along[:, None] * cut

@@ -176,6 +176,7 @@ class SingleFile:
             d = self.queries.min_dist(pts.reshape(-1, 3))
             blocked = bool(d.min() < cfg.break_clearance)
         blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
+        blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
         if blocked:
             self.t_blocked = t
         want = blocked or (t - self.t_blocked < cfg.break_hold_s)

@@ -128,6 +128,7 @@ class PlanState:
         # cross-stage flags: the single-file blend (SingleFile) and engaged virtual targets
         self.column_blend = 0.0  # 0 = V formation, 1 = column
         self.vt_engaged = np.zeros(n, dtype=bool)
+        self.hold_column = False  # the re-form guard (route_guidance.ReformGuard) keeps the column
         self.tick = 0
 
     def reset(self, pos: np.ndarray) -> None:
@@ -141,6 +142,7 @@ class PlanState:
         self.dmin = math.inf
         self.column_blend = 0.0
         self.vt_engaged[:] = False
+        self.hold_column = False
         self.tick = 0
 
     def measure_targets(self) -> None:
