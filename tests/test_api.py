@@ -130,11 +130,12 @@ def test_user_planner_and_controller_fly_and_get_metrics_plots_video(tmp_path, o
     out = run.write(tmp_path / "run", video=True, fps=10, size=(96, 72))
     assert all((out / f).stat().st_size > 1000 for f in PNGS)
     assert json.loads((out / "metrics.json").read_text())["controller"] == ctl.name
-    assert abs(_frames(out / "video.mp4") - 20) <= 1  # 2 s at 10 fps
+    assert abs(_frames(out / "video.mp4") - 20 - 15) <= 1  # 2 s at 10 fps, then 1.5 s holding the outcome
 
 
 def test_builtin_controllers_by_name_and_bad_controllers_refused():
-    assert swarm_mj.fly("open_field", controller="se3", seed=0, duration_s=0.5).metrics["controller"] == "se3"
+    m = swarm_mj.fly("open_field", controller="se3", seed=0, duration_s=0.5, variant="paper").metrics
+    assert (m["controller"], m["variant"]) == ("se3", "paper")
     with pytest.raises(swarm_mj.InputError, match="unknown controller 'pid'"):
         swarm_mj.fly("open_field", controller="pid", duration_s=0.5)
 

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
+L_SAFE_M = 1.0  # m, Table 1: minimum safe distance between UAVs (centre to centre)
+OBSTACLE_SAFE_M = 0.5  # m, Table 1: minimum safe distance UAV centre to obstacle surface
 KINDS = ("improved", "traditional")  # the planner kinds (scenario [planner] kind, --planner)
 VARIANTS = ("engineered", "paper")  # --variant: the paper exactly, or the paper plus every addition
 UAV_LAWS = ("khatib", "paper")  # inter-UAV repulsion law
@@ -74,8 +76,8 @@ class PlannerConfig:
     eta_uav: float = 10.0  # intra-formation (UAV-UAV) repulsion gain
     phi: float = 10.0  # virtual-target attraction gain (force per m), before `phi_scale`
     rho0: float = 5.0  # m, obstacle influence distance (on the effective distance, see margin)
-    l_safe: float = 1.0  # m, UAV-UAV minimum safe centre distance (Table 1)
-    obstacle_safe: float = 0.5  # m, UAV-obstacle minimum centre-to-surface distance (Table 1)
+    l_safe: float = L_SAFE_M  # m, UAV-UAV minimum safe centre distance (Table 1)
+    obstacle_safe: float = OBSTACLE_SAFE_M  # m, UAV-obstacle minimum centre-to-surface distance (Table 1)
     trap_force: float = 0.1  # force units, Table 1's local-optimum threshold |F_total| < 0.1 (see trap_speed)
 
     # --- improved APF (Ge-Cui) -------------------------------------------------------------------
@@ -210,17 +212,19 @@ class PlannerConfig:
         `variant` and `cruise_speed` win over params.
 
         Raises KeyError (unknown key, with the closest valid name), TypeError (wrong type) or
-        ValueError (out of range), each naming the key. "kind" and "variant" entries in params are
-        accepted and overridden by the arguments; "cruise_speed" is set from the scenario's
-        cruise_speed_mps, not from this table.
+        ValueError (out of range), each naming the key. A "kind" entry in params is accepted and
+        overridden by the argument; "variant" is refused (the variant is chosen per run, --variant);
+        "cruise_speed" is set from the scenario's cruise_speed_mps, not from this table.
         """
         if variant not in VARIANTS:
             raise ValueError(f"planner.variant must be one of {VARIANTS}, got {variant!r}")
         names = [f.name for f in fields(cls)]
         kw: dict[str, object] = dict(PAPER_VARIANT) if variant == "paper" else {}
         for key, value in params.items():
-            if key in ("kind", "variant"):
+            if key == "kind":
                 continue
+            if key == "variant":
+                raise KeyError("planner.variant: choose the variant with --variant (or prepare(..., variant=...))")
             if key == "cruise_speed":
                 raise KeyError(
                     "planner.cruise_speed: set [swarm] cruise_speed_mps instead of the planner table"
