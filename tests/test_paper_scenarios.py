@@ -115,7 +115,11 @@ def test_traditional_stalls_behind_wide_obstacle() -> None:
     assert m["contacts"] == 0
     # the improved planner reaches the same goal from the same start
     _, _, mi = flight("target_behind_obstacle", "improved", 0)
-    assert mi["status"] == "reached" and mi["virtual_target_events"] >= 2
+    assert mi["status"] == "reached"
+    # ... and, without the route stage (the paper's mechanism alone), by virtual targets
+    pv = prepare("target_behind_obstacle", planner="improved", seed=0, planner_params={"route": False})
+    mv = metrics_of(pv, fly(pv))
+    assert mv["status"] == "reached" and mv["virtual_target_events"] >= 2
 
 
 @pytest.mark.slow

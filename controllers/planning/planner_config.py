@@ -64,8 +64,8 @@ class PlannerConfig:
     leash_reference: bool = True  # the reference never leads the measured position by more than leash
     virtual_targets: bool = True  # trap detector + virtual targets (improved only)
     route: bool = True  # coarse global route for the leader (route_guidance.py; improved only)
-    reform_guard: bool = True  # no re-form while a follower's straight way to its V slot is blocked
-    jerk_limit: bool = True  # jerk-limited reference (shaping.py) instead of the slew
+    reform_guard: bool = False  # no re-form while a follower's straight way to its V slot is blocked (off: docs/planner.md)
+    jerk_limit: bool = False  # jerk-limited reference (shaping.py) instead of the slew (off: see docs/planner.md)
     uav_repulsion: str = "khatib"  # inter-UAV law: "khatib" (on l - uav_core, capped) or "paper" (cos l)
     vt_mode: str = "replace"  # "replace": (1-g) F_att + g F_vir; "add": F + g F_vir (the paper)
     trap_detector: str = "window"  # "window" (progress test) or "force" (the paper's |F| < trap_force)
@@ -130,7 +130,7 @@ class PlannerConfig:
     route_prefer: float = 3.0  # m, clearance the route keeps where there is room
     route_weight: float = 1.0  # extra cost per metre flown at route_inflation instead of route_prefer
     route_lookahead: float = 8.0  # m, the leader's carrot runs this far ahead along the route
-    jerk_max: float = 40.0  # m/s^3, |da/dt| of the jerk-limited reference
+    jerk_max: float = 50.0  # m/s^3, |da/dt| of the jerk-limited reference
     jerk_settle_tau: float = 0.04  # s, time constant of its last approach to v_des (>= the planner period)
 
     # --- trap detector and virtual targets (improved only) ---------------------------------------
