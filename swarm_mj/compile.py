@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import mujoco
-from dm_control import mjcf
+
+from swarm_mj.gl import import_mjcf
+
+mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
 
 
 def compile_model(root: mjcf.RootElement) -> mujoco.MjModel:
