@@ -54,13 +54,13 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         'height = float(self.get(t, prefix, "height", _MISSING))',
         ("tests/test_robust_input.py",)),
     "attitude-every-step": (
-        "controllers/flight/cascade.py", "self.att_every = RATE_HZ // ATTITUDE_HZ", "self.att_every = 1",
+        "controllers/flight/cascade.py", "self.att_every = rates.rate_hz // rates.attitude_hz", "self.att_every = 1",
         ("tests/test_loop_rates.py",)),
     "position-every-step": (
-        "controllers/flight/cascade.py", "self.pos_every = RATE_HZ // POSITION_HZ", "self.pos_every = 1",
+        "controllers/flight/cascade.py", "self.pos_every = rates.rate_hz // rates.position_hz", "self.pos_every = 1",
         ("tests/test_loop_rates.py",)),
     "planner-every-step": (
-        "swarm_mj/sim.py", "self.plan_every = PHYSICS_HZ // PLANNER_HZ", "self.plan_every = 1",
+        "swarm_mj/sim.py", 'self.plan_every = rates.steps("planner")', "self.plan_every = 1",
         ("tests/test_loop_rates.py",)),
     "range-entry-missing": (
         "swarm_mj/limits.py", '    "swarm.cruise_speed_mps": Range(', '    "swarm.cruise_speed_mps_": Range(',
@@ -82,7 +82,8 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "dm-control-renderer-on": (
         "swarm_mj/gl.py", 'os.environ["MUJOCO_GL"] = "disabled"', "pass", ("tests/test_robust_gl.py",)),
     "enospc-uncaught": (
-        "swarm_mj/cli.py", "    except OSError as e:  # a full disk", "    except ZeroDivisionError as e:  # a full disk",
+        "swarm_mj/cli.py", "progress=not args.quiet))\n    except OSError as e:",
+        "progress=not args.quiet))\n    except ZeroDivisionError as e:",
         ("tests/test_robust_output.py",)),
     "encoder-in-our-group": (
         "swarm_mj/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
