@@ -69,8 +69,12 @@ def test_glfw_without_a_display_prints_only_its_clean_error(tmp_path):
 
 @pytest.mark.parametrize("gl", [None, "glfw", "egl"])
 def test_importing_the_package_and_its_modules_prints_nothing(gl):
-    mods = "swarm_mj, swarm_mj.scenario, swarm_mj.world, swarm_mj.runner, swarm_mj.render, swarm_mj.plots, swarm_mj.cli"
+    code = ("import importlib, pkgutil, swarm_mj\n"
+            "for m in pkgutil.iter_modules(swarm_mj.__path__):\n"
+            "    importlib.import_module('swarm_mj.' + m.name)\n")
     env = _env(**BROKEN_EGL) if gl is None else _env(MUJOCO_GL=gl)
     env.pop("DISPLAY", None)
-    r = subprocess.run([sys.executable, "-c", f"import {mods}"], capture_output=True, text=True, env=env, timeout=60)
+    bare = subprocess.run([sys.executable, "-c", "import swarm_mj"], capture_output=True, text=True, env=env, timeout=60)
+    assert bare.returncode == 0 and bare.stdout == "" and bare.stderr == "", bare.stderr
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0 and r.stdout == "" and r.stderr == "", r.stderr
