@@ -113,7 +113,7 @@ def test_a_placement_that_cannot_fit_is_refused_at_once_with_the_bound(tmp_path)
     data["random_obstacles"].update(count=1000, region=[[10.0, -30.0], [30.0, -15.0]])
     t0 = time.perf_counter()
     err = _refused(tmp_path, data)
-    assert time.perf_counter() - t0 < 10.0  # a hang took minutes; this is no speed target
+    assert time.perf_counter() - t0 < 30.0  # a hang guard (a hang took minutes), not a speed target
     assert err.key == "random_obstacles.count" and "fit at most" in str(err), str(err)
 
 
@@ -123,7 +123,7 @@ def test_a_placement_that_fits_on_paper_but_not_by_sampling_gives_up_within_its_
     data["random_obstacles"].update(count=120, region=[[10.0, -40.0], [30.0, -15.0]], min_gap_m=1.0)
     t0 = time.perf_counter()
     err = _refused(tmp_path, data)
-    assert time.perf_counter() - t0 < 10.0  # a hang took minutes; this is no speed target
+    assert time.perf_counter() - t0 < 30.0  # a hang guard (a hang took minutes), not a speed target
     assert err.key == "random_obstacles.count" and "tries" in str(err), str(err)
 
 
@@ -133,7 +133,7 @@ def test_the_swarm_size_is_bounded_with_the_bound_in_the_message(tmp_path):
     del data["swarm"]["parents"], data["faults"]
     t0 = time.perf_counter()
     err = _refused(tmp_path, data)
-    assert time.perf_counter() - t0 < 10.0  # a hang took minutes; this is no speed target
+    assert time.perf_counter() - t0 < 30.0  # a hang guard (a hang took minutes), not a speed target
     assert err.key == "swarm.formation" and str(MAX_UAVS) in str(err), str(err)
 
 

@@ -127,14 +127,13 @@ def test_a_really_full_disk_is_one_line_and_keeps_the_earlier_run(mount, what):
     assert first.returncode == 1, first.stderr
     before = _snapshot(out)
     log_size = len(before["log.npz"])
-    # fill the disk: the log of a second run (same length, another seed) fits and its video does not,
-    # or half of the log fits
+    # fill the disk: the log of a second run (the same flight: the same bytes) fits and its video does
+    # not, or (another seed) half of its log fits
     free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
     room = log_size // 2 if what == "log" else log_size + 8192
     (disk / "filler").write_bytes(b"\0" * max(0, free - room))
-    extra = ["--no-video"] if what == "log" else ["--size", "320x240"]
-    r = subprocess.run(base + extra + ["--duration", "2", "--seed", "1"], capture_output=True, text=True, env=env,
-                       timeout=120)
+    extra = ["--no-video", "--seed", "1"] if what == "log" else ["--size", "320x240"]
+    r = subprocess.run(base + extra + ["--duration", "2"], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0], r.stderr
