@@ -180,7 +180,7 @@ def print_tables(r: dict) -> None:
     for row in r.get("loop", []):
         print(f"\n{row['scenario']} ({row['n_uav']} UAVs, {row['n_obstacles']} obstacles), best of {row['repeat']}, one process")
         print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}  (best; ratio: median over repeats)")
-        names = {"raw": "raw mj_step", "ctrl": "controller only (compiled)", "ctrl_numpy": "controller only (numpy)",
+        names = {"raw": "raw mj_step", "raw_flight": "raw mj_step along the flight", "ctrl": "controller only (compiled)", "ctrl_numpy": "controller only (numpy)",
                  "full": "full closed loop (compiled)", "no_planner": "full loop without planner time",
                  "full_numpy": "full closed loop (numpy)"}
         for key, label in names.items():

@@ -51,6 +51,27 @@ def raw_steps_per_s(model: mujoco.MjModel, hover: float, n_steps: int) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
+def raw_along_flight(model: mujoco.MjModel, log: RunLog, steps_per_row: int) -> float:
+    """Bare `mj_step` from the states a flight logged (100 Hz rows: qpos, velocities, rotor commands and
+    thrusts), `steps_per_row` steps from each: what the physics of that flight costs, contacts and
+    obstacle proximity included, without the loop around it. Steps/s."""
+    data = mujoco.MjData(model)
+    n = log.pos.shape[1]
+    qvel = np.concatenate([log.vel, log.omega], axis=2).reshape(len(log.t), 6 * n)
+    total = 0.0
+    for i in range(len(log.t)):
+        data.qpos[:] = log.qpos[i]
+        data.qvel[:] = qvel[i]
+        data.ctrl[:] = log.rotor_cmd[i].ravel()
+        data.act[:] = log.rotor_thrust[i].ravel()
+        mujoco.mj_forward(model, data)
+        t0 = time.perf_counter()
+        for _ in range(steps_per_row):
+            mujoco.mj_step(model, data)
+        total += time.perf_counter() - t0
+    return len(log.t) * steps_per_row / total
+
+
 def _hover_run(p, duration_s: float):
     starts = p.layout.start_positions
     p.sim.reset(starts, p.layout.heading)
@@ -102,6 +123,7 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
             keep(key, r.steps / r.wall_time_s, raw)
             if engine == "compiled":
                 keep("no_planner", r.steps / max(r.wall_time_s - plan_s, 1e-9), raw)
+                keep("raw_flight", raw_along_flight(q.model, r.log, q.sim.log_every), raw)
         if numpy_too:
             raw = raw_now()
             q = prepare(scenario, planner=planner, seed=0, engine="numpy")
