@@ -72,7 +72,7 @@ def environment() -> dict:
             pkgs[name] = "not installed"
     return {
         "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-        "commit": sh("git", "rev-parse", "--short", "HEAD") + (" (uncommitted changes)" if sh("git", "status", "--porcelain", "--untracked-files=no") else ""),
+        "commit": sh("git", "rev-parse", "--short", "HEAD") + (" (uncommitted changes)" if sh("git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!docs") else ""),
         "machine": f"{platform.system()} {platform.machine()}, {cpu}, {os.cpu_count()} cores, {mem:.0f} GiB",
         "python": platform.python_version(),
         "packages": pkgs,
