@@ -241,3 +241,25 @@ def test_overview_climbs_when_an_obstacle_would_hide_the_swarm(log: RunLog) -> N
     assert np.abs(np.diff(cam.elevation)).max() < 3.0  # deg per frame: a smooth climb
     # without the wall the overview stays at its usual -40 deg
     assert np.all(render.plan_camera(mujoco.MjModel.from_xml_string(XML), log, spec).elevation == -40.0)
+
+
+def test_area_camera_holds_every_point_in_the_picture(model: mujoco.MjModel) -> None:
+    """compare.mp4's fixed camera: start, goal, paths and obstacles all inside the frame, and as
+    close as that allows (one point near an edge)."""
+    from swarm_mj import camera
+
+    rng = np.random.default_rng(3)
+    pts = np.vstack([[0, 0, 2], [40, 0, 2], rng.uniform([0, -6, 0], [40, 6, 6], (200, 3))])
+    cam = camera.area_camera(model, pts, frames=5, width=480, height=480, heading_rad=0.0)
+    assert len(cam) == 5 and np.ptp(cam.distance) == 0.0  # fixed
+    eye = cam.eyes()[0]
+    az, el = np.deg2rad(cam.azimuth[0]), np.deg2rad(cam.elevation[0])
+    fwd = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    right = np.array([np.sin(az), -np.cos(az), 0.0])
+    up = np.cross(right, fwd)
+    rel = pts - eye
+    depth = rel @ fwd
+    tan_half = np.tan(np.deg2rad(model.vis.global_.fovy) / 2)
+    u, v = (rel @ right) / depth / tan_half, (rel @ up) / depth / tan_half  # -1..1 inside the frame
+    assert depth.min() > 0 and np.abs(u).max() <= 1.0 and np.abs(v).max() <= 1.0
+    assert max(np.abs(u).max(), np.abs(v).max()) > 0.8  # not needlessly far away
