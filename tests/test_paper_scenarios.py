@@ -31,7 +31,6 @@ SCENARIOS = (
 )
 
 RANDOMIZED = ("target_behind_obstacle", "dense_gap")  # [randomize]: seed k >= 1 flies another map
-VARIED_CLEARANCE_FLOOR_M = 0.2  # measured shortfall on varied walls (docs/RESULTS.md); the goal is 0.5
 
 _CACHE: dict[tuple, tuple] = {}
 
@@ -72,13 +71,13 @@ def test_improved_reaches_safely_seeds_0_to_9(scenario: str) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", RANDOMIZED)
 def test_improved_on_varied_maps_seeds_0_to_9(scenario: str) -> None:
-    """Seeds 1-9 are other walls / corridors: reached, no contact, the 1.0 m separation held in
-    flight; the obstacle clearance is held to a floor below the 0.5 m goal (a known shortfall)."""
+    """Seeds 1-9 are other walls / corridors: reached, no contact, the 0.5 m obstacle clearance and
+    the 1.0 m separation held in flight (docs/RESULTS.md: 90 varied maps)."""
     bad = []
     for seed in range(10):
         _, _, m = flight(scenario, "improved", seed)
         ok = (m["status"] == "reached" and m["contacts"] == 0
-              and m["min_obstacle_clearance_m"] >= VARIED_CLEARANCE_FLOOR_M
+              and m["min_obstacle_clearance_m"] >= OBSTACLE_SAFE_M
               and m["min_inter_uav_distance_flight_m"] >= L_SAFE_M)
         if not ok:
             bad.append((seed, m["status"], m["contacts"], m["min_obstacle_clearance_m"], m["min_inter_uav_distance_flight_m"]))
