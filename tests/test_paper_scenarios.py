@@ -154,3 +154,19 @@ def test_dense_gap_breaks_and_reforms() -> None:
     assert rms_after < 0.2
     events = [e for _, e in p.planner.break_events]
     assert events[:2] == ["break", "reform"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["traditional", "improved"])
+def test_paper_variant_hits_the_wall_and_says_so(planner: str) -> None:
+    """The paper's method as printed (no margin, no safety filter, unbounded attraction) flies into
+    target_behind_obstacle's wall: the repulsion beats the attraction only ~0.35 m from the surface,
+    far inside the 6 m/s reference's braking distance (docs/planner.md, section 10). The run must end
+    as a collision with the contact reported, never as 'reached'."""
+    p = prepare("target_behind_obstacle", planner=planner, variant="paper", seed=0, duration_s=20.0)
+    r = fly(p)
+    m = metrics_of(p, r)
+    assert m["variant"] == "paper" and m["planner_switches"]["safety_filter"] is False
+    assert m["status"] == "collision" and m["contacts"] >= 1 and not m["reached_goal"]
+    assert m["min_obstacle_clearance_m"] < OBSTACLE_SAFE_M
+    assert 4.5 < m["sim_time_s"] < 7.0  # at the wall (x = 29.5 m), after ~5 s at cruise

@@ -1,7 +1,7 @@
 """The planner's shared state: the swarm's mission geometry and every per-tick array the stages share.
 
-One `PlanState` is built per planner; the stages (``controllers.planning.stages`` and the modules it
-lists) read and write its arrays in place. Everything is allocated here, once, and reused every tick
+One `PlanState` is built per planner; the stages (listed in ``controllers/planning/planner.py``)
+read and write its arrays in place. Everything is allocated here, once, and reused every tick
 (the hot path allocates almost nothing). The names follow docs/apf_math.md:
 
 - ``p_ref``, ``v_ref`` (n, 3): the kinematic reference (the paper's point mass), where the forces act;
