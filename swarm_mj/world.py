@@ -15,27 +15,17 @@ from dm_control import mjcf
 
 from controllers.flight.rates import RATES
 from swarm_mj.airframe import Airframe, build_quadrotor, load_airframe
+from swarm_mj.palette import UAV_COLORS
 from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
 
 TIMESTEP_S = RATES.physics_dt  # physics step (2 ms at 500 Hz), from the one source of loop rates
 OBSTACLE_RGBA = (0.55, 0.50, 0.45, 1.0)
 
-# One colour a UAV, shared by the model, the overlays and the plots (tab10-like).
-UAV_RGBA = (
-    (0.85, 0.16, 0.16, 1.0),
-    (0.12, 0.47, 0.71, 1.0),
-    (0.17, 0.63, 0.17, 1.0),
-    (1.00, 0.50, 0.05, 1.0),
-    (0.58, 0.40, 0.74, 1.0),
-    (0.09, 0.75, 0.81, 1.0),
-    (0.89, 0.47, 0.76, 1.0),
-    (0.74, 0.74, 0.13, 1.0),
-)
-
 
 def uav_rgba(i: int) -> tuple[float, float, float, float]:
-    """Colour of UAV i (0-based)."""
-    return UAV_RGBA[i % len(UAV_RGBA)]
+    """Colour of UAV i (0-based), RGBA: the palette's (swarm_mj.palette)."""
+    r, g, b = UAV_COLORS[i % len(UAV_COLORS)]
+    return float(r), float(g), float(b), 1.0
 
 
 def build_world(layout: Layout, airframe: Airframe | None = None) -> mjcf.RootElement:
