@@ -46,6 +46,7 @@ CONFIGS: dict[str, tuple[str, str, dict]] = {
     "- safety filter": ("improved", "engineered", {"safety_filter": False}),
     "- single file": ("improved", "engineered", {"single_file": False}),
     "- reference leash": ("improved", "engineered", {"leash_reference": False}),
+    "- route stage": ("improved", "engineered", {"route": False}),
 }
 
 

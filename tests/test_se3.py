@@ -94,13 +94,8 @@ def test_holds_hover_through_a_rotor_losing_thrust(sim, efficiency, max_err, fin
     assert ft.hover(sim)["drift_max_m"] < 0.02  # the fault is cleared for the next test
 
 
-# Scenarios the planner itself cannot fly yet, with either controller (the cascade collides there too).
-PLANNER_LIMITED = {"u_trap": "the planner flies into the U and touches an arm with the cascade as well"}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", [pytest.param(s.name, marks=pytest.mark.xfail(reason=PLANNER_LIMITED[s.name]))
-                                      if s.name in PLANNER_LIMITED else s.name for s in list_scenarios()])
+@pytest.mark.parametrize("scenario", [s.name for s in list_scenarios()])
 def test_flies_every_shipped_scenario_without_contact(scenario):
     p = runner.prepare(scenario, seed=0, controller="se3")
     m = runner.metrics_of(p, runner.fly(p))
