@@ -158,7 +158,8 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     else:
         ax.text(0.5, 0.5, "no obstacles in this scenario", transform=ax.transAxes, ha="center", va="center")
     ax.axhline(safe, color="black", ls="--", lw=1.6, label=f"safe distance {safe:.1f} m", gid="obstacle_safe")
-    ax.axhline(contact, color="red", ls="-", lw=1.6, label=f"contact distance {contact:.2f} m (airframe radius)",
+    # black, not red: this plot draws each UAV in its own colour and UAV1's is red
+    ax.axhline(contact, color="black", ls="-", lw=2.2, label=f"contact distance {contact:.2f} m (airframe radius)",
                gid="contact")
     _limits(ax, t, top * 1.05)
     ax.set_ylabel("distance to the nearest obstacle [m]")

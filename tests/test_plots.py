@@ -140,6 +140,12 @@ def test_clearance_png_decodes_and_has_the_safe_line(written: list[Path]) -> Non
         ax = fig.axes[0]
         lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
         assert set(np.unique(lines["obstacle_safe"].get_ydata())) == {0.5}
+        from matplotlib.colors import to_rgb
+
+        from swarm_mj.palette import UAV_COLORS
+
+        contact_rgb = np.array(to_rgb(lines["contact"].get_color()))  # the contact line is no UAV's colour
+        assert np.abs(UAV_COLORS - contact_rgb).max(axis=1).min() > 0.3
         uav1 = next(ln for ln in ax.get_lines() if ln.get_label() == "UAV1 (leader)").get_ydata()
         log = _log()
         from swarm_mj.plot_distances import as_field
