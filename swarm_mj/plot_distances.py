@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import matplotlib.pyplot as plt
+import matplotlib
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from swarm_mj.log import RunLog
-from swarm_mj.plot_style import DPI, FIGSIZE, MAX_LINES, color, label, n_samples, thin, times
+from swarm_mj.plot_style import MAX_LINES, color, label, n_samples, new_axes, thin, times
 
 PAIR_CMAP = "cividis"
 PAIR_STYLES = ("-", "-.", ":")  # cycled with the shades; "--" is the safe line's
@@ -75,7 +75,7 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
     pair at each instant over all pairs.
     """
     n = n_samples(log)
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
+    fig, ax = new_axes()
     t = times(log)
     pos = log.pos[:n]
     top = l_safe
@@ -83,7 +83,7 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
         i, j, per_pair, per_time = pair_minima(pos)
         every = len(i) <= MAX_LINES
         chosen = np.argsort(per_pair, kind="stable")[:MAX_LINES]  # closest first (legend order too)
-        cmap = plt.get_cmap(PAIR_CMAP)
+        cmap = matplotlib.colormaps[PAIR_CMAP]
         for rank, k in enumerate(chosen):
             d = np.linalg.norm(pos[:, i[k]] - pos[:, j[k]], axis=1)
             top = max(top, float(d.max()))
@@ -139,7 +139,7 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
                      title: str = "") -> Figure:
     """Each UAV centre's distance to the nearest obstacle surface [m] over time [s], with the safe
     distance and the contact distance (the airframe's radius: closer than that, a prop strikes)."""
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
+    fig, ax = new_axes()
     # a big swarm at most MAX_POINTS samples per line (the exact minimum is in metrics.json)
     k_idx = np.arange(n_samples(log)) if log.n_uav <= MAX_LINES else thin(n_samples(log))
     t = times(log)[k_idx]

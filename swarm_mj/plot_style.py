@@ -1,20 +1,34 @@
-"""What every run plot shares: figure size, the UAV colours and labels, time axes, line thinning."""
+"""What every run plot shares: figure size, the UAV colours and labels, time axes, line thinning.
+
+Figures are `matplotlib.figure.Figure` objects on an Agg canvas, made without `matplotlib.pyplot`
+(whose import alone costs more than drawing one plot): nothing is registered with pyplot, so a
+figure needs no closing and is freed with its last reference.
+"""
 
 from __future__ import annotations
 
 import matplotlib
 
-matplotlib.use("Agg")
+matplotlib.use("Agg")  # for anything in this process that does use pyplot
 
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from swarm_mj.log import RunLog  # noqa: E402
-from swarm_mj.overlays import UAV_COLORS  # noqa: E402
+from swarm_mj.palette import UAV_COLORS  # noqa: E402
 
 FIGSIZE = (8.0, 6.0)  # in
 DPI = 100
 MAX_LINES = 10  # beyond this many UAVs (or pairs) lines are not labelled one by one
 MAX_POINTS = 1500  # samples per drawn line at most (an 800 px wide figure shows no more)
+
+
+def new_axes(figsize: tuple[float, float] = FIGSIZE, dpi: int = DPI):
+    """(figure, axes): one Axes on a new Agg figure (what `plt.subplots` makes, without pyplot)."""
+    fig = Figure(figsize=figsize, dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots()
 
 
 def n_samples(log: RunLog) -> int:

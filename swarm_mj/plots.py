@@ -1,5 +1,5 @@
 """PNG plots of a run, like the paper's figures: top-view trajectory, speeds, inter-UAV distances,
-obstacle clearance, formation error. Matplotlib with the Agg backend (no display); no MuJoCo import.
+obstacle clearance, formation error. Matplotlib's Agg canvas without pyplot (no display); no MuJoCo import.
 
 Each figure is built by a `*_figure` function (returned open, for tests to inspect) and written and
 closed by `write_plots`. The threshold values drawn on distances.png and clearance.png are also
@@ -14,16 +14,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from matplotlib.patches import Circle, Polygon
 
 from swarm_mj.log import RunLog
+from swarm_mj.palette import UAV_COLORS
 from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
-from swarm_mj.plot_style import DPI, FIGSIZE, MAX_LINES, color, label, n_samples, thin, times
-from swarm_mj.overlays import UAV_COLORS
+from swarm_mj.plot_style import DPI, MAX_LINES, color, label, n_samples, new_axes, thin, times
 
 OBSTACLE_FACE = "#9c8f80"
 OBSTACLE_EDGE = "#4d443b"
@@ -57,7 +57,7 @@ def _uav_lines(ax, x: np.ndarray, y: np.ndarray, first: int = 0, lw: float = 1.4
 def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: np.ndarray, title: str = "") -> Figure:
     """Top view (x, y): each UAV's path, obstacles to scale, start and goal. Equal aspect."""
     n = n_samples(log)
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
+    fig, ax = new_axes()
     first = True
     for x, y, r, _h in _rows(obstacles, "cylinders", 4):
         ax.add_patch(Circle((x, y), r, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8, zorder=1,
@@ -97,7 +97,7 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
 def speed_figure(log: RunLog, title: str = "") -> Figure:
     """Each UAV's speed |vel| [m/s] over time [s]."""
     n = n_samples(log)
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
+    fig, ax = new_axes()
     t = times(log)
     speed = np.linalg.norm(log.vel[:n], axis=2)
     _uav_lines(ax, t, speed)
@@ -116,7 +116,7 @@ def speed_figure(log: RunLog, title: str = "") -> Figure:
 def formation_error_figure(log: RunLog, title: str = "") -> Figure:
     """Each follower's distance to its formation slot [m] over time [s]."""
     n = n_samples(log)
-    fig, ax = plt.subplots(figsize=FIGSIZE, dpi=DPI)
+    fig, ax = new_axes()
     t = times(log)
     err = log.formation_error[:n]
     _uav_lines(ax, t, err, first=1)
@@ -134,10 +134,11 @@ def formation_error_figure(log: RunLog, title: str = "") -> Figure:
 
 
 def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Path:
-    try:
-        fig.savefig(path, dpi=DPI, metadata=metadata)
-    finally:
-        plt.close(fig)
+    # `tight_layout` leaves a placeholder layout engine behind, for which `savefig` draws the whole
+    # figure once more before drawing it for real; the layout is done, so drop it (same pixels)
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
+    fig.savefig(path, dpi=DPI, metadata=metadata)
     return path
 
 
