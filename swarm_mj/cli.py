@@ -5,18 +5,20 @@ Exit status: 0 the run succeeded (goal reached, no contact); 1 the run completed
 traceback, nothing written.
 
 The OpenGL backend is chosen before MuJoCo is first imported, so everything heavy is imported
-inside the commands.
+inside the commands, and only by the commands that use it: `run --no-video` never imports the
+renderer, and matplotlib only in the plot workers (swarm_mj/plot_workers.py); `list` and `--help`
+import neither MuJoCo nor dm_control nor matplotlib (tests/test_startup.py holds this).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
 
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.planner_config import KINDS, VARIANTS
+from controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
 
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
@@ -165,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         if renders:
             return _fail(e)
         gl.select_backend("egl")  # nothing renders: any valid value lets mujoco import
+    if args.command == "run" and args.no_video and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disabled"  # nothing renders: MuJoCo then loads no GL backend (PyOpenGL)
 
     try:
         if args.command == "list":
@@ -234,6 +238,19 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    workers = None
+    if not args.no_plots:  # first: they import matplotlib while this process loads, builds and flies
+        from swarm_mj.plot_workers import PlotWorkers
+
+        workers = PlotWorkers()
+    try:
+        return _fly_and_write(args, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _fly_and_write(args: argparse.Namespace, workers) -> int:
     from swarm_mj import outputs, runner
     from swarm_mj.errors import InputError
     from swarm_mj.scenario import load_scenario
@@ -244,6 +261,8 @@ def _run(args: argparse.Namespace) -> int:
         if sc.swarm.n_uav != 5:
             raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
                              f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
+        from controllers.planning.formation import PAPER_TREE
+
         parents = PAPER_TREE
     elif args.topology == "leader":
         parents = (0,) + (1,) * (sc.swarm.n_uav - 1)
@@ -284,7 +303,7 @@ def _run(args: argparse.Namespace) -> int:
     try:  # a full disk, a folder removed under us: the run flew, but nothing is kept (outputs stages it)
         outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
             plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
-            progress=not args.quiet))
+            progress=not args.quiet), workers=workers)
     except OSError as e:
         where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
         raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm_mj import runner
+from swarm_mj.plot_workers import PlotWorkers
 from swarm_mj.sim import RunResult
 
 
@@ -27,16 +28,23 @@ class OutputSpec:
 
 
 def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path,
-              spec: OutputSpec = OutputSpec()) -> Path:
-    """Write the run folder `out` (replacing an earlier run's artefacts there); returns `out`."""
+              spec: OutputSpec = OutputSpec(), workers: PlotWorkers | None = None) -> Path:
+    """Write the run folder `out` (replacing an earlier run's artefacts there); returns `out`.
+
+    `workers`: started before the flight, they draw the plots in their own processes while this one
+    writes the log, the video and the metrics (the caller closes them)."""
     out = Path(out)
     with runner.staged_output(out) as stage:
+        if spec.plots and workers is not None:
+            workers.submit(stage, plot_kwargs(prep, result))
         runner.save_log(stage / "log.npz", result.log)
-        if spec.plots:
+        if spec.plots and workers is None:
             write_run_plots(prep, result, stage)
         if spec.video:
             write_run_video(prep, result, stage, spec)
         runner.write_json_atomic(stage / "metrics.json", metrics)
+        if spec.plots and workers is not None:
+            workers.finish()
     return out
 
 
@@ -50,13 +58,17 @@ def title_of(prep: runner.Prepared, result: RunResult) -> str:
     return f"{label_of(prep)} | seed {prep.seed} | {result.status}"
 
 
+def plot_kwargs(prep: runner.Prepared, result: RunResult) -> dict:
+    """`swarm_mj.plots.write_plots`' arguments for this run, but the folder."""
+    sc = prep.scenario
+    return {"log": result.log, "obstacles": prep.layout.field, "start": sc.swarm.start, "goal": sc.swarm.goal,
+            "l_safe": runner.L_SAFE_M, "d_collision": 2 * prep.airframe.radius, "title": title_of(prep, result)}
+
+
 def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:
     from swarm_mj.plots import write_plots
 
-    sc = prep.scenario
-    return list(write_plots(result.log, out, obstacles=prep.layout.field, start=sc.swarm.start, goal=sc.swarm.goal,
-                            l_safe=runner.L_SAFE_M, d_collision=2 * prep.airframe.radius,
-                            title=title_of(prep, result)))
+    return list(write_plots(out_dir=out, **plot_kwargs(prep, result)))
 
 
 def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: OutputSpec) -> Path:

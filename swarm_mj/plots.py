@@ -11,6 +11,7 @@ swarm is drawn as one LineCollection with the extremes on top (200 UAVs plot in 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from swarm_mj.palette import UAV_COLORS
 from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
 from swarm_mj.plot_style import DPI, MAX_LINES, color, label, n_samples, new_axes, thin, times
 
+PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
 OBSTACLE_FACE = "#9c8f80"
 OBSTACLE_EDGE = "#4d443b"
 
@@ -154,8 +156,10 @@ def write_plots(
     obstacle_safe: float = 0.5,
     title: str = "",
     timings: dict[str, float] | None = None,
+    only: Sequence[str] | None = None,
 ) -> list[Path]:
-    """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png.
+    """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png
+    (`only`: just these of `PLOT_NAMES`, in that order).
 
     `obstacles`: an ObstacleField (controllers.planning.obstacles) or anything with `cylinders`
     (kc, 4) [x, y, r, h], `boxes` (kb, 7) [cx, cy, cz, hx, hy, hz, yaw_rad], `spheres` (ks, 4)
@@ -180,8 +184,13 @@ def write_plots(
          {"obstacle_safe_m": f"{obstacle_safe:g}", "contact_m": f"{contact:g}"}),
         ("formation_error.png", lambda: formation_error_figure(log, title=pre + "Formation error (followers)"), None),
     ]
+    unknown = set(only or ()) - set(PLOT_NAMES)
+    if unknown:
+        raise ValueError(f"no such plot: {', '.join(sorted(unknown))} (plots: {', '.join(PLOT_NAMES)})")
     paths = []
     for name, make, meta in jobs:
+        if only is not None and name not in only:
+            continue
         t0 = time.perf_counter()
         paths.append(_save(make(), out_dir / name, meta))
         if timings is not None:

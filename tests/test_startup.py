@@ -1,0 +1,115 @@
+"""Start-up: each command imports only what it uses, and the plot workers draw the in-process PNGs.
+
+Asserts on `sys.modules` of fresh interpreters, never on timings (those are in `swarm-mj bench`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+HEAVY = ("numpy", "mujoco", "dm_control", "matplotlib", "numba", "scipy")
+RENDERER = ("swarm_mj.render", "swarm_mj.overlays", "swarm_mj.annotate", "swarm_mj.encode", "swarm_mj.camera",
+            "OpenGL")
+
+
+def _modules_after(code: str) -> set[str]:
+    """The top-level packages and swarm_mj modules a fresh interpreter holds after running `code`."""
+    probe = code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))\n"
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, MUJOCO_GL="egl"))
+    assert r.returncode == 0, r.stderr
+    names = json.loads(r.stdout.strip().splitlines()[-1])
+    return {n.split(".")[0] for n in names} | {n for n in names if n.startswith("swarm_mj.")}
+
+
+def test_importing_the_package_and_the_command_line_loads_nothing_heavy():
+    mods = _modules_after("import swarm_mj, swarm_mj.cli")
+    assert not mods & set(HEAVY), sorted(mods & set(HEAVY))
+
+
+def test_help_imports_neither_mujoco_nor_dm_control_nor_matplotlib():
+    mods = _modules_after("from swarm_mj.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass")
+    assert not mods & {"mujoco", "dm_control", "matplotlib", "numba", "scipy"}
+
+
+def test_list_imports_no_simulator_and_no_plotting():
+    mods = _modules_after("from swarm_mj.cli import main\nmain(['list'])")
+    assert not mods & {"mujoco", "dm_control", "matplotlib", "numba"}
+
+
+def test_run_without_video_leaves_matplotlib_and_the_renderer_to_others(tmp_path):
+    """`run --no-video` flies and writes its five PNGs, but this process imports neither matplotlib
+    (the plot workers draw) nor any part of the video renderer."""
+    out = tmp_path / "run"
+    code = (f"from swarm_mj.cli import main\nrc = main(['run', 'open_field', '--no-video', '--quiet', '--duration', "
+            f"'1', '--out', {str(out)!r}])\nassert rc == 1, rc")  # 1 s is not enough to reach the goal
+    mods = _modules_after(code)
+    assert "matplotlib" not in mods
+    assert not mods & set(RENDERER), sorted(mods & set(RENDERER))
+    assert "mujoco" in mods and "numba" in mods  # it did fly, compiled
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert pngs == ["clearance.png", "distances.png", "formation_error.png", "speed.png", "trajectory.png"]
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no job file left
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    from swarm_mj import outputs, runner
+
+    prep = runner.prepare("target_behind_obstacle", duration_s=2.0)
+    return outputs.plot_kwargs(prep, runner.fly(prep))
+
+
+def _pixels(folder) -> dict[str, np.ndarray]:
+    from PIL import Image
+
+    return {p.name: np.asarray(Image.open(p)) for p in sorted(folder.glob("*.png"))}
+
+
+def test_the_workers_draw_the_pngs_the_process_draws(short_run, tmp_path):
+    from swarm_mj.plot_workers import PlotWorkers
+    from swarm_mj.plots import PLOT_NAMES, write_plots
+
+    here, there = tmp_path / "here", tmp_path / "there"
+    write_plots(out_dir=here, **short_run)
+    there.mkdir()
+    with PlotWorkers() as w:
+        w.submit(there, short_run)
+        paths = w.finish()
+    assert sorted(p.name for p in paths) == sorted(PLOT_NAMES)
+    a, b = _pixels(here), _pixels(there)
+    assert list(a) == list(b) and len(a) == 5
+    for name in a:
+        assert a[name].shape == b[name].shape and np.array_equal(a[name], b[name]), name
+    assert sorted(p.name for p in there.iterdir()) == sorted(PLOT_NAMES)  # the job file is gone
+
+
+def test_plots_a_dead_worker_left_are_drawn_here(short_run, tmp_path):
+    from swarm_mj.plot_workers import PlotWorkers
+    from swarm_mj.plots import PLOT_NAMES
+
+    with PlotWorkers() as w:
+        for _share, proc in w._workers:
+            proc.kill()
+            proc.wait()
+        w.submit(tmp_path, short_run)
+        assert sorted(p.name for p in w.finish()) == sorted(PLOT_NAMES)
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == sorted(PLOT_NAMES)
+
+
+def test_a_worker_that_cannot_write_raises_the_same_oserror_here(short_run, tmp_path):
+    from swarm_mj.plot_workers import PlotWorkers
+
+    folder = tmp_path / "stage"
+    folder.mkdir()
+    (folder / "trajectory.png").mkdir()  # a folder where the PNG goes: IsADirectoryError in the worker
+    with PlotWorkers() as w:
+        w.submit(folder, short_run)
+        with pytest.raises(IsADirectoryError):
+            w.finish()
