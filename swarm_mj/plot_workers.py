@@ -1,11 +1,10 @@
 """The run's PNG plots drawn by helper processes that start before the flight (`swarm-mj run`).
 
 Importing matplotlib and drawing the five figures costs several times a short flight. `PlotWorkers`
-starts one Python process per share of the figures (two on a machine with two or more cores) when a
-run begins: each imports matplotlib and `swarm_mj.plots` while this process builds the model and
-flies, then waits for the finished log and draws its share into the run's staging folder with
-`swarm_mj.plots.write_plots`, the function and arguments the in-process path uses, so the PNGs are
-the same. This module imports nothing heavy itself.
+starts a Python process (or one per share of the figures) when a run begins: it imports matplotlib
+and `swarm_mj.plots` while this process builds the model and flies, then waits for the finished log
+and draws the figures into the run's staging folder with `swarm_mj.plots.write_plots`, the function
+and arguments the in-process path uses, so the PNGs are the same. This module imports nothing heavy.
 
 A worker that could not start or that died draws nothing: its figures are drawn in this process
 instead (so a bug in a figure raises here, with its traceback). An OSError while writing (a full
@@ -29,8 +28,10 @@ JOB_FILE = ".plots-job.pickle"  # the workers' arguments, removed before the run
 class PlotWorkers:
     """Processes importing matplotlib now, drawing a run's plots when `submit` hands them the log."""
 
-    def __init__(self, n: int | None = None) -> None:
-        n = n if n is not None else min(len(SHARES), os.cpu_count() or 1)
+    def __init__(self, n: int = 1) -> None:
+        """n: 1 (every figure in one worker) or 2 (the two `SHARES`). One is the default: on this project's
+        shared two-core machine a second worker's own start-up (Python, NumPy, matplotlib) cost more than
+        it saved (`swarm-mj bench --only startup`; docs/PERFORMANCE.md)."""
         shares = SHARES if n >= len(SHARES) else (tuple(p for s in SHARES for p in s),)
         self._workers: list[tuple[tuple[str, ...], subprocess.Popen | None]] = []
         self._job: str | None = None
