@@ -2,7 +2,8 @@
 
     python scripts/bench_planner.py [--ticks 2000] [--out bench/planner.json]
 
-Cases: 5 UAVs (the paper's V) with 0 and 20 cylinders, both planners; and 100 UAVs (a 10 x 10 grid,
+Each case runs twice, back to back: the NumPy reference of every stage (``compiled=False``) and the
+numba kernels (the default). Cases: 5 UAVs (the paper's V) with 0 and 20 cylinders, both planners; and 100 UAVs (a 10 x 10 grid,
 all following the leader) with 50 cylinders. The planner flies a kinematic stand-in of the vehicle
 (first-order lag toward pos_sp with vel_sp feed-forward, tau = 0.1 s, as tests/test_planner.py)
 from the start toward a goal 40 m away through the obstacle band, so the measured ticks include
@@ -58,10 +59,11 @@ def grid_formation(n_side: int) -> tuple[np.ndarray, np.ndarray]:
     return off, parents
 
 
-def bench(kind: str, offsets: np.ndarray, parents: np.ndarray, field: ObstacleField, ticks: int) -> dict:
+def bench(kind: str, offsets: np.ndarray, parents: np.ndarray, field: ObstacleField, ticks: int,
+          compiled: bool = True) -> dict:
     start, goal = np.array([0.0, 0.0, 2.0]), np.array([40.0, 0.0, 2.0])
     spec = FormationSpec(offsets, parents, start, goal, 0.5)
-    planner = SwarmPlanner(PlannerConfig(kind=kind), spec, field, DT)
+    planner = SwarmPlanner(PlannerConfig(kind=kind), spec, field, DT, compiled=compiled)
     pos = start + offsets
     vel = np.zeros_like(pos)
     planner.reset(pos)
@@ -76,6 +78,7 @@ def bench(kind: str, offsets: np.ndarray, parents: np.ndarray, field: ObstacleFi
     w = times[100:]
     return {
         "planner": kind,
+        "path": "compiled" if compiled else "numpy",
         "n_uav": len(offsets),
         "n_obstacles": field.count,
         "ticks": int(len(w)),
@@ -98,10 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     cases = [
         (kind, V_OFFSETS, parents5, forest(k)) for kind in ("traditional", "improved") for k in (0, 20)
     ] + [(kind, g_off, g_par, forest(50, ymax=25.0)) for kind in ("traditional", "improved")]
-    rows = [bench(kind, off, par, f, a.ticks) for kind, off, par, f in cases]
-    print(f"{'planner':<12} {'UAVs':>5} {'obst':>5} {'median us':>10} {'mean us':>9} {'p99 us':>8} {'max us':>8} {'VT':>4}")
+    rows = [bench(kind, off, par, f, a.ticks, compiled) for kind, off, par, f in cases
+            for compiled in (False, True)]  # the two paths of each case back to back
+    print(f"{'planner':<12} {'path':<9} {'UAVs':>5} {'obst':>5} {'median us':>10} {'mean us':>9} {'p99 us':>8} {'max us':>8} {'VT':>4}")
     for r in rows:
-        print(f"{r['planner']:<12} {r['n_uav']:>5} {r['n_obstacles']:>5} {r['median_us']:>10} {r['mean_us']:>9} "
+        print(f"{r['planner']:<12} {r['path']:<9} {r['n_uav']:>5} {r['n_obstacles']:>5} {r['median_us']:>10} {r['mean_us']:>9} "
               f"{r['p99_us']:>8} {r['max_us']:>8} {r['virtual_target_events']:>4}")
     res = {"python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine(),
            "cpu_count": os.cpu_count(), "dt_s": DT, "results": rows}

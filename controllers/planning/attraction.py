@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.state import EPS, PlanState
 
@@ -22,9 +23,14 @@ class AttractiveField:
         self.K = cfg.K
         self.saturate = cfg.attraction_saturation
         self.cap = cfg.attraction_cap
+        if st.compiled:
+            self.force = self._force_compiled
 
     def reset(self, st: PlanState) -> None:
         pass
+
+    def _force_compiled(self, t: float, st: PlanState) -> None:
+        K.attraction(st.to_target, self.K, self.saturate, self.cap, st.force)
 
     def force(self, t: float, st: PlanState) -> None:
         """st.force = F_att (the first force stage: it overwrites)."""

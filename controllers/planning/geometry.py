@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from controllers.planning import compiled_sdf, compiled_stages
 from controllers.planning.apf import einsum
 from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.state import SLOW_EVERY, PlanState, small_min
@@ -28,8 +29,14 @@ class ObstacleGeometry:
         cfg = st.config
         self.field = st.obstacles
         n = st.n
-        self.kernel = DistanceKernel(st.obstacles, n)  # per tick, on the pre-filtered obstacles
-        self.kernel_all = DistanceKernel(st.obstacles, n)  # the 10 Hz filter's exact distances
+        self.compiled = st.compiled
+        if self.compiled:  # numba (compiled_sdf.py); the NumPy DistanceKernel is the reference
+            self.kind, self.par = compiled_sdf.pack(st.obstacles)
+            self.reach_d = np.zeros(st.obstacles.count)
+            self.kernel = _CompiledSelection(self.kind, self.par, n)
+        else:
+            self.kernel = DistanceKernel(st.obstacles, n)  # per tick, on the pre-filtered obstacles
+            self.kernel_all = DistanceKernel(st.obstacles, n)  # the 10 Hz filter's exact distances
         self.repulsion_reach = cfg.rho0 + cfg.obstacle_margin  # m, surface distance where repulsion starts
         stop = cfg.obstacle_safe + cfg.stop_margin
         rt = cfg.brake_accel * cfg.reaction_time
@@ -68,18 +75,42 @@ class ObstacleGeometry:
 
     def _moved(self, X: np.ndarray) -> bool:
         """Has any reference point moved more than `REACH_MOVE_M` since the last filter?"""
+        if self.compiled:
+            return compiled_stages.moved_sq(X, self.x_filtered) > REACH_MOVE_M**2
         np.subtract(X, self.x_filtered, out=self.moved_by)
         einsum("ij,ij->i", self.moved_by, self.moved_by, out=self.d2)
         return max(self.d2.tolist()) > REACH_MOVE_M**2
 
     def _filter(self, st: PlanState, X: np.ndarray) -> None:
-        dist = self.kernel_all(X)[0]
-        keep = np.flatnonzero(dist.min(axis=0) < self.reach_keep + REACH_MOVE_M)
+        if self.compiled:
+            compiled_sdf.nearest_over_points(X, self.kind, self.par, self.reach_d)
+            nearest = self.reach_d
+        else:
+            nearest = self.kernel_all(X)[0].min(axis=0)
+        keep = np.flatnonzero(nearest < self.reach_keep + REACH_MOVE_M)
         if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
             self.kernel.select(keep)
             self.alloc(st)
         self.x_filtered[:] = X
         self.refilter = False
+
+
+class _CompiledSelection:
+    """`DistanceKernel`'s interface (select, k, cols, __call__) on the compiled kernel."""
+
+    def __init__(self, kind: np.ndarray, par: np.ndarray, n: int) -> None:
+        self.kind, self.par, self.n = kind, par, n
+        self.select(np.arange(len(kind)))
+
+    def select(self, cols) -> None:
+        self.cols = np.asarray(cols, dtype=np.int64)
+        self.k = len(self.cols)
+        self.dist = np.zeros((self.n, self.k))
+        self.normal = np.zeros((self.n, self.k, 3))
+
+    def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        compiled_sdf.surface_distance(p, self.kind, self.par, self.cols, self.dist, self.normal)
+        return self.dist, self.normal
 
 
 class PairGeometry:
@@ -88,6 +119,7 @@ class PairGeometry:
     def __init__(self, st: PlanState) -> None:
         self.diag_big = np.where(st.offdiag, 0.0, 1e9)
         self.min_dist2 = math.inf
+        self.compiled = st.compiled
 
     def reset(self, st: PlanState) -> None:
         self.min_dist2 = math.inf
@@ -96,6 +128,9 @@ class PairGeometry:
         if st.n < 2:
             return
         D, L2 = st.pair_diff, st.pair_dist2
+        if self.compiled:
+            self.min_dist2 = compiled_stages.pair_geometry(st.pos, D, L2)
+            return
         np.subtract(st.pos[:, None, :], st.pos[None, :, :], out=D)
         einsum("ijc,ijc->ij", D, D, out=L2)
         L2 += self.diag_big
@@ -105,12 +140,19 @@ class PairGeometry:
 class DistanceQueries:
     """Nearest-surface distances of arbitrary point sets, one cached `DistanceKernel` per point count."""
 
-    def __init__(self, field) -> None:
+    def __init__(self, field, compiled: bool = False) -> None:
         self.field = field
         self._kernels: dict[int, DistanceKernel] = {}
+        self.compiled = compiled and field.count > 0
+        if self.compiled:
+            self.kind, self.par = compiled_sdf.pack(field)
 
     def min_dist(self, pts: np.ndarray) -> np.ndarray:
         """(m, 3) -> (m,) m."""
+        if self.compiled:
+            out = np.empty(pts.shape[0])
+            compiled_sdf.min_distance(np.ascontiguousarray(pts, dtype=float), self.kind, self.par, out)
+            return out
         m = pts.shape[0]
         ker = self._kernels.get(m)
         if ker is None:

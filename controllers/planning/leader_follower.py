@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.state import PlanState, small_max
 
 
 class LeaderFollower:
     def __init__(self, st: PlanState) -> None:
         self.cfg = st.config
+        if st.compiled:
+            self.targets = self._targets_compiled
         self.reset(st)
 
     def reset(self, st: PlanState) -> None:
@@ -37,6 +40,10 @@ class LeaderFollower:
         tmp += st.v_ref
         np.matmul(st.select_parent, tmp, out=ff)  # row 0 (the leader): no feed-forward
         st.targets[:] = slot_v
+
+    def _targets_compiled(self, t: float, st: PlanState) -> None:
+        K.leader_follower_targets(st.parent_idx, st.pos, st.slot_offset, st.out.acc_sp, st.v_ref, st.dt,
+                                  st.slot_v, st.feed_forward, st.targets)
 
     def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
         """The leader's step-size adjustment: lim[0] <= its formation speed."""
@@ -58,6 +65,11 @@ class GoalBraking:
     def __init__(self, st: PlanState) -> None:
         self.two_a = 2.0 * st.config.brake_accel
         self.buf = np.zeros(st.n)
+        if st.compiled:
+            self.limit_speed = self._limit_speed_compiled
+
+    def _limit_speed_compiled(self, t: float, st: PlanState, lim: np.ndarray) -> None:
+        K.goal_braking(st.d_goal_slot, self.two_a, lim)
 
     def reset(self, st: PlanState) -> None:
         pass

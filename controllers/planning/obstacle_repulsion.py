@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.planning import apf
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.geometry import ObstacleGeometry
 from controllers.planning.state import EPS, PlanState
@@ -31,6 +32,16 @@ class KhatibRepulsion:
         self.margin = cfg.obstacle_margin
         self.inv_rho0 = 1.0 / cfg.rho0
         self.F_rep = np.zeros((st.n, 3))
+        if st.compiled:
+            self.force = self._force_compiled
+
+    def _force_compiled(self, t: float, st: PlanState) -> None:
+        if not self.geometry.near:
+            return
+        cfg = st.config
+        K.obstacle_repulsion(st.dist, st.normal, self.margin, self.inv_rho0, self.eta, cfg.improved,
+                             st.d_goal_slot, st.to_goal_slot, 1.0 / cfg.goal_weight_length, cfg.m,
+                             cfg.goal_weight_bounded, cfg.rep_cap, st.force)
 
     def reset(self, st: PlanState) -> None:
         pass

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages
 from controllers.planning.apf import einsum, saturate_inplace
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
@@ -86,14 +87,16 @@ class SwarmPlanner:
     """Leader-follower APF planner (traditional or improved; paper or engineered) producing setpoints."""
 
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
-                 dt: float) -> None:
+                 dt: float, compiled: bool = True) -> None:
+        """compiled: the numba kernels (default) or the NumPy reference of every stage (same outputs)."""
         self.config = config
-        self.st = st = PlanState(config, formation, obstacles, dt)
+        self.compiled = bool(compiled)
+        self.st = st = PlanState(config, formation, obstacles, dt, compiled=self.compiled)
         self.n, self.dt, self.goal_slots = st.n, st.dt, st.goal_slots
         self.out = st.out
         self.obstacle_geometry = ObstacleGeometry(st)
         self.pair_geometry = PairGeometry(st)
-        self.queries = DistanceQueries(obstacles)
+        self.queries = DistanceQueries(obstacles, compiled=self.compiled)
         self._has_obstacles = obstacles.count > 0
         self.position_filter = PositionFilter(st) if config.position_filter else None
         self.stages = build_stages(st, self.obstacle_geometry, self.pair_geometry, self.queries)
@@ -166,12 +169,18 @@ class SwarmPlanner:
         for f in self._force:
             f(t, st)
         v_des, lim = st.v_des, st.speed_limit
-        np.multiply(st.force, cfg.speed_per_force, out=v_des)
-        v_des += st.feed_forward
-        lim.fill(cfg.cruise_speed)
-        for f in self._limit_speed:
-            f(t, st, lim)
-        saturate_inplace(v_des, lim, st.nrm)
+        if self.compiled:
+            compiled_stages.command(st.force, cfg.speed_per_force, st.feed_forward, cfg.cruise_speed, v_des, lim)
+            for f in self._limit_speed:
+                f(t, st, lim)
+            compiled_stages.saturate_rows(v_des, lim)
+        else:
+            np.multiply(st.force, cfg.speed_per_force, out=v_des)
+            v_des += st.feed_forward
+            lim.fill(cfg.cruise_speed)
+            for f in self._limit_speed:
+                f(t, st, lim)
+            saturate_inplace(v_des, lim, st.nrm)
         for f in self._limit_command:
             f(t, st, v_des)
         self.reference.advance(t, st, self._limit_reference)

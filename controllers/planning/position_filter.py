@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.state import PlanState
 
@@ -35,6 +36,8 @@ class PositionFilter:
         self.filtered = np.zeros((st.n, 3))
         self.vel_prev = np.zeros((st.n, 3))
         self.innovation = np.zeros((st.n, 3))
+        self.compiled = st.compiled
+        self._state = np.zeros(2)  # [noise_var, engaged] for the compiled kernel
         self.reset(st)
 
     def reset(self, st: PlanState) -> None:
@@ -48,6 +51,13 @@ class PositionFilter:
             pf[:] = pos
             self.vel_prev[:] = vel
             self.primed = True
+            return pf
+        if self.compiled:
+            sc = self._state
+            sc[0], sc[1] = self.noise_var, 1.0 if self.engaged else 0.0
+            K.position_filter(pf, self.vel_prev, e, pos, vel, self.dt, self.noise_beta, self.floor,
+                              self.alpha, sc)
+            self.noise_var, self.engaged = float(sc[0]), bool(sc[1] > 0.0)
             return pf
         np.add(self.vel_prev, vel, out=e)
         e *= 0.5 * self.dt

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.planning import apf
+from controllers.planning import compiled_stages as K
 from controllers.planning.state import PlanState
 
 
@@ -38,6 +39,17 @@ class AccelLimitedReference:
         self.v_old = np.zeros((n, 3))
         self.v_pre = np.zeros((n, 3))  # v_ref before the limits (jerk-limited shaping)
         self.a_ff = np.zeros((n, 3))  # the feed-forward's acceleration (jerk-limited shaping)
+        if st.compiled and shaper is None:
+            self.advance = self._advance_compiled
+
+    def _advance_compiled(self, t: float, st: PlanState, limits) -> None:
+        cfg, V, da = self.cfg, st.v_ref, st.tmp
+        K.reference_slew(V, st.v_des, self.v_old, self.dv_lim, da)
+        for limit in limits:
+            limit(t, st, V)
+        out = st.out
+        K.reference_integrate(st.p_ref, V, self.v_old, st.pos, st.dt, -1.0 if self.leash is None else self.leash,
+                              cfg.z_min, self.z_reach, cfg.brake_accel, da, out.pos_sp, out.vel_sp, out.acc_sp)
 
     def reset(self, st: PlanState) -> None:
         if self.shaper is not None:

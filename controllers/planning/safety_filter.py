@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.geometry import ObstacleGeometry, PairGeometry
 from controllers.planning.state import EPS, PlanState, small_max
@@ -50,6 +51,19 @@ class SafetyFilter:
         self.lag = np.zeros((n, 3))
         self.s = np.zeros(n)
         self.in_reach = False
+        if st.compiled:
+            self.limit_obstacles = self._limit_obstacles_compiled
+            self.limit_pairs = self._limit_pairs_compiled
+
+    def _limit_obstacles_compiled(self, st: PlanState, V: np.ndarray) -> None:
+        g = self.obstacles
+        K.limit_obstacles(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
+                          g.buf_a, g.buf_b)
+
+    def _limit_pairs_compiled(self, st: PlanState, V: np.ndarray) -> None:
+        K.limit_pairs(V, st.pos, st.p_ref, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
+                      self.pair_rt, self.pair_rt2, self.track_gain, self.pair_l, self.pair_vmax, self.w,
+                      self.approach, self.closing)
 
     def reset(self, st: PlanState) -> None:
         self.in_reach = False

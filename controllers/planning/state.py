@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.planning import compiled_stages
 from controllers.planning.apf import einsum
 from controllers.planning.formation import (
     column_order,
@@ -54,13 +55,14 @@ class PlanState:
     """Mission geometry (fixed) and the per-tick arrays of one planner (reused every tick)."""
 
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
-                 dt: float) -> None:
+                 dt: float, compiled: bool = False) -> None:
         if not dt > 0.0:
             raise ValueError(f"planner dt must be > 0, got {dt!r}")
         offsets = np.asarray(formation.offsets, dtype=float)
         parents = np.asarray(formation.parents)
         validate_topology(offsets, parents)
         self.config = config
+        self.compiled = compiled  # the stages run their numba kernels (else their NumPy reference)
         self.formation = formation
         self.obstacles = obstacles
         self.dt = float(dt)
@@ -147,6 +149,10 @@ class PlanState:
 
     def measure_targets(self) -> None:
         """Formation error (to the V slot), distance to the current target and to the own goal slot."""
+        if self.compiled:
+            compiled_stages.measure_targets(self.pos, self.slot_v, self.targets, self.goal_slots, self.p_ref,
+                            self.slot_error, self.to_target, self.to_goal_slot, self._norms)
+            return
         np.subtract(self.pos, self.slot_v, out=self.slot_error)
         np.subtract(self._aims, self.p_ref, out=self._aim_diffs)
         einsum("kij,kij->ki", self._diffs, self._diffs, out=self._norms)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.planning import apf
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.geometry import PairGeometry
 from controllers.planning.state import EPS, PlanState
@@ -62,6 +63,14 @@ class KhatibPairRepulsion:
         self.inv_l0e = 1.0 / (cfg.uav_influence - cfg.uav_core)
         self.eta = cfg.eta_uav
         self.cap = cfg.uav_cap
+        if st.compiled:
+            self.force = self._force_compiled
+
+    def _force_compiled(self, t: float, st: PlanState) -> None:
+        if st.n < 2 or self.pairs.min_dist2 >= self.influence2:
+            return
+        K.khatib_pair_repulsion(st.pair_diff, st.pair_dist2, self.influence2, self.core, self.inv_l0e,
+                                self.eta, self.twist.kappa, self.cap, st.force)
 
     def reset(self, st: PlanState) -> None:
         pass
