@@ -100,15 +100,19 @@ def sdf_one(px, py, pz, kind, q):
 
 @njit(cache=True)
 def surface_distance(p, kind, par, cols, dist, normal):
-    """dist (n, m), normal (n, m, 3) from points p (n, 3) to the obstacles cols (m,) of the packed field."""
+    """dist (n, m), normal (n, m, 3) from points p (n, 3) to the obstacles cols (m,) of the packed field;
+    returns the least distance (+inf for m = 0)."""
+    best = math.inf
     for i in range(p.shape[0]):
         for j in range(cols.shape[0]):
             c = cols[j]
             d, nx, ny, nz = sdf_one(p[i, 0], p[i, 1], p[i, 2], kind[c], par[c])
             dist[i, j] = d
+            best = min(best, d)
             normal[i, j, 0] = nx
             normal[i, j, 1] = ny
             normal[i, j, 2] = nz
+    return best
 
 
 @njit(cache=True)

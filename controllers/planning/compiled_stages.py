@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from controllers.planning.apf import RHO_FLOOR
@@ -101,6 +102,87 @@ def measure_targets(pos, slot_v, targets, goal_slots, p_ref, slot_error, to_targ
         norms[0, i] = math.sqrt(a) if i > 0 else 0.0
         norms[1, i] = math.sqrt(b)
         norms[2, i] = math.sqrt(g)
+
+
+@njit(cache=True)
+def single_file_targets(crumb, crumb_s, m, s_leader, rank, trail, heading_u, goal, slot_v, pred, v_ref, b,
+                        col, targets, ff):
+    """SingleFile.targets: the column slots on the leader's recorded path, blended in by b."""
+    s_lo = crumb_s[0]
+    for i in range(1, slot_v.shape[0]):
+        s = s_leader - rank[i] * trail
+        j = min(max(np.searchsorted(crumb_s[:m], s), 1), max(m - 1, 1))
+        if m >= 2:
+            s0 = crumb_s[j - 1]
+            f = min(max((s - s0) / max(crumb_s[j] - s0, EPS), 0.0), 1.0)
+            for c in range(3):
+                col[i, c] = (crumb[j, c] - crumb[j - 1, c]) * f + crumb[j - 1, c]
+        else:
+            for c in range(3):
+                col[i, c] = crumb[0, c]
+        if s < s_lo:
+            for c in range(3):
+                col[i, c] = crumb[0, c] + (s - s_lo) * heading_u[c]
+    for c in range(3):
+        col[0, c] = goal[c]
+    for i in range(slot_v.shape[0]):
+        for c in range(3):
+            targets[i, c] = (col[i, c] - slot_v[i, c]) * b + slot_v[i, c]
+            v_pred = v_ref[pred[i], c] if i > 0 else 0.0
+            ff[i, c] += (v_pred - ff[i, c]) * b
+
+
+@njit(cache=True)
+def virtual_target_force(t, engaged, t_release, decay_tau, active_gain, gain, vt_active, p_ref, vt_pos,
+                         gain_k, saturate, cap, replace, f_vir, F, ff):
+    """VirtualTargets.force; returns False (and clears the gains) once no virtual target pulls any more."""
+    n = F.shape[0]
+    any_active = False
+    for i in range(n):
+        if engaged[i]:
+            g = 1.0
+        elif math.isfinite(t_release[i]):
+            g = math.exp(-(t - t_release[i]) / decay_tau)
+        else:
+            g = 0.0
+        gain[i] = g
+        vt_active[i] = g > active_gain
+        any_active = any_active or vt_active[i]
+    if not any_active:
+        gain[:] = 0.0
+        t_release[:] = -math.inf
+        return False
+    for i in range(n):
+        fx = (p_ref[i, 0] - vt_pos[i, 0]) * -gain_k
+        fy = (p_ref[i, 1] - vt_pos[i, 1]) * -gain_k
+        fz = (p_ref[i, 2] - vt_pos[i, 2]) * -gain_k
+        if saturate:
+            s = min(cap / max(math.sqrt(fx * fx + fy * fy + fz * fz), EPS), 1.0)
+            fx, fy, fz = fx * s, fy * s, fz * s
+        g = gain[i]
+        f_vir[i, 0], f_vir[i, 1], f_vir[i, 2] = fx * g, fy * g, fz * g
+        if replace:
+            for c in range(3):
+                F[i, c] = F[i, c] * (1.0 - g) + f_vir[i, c]
+                ff[i, c] *= 1.0 - g
+        else:
+            for c in range(3):
+                F[i, c] += f_vir[i, c]
+    return True
+
+
+@njit(cache=True)
+def leader_speed(d_target, slow_start, slow_span, min_frac, cruise, brake_dv, leader_limit, lim):
+    """LeaderFollower.limit_speed: the leader's rate-limited formation speed; returns it."""
+    e_max = -math.inf
+    for i in range(1, d_target.shape[0]):
+        e_max = max(e_max, d_target[i])
+    frac = 1.0 - (e_max - slow_start) / slow_span
+    want = cruise * min(1.0, max(min_frac, frac))
+    leader_limit = max(want, leader_limit - brake_dv)
+    if leader_limit < lim[0]:
+        lim[0] = leader_limit
+    return leader_limit
 
 
 @njit(cache=True)

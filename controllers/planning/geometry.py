@@ -68,7 +68,12 @@ class ObstacleGeometry:
         X = st.p_ref
         if self.refilter or st.tick % SLOW_EVERY == 0 or self._moved(X):
             self._filter(st, X)
-        if self.kernel.k:
+        if self.compiled and self.kernel.k:
+            ker = self.kernel
+            st.dmin = compiled_sdf.surface_distance(X, ker.kind, ker.par, ker.cols, ker.dist, ker.normal)
+            st.dist, st.normal = ker.dist, ker.normal
+            self.near = st.dmin < self.repulsion_reach
+        elif self.kernel.k:
             st.dist, st.normal = self.kernel(X)
             st.dmin = small_min(st.dist) if self.small else float(st.dist.min())
             self.near = st.dmin < self.repulsion_reach
@@ -144,8 +149,9 @@ class DistanceQueries:
         self.field = field
         self._kernels: dict[int, DistanceKernel] = {}
         self.compiled = compiled and field.count > 0
+        self.packed = None  # (kind, par) of compiled_sdf.pack for the compiled kernels
         if self.compiled:
-            self.kind, self.par = compiled_sdf.pack(field)
+            self.kind, self.par = self.packed = compiled_sdf.pack(field)
 
     def min_dist(self, pts: np.ndarray) -> np.ndarray:
         """(m, 3) -> (m,) m."""

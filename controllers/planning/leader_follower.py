@@ -25,6 +25,8 @@ class LeaderFollower:
         self.cfg = st.config
         if st.compiled:
             self.targets = self._targets_compiled
+            if st.n > 1:
+                self.limit_speed = self._limit_speed_compiled
         self.reset(st)
 
     def reset(self, st: PlanState) -> None:
@@ -44,6 +46,12 @@ class LeaderFollower:
     def _targets_compiled(self, t: float, st: PlanState) -> None:
         K.leader_follower_targets(st.parent_idx, st.pos, st.slot_offset, st.out.acc_sp, st.v_ref, st.dt,
                                   st.slot_v, st.feed_forward, st.targets)
+
+    def _limit_speed_compiled(self, t: float, st: PlanState, lim: np.ndarray) -> None:
+        cfg = self.cfg
+        self.leader_limit = K.leader_speed(st.d_target, cfg.formation_slow_start, cfg.formation_slow_span,
+                                           cfg.leader_min_speed_frac, cfg.cruise_speed, cfg.brake_accel * st.dt,
+                                           self.leader_limit, lim)
 
     def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
         """The leader's step-size adjustment: lim[0] <= its formation speed."""

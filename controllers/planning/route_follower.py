@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from controllers.planning import compiled_route
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.route import Route
 
@@ -37,8 +38,9 @@ class RouteFollower:
     """Pure pursuit along a route; state: the progress s (m of arc length)."""
 
     def __init__(self, route: Route, field: ObstacleField, lookahead: float, need: float,
-                 min_dist=None) -> None:
-        """min_dist: optional faster (m, 3) -> (m,) nearest-surface query on `field` (the planner's cache)."""
+                 min_dist=None, packed=None) -> None:
+        """min_dist: optional faster (m, 3) -> (m,) nearest-surface query on `field` (the planner's cache);
+        packed: `compiled_sdf.pack(field)` to run the compiled kernels (compiled_route.py) instead."""
         if not lookahead > 0.0:
             raise ValueError(f"route lookahead must be > 0, got {lookahead!r}")
         self.route = route
@@ -53,6 +55,12 @@ class RouteFollower:
         self._s = np.concatenate([[0.0], np.cumsum(self._len)])  # (m,) arc length at each waypoint
         self.goal = w[-1].copy()
         self._frac = np.linspace(0.0, 1.0, _LOS_SAMPLES)[1:, None]
+        self.packed = packed
+        if packed is not None:
+            self._frac_flat = np.ascontiguousarray(self._frac[:, 0])
+            self._prog = np.zeros(1)
+            self._carrot = np.zeros(3)
+            self._buf = np.zeros(3)
         self.reset()
 
     @property
@@ -92,6 +100,12 @@ class RouteFollower:
         x = np.asarray(x, dtype=float)
         if not self.active:
             return self.goal
+        if self.packed is not None:
+            self._prog[0] = self.s
+            compiled_route.route_target(x, self._w, self._seg, self._len, self._s, self._prog, self.lookahead,
+                                        self.need, MIN_AHEAD_M, self._frac_flat, *self.packed, self._carrot)
+            self.s = float(self._prog[0])
+            return self._carrot
         self.s = max(self.s, self._project(x))
         here = float(self.min_dist(x[None])[0]) if self.field.count else math.inf
         need = min(self.need, here)
@@ -109,4 +123,6 @@ class RouteFollower:
         """Distance still to fly along the route from x (3,): arc length left + distance to the route."""
         if not self.active:
             return float(np.linalg.norm(np.asarray(x, dtype=float) - self.goal))
+        if self.packed is not None:
+            return compiled_route.route_remaining(x, self._w, self._seg, self._len, self._s, self.s, self._buf)
         return float(self._s[-1] - self.s) + float(np.linalg.norm(np.asarray(x, dtype=float) - self.point(self.s)))

@@ -43,7 +43,7 @@ class RouteGuidance:
                              prefer=max(cfg.route_prefer, cfg.route_inflation), weight=cfg.route_weight)
         self.route = plan_route(st.obstacles, st.start, st.goal, params)
         self.follower = RouteFollower(self.route, st.obstacles, cfg.route_lookahead, cfg.route_inflation,
-                                      queries.min_dist)
+                                      queries.min_dist, queries.packed)
         self.active = self.follower.active
 
     def reset(self, st: PlanState) -> None:

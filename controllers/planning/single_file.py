@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.state import EPS, SLOW_EVERY, PlanState
@@ -39,6 +40,8 @@ class SingleFile:
         self.heading_list = st.heading_u.tolist()
         self.look = np.linspace(0.0, 1.0, LOOKAHEAD_SAMPLES) * cfg.break_lookahead
         self.blend_step = SLOW_EVERY * st.dt / cfg.break_blend_s
+        if st.compiled:
+            self.targets = self._targets_compiled
 
     def reset(self, st: PlanState) -> None:
         self.break_events.clear()
@@ -67,6 +70,14 @@ class SingleFile:
         tmp -= ff
         tmp *= b
         ff += tmp
+
+    def _targets_compiled(self, t: float, st: PlanState) -> None:
+        b = st.column_blend
+        if b <= 0.0:
+            return
+        K.single_file_targets(self.crumb, self.crumb_s, self.n_crumb, self.s_leader, st.column_rank,
+                              self.cfg.column_trail, st.heading_u, st.goal, st.slot_v, st.column_pred, st.v_ref,
+                              b, self.column, st.targets, st.feed_forward)
 
     def monitor(self, t: float, st: PlanState) -> None:
         """Every tick: record the leader's path; at the 10 Hz phase: the break detector."""

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.state import EPS, SLOW_EVERY, PlanState
 
@@ -56,6 +57,15 @@ class VirtualTargets:
         self.f_vir = np.zeros((n, 3))
         self.sq = np.zeros((n, 3))
         self.events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off")
+        if st.compiled:
+            self.force = self._force_compiled
+
+    def _force_compiled(self, t: float, st: PlanState) -> None:
+        if self.any:
+            self.any = K.virtual_target_force(t, self.engaged, self.t_release, self.cfg.vt_decay_tau, ACTIVE_GAIN,
+                                              self.gain, st.out.vt_active, st.p_ref, self.pos, self.gain_k,
+                                              self.saturate, self.cap, self.replace, self.f_vir, st.force,
+                                              st.feed_forward)
 
     def reset(self, st: PlanState) -> None:
         self.detector.reset(st)
@@ -167,9 +177,10 @@ class VirtualTargets:
         s = np.linspace(0.0, 1.0, PATH_SAMPLES)[None, :, None]
         to_c = x[None, None, :] + s * (flat - x)[:, None, :]  # (N, S, 3)
         to_t = flat[:, None, :] + s * (target - flat)[:, None, :]
-        md = field.min_distance(np.concatenate([to_c, to_t], axis=1).reshape(-1, 3))
+        min_distance = self.queries.min_dist if self.queries.compiled else field.min_distance
+        md = min_distance(np.concatenate([to_c, to_t], axis=1).reshape(-1, 3))
         md = md.reshape(flat.shape[0], 2 * PATH_SAMPLES)
-        d_here = float(field.min_distance(x[None, :])[0])
+        d_here = float(min_distance(x[None, :])[0])
         path_ok = md[:, 1:PATH_SAMPLES].min(axis=1) >= min(cfg.vt_clearance, d_here) * 0.95
         cand_ok = md[:, PATH_SAMPLES - 1] >= cfg.vt_clearance
         los_ok = md[:, PATH_SAMPLES:].min(axis=1) >= cfg.vt_clearance
