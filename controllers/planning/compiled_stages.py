@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from controllers.planning.apf import RHO_FLOOR
+from controllers.planning.compiled_sdf import sdf_one
 
 EPS = 1e-9  # = controllers.planning.state.EPS
 SAT_EPS = 1e-12  # = apf._EPS (saturate_inplace)
@@ -183,6 +184,48 @@ def leader_speed(d_target, slow_start, slow_span, min_frac, cruise, brake_dv, le
     if leader_limit < lim[0]:
         lim[0] = leader_limit
     return leader_limit
+
+
+@njit(cache=True)
+def narrow_ahead(v0, heading_u, slot_v, goal_slots, look, clearance, kind, par):
+    """SingleFile.update_break's test: is any follower's V slot, or the way ahead of it, narrow?"""
+    sp = math.hypot(v0[0], v0[1])
+    if sp > 1.0:
+        ux, uy = v0[0] / sp, v0[1] / sp
+    else:
+        ux, uy = heading_u[0], heading_u[1]
+    for i in range(1, slot_v.shape[0]):
+        fx, fy, fz = slot_v[i, 0], slot_v[i, 1], slot_v[i, 2]
+        tx, ty = goal_slots[i, 0] - fx, goal_slots[i, 1] - fy
+        gd = math.sqrt(tx * tx + ty * ty)
+        gx, gy = tx / max(gd, EPS), ty / max(gd, EPS)
+        ahead = max(tx * ux + ty * uy, 0.0)
+        for s in range(look.shape[0]):
+            lv = min(look[s], ahead)
+            lg = min(look[s], gd)
+            for px, py in ((fx + lv * ux, fy + lv * uy), (fx + lg * gx, fy + lg * gy)):
+                for c in range(kind.shape[0]):
+                    if sdf_one(px, py, fz, kind[c], par[c])[0] < clearance:
+                        return True
+    return False
+
+
+@njit(cache=True)
+def windowed_trap(d_now, v_cmd, d_hist, v_hist, v_sum, head, count, min_dist, progress, speed, out):
+    """WindowedTrapDetector.candidates: push the sample into the ring; out = the trapped mask."""
+    n, window = d_hist.shape
+    for i in range(n):
+        d_old = d_hist[i, head]
+        for c in range(3):
+            v_sum[i, c] -= v_hist[i, head, c]
+        d_hist[i, head] = d_now[i]
+        for c in range(3):
+            v_hist[i, head, c] = v_cmd[i, c]
+            v_sum[i, c] += v_cmd[i, c]
+        full = count[i] >= window
+        count[i] += 1
+        mean_v = math.sqrt(v_sum[i, 0] ** 2 + v_sum[i, 1] ** 2 + v_sum[i, 2] ** 2) / window
+        out[i] = full and d_now[i] > min_dist and d_old - d_now[i] < progress and mean_v < speed
 
 
 @njit(cache=True)

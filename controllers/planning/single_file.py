@@ -167,7 +167,10 @@ class SingleFile:
         """Break the V into a column when a follower's slot, or the way ahead of it, is narrow."""
         cfg = self.cfg
         blocked = False
-        if st.obstacles.count:
+        if st.obstacles.count and self.queries.compiled:
+            blocked = K.narrow_ahead(st.v_ref[0], st.heading_u, st.slot_v, st.goal_slots, self.look,
+                                     cfg.break_clearance, *self.queries.packed)
+        elif st.obstacles.count:
             v0 = st.v_ref[0]
             sp = math.hypot(v0[0], v0[1])
             u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else st.heading_u

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
 from controllers.planning.state import SLOW_EVERY, PlanState
 
@@ -45,6 +46,9 @@ class WindowedTrapDetector:
         self.d_hist = np.zeros((n, self.window))
         self.v_hist = np.zeros((n, self.window, 3))
         self.v_sum = np.zeros((n, 3))
+        self.mask = np.zeros(n, dtype=bool)
+        if st.compiled:
+            self.candidates = self._candidates_compiled
 
     def reset(self, st: PlanState) -> None:
         self.d_hist[:] = 0.0
@@ -56,6 +60,13 @@ class WindowedTrapDetector:
     def restart(self, i: int) -> None:
         """UAV i's window starts afresh (its virtual target was just placed or released)."""
         self.count[i] = 0
+
+    def _candidates_compiled(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
+        cfg = self.cfg
+        K.windowed_trap(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.head, self.count,
+                        cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed, self.mask)
+        self.head = (self.head + 1) % self.window
+        return self.mask.copy()
 
     def candidates(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
         """Push this sample into the ring; the mask of UAVs whose full window shows no progress."""
