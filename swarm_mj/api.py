@@ -78,7 +78,7 @@ class Run:
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         controller: str | Controller = "cascade", *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
-        progress: Callable[[float], None] | None = None) -> Run:
+        progress: Callable[[float], None] | None = None, engine: str = "compiled") -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 
     planner: None (the scenario's [planner] kind), "improved", "traditional", or a Planner object.
@@ -87,6 +87,8 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     variant: passed to the runner where it supports variants.
     stop_on_contact: False flies on after a contact (the status is then "collision" with all contacts).
     progress: called with the simulated time about once per simulated second.
+    engine: "compiled" (default: numba inner loop and planner kernels) or "numpy" (the NumPy reference
+    of both; same flight to rounding).
     """
     kwargs: dict = {}
     if variant is not None:
@@ -95,7 +97,7 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         kwargs["variant"] = variant
     own_planner = planner is not None and not isinstance(planner, str)
     prep = runner.prepare(scenario, planner=None if own_planner else planner, seed=seed, duration_s=duration_s,
-                          controller=controller, **kwargs)
+                          controller=controller, engine=engine, **kwargs)
     if own_planner:
         prep.use_planner(planner)
     result = runner.fly(prep, progress, stop_on_contact=stop_on_contact)

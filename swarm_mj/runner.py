@@ -72,7 +72,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
     the [planner] table's keys apply on top of the variant's defaults.
-    engine: "compiled" or "numpy" inner loop (see `swarm_mj.sim.Simulation`).
+    engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
+    reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
@@ -108,7 +109,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
     )
     try:
-        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt)
+        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
     except ValueError as e:
         if parents is not None:
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
