@@ -154,8 +154,30 @@ def _handle_signals() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if __name__ == "__main__" or _is_console_script():
+    command = __name__ == "__main__" or _is_console_script()
+    if command:
         _handle_signals()
+    rc = _dispatch(args)
+    if command and args.command == "run":
+        _exit_now(rc)
+    return rc
+
+
+def _exit_now(rc: int) -> None:
+    """End the `swarm-mj run` process without the interpreter's teardown.
+
+    Freeing numba's compiled code, LLVM, MuJoCo and SciPy module by module took 0.2-0.4 s here
+    after everything was done: the run folder is written and closed, the plot workers are reaped,
+    the progress bar is closed. Only the standard streams are left to flush."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`| head`): nothing more can be said
+            pass
+    os._exit(rc)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     from swarm_mj import gl
 
     from swarm_mj.errors import InputError
