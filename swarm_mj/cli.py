@@ -1,4 +1,4 @@
-"""The `swarm-mj` command: run, list, export.
+"""The `swarm-mj` command: run, list, export, warm (and sweep, view, replay, bench).
 
 Exit status: 0 the run succeeded (goal reached, no contact); 1 the run completed and failed
 (timeout, contact, divergence); 2 bad input (scenario or arguments), one message on stderr, no
@@ -29,6 +29,7 @@ EXAMPLES_RUN = """examples:
 
 EXAMPLES_MAIN = """examples:
   swarm-mj list
+  swarm-mj warm                                compile the numba kernels once after an install
   swarm-mj run open_field --no-video
   swarm-mj export sparse_columns /tmp/sparse/world.xml
 """
@@ -112,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
 
     sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
+    sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
+                   description="Fly every shipped scenario once with each built-in planner, writing nothing, so that "
+                               "numba compiles every kernel these flights use into its on-disk cache (or finds it "
+                               "there). Once after an install or an update; the first `swarm-mj run` does the same "
+                               "for what it flies, and says so.")
 
     e = sub.add_parser("export", help="write the generated MJCF model with its assets",
                        description="Write the generated MJCF (and its assets, beside it) for inspection.",
@@ -195,6 +201,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     try:
         if args.command == "list":
             return _list()
+        if args.command == "warm":
+            return _warm()
         if args.command == "export":
             return _export(args)
         if args.command in ("view", "replay"):
@@ -235,6 +243,29 @@ def _list() -> int:
     width = max((len(s.name) for s in scs), default=0)
     for s in scs:
         print(f"{s.name:<{width}}  {s.description}")
+    return 0
+
+
+def _warm() -> int:
+    import time
+
+    from swarm_mj import jit_notice, runner
+    from swarm_mj.scenario import list_scenarios
+
+    jit_notice.quiet = True
+    t0 = time.perf_counter()
+    for sc in list_scenarios():
+        for kind in KINDS:
+            n0, s0 = jit_notice.compiled()
+            t = time.perf_counter()
+            r = runner.fly(runner.prepare(sc, planner=kind))
+            n, s = jit_notice.compiled()
+            print(f"  {sc.name:<24}{kind:<13}{r.status:<10}{time.perf_counter() - t:6.1f} s"
+                  + (f"  (compiled {n - n0} in {s - s0:.1f} s)" if n > n0 else ""), flush=True)
+    n, s = jit_notice.compiled()
+    wall = time.perf_counter() - t0
+    print(f"compiled {n} numba functions in {s:.1f} s ({wall:.0f} s in all); later runs load them from numba's cache"
+          if n else f"nothing to compile: every kernel these flights use was in numba's cache ({wall:.0f} s in all)")
     return 0
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-import sys
 import time
 from functools import lru_cache
 
@@ -223,17 +222,10 @@ def _f64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-_TOLD = []
-
-
 def _warm(loop: CompiledLoop, sp, log) -> None:
-    """Load the compiled loop (or compile it, the first time: then say so once) before the flight's clock starts."""
-    t = time.perf_counter()
+    """Load the compiled loop (or compile it, the first time: `swarm_mj.jit_notice` says so) before the
+    flight's clock starts."""
     loop.warm(sp, log)
-    if run_steps.stats.cache_misses and not _TOLD:
-        _TOLD.append(True)
-        print(f"swarm-mj: compiled the flight loop in {time.perf_counter() - t:.1f} s; later runs load it from "
-              "numba's cache", file=sys.stderr)
 
 
 def run_compiled(sim, source, duration_s: float, *, reached=None, stop_on_contact: bool = True, progress=None):

@@ -17,6 +17,7 @@ import numpy as np
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
+from swarm_mj import jit_notice
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
@@ -75,6 +76,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
     """
+    jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
@@ -135,7 +137,10 @@ def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray
 def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
     """Run the closed loop until the goal, a contact, divergence or the time limit."""
     reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
-    return p.sim.run(p.planner, p.duration_s, reached=reached, progress=progress, stop_on_contact=stop_on_contact)
+    try:
+        return p.sim.run(p.planner, p.duration_s, reached=reached, progress=progress, stop_on_contact=stop_on_contact)
+    finally:
+        jit_notice.report()
 
 
 def metrics_of(p: Prepared, r: RunResult) -> dict:

@@ -113,3 +113,41 @@ def test_a_worker_that_cannot_write_raises_the_same_oserror_here(short_run, tmp_
         w.submit(folder, short_run)
         with pytest.raises(IsADirectoryError):
             w.finish()
+
+
+def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys):
+    import numba
+
+    from swarm_mj import jit_notice
+
+    jit_notice.watch()
+    jit_notice.report()  # whatever this test process compiled before
+    capsys.readouterr()
+    n0, _ = jit_notice.compiled()
+
+    @numba.njit(cache=False)
+    def add_one(x):
+        return x + 1
+
+    assert add_one(1) == 2  # compiles: one "numba:compile" event
+    assert add_one(2) == 3  # already compiled: none
+    assert jit_notice.compiled()[0] == n0 + 1
+    jit_notice.report()
+    err = capsys.readouterr().err
+    assert err.startswith("swarm-mj: compiled 1 numba function in ") and err.count("\n") == 1, err
+    jit_notice.report()
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+def test_warm_flies_every_shipped_scenario_with_each_planner():
+    from controllers.planning.planner_config import KINDS
+    from swarm_mj.scenario import list_scenarios
+
+    r = subprocess.run([sys.executable, "-m", "swarm_mj.cli", "warm"], capture_output=True, text=True, timeout=900,
+                       env=dict(os.environ, MUJOCO_GL="egl"))
+    assert r.returncode == 0, r.stderr
+    rows = [line.split() for line in r.stdout.splitlines() if line.startswith("  ")]
+    assert sorted((row[0], row[1]) for row in rows) == sorted((s.name, k) for s in list_scenarios() for k in KINDS)
+    assert all(row[2] in ("reached", "timeout", "collision", "diverged") for row in rows)
+    assert r.stdout.splitlines()[-1].startswith(("compiled ", "nothing to compile"))

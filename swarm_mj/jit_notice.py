@@ -1,0 +1,60 @@
+"""One line on stderr when a run had to compile numba functions instead of loading them from the cache.
+
+Every numba kernel of the project (the compiled flight loop in `swarm_mj.engine`, the controller's
+and the planner's kernels in `controllers/`) is compiled on its first call and kept in numba's
+on-disk cache (`__pycache__` beside its source), so only the first run after an install or a change
+of the code compiles. `watch()` listens to numba's own "numba:compile" events, which fire on a
+cache miss only (a cache load fires none), for any kernel of any module, and `report()` says once
+how many functions the run compiled and how long that took. `swarm-mj warm` compiles them ahead.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+_watch = None
+
+
+def watch() -> None:
+    """Start counting numba compilations in this process (idempotent; imports numba)."""
+    global _watch
+    if _watch is None:
+        from numba.core import event
+
+        class _Watch(event.Listener):
+            def __init__(self) -> None:
+                self.depth, self.count, self.seconds, self.told = 0, 0, 0.0, 0
+                self._t0 = 0.0
+
+            def on_start(self, ev) -> None:  # nested: compiling a kernel compiles the kernels it calls
+                if self.depth == 0:
+                    self._t0 = time.perf_counter()
+                self.depth += 1
+                self.count += 1
+
+            def on_end(self, ev) -> None:
+                self.depth -= 1
+                if self.depth == 0:
+                    self.seconds += time.perf_counter() - self._t0
+
+        _watch = _Watch()
+        event.register("numba:compile", _watch)
+
+
+def compiled() -> tuple[int, float]:
+    """(functions compiled, seconds spent compiling) since `watch()`."""
+    return (_watch.count, _watch.seconds) if _watch is not None else (0, 0.0)
+
+
+quiet = False  # `swarm-mj warm` reports its own totals
+
+
+def report(file=None) -> None:
+    """If functions were compiled since the last report, say so in one line (stderr by default)."""
+    if quiet or _watch is None or _watch.count == _watch.told:
+        return
+    n, s = _watch.count - _watch.told, _watch.seconds
+    _watch.told, _watch.seconds = _watch.count, 0.0
+    print(f"swarm-mj: compiled {n} numba function{'s' if n != 1 else ''} in {s:.1f} s (the first run after an "
+          "install or a change of the code); later runs load them from numba's cache", file=file or sys.stderr)
