@@ -145,19 +145,28 @@ def _campaign(cfg) -> dict:
             "duration_s": cfg["campaign_s"]}
 
 
-def _startup(cfg) -> dict:
+def _startup_once(extra: list[str], cfg) -> tuple[float, float | None, int]:
+    """(process wall s, the flight's own wall s, exit status) of one `swarm-mj run open_field`."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "swarm_mj.cli", "run", "open_field", "--no-video", "--quiet", "--out", tmp]
+        cmd = [sys.executable, "-m", "swarm_mj.cli", "run", "open_field", "--no-video", "--quiet", "--out", tmp, *extra]
         if cfg["startup_s"]:
             cmd += ["--duration", str(cfg["startup_s"])]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         m = json.loads((Path(tmp) / "metrics.json").read_text()) if (Path(tmp) / "metrics.json").exists() else {}
-    flight = m.get("wall_time_s")
+    return wall, m.get("wall_time_s"), p.returncode
+
+
+def _startup(cfg) -> dict:
+    """Best of `repeat` processes (warm numba cache), with plots and without (what the plots add)."""
+    runs = sorted(_startup_once([], cfg) for _ in range(cfg["repeat"]))
+    bare = min(_startup_once(["--no-plots"], cfg) for _ in range(cfg["repeat"]))
+    wall, flight, code = runs[0]
     return {"command": "swarm-mj run open_field --no-video" + (f" --duration {cfg['startup_s']}" if cfg["startup_s"] else ""),
-            "exit_status": p.returncode, "process_wall_s": round(wall, 2),
-            "flight_wall_s": flight, "overhead_s": round(wall - flight, 2) if flight else None}
+            "repeat": cfg["repeat"], "exit_status": code, "process_wall_s": round(wall, 2),
+            "flight_wall_s": flight, "overhead_s": round(wall - flight, 2) if flight else None,
+            "no_plots_process_wall_s": round(bare[0], 2)}
 
 
 SECTION_RUNNERS = {"loop": _loop, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
