@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.planning import compiled_sdf
+from controllers.planning import compiled_grid, compiled_sdf
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner import SwarmPlanner
 from controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
@@ -68,11 +68,42 @@ def test_surface_distance_matches_reference() -> None:
     np.testing.assert_allclose(ds, d_ref[:, sub], rtol=0, atol=1e-12)
 
 
+def _random_field(rng: np.random.Generator, k: int) -> ObstacleField:
+    kc, kb = k // 2, k // 3
+    ks = k - kc - kb
+    cyl = np.c_[rng.uniform(0, 100, kc), rng.uniform(-40, 40, kc), rng.uniform(0.2, 1.0, kc), rng.uniform(1, 8, kc)]
+    box = np.c_[rng.uniform(0, 100, kb), rng.uniform(-40, 40, kb), rng.uniform(0, 4, kb), rng.uniform(0.1, 3, (kb, 3)),
+                rng.uniform(-3, 3, kb)]
+    sph = np.c_[rng.uniform(0, 100, ks), rng.uniform(-40, 40, ks), rng.uniform(0, 6, ks), rng.uniform(0.2, 1.5, ks)]
+    return ObstacleField(cyl, box, sph, tuple(map(str, range(k))))
+
+
+@pytest.mark.parametrize("k", [1, 20, 47, 48, 500])
+def test_grid_queries_equal_brute_force(k: int) -> None:
+    """The grid's ring search finds exactly the brute-force nearest surface, inside, outside and far
+    beyond the grid; the reach query is exact below the reach and +inf-or-beyond above it."""
+    rng = np.random.default_rng(k)
+    field = _random_field(rng, k)
+    kind, par, grid = compiled_grid.packed_field(field)
+    p = np.c_[rng.uniform(-30, 130, 5000), rng.uniform(-70, 70, 5000), rng.uniform(-1, 10, 5000)]
+    ref, out = np.empty(len(p)), np.empty(len(p))
+    compiled_sdf.min_distance(p, kind, par, ref)
+    compiled_grid.grid_min_distance(p, kind, par, grid, out)
+    np.testing.assert_array_equal(out, ref)
+    pts = p[:100] * 0.1 + np.array([50.0, 0.0, 0.0])  # a compact swarm in the middle of the field
+    near_ref, near = np.empty(k), np.empty(k)
+    compiled_sdf.nearest_over_points(pts, kind, par, near_ref)
+    compiled_grid.grid_nearest_over_points(pts, 10.0, kind, par, grid, near)
+    inside = near_ref < 10.0
+    np.testing.assert_array_equal(near[inside], near_ref[inside])
+    assert np.all(near[~inside] >= 10.0)
+
+
 def test_route_pursuit_matches_reference() -> None:
     route = plan_route(FIELD, START, GOAL, RouteParams(cell=0.25, inflation=0.9, prefer=3.0, weight=1.0))
     assert not route.direct  # the wall forces a detour
     ref = RouteFollower(route, FIELD, 8.0, 0.9)
-    fast = RouteFollower(route, FIELD, 8.0, 0.9, packed=compiled_sdf.pack(FIELD))
+    fast = RouteFollower(route, FIELD, 8.0, 0.9, packed=compiled_grid.packed_field(FIELD))
     rng = np.random.default_rng(1)
     x = START.copy()
     for _ in range(400):  # fly toward the carrot with noise, both followers see the same positions

@@ -3,7 +3,7 @@
 Same steps as route_follower.py (the reference; tests/test_planner_compiled.py holds the two to
 1e-12): project the leader on the route from its current progress on, then the farthest carrot of
 lookahead, 1/2, 1/4, ... whose straight line from the leader keeps the clearance, with the exact
-surface distances of compiled_sdf.py.
+surface distances of compiled_sdf.py found through the obstacle grid (compiled_grid.py).
 
 NumPy and numba only: flight software, never imports MuJoCo or the simulator.
 """
@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.compiled_sdf import sdf_one
+from controllers.planning.compiled_grid import point_min_distance
 
 
 @njit(cache=True)
@@ -48,35 +48,28 @@ def _project(w, seg, ln, S, s, x):
 
 
 @njit(cache=True)
-def _clearance(px, py, pz, kind, par):
-    best = math.inf
-    for c in range(kind.shape[0]):
-        best = min(best, sdf_one(px, py, pz, kind[c], par[c])[0])
-    return best
-
-
-@njit(cache=True)
-def _visible(x, p, need, frac, kind, par):
+def _visible(x, p, need, frac, kind, par, grid):
     for f in frac:
-        d = _clearance(x[0] + f * (p[0] - x[0]), x[1] + f * (p[1] - x[1]), x[2] + f * (p[2] - x[2]), kind, par)
+        d = point_min_distance(x[0] + f * (p[0] - x[0]), x[1] + f * (p[1] - x[1]), x[2] + f * (p[2] - x[2]),
+                               kind, par, grid)
         if not d >= need:
             return False
     return True
 
 
 @njit(cache=True)
-def route_target(x, w, seg, ln, S, prog, lookahead, need, min_ahead, frac, kind, par, out):
+def route_target(x, w, seg, ln, S, prog, lookahead, need, min_ahead, frac, kind, par, grid, out):
     """RouteFollower.target: the carrot into out (3,); prog[0] is the progress s, advanced in place."""
     prog[0] = max(prog[0], _project(w, seg, ln, S, prog[0], x))
     s = prog[0]
     if kind.shape[0]:
-        need = min(need, _clearance(x[0], x[1], x[2], kind, par))
+        need = min(need, point_min_distance(x[0], x[1], x[2], kind, par, grid))
     s_end = S[-1]
     ahead = lookahead
     while ahead > min_ahead:
         s_c = min(s + ahead, s_end)
         _point(w, seg, ln, S, s_c, out)
-        if _visible(x, out, need, frac, kind, par):
+        if _visible(x, out, need, frac, kind, par, grid):
             if s_c >= s_end:
                 for c in range(3):
                     out[c] = w[-1, c]

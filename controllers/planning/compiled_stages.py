@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from controllers.planning.apf import RHO_FLOOR
-from controllers.planning.compiled_sdf import sdf_one
+from controllers.planning.compiled_grid import point_min_distance
 
 EPS = 1e-9  # = controllers.planning.state.EPS
 SAT_EPS = 1e-12  # = apf._EPS (saturate_inplace)
@@ -187,7 +187,7 @@ def leader_speed(d_target, slow_start, slow_span, min_frac, cruise, brake_dv, le
 
 
 @njit(cache=True)
-def narrow_ahead(v0, heading_u, slot_v, goal_slots, look, clearance, kind, par):
+def narrow_ahead(v0, heading_u, slot_v, goal_slots, look, clearance, kind, par, grid):
     """SingleFile.update_break's test: is any follower's V slot, or the way ahead of it, narrow?"""
     sp = math.hypot(v0[0], v0[1])
     if sp > 1.0:
@@ -204,9 +204,8 @@ def narrow_ahead(v0, heading_u, slot_v, goal_slots, look, clearance, kind, par):
             lv = min(look[s], ahead)
             lg = min(look[s], gd)
             for px, py in ((fx + lv * ux, fy + lv * uy), (fx + lg * gx, fy + lg * gy)):
-                for c in range(kind.shape[0]):
-                    if sdf_one(px, py, fz, kind[c], par[c])[0] < clearance:
-                        return True
+                if point_min_distance(px, py, fz, kind, par, grid) < clearance:
+                    return True
     return False
 
 

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from controllers.planning import compiled_sdf, compiled_stages
+from controllers.planning import compiled_grid, compiled_sdf, compiled_stages
 from controllers.planning.apf import einsum
 from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.state import SLOW_EVERY, PlanState, small_min
@@ -25,13 +25,16 @@ REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 
 
 class ObstacleGeometry:
-    def __init__(self, st: PlanState) -> None:
+    def __init__(self, st: PlanState, packed: tuple | None = None) -> None:
+        """packed: (kind, par, grid) of compiled_grid.packed_field (the compiled path; built if None)."""
         cfg = st.config
         self.field = st.obstacles
         n = st.n
         self.compiled = st.compiled
         if self.compiled:  # numba (compiled_sdf.py); the NumPy DistanceKernel is the reference
-            self.kind, self.par = compiled_sdf.pack(st.obstacles)
+            if packed is None and st.obstacles.count:
+                packed = compiled_grid.packed_field(st.obstacles)
+            self.kind, self.par, self.grid = packed if packed is not None else (*compiled_sdf.pack(st.obstacles), None)
             self.reach_d = np.zeros(st.obstacles.count)
             self.kernel = _CompiledSelection(self.kind, self.par, n)
         else:
@@ -88,7 +91,8 @@ class ObstacleGeometry:
 
     def _filter(self, st: PlanState, X: np.ndarray) -> None:
         if self.compiled:
-            compiled_sdf.nearest_over_points(X, self.kind, self.par, self.reach_d)
+            compiled_grid.grid_nearest_over_points(X, self.reach_keep + REACH_MOVE_M, self.kind, self.par, self.grid,
+                                                   self.reach_d)
             nearest = self.reach_d
         else:
             nearest = self.kernel_all(X)[0].min(axis=0)
@@ -149,15 +153,15 @@ class DistanceQueries:
         self.field = field
         self._kernels: dict[int, DistanceKernel] = {}
         self.compiled = compiled and field.count > 0
-        self.packed = None  # (kind, par) of compiled_sdf.pack for the compiled kernels
+        self.packed = None  # (kind, par, grid) of compiled_grid.packed_field for the compiled kernels
         if self.compiled:
-            self.kind, self.par = self.packed = compiled_sdf.pack(field)
+            self.kind, self.par, self.grid = self.packed = compiled_grid.packed_field(field)
 
     def min_dist(self, pts: np.ndarray) -> np.ndarray:
         """(m, 3) -> (m,) m."""
         if self.compiled:
             out = np.empty(pts.shape[0])
-            compiled_sdf.min_distance(np.ascontiguousarray(pts, dtype=float), self.kind, self.par, out)
+            compiled_grid.grid_min_distance(np.ascontiguousarray(pts, dtype=float), self.kind, self.par, self.grid, out)
             return out
         m = pts.shape[0]
         ker = self._kernels.get(m)

@@ -94,9 +94,9 @@ class SwarmPlanner:
         self.st = st = PlanState(config, formation, obstacles, dt, compiled=self.compiled)
         self.n, self.dt, self.goal_slots = st.n, st.dt, st.goal_slots
         self.out = st.out
-        self.obstacle_geometry = ObstacleGeometry(st)
-        self.pair_geometry = PairGeometry(st)
         self.queries = DistanceQueries(obstacles, compiled=self.compiled)
+        self.obstacle_geometry = ObstacleGeometry(st, self.queries.packed)
+        self.pair_geometry = PairGeometry(st)
         self._has_obstacles = obstacles.count > 0
         self.position_filter = PositionFilter(st) if config.position_filter else None
         self.stages = build_stages(st, self.obstacle_geometry, self.pair_geometry, self.queries)

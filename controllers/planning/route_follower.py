@@ -40,7 +40,8 @@ class RouteFollower:
     def __init__(self, route: Route, field: ObstacleField, lookahead: float, need: float,
                  min_dist=None, packed=None) -> None:
         """min_dist: optional faster (m, 3) -> (m,) nearest-surface query on `field` (the planner's cache);
-        packed: `compiled_sdf.pack(field)` to run the compiled kernels (compiled_route.py) instead."""
+        packed: (kind, par, grid) of `compiled_grid.packed_field(field)` to run the compiled kernels
+        (compiled_route.py) instead."""
         if not lookahead > 0.0:
             raise ValueError(f"route lookahead must be > 0, got {lookahead!r}")
         self.route = route
