@@ -2,7 +2,9 @@
 
 Sections (bench.json keys): "loop" (raw mj_step, controller only, full closed loop with the compiled
 and the NumPy engine, the loop without the planner's time, per-component costs per step) for
-target_behind_obstacle and random_forest; "kernel" (the compiled loop with and without log rows);
+target_behind_obstacle and random_forest; "planner" (us per tick of the NumPy and the compiled
+planner on a real flight's replayed inputs, and the compiled planner for 5..100 UAVs among 20 and
+500 columns with the fit of its cost per UAV against ln n); "kernel" (the compiled loop with and without log rows);
 "physics_options" (raw mj_step of random_forest's world with drag off, Euler, fewer collision pairs);
 "scaling_uavs" (5..100 UAVs in a grid among 20 columns) and "scaling_obstacles" (5 UAVs among 10..500
 columns): real-time factor, raw physics of the same model, planner us per tick, peak memory;
@@ -32,10 +34,12 @@ EXAMPLES = """examples:
 FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behind_obstacle", "random_forest"],
         "uavs": [5, 10, 20, 50, 100], "uav_obstacles": 20, "obstacles": [10, 20, 50, 100, 200, 500],
         "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "campaign_flights": 2 * (os.cpu_count() or 1),
-        "campaign_s": None, "startup_s": None}
+        "campaign_s": None, "startup_s": None, "planner_replay": ["target_behind_obstacle", "random_forest"],
+        "planner_uavs": [5, 10, 20, 50, 100], "planner_obstacles": [20, 500], "planner_ticks": 600}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
-         "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5}
+         "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5, "planner_replay": ["open_field"],
+         "planner_uavs": [5, 20], "planner_obstacles": [20], "planner_ticks": 60}
 
 
 def add_parser(sub) -> None:
@@ -48,7 +52,7 @@ def add_parser(sub) -> None:
     b.add_argument("--only", default=None, help="comma list of sections to run (default: all)")
 
 
-SECTIONS = ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup")
+SECTIONS = ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -160,7 +164,13 @@ def _startup(cfg) -> dict:
             "flight_wall_s": flight, "overhead_s": round(wall - flight, 2) if flight else None}
 
 
-SECTION_RUNNERS = {"loop": _loop, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
+def _planner(cfg) -> dict:
+    from swarm_mj.bench_planner import planner_section
+
+    return planner_section(cfg)
+
+
+SECTION_RUNNERS = {"loop": _loop, "planner": _planner, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
                    "scaling_obstacles": _scaling_obstacles, "log_memory": _log_memory, "render": _render,
                    "campaign": _campaign, "startup": _startup}
 
@@ -189,6 +199,10 @@ def print_tables(r: dict) -> None:
                 print(f"{label:<34}{v['steps_per_s']:>10}{v['realtime_factor']:>13}{v['ratio_to_raw']:>8.2f}")
         print("per step (us): " + ", ".join(f"{k} {v}" for k, v in row["per_step_us"].items())
               + f"; planner {row['planner_us_per_tick']} us per tick")
+    if "planner" in r:
+        from swarm_mj.bench_planner import print_planner
+
+        print_planner(r["planner"])
     if "kernel" in r:
         print(f"\ncompiled kernel per step: {r['kernel']['kernel_us_per_step']} us; logging {r['kernel']['logging_us_per_step']} us")
     for key in ("scaling_uavs", "scaling_obstacles"):

@@ -34,7 +34,8 @@ def test_formation_refuses_bad_input():
 
 def _positive_numbers(obj, path=""):
     """Every number in obj (bools, exit statuses, error counts and load aside) must be > 0."""
-    skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s")
+    skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s",
+            "b_per_ln_n", "exponent_p")  # the planner fit's slope and exponent may be <= 0
     if isinstance(obj, dict):
         for k, v in obj.items():
             if not any(s in k for s in skip):
@@ -54,12 +55,15 @@ def test_bench_quick_writes_every_section(tmp_path):
                        capture_output=True, text=True, env=os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
     assert p.returncode == 0, p.stderr[-2000:]
     r = json.loads(out.read_text())
-    for key in ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup"):
+    for key in ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup"):
         assert key in r, key
     loop = r["loop"][0]
     assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
     assert {"physics", "controller", "planner"} <= set(loop["per_step_us"])
     assert [s["n_uav"] for s in r["scaling_uavs"]] == [5, 10]
+    plan = r["planner"]
+    assert [(s["n_uav"], s["n_obstacles"]) for s in plan["scaling"]] == [(5, 20), (20, 20)]
+    assert plan["replay"][0]["numpy_us_per_tick"] > 0 and "20" in plan["fit"]
     assert [s["n_obstacles"] for s in r["scaling_obstacles"]] == [10, 50]
     assert r["campaign"]["flights"] == 2 and r["campaign"]["errors"] == 0
     assert r["startup"]["flight_wall_s"] is not None
