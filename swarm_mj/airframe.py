@@ -18,13 +18,15 @@ import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from controllers.flight.vehicle import VehicleParams
 from swarm_mj.gl import import_mjcf
 
-mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 AIRFRAME_FILE = MODELS_DIR / "x2.toml"
@@ -118,6 +120,7 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
 def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float]) -> mjcf.RootElement:
     """A fresh MJCF model of one quadrotor named `name`; its origin is the centre of mass."""
     v = airframe.vehicle
+    mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
     model = mjcf.RootElement(model=name)
     visual = model.default.add("default", dclass="visual")
     visual.geom.set_attributes(group=2, contype=0, conaffinity=0, mass=0, density=0)

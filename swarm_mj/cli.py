@@ -163,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     command = __name__ == "__main__" or _is_console_script()
     if command:
         _handle_signals()
-    rc = _dispatch(args)
+    rc = _dispatch(args, command)
     if command and args.command == "run":
         _exit_now(rc)
     return rc
@@ -183,7 +183,7 @@ def _exit_now(rc: int) -> None:
     os._exit(rc)
 
 
-def _dispatch(args: argparse.Namespace) -> int:
+def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
     from swarm_mj import gl
 
     from swarm_mj.errors import InputError
@@ -195,8 +195,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         if renders:
             return _fail(e)
         gl.select_backend("egl")  # nothing renders: any valid value lets mujoco import
-    if args.command == "run" and args.no_video and "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "disabled"  # nothing renders: MuJoCo then loads no GL backend (PyOpenGL)
+    if own_process and args.command == "run" and args.no_video and "mujoco" not in sys.modules:
+        # nothing renders in this process, which ends with the run: MuJoCo then loads no GL backend
+        os.environ["MUJOCO_GL"] = "disabled"
 
     try:
         if args.command == "list":

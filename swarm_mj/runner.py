@@ -19,13 +19,12 @@ from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIA
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice
 from swarm_mj.airframe import Airframe, load_airframe
-from swarm_mj.compile import compile_model
 from swarm_mj.errors import InputError
+from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
 from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
-from swarm_mj.world import build_world
 
 
 @dataclass
@@ -94,7 +93,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
-    model = compile_model(build_world(layout, airframe))
+    model = world_model(layout, airframe)  # dm_control's MJCF, from the model cache when built before
     n = sc.swarm.n_uav
     try:
         sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,

@@ -9,6 +9,7 @@ body, so they never collide with each other or the ground: every contact involve
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,7 +19,8 @@ from swarm_mj.palette import UAV_COLORS
 from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
 from swarm_mj.gl import import_mjcf
 
-mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
+if TYPE_CHECKING:
+    from dm_control import mjcf
 
 TIMESTEP_S = RATES.physics_dt  # physics step (2 ms at 500 Hz), from the one source of loop rates
 OBSTACLE_RGBA = (0.55, 0.50, 0.45, 1.0)
@@ -45,6 +47,7 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
     steady wind (3,) m/s (it acts through the bodies' drag)."""
     airframe = airframe or load_airframe()
     start_positions = np.atleast_2d(np.asarray(start_positions, float))
+    mjcf = import_mjcf()  # dm_control.mjcf without its GL renderer: no EGL needed
     world = mjcf.RootElement(model=name)
     world.compiler.set_attributes(angle="radian", autolimits=True)
     world.option.set_attributes(

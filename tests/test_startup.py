@@ -18,11 +18,14 @@ RENDERER = ("swarm_mj.render", "swarm_mj.overlays", "swarm_mj.annotate", "swarm_
             "OpenGL")
 
 
-def _modules_after(code: str) -> set[str]:
-    """The top-level packages and swarm_mj modules a fresh interpreter holds after running `code`."""
-    probe = code + "\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))\n"
+def _modules_after(code: str, env: dict | None = None) -> set[str]:
+    """The top-level packages and swarm_mj modules a fresh interpreter holds after running `code`
+    (also when the code ends the process with os._exit, as `swarm-mj run` does)."""
+    probe = ("import json, os, sys\n_exit = os._exit\n"
+             "def report(rc=0):\n    print(json.dumps(sorted(sys.modules)), flush=True)\n    _exit(0)\n"
+             "os._exit = report\n" + code + "\nreport()\n")
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
-                       env=dict(os.environ, MUJOCO_GL="egl"))
+                       env=dict(os.environ, MUJOCO_GL="egl", **(env or {})))
     assert r.returncode == 0, r.stderr
     names = json.loads(r.stdout.strip().splitlines()[-1])
     return {n.split(".")[0] for n in names} | {n for n in names if n.startswith("swarm_mj.")}
@@ -44,18 +47,21 @@ def test_list_imports_no_simulator_and_no_plotting():
 
 
 def test_run_without_video_leaves_matplotlib_and_the_renderer_to_others(tmp_path):
-    """`run --no-video` flies and writes its five PNGs, but this process imports neither matplotlib
-    (the plot workers draw) nor any part of the video renderer."""
-    out = tmp_path / "run"
-    code = (f"from swarm_mj.cli import main\nrc = main(['run', 'open_field', '--no-video', '--quiet', '--duration', "
-            f"'1', '--out', {str(out)!r}])\nassert rc == 1, rc")  # 1 s is not enough to reach the goal
-    mods = _modules_after(code)
-    assert "matplotlib" not in mods
-    assert not mods & set(RENDERER), sorted(mods & set(RENDERER))
-    assert "mujoco" in mods and "numba" in mods  # it did fly, compiled
-    pngs = sorted(p.name for p in out.glob("*.png"))
-    assert pngs == ["clearance.png", "distances.png", "formation_error.png", "speed.png", "trajectory.png"]
-    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no job file left
+    """`swarm-mj run --no-video` flies and writes its five PNGs, but its process imports neither
+    matplotlib (the plot worker draws) nor any part of the video renderer, and, the second time the
+    same world flies, not dm_control either (the model cache)."""
+    for k, out in enumerate((tmp_path / "first", tmp_path / "again")):
+        code = ("sys.argv = ['swarm-mj', 'run', 'open_field', '--no-video', '--quiet', '--duration', '1', "
+                f"'--out', {str(out)!r}]\nfrom swarm_mj.cli import main\nmain()")
+        mods = _modules_after(code, env={"XDG_CACHE_HOME": str(tmp_path / "cache")})
+        assert "matplotlib" not in mods
+        assert not mods & set(RENDERER), sorted(mods & set(RENDERER))
+        assert "mujoco" in mods and "numba" in mods  # it did fly, compiled
+        assert ("dm_control" in mods) == (k == 0)
+        pngs = sorted(p.name for p in out.glob("*.png"))
+        assert pngs == ["clearance.png", "distances.png", "formation_error.png", "speed.png", "trajectory.png"]
+        assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no job file left
+        assert json.loads((out / "metrics.json").read_text())["status"] == "timeout"  # 1 s does not reach the goal
 
 
 @pytest.fixture(scope="module")
