@@ -38,7 +38,7 @@ FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behi
         "planner_uavs": [5, 10, 20, 50, 100], "planner_obstacles": [20, 500], "planner_ticks": 600}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
-         "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5, "planner_replay": ["open_field"],
+         "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5, "planner_replay": ["target_behind_obstacle"],
          "planner_uavs": [5, 20], "planner_obstacles": [20], "planner_ticks": 60}
 
 
@@ -208,11 +208,11 @@ def print_tables(r: dict) -> None:
     for key in ("scaling_uavs", "scaling_obstacles"):
         if key in r:
             print(f"\n{key}: {'UAVs':>5}{'obst':>6}{'raw x rt':>10}{'full x rt':>11}{'full/raw':>10}{'no plan/raw':>13}"
-                  f"{'planner us':>12}{'peak MB':>9}")
+                  f"{'planner us':>12}{'peak MB':>9}{'transmission':>14}")
             for s in r[key]:
                 print(f"{'':<{len(key) + 2}}{s['n_uav']:>5}{s['n_obstacles']:>6}{s['raw_realtime_factor']:>10}"
                       f"{s['full_realtime_factor']:>11}{s['ratio_full_to_raw']:>10}{s['no_planner_ratio_to_raw']:>13}"
-                      f"{s['planner_us_per_tick']:>12}{s['peak_traced_mb']:>9}")
+                      f"{s['planner_us_per_tick']:>12}{s['peak_traced_mb']:>9}{s['transmission_share_of_raw']:>14}")
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):
         if key in r:
             print(f"\n{key}: {json.dumps(r[key])}")

@@ -192,6 +192,19 @@ def scaled_scenario(n_uav: int, n_obstacles: int, duration_s: float, kind: str =
     return Scenario.from_dict(data, origin=f"bench scaling case {n_uav} UAVs / {n_obstacles} obstacles")
 
 
+def transmission_us(model: mujoco.MjModel, hover: float, n_calls: int = 200) -> float:
+    """us per call of MuJoCo's actuator transmission (each rotor is a site actuator: one site Jacobian
+    of 3 x nv per rotor, so its cost grows as rotors x nv = O(N^2) in the swarm size)."""
+    data = mujoco.MjData(model)
+    data.ctrl[:] = hover
+    data.act[:] = hover
+    mujoco.mj_forward(model, data)
+    t0 = time.perf_counter()
+    for _ in range(n_calls):
+        mujoco.mj_transmission(model, data)
+    return (time.perf_counter() - t0) / n_calls * 1e6
+
+
 def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "grid") -> dict:
     """One scaling case: raw physics of that model, the full loop, planner cost, peak memory."""
     sc = scaled_scenario(n_uav, n_obstacles, duration_s, kind)
@@ -200,6 +213,7 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
     build_s = time.perf_counter() - t0
     hz = p.sim.rates.physics_hz
     raw = raw_steps_per_s(p.model, p.airframe.vehicle.hover_thrust, int(duration_s * hz))
+    trans = transmission_us(p.model, p.airframe.vehicle.hover_thrust)
     r, plan_s, ticks = _flight(p, duration_s, stop_on_contact=False)
     full = r.steps / r.wall_time_s
     tracemalloc.start()
@@ -213,6 +227,7 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
             "ratio_full_to_raw": round(full / raw, 3),
             "no_planner_ratio_to_raw": round(r.steps / max(r.wall_time_s - plan_s, 1e-9) / raw, 3),
             "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1),
+            "transmission_share_of_raw": round(trans * 1e-6 * raw, 3),
             "peak_traced_mb": round(peak / 2**20, 2), "mjdata_mb": round(p.sim.data.nbuffer / 2**20 + p.sim.data.narena / 2**20, 2),
             "status": r.status}
 

@@ -180,6 +180,7 @@ class CompiledLoop:
 
         self._call = run_steps  # the dispatcher; `warm` swaps in the compiled entry point
         self._log = None
+        self._src, self._same, self._cols_key = None, False, None
 
     def warm(self, sp, log) -> None:
         """Load (or compile) the kernel for these argument types, then call its entry point directly:
@@ -193,15 +194,34 @@ class CompiledLoop:
             self._call = run_steps
 
     def _args(self, k0: int, k1: int, sp, log) -> tuple:
-        d, sim = self.sim.data, self.sim
+        """run_steps' arguments. Everything but k0, k1 and the setpoint arrays is fixed for the run and
+        built once; the setpoint arrays are converted once while the planner hands back the same
+        float64 arrays every tick (the built-in planner does), else every tick."""
         if self._log is not log:
             self._log = log
-            self._L = (log.t, log.qpos, log.pos, log.vel, log.quat, log.omega, log.rotor_cmd, log.rotor_thrust,
-                       log.pos_sp)
-        return (k0, k1, self.fn, self.m_addr, self.d_addr, self.ncon, self.warn, self.warn_idx, self.tnow, d.qpos,
-                d.qvel, d.ctrl, d.act, sim.n, _f64(sp.pos_sp), _f64(sp.vel_sp), _f64(sp.acc_sp), _f64(sp.yaw_sp),
-                self.twin.params, self.twin.ints, self.twin.state, self._L, self.count, self.every,
-                sim.rates.physics_dt, self.limits)
+            d, sim = self.sim.data, self.sim
+            L = (log.t, log.qpos, log.pos, log.vel, log.quat, log.omega, log.rotor_cmd, log.rotor_thrust, log.pos_sp)
+            self._head = (self.fn, self.m_addr, self.d_addr, self.ncon, self.warn, self.warn_idx, self.tnow, d.qpos,
+                          d.qvel, d.ctrl, d.act, sim.n)
+            self._tail = (self.twin.params, self.twin.ints, self.twin.state, L, self.count, self.every,
+                          sim.rates.physics_dt, self.limits)
+            self._src = None
+        src = (sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)
+        old = self._src
+        if old is None or not self._same or any(a is not b for a, b in zip(src, old)):
+            self._conv = tuple(_f64(a) for a in src)
+            self._same = all(c is a for c, a in zip(self._conv, src))  # no copies: safe to reuse next tick
+            self._src = src
+        return (k0, k1, *self._head, *self._conv, *self._tail)
+
+    def _columns(self, sp, log) -> list:
+        """(log column, setpoint array) pairs of the setpoint columns, for this setpoint object."""
+        if self._cols_key != (id(sp), id(log)):
+            pairs = [(log.vel_sp, "vel_sp"), (log.yaw_sp, "yaw_sp")] + [
+                (getattr(log, name), name) for name in ("slots", "virtual_target", "vt_active", "formation_error")]
+            self._cols = [(dst, name) for dst, name in pairs if getattr(sp, name, None) is not None]
+            self._cols_key = (id(sp), id(log))
+        return self._cols
 
     def steps(self, k0: int, k1: int, sp, log) -> tuple[int, int]:
         """Run physics steps k0..k1-1 with setpoints `sp`; the log's rows are filled in place."""
@@ -209,12 +229,10 @@ class CompiledLoop:
         code, k = self._call(*self._args(k0, k1, sp, log))
         c1 = log.count = int(self.count[0])
         if c1 > c0:  # the setpoint columns, constant over the planner period
-            log.vel_sp[c0:c1] = sp.vel_sp
-            log.yaw_sp[c0:c1] = sp.yaw_sp
-            for name in ("slots", "virtual_target", "vt_active", "formation_error"):
-                v = getattr(sp, name, None)
+            for dst, name in self._columns(sp, log):
+                v = getattr(sp, name)
                 if v is not None:
-                    getattr(log, name)[c0:c1] = v
+                    dst[c0:c1] = v
         return code, k
 
 
