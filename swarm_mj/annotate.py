@@ -5,7 +5,7 @@ is the status at simulated time t: "flying", then "goal reached at 15.2 s" from 
 check passed, "contact at 3.41 s: uav2/rotor_fl / obstacle_01" from the first contact on, and
 "timeout: goal not reached in 60 s" / "diverged at ..." only at the end. `TextDrawer` draws the line
 top left on a box tinted by the kind of status (neutral, good, bad); `Legend` a strip at the bottom
-that names the overlay markers. Both are Pillow, drawn into the frame in place.
+that names the overlay markers. Both are drawn with Pillow once and blended into each frame in place.
 """
 
 from __future__ import annotations
@@ -79,7 +79,12 @@ def load_font(size: int):  # -> PIL.ImageFont.FreeTypeFont | ImageFont
 
 class TextDrawer:
     """Draws one line of white text on a darkened (tinted) box in the top-left corner, in place.
-    A line wider than the frame is drawn in a smaller font (down to 8 px) so that it fits."""
+    A line wider than the frame is drawn in a smaller font (down to 8 px) so that it fits.
+
+    Each line's glyphs are drawn once (Pillow) into an alpha mask and kept (the last `CACHE` lines:
+    the status line changes only every few frames); a frame then costs a few NumPy operations."""
+
+    CACHE = 32
 
     def __init__(self, height: int) -> None:
         from PIL import Image, ImageDraw
@@ -87,6 +92,7 @@ class TextDrawer:
         self.Image, self.ImageDraw = Image, ImageDraw
         self.size = max(10, height // 28)
         self._fonts: dict[int, object] = {}
+        self._masks: dict[tuple[str, int], np.ndarray] = {}
 
     def _font(self, size: int):
         if size not in self._fonts:
@@ -103,15 +109,29 @@ class TextDrawer:
                 return font, pad, int(bottom) + 2 * pad, int(right) + 2 * pad
             size -= 1
 
+    def mask(self, line: str, width: int) -> np.ndarray:
+        """(box height, box width, 1) uint16: the text's coverage 0..255 on its box, for a frame `width` wide."""
+        key = (line, width)
+        m = self._masks.get(key)
+        if m is None:
+            font, pad, bh, bw = self.fit(line, width)
+            img = self.Image.new("L", (bw, bh), 0)
+            self.ImageDraw.Draw(img).text((pad, pad), line, font=font, fill=255)
+            m = np.asarray(img, np.uint16)[..., None]
+            if len(self._masks) >= self.CACHE:
+                del self._masks[next(iter(self._masks))]  # the oldest
+            self._masks[key] = m
+        return m
+
     def __call__(self, frame: np.ndarray, line: str, kind: str = NEUTRAL) -> None:
         h, w = frame.shape[:2]
-        font, pad, bh, bw = self.fit(line, w)
-        region = frame[:min(h, bh), :min(w, bw)]
+        a = self.mask(line, w)
+        region = frame[:min(h, a.shape[0]), :min(w, a.shape[1])]
+        a = a[:region.shape[0], :region.shape[1]]
         region //= 3  # darken behind the text so it reads on sky and ground alike
         region += np.asarray(_TINT[kind], np.uint8) // 3 * 2
-        img = self.Image.fromarray(region)
-        self.ImageDraw.Draw(img).text((pad, pad), line, font=font, fill=(255, 255, 255))
-        region[:] = np.asarray(img)
+        # white text over the box: region + (255 - region) * coverage, rounded
+        region += (((255 - region) * a + 127) // 255).astype(np.uint8)
 
 
 def legend_items(overlay: OverlayData | None) -> list[tuple[str, str, tuple[int, ...]]]:

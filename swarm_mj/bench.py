@@ -6,7 +6,9 @@ target_behind_obstacle and random_forest; "kernel" (the compiled loop with and w
 "physics_options" (raw mj_step of random_forest's world with drag off, Euler, fewer collision pairs);
 "scaling_uavs" (5..100 UAVs in a grid among 20 columns) and "scaling_obstacles" (5 UAVs among 10..500
 columns): real-time factor, raw physics of the same model, planner us per tick, peak memory;
-"log_memory" (a 60 s five-UAV log); "render" (scripts/bench_render.py, a subprocess); "campaign"
+"log_memory" (a 60 s five-UAV log); "render" (scripts/bench_render.py, a subprocess); "video" (the
+video in a full run of target_behind_obstacle, pipelined and serial, with the split: `bench_video.py`,
+a subprocess); "campaign"
 (flights per minute with `swarm-mj sweep` on all cores); "startup" (`swarm-mj run open_field
 --no-video` as a process against the flight's own wall time). `--quick` shrinks every case to
 seconds for CI; it asserts nothing about speed.
@@ -31,11 +33,11 @@ EXAMPLES = """examples:
 
 FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behind_obstacle", "random_forest"],
         "uavs": [5, 10, 20, 50, 100], "uav_obstacles": 20, "obstacles": [10, 20, 50, 100, 200, 500],
-        "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "campaign_flights": 2 * (os.cpu_count() or 1),
+        "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "video_s": None, "campaign_flights": 2 * (os.cpu_count() or 1),
         "campaign_s": None, "startup_s": None}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
-         "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5}
+         "video_s": 1.0, "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5}
 
 
 def add_parser(sub) -> None:
@@ -48,7 +50,8 @@ def add_parser(sub) -> None:
     b.add_argument("--only", default=None, help="comma list of sections to run (default: all)")
 
 
-SECTIONS = ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup")
+SECTIONS = ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "video",
+            "campaign", "startup")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -130,6 +133,18 @@ def _render(cfg) -> dict:
                       for r in data["results"]}}
 
 
+def _video(cfg) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "video.json"
+        cmd = [sys.executable, "-m", "swarm_mj.bench_video", "--repeat", str(cfg["repeat"]), "--out", str(out)]
+        if cfg["video_s"]:
+            cmd += ["--duration", str(cfg["video_s"])]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode != 0:
+            return {"error": (p.stderr.strip().splitlines() or ["failed"])[-1]}
+        return json.loads(out.read_text())
+
+
 def _campaign(cfg) -> dict:
     from swarm_mj import sweep
 
@@ -162,7 +177,7 @@ def _startup(cfg) -> dict:
 
 SECTION_RUNNERS = {"loop": _loop, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
                    "scaling_obstacles": _scaling_obstacles, "log_memory": _log_memory, "render": _render,
-                   "campaign": _campaign, "startup": _startup}
+                   "video": _video, "campaign": _campaign, "startup": _startup}
 
 
 def _machine() -> dict:
@@ -199,6 +214,16 @@ def print_tables(r: dict) -> None:
                 print(f"{'':<{len(key) + 2}}{s['n_uav']:>5}{s['n_obstacles']:>6}{s['raw_realtime_factor']:>10}"
                       f"{s['full_realtime_factor']:>11}{s['ratio_full_to_raw']:>10}{s['no_planner_ratio_to_raw']:>13}"
                       f"{s['planner_us_per_tick']:>12}{s['peak_traced_mb']:>9}")
+    v = r.get("video", {})
+    if "pipelined" in v:
+        print(f"\nvideo in a full run ({v['command']}, {v['width']}x{v['height']}, best of {v['repeat']}):")
+        print(f"{'':<12}{'frames':>7}{'s':>8}{'fps':>7}   split, s: scene markers render annotate encode | ffmpeg CPU")
+        for mode in ("pipelined", "serial"):
+            row, t = v[mode], v[mode]["split_s"]
+            print(f"{mode:<12}{row['frames']:>7}{row['seconds']:>8}{row['fps']:>7}   {t['scene']} {t['markers']} "
+                  f"{t['render']} {t['annotate']} {t['encode']} | {t['encoder_cpu_s']}")
+    elif v:
+        print(f"\nvideo: {json.dumps(v)}")
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):
         if key in r:
             print(f"\n{key}: {json.dumps(r[key])}")

@@ -23,6 +23,23 @@ from pathlib import Path
 import numpy as np
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_F_SETPIPE_SZ = 1031  # linux/fcntl.h
+PRESET = "veryfast"  # x264 speed preset
+THREADS = 0  # x264 threads; 0: x264 chooses
+
+
+def _grow_pipe(stream, nbytes: int) -> None:
+    """Let the pipe to ffmpeg hold a whole frame (up to the system's limit), so a write returns without
+    waiting for ffmpeg to read; a no-op where that is not possible."""
+    if not sys.platform.startswith("linux") or stream is None:
+        return
+    import fcntl
+
+    try:
+        limit = int(Path("/proc/sys/fs/pipe-max-size").read_text())
+        fcntl.fcntl(stream.fileno(), _F_SETPIPE_SZ, min(max(nbytes, 65536), limit))
+    except (OSError, ValueError):
+        pass
 
 
 def _die_with_parent(parent: int) -> None:  # runs in the child, between fork and exec
@@ -36,7 +53,8 @@ class Mp4Writer:
     """`with Mp4Writer(path, h, w, fps) as w: w.write(frame)`; on an exception the encoder is killed
     and nothing is left at `path` (nor its temporary file)."""
 
-    def __init__(self, path: Path, height: int, width: int, fps: int, crf: int = 20) -> None:
+    def __init__(self, path: Path, height: int, width: int, fps: int, crf: int = 20, preset: str = PRESET,
+                 threads: int = THREADS) -> None:
         import imageio_ffmpeg
 
         self.path = Path(path)
@@ -46,11 +64,12 @@ class Mp4Writer:
         command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-v", "error",
                    "-f", "rawvideo", "-vcodec", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}",
                    "-r", str(fps), "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p",
-                   "-crf", str(crf), "-preset", "veryfast", "-y", str(self.tmp)]
+                   "-crf", str(crf), "-preset", preset, "-threads", str(threads), "-y", str(self.tmp)]
         parent = os.getpid()
         self._proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.PIPE, start_new_session=True,
                                       preexec_fn=lambda: _die_with_parent(parent))
+        _grow_pipe(self._proc.stdin, height * width * 3)
         self._stderr: list[bytes] = []
         self._reader = threading.Thread(target=self._drain, daemon=True)
         self._reader.start()

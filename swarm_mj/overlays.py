@@ -116,8 +116,23 @@ class _GeomAdder:
     def capsule(self, a: np.ndarray, b: np.ndarray, width: float, rgba: np.ndarray, emission: float = 0.3) -> None:
         self.connector(self.mujoco.mjtGeom.mjGEOM_CAPSULE, a, b, width, rgba, emission)
 
-    def line(self, a: np.ndarray, b: np.ndarray, width_px: float, rgba: np.ndarray) -> None:
-        self.connector(self.mujoco.mjtGeom.mjGEOM_LINE, a, b, width_px, rgba, 1.0)
+    def lines(self, a: np.ndarray, b: np.ndarray, width_px: float, rgba: np.ndarray) -> None:
+        """Line segments a[k] -> b[k] ((m, 3) each), `width_px` wide, in colours rgba (m, 4), lit fully
+        (emission 1). The connector geometry (`line_frames`) is computed for all of them at once."""
+        kind = self.mujoco.mjtGeom.mjGEOM_LINE
+        size, mat = line_frames(a, b, width_px)
+        pos = np.asarray(a, float)
+        rgba = np.asarray(rgba, np.float32)
+        init, geoms = self.mujoco.mjv_initGeom, self.scene.geoms
+        k0 = self.scene.ngeom
+        m = min(len(pos), self.scene.maxgeom - k0)
+        for k in range(m):
+            geom = geoms[k0 + k]
+            init(geom, kind, size[k], pos[k], mat[k], rgba[k])
+            geom.emission = 1.0
+            geom.castshadow = 0
+            geom.transparent = int(rgba[k, 3] < 1.0)
+        self.scene.ngeom = k0 + m
 
     def connector(self, kind: int, a: np.ndarray, b: np.ndarray, width: float, rgba: np.ndarray, emission: float) -> None:
         geom = self._next()
@@ -127,6 +142,27 @@ class _GeomAdder:
         self.mujoco.mjv_connector(geom, kind, width, np.asarray(a, float), np.asarray(b, float))
         geom.emission = emission
         self._finish(geom, rgba)
+
+
+def line_frames(a: np.ndarray, b: np.ndarray, width_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """(size (m, 3), mat (m, 9)) that `mjv_connector(geom, mjGEOM_LINE, width_px, a, b)` gives each
+    segment a[k] -> b[k]: size (width, width, length), mat the least rotation taking z onto b - a
+    (MuJoCo's mju_quatZ2Vec then mju_quat2Mat)."""
+    d = np.asarray(b, float) - np.asarray(a, float)
+    length = np.linalg.norm(d, axis=1)
+    v = d / np.maximum(length, 1e-15)[:, None]
+    s = np.hypot(v[:, 0], v[:, 1])  # |z x v|
+    ang = np.arctan2(s, v[:, 2])
+    ok = s >= 1e-15  # mjMINVAL
+    ax = np.where(ok[:, None], np.stack([-v[:, 1], v[:, 0]], axis=1) / np.where(ok, s, 1.0)[:, None], 0.0)
+    half = np.where(ok, ang / 2, np.where(v[:, 2] < 0, np.pi / 2, 0.0))  # straight down: a half turn about x
+    ax[~ok & (v[:, 2] < 0), 0] = 1.0
+    w, x, y = np.cos(half), ax[:, 0] * np.sin(half), ax[:, 1] * np.sin(half)  # z component is 0
+    mat = np.stack([1 - 2 * y * y, 2 * x * y, 2 * w * y,
+                    2 * x * y, 1 - 2 * x * x, -2 * w * x,
+                    -2 * w * y, 2 * w * x, 1 - 2 * (x * x + y * y)], axis=1)
+    size = np.stack([np.full(len(d), width_px), np.full(len(d), width_px), length], axis=1)
+    return size, mat
 
 
 # A cube turned 45 deg about x then y: a diamond marker for virtual targets.
@@ -173,14 +209,12 @@ def add_markers(scene: "mujoco.MjvScene", overlay: OverlayData, pos: np.ndarray,
 
     if overlay.trails and trail is not None and len(trail) > 1:
         m = len(trail)
-        for i in range(n):
-            rgb = UAV_COLORS[i % len(UAV_COLORS)]
-            for j in range(m - 1):
-                a, b = trail[j, i], trail[j + 1, i]
-                if np.dot(b - a, b - a) < 1e-8:
-                    continue
-                fade = 0.3 + 0.7 * (j + 1) / (m - 1)  # older segments fainter
-                add.line(a, b, overlay.trail_width_px, np.array([*rgb, fade], np.float32))
+        a, b = trail[:-1].transpose(1, 0, 2), trail[1:].transpose(1, 0, 2)  # (n, m - 1, 3): UAV by UAV
+        rgba = np.empty((n, m - 1, 4), np.float32)
+        rgba[..., :3] = UAV_COLORS[np.arange(n) % len(UAV_COLORS), None, :]
+        rgba[..., 3] = 0.3 + 0.7 * np.arange(1, m) / (m - 1)  # older segments fainter
+        keep = (np.square(b - a).sum(axis=2) >= 1e-8).ravel()  # no zero-length segments
+        add.lines(a.reshape(-1, 3)[keep], b.reshape(-1, 3)[keep], overlay.trail_width_px, rgba.reshape(-1, 4)[keep])
 
     if overlay.ground_shadows:
         for i in range(n):

@@ -10,15 +10,21 @@ ffmpeg (`encode.py`: the ffmpeg binary that `imageio-ffmpeg` ships, so no system
 
 Quality vs speed (640x480, llvmpipe on 2 CPU cores; numbers in `scripts/bench_render.py`): MuJoCo's
 defaults (4096^2 shadow map, ground reflection, 4x MSAA) are far too slow for a CPU rasteriser.
-`QUALITY_VIDEO` turns shadows, the reflection (it renders the scene twice) and MSAA off; the
-translucent ground discs under the UAVs (overlays) give the height cue shadows would; see
-`RenderQuality`.
+`QUALITY_VIDEO` turns shadows, the reflection (it renders the scene twice) and MSAA off and draws
+spheres and cylinders with fewer facets; the translucent ground discs under the UAVs (overlays) give
+the height cue shadows would; see `RenderQuality`.
+
+Two threads share the work of `render_video` (`stream_frames`): this one renders frame j (OpenGL
+releases the GIL) while the other draws the legend and status line into frame j - 1 and writes it
+to ffmpeg, which encodes in its own process. `FrameTimes` says where the time went.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import resource
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,12 +38,15 @@ import numpy as np  # noqa: E402
 from swarm_mj import camera  # noqa: E402
 from swarm_mj.annotate import Legend, RunEvents, TextDrawer  # noqa: E402
 from swarm_mj.camera import CameraPath  # noqa: E402
-from swarm_mj.encode import write_mp4  # noqa: E402, F401 - the encoder (also for scripts: render.write_mp4)
+from swarm_mj.encode import Mp4Writer, write_mp4  # noqa: E402, F401 - the encoder (also for scripts: render.write_mp4)
 from swarm_mj.errors import InputError  # noqa: E402
+from swarm_mj.frame_pipe import FramePipe  # noqa: E402
 from swarm_mj.log import RunLog  # noqa: E402
 from swarm_mj.overlays import OverlayData, add_overlays  # noqa: E402
 
 CAMERAS = ("overview", "chase", "top")
+#: `render_video`'s default: render in this thread while another annotates and encodes (`stream_frames`).
+PIPELINED = True
 
 
 @dataclass(frozen=True)
@@ -49,14 +58,22 @@ class RenderQuality:
     reflections: bool  # scene flag mjRND_REFLECTION (reflective ground: renders the scene twice)
     offsamples: int  # model.vis.quality.offsamples: MSAA samples of the off-screen buffer
     skybox: bool = True  # scene flag mjRND_SKYBOX (cheap: one textured box)
+    # model.vis.quality.numslices / numstacks: facets of the built-in spheres, cylinders and capsules
+    # (read when the context is made). Each UAV is ~20 capsules, cylinders and ellipsoids, so on llvmpipe
+    # their vertices are most of what a frame costs before rasterisation.
+    numslices: int = 28
+    numstacks: int = 16
 
 
 #: MuJoCo's own defaults.
 QUALITY_DEFAULT = RenderQuality(shadows=True, shadowsize=4096, reflections=True, offsamples=4)
-#: What videos use: shadows from a smaller map, no reflection, 2x MSAA.
-QUALITY_VIDEO = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=True)
+#: What videos use: no shadow map (the overlay's ground discs give the height cue), no reflection, no
+#: MSAA, 16 x 8 facets (MuJoCo's 28 x 16 and these look the same at 640x480; 12 x 6 shows corners).
+QUALITY_VIDEO = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=True,
+                              numslices=16, numstacks=8)
 #: Everything off: the fastest picture.
-QUALITY_FAST = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=False)
+QUALITY_FAST = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=False,
+                             numslices=12, numstacks=6)
 
 
 @dataclass(frozen=True)
@@ -183,12 +200,13 @@ def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
     """A renderer with `spec.quality`; the model's vis settings are changed only while it is made."""
     q = spec.quality
     vis_g, vis_q = model.vis.global_, model.vis.quality
-    saved = (vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize)
+    saved = (vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize, vis_q.numslices, vis_q.numstacks)
     try:
         vis_g.offwidth = max(vis_g.offwidth, spec.width)
         vis_g.offheight = max(vis_g.offheight, spec.height)
         vis_q.offsamples = q.offsamples
         vis_q.shadowsize = q.shadowsize
+        vis_q.numslices, vis_q.numstacks = q.numslices, q.numstacks
         renderer = mujoco.Renderer(model, height=spec.height, width=spec.width, max_geom=10000)
     except Exception as exc:  # GL context creation: say which backend failed and what to do
         backend = os.environ.get("MUJOCO_GL", "(unset)")
@@ -197,7 +215,7 @@ def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
             f"{gl.HOW_TO_FIX}"
         ) from exc
     finally:
-        vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize = saved
+        vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize, vis_q.numslices, vis_q.numstacks = saved
     flags = renderer.scene.flags
     flags[mujoco.mjtRndFlag.mjRND_SHADOW] = q.shadows
     flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = q.reflections
@@ -209,6 +227,116 @@ def video_frame_count(log: RunLog, spec: VideoSpec, events: RunEvents | None = N
     """Frames `iter_frames` yields: the replay's, plus the end hold when the run's events are given."""
     f = frame_count(log, spec.fps)
     return f + (spec.hold_frames if events is not None and f else 0)
+
+
+@dataclass
+class FrameTimes:
+    """Where a video's wall time went, s, added up over its frames (`render_video(..., times=)`).
+
+    scene: qpos interpolation, kinematics, camera, `mjv_updateScene`; markers: the overlay geoms;
+    render: OpenGL (`mjr_render` + read-back); annotate: legend strip and status line; encode: handing
+    the frame to ffmpeg (the pipe write; ffmpeg's own CPU time is `encoder_cpu_s`). With the pipeline,
+    annotate + encode run in a thread beside the others, so the parts add up to more than `wall`."""
+
+    frames: int = 0
+    wall: float = 0.0
+    scene: float = 0.0
+    markers: float = 0.0
+    render: float = 0.0
+    annotate: float = 0.0
+    encode: float = 0.0
+    encoder_cpu_s: float = 0.0  # ffmpeg's user + system CPU time
+    process_cpu_s: float = 0.0  # this process's user + system CPU time (all threads, llvmpipe's included)
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: (v if k == "frames" else round(v, 3)) for k, v in self.__dict__.items()}
+
+
+class _Replay:
+    """The frames of one video. `picture(j, buf)` renders frame j into buf (the end-hold frames repeat
+    the last picture); `annotate(buf, j)` adds the legend strip and the status line of frame j.
+    A context manager: the OpenGL context lives inside the `with` block."""
+
+    def __init__(self, model: mujoco.MjModel, log: RunLog, spec: VideoSpec, overlay: OverlayData | None,
+                 text: str, events: RunEvents | None, camera_path: CameraPath | None,
+                 times: FrameTimes | None = None) -> None:
+        n = _n_samples(log)
+        if n and (log.nq != model.nq or log.qpos.shape[1] != model.nq):
+            raise ValueError(f"the log holds qpos of size {log.qpos.shape[1]} but the model has nq = {model.nq}")
+        self.model, self.log, self.spec, self.overlay, self.text, self.events = model, log, spec, overlay, text, events
+        self.shape = (spec.height, spec.width, 3)
+        self.total = video_frame_count(log, spec, events) if n else 0
+        self.times = times if times is not None else FrameTimes()
+        if not self.total:
+            return
+        self.fs = _frame_samples(log, spec.fps)
+        self.cams = camera_path if camera_path is not None else plan_camera(model, log, spec)
+        self.quats = _quat_slices(model)
+        self.qpos = log.qpos[:n]
+        self.data = mujoco.MjData(model)
+        self.cam = mujoco.MjvCamera()
+        self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.option = mujoco.MjvOption()
+        self.draw_text = TextDrawer(spec.height)
+        self.legend = Legend(overlay, spec.width, spec.height)
+        self.last = np.empty(self.shape, np.uint8)  # the last replayed picture, for the end hold
+        self.end_t = max(float(log.t[n - 1]), events.end_t) if events is not None else 0.0
+        self._renderer: mujoco.Renderer | None = None
+
+    def __enter__(self) -> "_Replay":
+        if self.total:
+            self._renderer = _make_renderer(self.model, self.spec)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def picture(self, j: int, buf: np.ndarray) -> None:
+        fs, times = self.fs, self.times
+        if j >= len(fs.times):  # the end hold
+            buf[:] = self.last
+            return
+        t0 = time.perf_counter()
+        renderer = self._renderer
+        assert renderer is not None, "picture() outside the with block"
+        _interp_qpos(self.qpos, int(fs.lo[j]), float(fs.w[j]), self.quats, self.data.qpos)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        self.cams.apply(self.cam, j)
+        renderer.update_scene(self.data, camera=self.cam, scene_option=self.option)
+        t1 = time.perf_counter()
+        if self.overlay is not None:
+            add_overlays(renderer.scene, self.log, int(fs.nearest[j]), self.overlay)
+        t2 = time.perf_counter()
+        renderer.render(out=buf)
+        if j == len(fs.times) - 1:
+            self.last[:] = buf
+        t3 = time.perf_counter()
+        times.scene += t1 - t0
+        times.markers += t2 - t1
+        times.render += t3 - t2
+
+    def annotate(self, buf: np.ndarray, j: int) -> None:
+        t0 = time.perf_counter()
+        self.legend(buf)
+        t = float(self.fs.times[j]) if j < len(self.fs.times) else self.end_t
+        parts = [f"t = {t - self.fs.times[0]:5.1f} s"] + ([self.text] if self.text else [])
+        kind = "neutral"
+        if self.events is not None:
+            status, kind = self.events.status_at(t)
+            parts.append(status)
+        self.draw_text(buf, " | ".join(parts), kind)
+        self.times.annotate += time.perf_counter() - t0
+
+
+def _progress(frames: range, progress: bool):
+    if not progress:
+        return frames
+    from tqdm import tqdm
+
+    return tqdm(frames, desc="video", unit="frame")
 
 
 def iter_frames(
@@ -231,65 +359,21 @@ def iter_frames(
     `out` None or (H, W, 3): every frame is rendered into that one buffer (allocated here if None);
     consume it (encode or copy) before asking for the next. `out` (F, H, W, 3): frame j goes to out[j].
     """
-    n = _n_samples(log)
-    if n == 0:
+    replay = _Replay(model, log, spec, overlay, text, events, camera_path)
+    if not replay.total:
         return
-    if log.nq != model.nq or log.qpos.shape[1] != model.nq:
-        raise ValueError(f"the log holds qpos of size {log.qpos.shape[1]} but the model has nq = {model.nq}")
-    fs = _frame_samples(log, spec.fps)
-    cams = camera_path if camera_path is not None else plan_camera(model, log, spec)
-    quats = _quat_slices(model)
-    qpos = log.qpos[:n]
-    data = mujoco.MjData(model)
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    option = mujoco.MjvOption()
-    shape = (spec.height, spec.width, 3)
-    total = video_frame_count(log, spec, events)
+    shape, total = replay.shape, replay.total
     if out is None:
         out = np.empty(shape, np.uint8)
     if out.shape not in (shape, (total, *shape)) or out.dtype != np.uint8:
         raise ValueError(f"out must be uint8 of shape {shape} or {(total, *shape)}, got {out.shape}")
     per_frame = out.ndim == 4
-    draw_text = TextDrawer(spec.height)
-    legend = Legend(overlay, spec.width, spec.height)
-
-    def annotate(buf: np.ndarray, t: float) -> None:
-        parts = [f"t = {t - fs.times[0]:5.1f} s"] + ([text] if text else [])
-        kind = "neutral"
-        if events is not None:
-            status, kind = events.status_at(t)
-            parts.append(status)
-        draw_text(buf, " | ".join(parts), kind)
-
-    frames = range(len(fs.times))
-    if progress:
-        from tqdm import tqdm
-
-        frames = tqdm(frames, desc="video", unit="frame")
-    last = np.empty(shape, np.uint8)
-    with _make_renderer(model, spec) as renderer:
-        for j in frames:
-            _interp_qpos(qpos, int(fs.lo[j]), float(fs.w[j]), quats, data.qpos)
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_camlight(model, data)
-            cams.apply(cam, j)
+    with replay:
+        for j in _progress(range(total), progress):
             buf = out[j] if per_frame else out
-            renderer.update_scene(data, camera=cam, scene_option=option)
-            if overlay is not None:
-                add_overlays(renderer.scene, log, int(fs.nearest[j]), overlay)
-            renderer.render(out=buf)
-            legend(buf)
-            if j == len(fs.times) - 1:
-                last[:] = buf
-            annotate(buf, float(fs.times[j]))
+            replay.picture(j, buf)
+            replay.annotate(buf, j)
             yield buf
-    end_t = max(float(log.t[n - 1]), events.end_t) if events is not None else 0.0
-    for j in range(len(fs.times), total):  # the end hold: the last picture, the final status
-        buf = out[j] if per_frame else out
-        buf[:] = last
-        annotate(buf, end_t)
-        yield buf
 
 
 def render_frames(
@@ -308,6 +392,58 @@ def render_frames(
     return frames
 
 
+def stream_frames(
+    sink: Callable[[np.ndarray], None],
+    model: mujoco.MjModel,
+    log: RunLog,
+    spec: VideoSpec,
+    overlay: OverlayData | None = None,
+    text: str = "",
+    progress: bool = False,
+    events: RunEvents | None = None,
+    camera_path: CameraPath | None = None,
+    times: FrameTimes | None = None,
+    pipelined: bool = True,
+) -> int:
+    """Call `sink(frame)` on every frame `iter_frames` would yield, in order; return the count.
+
+    `pipelined`: this thread renders frame j while a second one (`frame_pipe.FramePipe`) draws the
+    legend and status line of frame j - 1 and hands it to `sink`; the frames are the same as
+    `iter_frames`'. An exception in `sink` is raised here. `times` adds up where the time went.
+    """
+    replay = _Replay(model, log, spec, overlay, text, events, camera_path, times)
+    times = replay.times
+    t0, c0 = time.perf_counter(), _cpu_s()
+
+    def finish(buf: np.ndarray, j: int) -> None:
+        replay.annotate(buf, j)
+        t = time.perf_counter()
+        sink(buf)
+        times.encode += time.perf_counter() - t
+
+    with replay:
+        if pipelined:
+            with FramePipe(finish, replay.shape, slots=3, name="video-annotate-encode") as pipe:
+                for j in _progress(range(replay.total), progress):
+                    buf = pipe.acquire()
+                    replay.picture(j, buf)
+                    pipe.submit(buf, j)
+        else:
+            buf = np.empty(replay.shape, np.uint8)
+            for j in _progress(range(replay.total), progress):
+                replay.picture(j, buf)
+                finish(buf, j)
+    times.frames += replay.total
+    times.wall += time.perf_counter() - t0
+    times.process_cpu_s += _cpu_s() - c0
+    return replay.total
+
+
+def _cpu_s(who: int = resource.RUSAGE_SELF) -> float:
+    r = resource.getrusage(who)
+    return r.ru_utime + r.ru_stime
+
+
 def render_video(
     model: mujoco.MjModel,
     log: RunLog,
@@ -317,6 +453,8 @@ def render_video(
     text: str = "",
     progress: bool = False,
     events: RunEvents | None = None,
+    times: FrameTimes | None = None,
+    pipelined: bool | None = None,
 ) -> int:
     """Replay `log` into an H.264 MP4 at `out_path`; return the number of frames written.
 
@@ -324,7 +462,15 @@ def render_video(
     `text` is the fixed part of the corner line (e.g. "dense_gap | improved"); the time is
     prepended, the status at each frame (from `events`) appended. The file appears only when
     complete (written under a temporary name, then renamed). Raises InputError if off-screen
-    rendering is impossible.
+    rendering is impossible. Rendering, annotation and encoding overlap (`stream_frames`);
+    `times` (a FrameTimes) gets the split. `pipelined` None: `PIPELINED`.
     """
-    return write_mp4(out_path, iter_frames(model, log, spec, overlay, text, progress, events=events), spec.height,
-                     spec.width, spec.fps, spec.crf)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    times = times if times is not None else FrameTimes()
+    c0 = _cpu_s(resource.RUSAGE_CHILDREN)
+    with Mp4Writer(out_path, spec.height, spec.width, spec.fps, spec.crf) as writer:
+        stream_frames(writer.write, model, log, spec, overlay, text, progress, events, times=times,
+                      pipelined=PIPELINED if pipelined is None else pipelined)
+    times.encoder_cpu_s += _cpu_s(resource.RUSAGE_CHILDREN) - c0  # ffmpeg, reaped by close()
+    return writer.frames

@@ -54,7 +54,8 @@ def test_bench_quick_writes_every_section(tmp_path):
                        capture_output=True, text=True, env=os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
     assert p.returncode == 0, p.stderr[-2000:]
     r = json.loads(out.read_text())
-    for key in ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "campaign", "startup"):
+    for key in ("loop", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render", "video", "campaign",
+                "startup"):
         assert key in r, key
     loop = r["loop"][0]
     assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
@@ -63,8 +64,12 @@ def test_bench_quick_writes_every_section(tmp_path):
     assert [s["n_obstacles"] for s in r["scaling_obstacles"]] == [10, 50]
     assert r["campaign"]["flights"] == 2 and r["campaign"]["errors"] == 0
     assert r["startup"]["flight_wall_s"] is not None
-    if "error" in r["render"]:  # a machine without OpenGL: the rest of the bench still ran
-        r.pop("render")
+    for key in ("render", "video"):
+        if "error" in r[key]:  # a machine without OpenGL: the rest of the bench still ran
+            r.pop(key)
+    if "video" in r:  # the main job's video, pipelined and serial: same frames, the split filled in
+        assert r["video"]["pipelined"]["frames"] == r["video"]["serial"]["frames"] > 30
+        assert r["video"]["pipelined"]["split_s"]["render"] > 0
     bad = list(_positive_numbers(r))
     assert not bad, bad
     assert "raw mj_step" in p.stdout and "scaling_uavs" in p.stdout

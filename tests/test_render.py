@@ -120,6 +120,43 @@ def test_frames_deterministic_and_model_untouched(model: mujoco.MjModel, log: Ru
     assert (model.vis.quality.offsamples, model.vis.quality.shadowsize, model.vis.global_.offwidth) == before
 
 
+def test_pipelined_writer_hands_on_the_serial_frames(model: mujoco.MjModel, log: RunLog) -> None:
+    """render_video's pipeline (render here, annotate + encode in a thread) gives the sink exactly the
+    frames iter_frames yields (end hold and status line included), and splits its time."""
+    from swarm_mj.annotate import RunEvents
+
+    events = RunEvents("reached", end_t=2.0, goal_t=1.2)
+    spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
+    serial = render.render_frames(model, log, spec, OVERLAY, text="pipe", events=events)
+    got: list[np.ndarray] = []
+    times = render.FrameTimes()
+    n = render.stream_frames(lambda f: got.append(f.copy()), model, log, spec, OVERLAY, text="pipe", events=events,
+                             times=times, pipelined=True)
+    assert n == len(got) == len(serial) == 25
+    assert all(np.array_equal(a, b) for a, b in zip(got, serial))
+    assert times.frames == 25 and times.render > 0 and times.annotate > 0 and times.wall > 0
+
+
+def test_an_encoder_failure_in_the_pipeline_is_raised_not_hung(model: mujoco.MjModel, log: RunLog) -> None:
+    """A sink (the encoder) that fails on frame 7 ends stream_frames with that OSError, promptly."""
+    import errno
+    import time
+
+    calls = [0]
+
+    def sink(frame: np.ndarray) -> None:
+        calls[0] += 1
+        if calls[0] == 7:
+            raise OSError(errno.ENOSPC, "the video encoder (ffmpeg) failed: No space left on device")
+
+    t0 = time.monotonic()
+    with pytest.raises(OSError) as info:
+        render.stream_frames(sink, model, log, render.VideoSpec(fps=FPS, width=W, height=H), OVERLAY)
+    assert info.value.errno == errno.ENOSPC
+    assert calls[0] == 7  # nothing was handed on after the failure
+    assert time.monotonic() - t0 < 30.0
+
+
 @pytest.mark.parametrize("camera", ["overview", "chase", "top"])
 def test_cameras_are_smooth_and_see_the_swarm(model: mujoco.MjModel, log: RunLog, camera: str) -> None:
     spec = render.VideoSpec(fps=FPS, width=W, height=H, camera=camera)
