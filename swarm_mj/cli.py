@@ -1,22 +1,24 @@
-"""The `swarm-mj` command: run, list, export.
+"""The `swarm-mj` command: run, list, export, warm (and sweep, view, replay, bench).
 
 Exit status: 0 the run succeeded (goal reached, no contact); 1 the run completed and failed
 (timeout, contact, divergence); 2 bad input (scenario or arguments), one message on stderr, no
 traceback, nothing written.
 
 The OpenGL backend is chosen before MuJoCo is first imported, so everything heavy is imported
-inside the commands.
+inside the commands, and only by the commands that use it: `run --no-video` never imports the
+renderer, and matplotlib only in the plot workers (swarm_mj/plot_workers.py); `list` and `--help`
+import neither MuJoCo nor dm_control nor matplotlib (tests/test_startup.py holds this).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
 
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.planner_config import KINDS, VARIANTS
+from controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
 
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
@@ -27,6 +29,7 @@ EXAMPLES_RUN = """examples:
 
 EXAMPLES_MAIN = """examples:
   swarm-mj list
+  swarm-mj warm                                compile the numba kernels once after an install
   swarm-mj run open_field --no-video
   swarm-mj export sparse_columns /tmp/sparse/world.xml
 """
@@ -110,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
 
     sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
+    sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
+                   description="Fly every shipped scenario once with each built-in planner, writing nothing, so that "
+                               "numba compiles every kernel these flights use into its on-disk cache (or finds it "
+                               "there). Once after an install or an update; the first `swarm-mj run` does the same "
+                               "for what it flies, and says so.")
 
     e = sub.add_parser("export", help="write the generated MJCF model with its assets",
                        description="Write the generated MJCF (and its assets, beside it) for inspection.",
@@ -152,8 +160,30 @@ def _handle_signals() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if __name__ == "__main__" or _is_console_script():
+    command = __name__ == "__main__" or _is_console_script()
+    if command:
         _handle_signals()
+    rc = _dispatch(args)
+    if command and args.command == "run":
+        _exit_now(rc)
+    return rc
+
+
+def _exit_now(rc: int) -> None:
+    """End the `swarm-mj run` process without the interpreter's teardown.
+
+    Freeing numba's compiled code, LLVM, MuJoCo and SciPy module by module took 0.2-0.4 s here
+    after everything was done: the run folder is written and closed, the plot workers are reaped,
+    the progress bar is closed. Only the standard streams are left to flush."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`| head`): nothing more can be said
+            pass
+    os._exit(rc)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     from swarm_mj import gl
 
     from swarm_mj.errors import InputError
@@ -165,10 +195,14 @@ def main(argv: list[str] | None = None) -> int:
         if renders:
             return _fail(e)
         gl.select_backend("egl")  # nothing renders: any valid value lets mujoco import
+    if args.command == "run" and args.no_video and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "disabled"  # nothing renders: MuJoCo then loads no GL backend (PyOpenGL)
 
     try:
         if args.command == "list":
             return _list()
+        if args.command == "warm":
+            return _warm()
         if args.command == "export":
             return _export(args)
         if args.command in ("view", "replay"):
@@ -212,6 +246,29 @@ def _list() -> int:
     return 0
 
 
+def _warm() -> int:
+    import time
+
+    from swarm_mj import jit_notice, runner
+    from swarm_mj.scenario import list_scenarios
+
+    jit_notice.quiet = True
+    t0 = time.perf_counter()
+    for sc in list_scenarios():
+        for kind in KINDS:
+            n0, s0 = jit_notice.compiled()
+            t = time.perf_counter()
+            r = runner.fly(runner.prepare(sc, planner=kind))
+            n, s = jit_notice.compiled()
+            print(f"  {sc.name:<24}{kind:<13}{r.status:<10}{time.perf_counter() - t:6.1f} s"
+                  + (f"  (compiled {n - n0} in {s - s0:.1f} s)" if n > n0 else ""), flush=True)
+    n, s = jit_notice.compiled()
+    wall = time.perf_counter() - t0
+    print(f"compiled {n} numba functions in {s:.1f} s ({wall:.0f} s in all); later runs load them from numba's cache"
+          if n else f"nothing to compile: every kernel these flights use was in numba's cache ({wall:.0f} s in all)")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from swarm_mj.errors import InputError
     from swarm_mj.gl import import_mjcf
@@ -234,6 +291,19 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    workers = None
+    if not args.no_plots:  # first: they import matplotlib while this process loads, builds and flies
+        from swarm_mj.plot_workers import PlotWorkers
+
+        workers = PlotWorkers()
+    try:
+        return _fly_and_write(args, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _fly_and_write(args: argparse.Namespace, workers) -> int:
     from swarm_mj import outputs, runner
     from swarm_mj.errors import InputError
     from swarm_mj.scenario import load_scenario
@@ -244,6 +314,8 @@ def _run(args: argparse.Namespace) -> int:
         if sc.swarm.n_uav != 5:
             raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
                              f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
+        from controllers.planning.formation import PAPER_TREE
+
         parents = PAPER_TREE
     elif args.topology == "leader":
         parents = (0,) + (1,) * (sc.swarm.n_uav - 1)
@@ -284,7 +356,7 @@ def _run(args: argparse.Namespace) -> int:
     try:  # a full disk, a folder removed under us: the run flew, but nothing is kept (outputs stages it)
         outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
             plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
-            progress=not args.quiet))
+            progress=not args.quiet), workers=workers)
     except OSError as e:
         where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
         raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "

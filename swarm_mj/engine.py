@@ -22,7 +22,6 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-import sys
 import time
 from functools import lru_cache
 
@@ -214,13 +213,12 @@ class CompiledLoop:
             self._src = src
         return (k0, k1, *self._head, *self._conv, *self._tail)
 
-    def _columns(self, sp, log) -> list:
-        """(log column, setpoint array) pairs of the setpoint columns, for this setpoint object."""
-        if self._cols_key != (id(sp), id(log)):
-            pairs = [(log.vel_sp, "vel_sp"), (log.yaw_sp, "yaw_sp")] + [
-                (getattr(log, name), name) for name in ("slots", "virtual_target", "vt_active", "formation_error")]
-            self._cols = [(dst, name) for dst, name in pairs if getattr(sp, name, None) is not None]
-            self._cols_key = (id(sp), id(log))
+    def _columns(self, log) -> list:
+        """(log column, setpoint attribute) pairs of the setpoint columns, built once per log."""
+        if self._cols_key is not log:
+            self._cols = [(getattr(log, name), name) for name in
+                          ("vel_sp", "yaw_sp", "slots", "virtual_target", "vt_active", "formation_error")]
+            self._cols_key = log
         return self._cols
 
     def steps(self, k0: int, k1: int, sp, log) -> tuple[int, int]:
@@ -229,8 +227,8 @@ class CompiledLoop:
         code, k = self._call(*self._args(k0, k1, sp, log))
         c1 = log.count = int(self.count[0])
         if c1 > c0:  # the setpoint columns, constant over the planner period
-            for dst, name in self._columns(sp, log):
-                v = getattr(sp, name)
+            for dst, name in self._columns(log):
+                v = getattr(sp, name, None)
                 if v is not None:
                     dst[c0:c1] = v
         return code, k
@@ -241,17 +239,10 @@ def _f64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-_TOLD = []
-
-
 def _warm(loop: CompiledLoop, sp, log) -> None:
-    """Load the compiled loop (or compile it, the first time: then say so once) before the flight's clock starts."""
-    t = time.perf_counter()
+    """Load the compiled loop (or compile it, the first time: `swarm_mj.jit_notice` says so) before the
+    flight's clock starts."""
     loop.warm(sp, log)
-    if run_steps.stats.cache_misses and not _TOLD:
-        _TOLD.append(True)
-        print(f"swarm-mj: compiled the flight loop in {time.perf_counter() - t:.1f} s; later runs load it from "
-              "numba's cache", file=sys.stderr)
 
 
 def run_compiled(sim, source, duration_s: float, *, reached=None, stop_on_contact: bool = True, progress=None):
