@@ -30,8 +30,8 @@ class PlotWorkers:
 
     def __init__(self, n: int = 1) -> None:
         """n: 1 (every figure in one worker) or 2 (the two `SHARES`). One is the default: on this project's
-        shared two-core machine a second worker's own start-up (Python, NumPy, matplotlib) cost more than
-        it saved (`swarm-mj bench --only startup`; docs/PERFORMANCE.md)."""
+        shared two-core machine, in interleaved runs of both, a second worker's own start-up (Python,
+        NumPy, matplotlib) cost more than drawing half the figures saved (docs/PERFORMANCE.md)."""
         shares = SHARES if n >= len(SHARES) else (tuple(p for s in SHARES for p in s),)
         self._workers: list[tuple[tuple[str, ...], subprocess.Popen | None]] = []
         self._job: str | None = None
@@ -98,10 +98,11 @@ class PlotWorkers:
 
 
 def _reply(proc: subprocess.Popen) -> dict | None:
-    """The worker's one-line JSON answer, or None if it died without one."""
+    """The worker's JSON answer (its last line: anything a library printed comes before), or None
+    if it died without one."""
     try:
-        line = proc.stdout.readline()
-        return json.loads(line) if line else None
+        lines = proc.stdout.read().decode(errors="replace").strip().splitlines()
+        return json.loads(lines[-1]) if lines else None
     except (OSError, ValueError):
         return None
 
