@@ -24,7 +24,10 @@ import numpy as np
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _F_SETPIPE_SZ = 1031  # linux/fcntl.h
-PRESET = "veryfast"  # x264 speed preset
+# x264's speed preset. On the main job's 445 frames (640x480), encoded from raw RGB by this ffmpeg:
+# veryfast at CRF 20 took 2.9 s of CPU for 1.04 MB at 40.3 dB PSNR; superfast at CRF 22 1.9 s for
+# 1.69 MB at 40.7 dB - a third less CPU beside the renderer, the same picture (VideoSpec.crf is 22).
+PRESET = "superfast"
 THREADS = 0  # x264 threads; 0: x264 chooses
 
 
@@ -53,7 +56,7 @@ class Mp4Writer:
     """`with Mp4Writer(path, h, w, fps) as w: w.write(frame)`; on an exception the encoder is killed
     and nothing is left at `path` (nor its temporary file)."""
 
-    def __init__(self, path: Path, height: int, width: int, fps: int, crf: int = 20, preset: str = PRESET,
+    def __init__(self, path: Path, height: int, width: int, fps: int, crf: int = 22, preset: str = PRESET,
                  threads: int = THREADS) -> None:
         import imageio_ffmpeg
 
@@ -141,7 +144,7 @@ class Mp4Writer:
             self.abort()
 
 
-def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: int, fps: int, crf: int = 20) -> int:
+def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: int, fps: int, crf: int = 22) -> int:
     """Encode (H, W, 3) uint8 frames to an H.264 MP4; return the frame count.
 
     The file appears only when complete. Raises OSError when the encoder fails (ENOSPC: disk full).

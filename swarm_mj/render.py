@@ -63,17 +63,22 @@ class RenderQuality:
     # their vertices are most of what a frame costs before rasterisation.
     numslices: int = 28
     numstacks: int = 16
+    # Ground planes are drawn as a grid of quads, one per geom_size[2] (at most 200 x 200) - 160,000
+    # lit vertices a frame for a 40 m ground at 0.1 m. This floor on the grid step (m; 0: the model's
+    # own) is used while the context is made; a flat plane under directional lights looks the same.
+    plane_grid_m: float = 0.0
 
 
 #: MuJoCo's own defaults.
 QUALITY_DEFAULT = RenderQuality(shadows=True, shadowsize=4096, reflections=True, offsamples=4)
 #: What videos use: no shadow map (the overlay's ground discs give the height cue), no reflection, no
-#: MSAA, 16 x 8 facets (MuJoCo's 28 x 16 and these look the same at 640x480; 12 x 6 shows corners).
+#: MSAA, 16 x 8 facets (MuJoCo's 28 x 16 and these look the same at 640x480; 12 x 6 shows corners),
+#: a 1 m ground grid (the same pixels, within 1 of 255, as the world's 0.1 m).
 QUALITY_VIDEO = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=True,
-                              numslices=16, numstacks=8)
+                              numslices=16, numstacks=8, plane_grid_m=1.0)
 #: Everything off: the fastest picture.
 QUALITY_FAST = RenderQuality(shadows=False, shadowsize=1024, reflections=False, offsamples=0, skybox=False,
-                             numslices=12, numstacks=6)
+                             numslices=12, numstacks=6, plane_grid_m=1.0)
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,7 @@ class VideoSpec:
     height: int = 480  # px
     camera: str = "overview"  # "overview" | "chase" | "top"
     quality: RenderQuality = field(default=QUALITY_VIDEO)
-    crf: int = 20  # x264 constant rate factor: lower is better quality, bigger files
+    crf: int = 22  # x264 constant rate factor: lower is better quality, bigger files (see encode.PRESET)
     smoothing_s: float = 0.7  # s, standard deviation of the camera path's Gaussian smoothing
     hold_s: float = 1.5  # s the last frame is held at the end, with the run's outcome in the status text
 
@@ -197,11 +202,15 @@ def plan_camera(model: mujoco.MjModel, log: RunLog, spec: VideoSpec) -> CameraPa
 
 
 def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
-    """A renderer with `spec.quality`; the model's vis settings are changed only while it is made."""
+    """A renderer with `spec.quality`; the model's vis settings (and its planes' grid step) are changed
+    only while it is made."""
     q = spec.quality
     vis_g, vis_q = model.vis.global_, model.vis.quality
     saved = (vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize, vis_q.numslices, vis_q.numstacks)
+    planes = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+    saved_grid = model.geom_size[planes, 2].copy()
     try:
+        model.geom_size[planes, 2] = np.maximum(saved_grid, q.plane_grid_m)
         vis_g.offwidth = max(vis_g.offwidth, spec.width)
         vis_g.offheight = max(vis_g.offheight, spec.height)
         vis_q.offsamples = q.offsamples
@@ -216,6 +225,7 @@ def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
         ) from exc
     finally:
         vis_g.offwidth, vis_g.offheight, vis_q.offsamples, vis_q.shadowsize, vis_q.numslices, vis_q.numstacks = saved
+        model.geom_size[planes, 2] = saved_grid
     flags = renderer.scene.flags
     flags[mujoco.mjtRndFlag.mjRND_SHADOW] = q.shadows
     flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = q.reflections

@@ -112,12 +112,35 @@ def test_overlays_change_the_picture(model: mujoco.MjModel, log: RunLog) -> None
 
 
 def test_frames_deterministic_and_model_untouched(model: mujoco.MjModel, log: RunLog) -> None:
-    before = (model.vis.quality.offsamples, model.vis.quality.shadowsize, model.vis.global_.offwidth)
+    def settings() -> tuple:
+        q = model.vis.quality
+        return (q.offsamples, q.shadowsize, q.numslices, q.numstacks, model.vis.global_.offwidth,
+                tuple(model.geom_size.ravel()))
+
+    before = settings()
     spec = render.VideoSpec(fps=10, width=W, height=H, camera="chase")
     a = render.render_frames(model, log, spec, OVERLAY)
     b = render.render_frames(model, log, spec, OVERLAY)
     assert np.array_equal(a, b)
-    assert (model.vis.quality.offsamples, model.vis.quality.shadowsize, model.vis.global_.offwidth) == before
+    assert settings() == before
+
+
+def test_video_quality_looks_like_mujocos_grid_and_facets(model: mujoco.MjModel, log: RunLog) -> None:
+    """QUALITY_VIDEO's coarse ground grid (1 m, not the world's 0.1 m) changes next to no pixel by more
+    than a rounding step; its 16 x 8 facets (not 28 x 16) move a few edge pixels of round shapes."""
+    import dataclasses
+
+    fine = dataclasses.replace(render.QUALITY_VIDEO, plane_grid_m=0.0, numslices=28, numstacks=16)
+    spec = render.VideoSpec(fps=5, width=W, height=H)
+
+    def frames(quality: render.RenderQuality) -> np.ndarray:
+        return render.render_frames(model, log, dataclasses.replace(spec, quality=quality), OVERLAY).astype(int)
+
+    reference = frames(fine)
+    grid = np.abs(frames(dataclasses.replace(fine, plane_grid_m=render.QUALITY_VIDEO.plane_grid_m)) - reference)
+    assert (grid.max(axis=3) > 2).mean() < 1e-4
+    facets = np.abs(frames(render.QUALITY_VIDEO) - reference).max(axis=3)
+    assert 0 < (facets > 30).mean() < 0.002
 
 
 def test_pipelined_writer_hands_on_the_serial_frames(model: mujoco.MjModel, log: RunLog) -> None:
