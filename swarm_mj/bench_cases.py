@@ -192,13 +192,16 @@ def scaled_scenario(n_uav: int, n_obstacles: int, duration_s: float, kind: str =
     return Scenario.from_dict(data, origin=f"bench scaling case {n_uav} UAVs / {n_obstacles} obstacles")
 
 
-def transmission_us(model: mujoco.MjModel, hover: float, n_calls: int = 200) -> float:
+def transmission_us(model: mujoco.MjModel, hover: float, n_calls: int | None = None) -> float:
     """us per call of MuJoCo's actuator transmission (each rotor is a site actuator: one site Jacobian
     of 3 x nv per rotor, so its cost grows as rotors x nv = O(N^2) in the swarm size)."""
     data = mujoco.MjData(model)
     data.ctrl[:] = hover
     data.act[:] = hover
     mujoco.mj_forward(model, data)
+    n_calls = n_calls or max(200, 40000 // max(model.nu, 1))
+    for _ in range(20):  # warm the caches
+        mujoco.mj_transmission(model, data)
     t0 = time.perf_counter()
     for _ in range(n_calls):
         mujoco.mj_transmission(model, data)
