@@ -90,6 +90,7 @@ def test_grid_queries_equal_brute_force(k: int) -> None:
     compiled_sdf.min_distance(p, kind, par, ref)
     compiled_grid.grid_min_distance(p, kind, par, grid, out)
     np.testing.assert_array_equal(out, ref)
+    np.testing.assert_array_equal(out, field.min_distance(p))  # the NumPy reference, bit for bit
     pts = p[:100] * 0.1 + np.array([50.0, 0.0, 0.0])  # a compact swarm in the middle of the field
     near_ref, near = np.empty(k), np.empty(k)
     compiled_sdf.nearest_over_points(pts, kind, par, near_ref)
@@ -97,6 +98,15 @@ def test_grid_queries_equal_brute_force(k: int) -> None:
     inside = near_ref < 10.0
     np.testing.assert_array_equal(near[inside], near_ref[inside])
     assert np.all(near[~inside] >= 10.0)
+
+
+def test_route_search_same_with_the_compiled_query() -> None:
+    """The route search's exact distances from the grid query: the same route as with NumPy's."""
+    a = plan_route(FIELD, START, GOAL, compiled=False)
+    b = plan_route(FIELD, START, GOAL, compiled=True)
+    assert not a.direct
+    np.testing.assert_array_equal(b.waypoints, a.waypoints)
+    assert b.clearance == a.clearance
 
 
 def test_route_pursuit_matches_reference() -> None:

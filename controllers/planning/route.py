@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from controllers.planning import compiled_grid
 from controllers.planning.obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
@@ -104,8 +106,24 @@ class ClearanceGrid:
         return ndimage.map_coordinates(self.c, f.T, order=1, mode="nearest")
 
 
+def exact_query(field: ObstacleField, compiled: bool) -> Callable[[np.ndarray], np.ndarray]:
+    """The field's exact nearest-surface query (m, 3) -> (m,): `ObstacleField.min_distance` (NumPy) or
+    the obstacle grid's compiled query (compiled_grid.py; the same values, bit for bit, in O(1) per
+    point and without the (m, k, 3) temporaries)."""
+    if not compiled or field.count == 0:
+        return field.min_distance
+    kind, par, grid = compiled_grid.packed_field(field)
+
+    def query(pts: np.ndarray) -> np.ndarray:
+        out = np.empty(len(pts))
+        compiled_grid.grid_min_distance(np.ascontiguousarray(pts, dtype=float), kind, par, grid, out)
+        return out
+
+    return query
+
+
 def clearance_grid(field: ObstacleField, lo: np.ndarray, hi: np.ndarray, zs: np.ndarray,
-                   cell: float) -> ClearanceGrid:
+                   cell: float, compiled: bool = False) -> ClearanceGrid:
     """Exact least clearance over altitudes zs at the centres of cells covering [lo, hi] (xy, m)."""
     nx = int(math.ceil((hi[0] - lo[0]) / cell)) + 1
     ny = int(math.ceil((hi[1] - lo[1]) / cell)) + 1
@@ -117,19 +135,21 @@ def clearance_grid(field: ObstacleField, lo: np.ndarray, hi: np.ndarray, zs: np.
     for part, layers in ((prisms, zs[:1]), (others, zs)):
         if part.count == 0:
             continue
+        query = exact_query(part, compiled)
         for z in layers:
             pts = np.column_stack([xy, np.full(len(xy), z)])
             for a in range(0, len(pts), _CHUNK):
-                d = part.min_distance(pts[a:a + _CHUNK])
+                d = query(pts[a:a + _CHUNK])
                 np.minimum(c[a:a + _CHUNK], d, out=c[a:a + _CHUNK])
     return ClearanceGrid(float(lo[0]), float(lo[1]), cell, c.reshape(nx, ny))
 
 
-def clearance_grid_points(field: ObstacleField, xy: np.ndarray, zs: np.ndarray) -> np.ndarray:
+def clearance_grid_points(field: ObstacleField, xy: np.ndarray, zs: np.ndarray, query=None) -> np.ndarray:
     """Exact least clearance over altitudes zs at points xy (k, 2) m -> (k,) m."""
+    query = query or field.min_distance
     c = np.full(len(xy), np.inf)
     for z in zs:
-        np.minimum(c, field.min_distance(np.column_stack([xy, np.full(len(xy), z)])), out=c)
+        np.minimum(c, query(np.column_stack([xy, np.full(len(xy), z)])), out=c)
     return c
 
 
@@ -168,7 +188,7 @@ def _segment_clearance(field: ObstacleField, a: np.ndarray, b: np.ndarray, step:
     return field.min_distance(a + s * (b - a))
 
 
-def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float = 1.0) -> float:
+def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float = 1.0, query=None) -> float:
     """Least exact clearance along a polyline (m), ignoring `skip_ends` m at either end; inf if none."""
     if field.count == 0:
         return math.inf
@@ -179,7 +199,7 @@ def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float =
     keep = (s >= skip_ends) & (s <= s[-1] - skip_ends)
     if not keep.any():
         return math.inf
-    return float(field.min_distance(samples[keep]).min())
+    return float((query or field.min_distance)(samples[keep]).min())
 
 
 def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float) -> csr_matrix:
@@ -234,21 +254,23 @@ def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: f
 
 
 def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
-               params: RouteParams = RouteParams()) -> Route:
-    """The leader's route from start to goal (3,) m through `field`; see the module docstring."""
+               params: RouteParams = RouteParams(), compiled: bool = False) -> Route:
+    """The leader's route from start to goal (3,) m through `field`; see the module docstring.
+    compiled: the exact distances from the obstacle grid's compiled query (the same values)."""
     start = np.asarray(start, dtype=float).reshape(3)
     goal = np.asarray(goal, dtype=float).reshape(3)
     straight = np.stack([start, goal])
     if field.count == 0:
         return Route(straight, math.inf, True, True)
-    direct_c = polyline_clearance(field, straight)
+    query = exact_query(field, compiled)
+    direct_c = polyline_clearance(field, straight, query=query)
     if direct_c >= params.prefer:
         return Route(straight, direct_c, True, True)
     zlo, zhi = min(start[2], goal[2]) - params.band, max(start[2], goal[2]) + params.band
     zs = np.linspace(zlo, zhi, max(2, int(math.ceil((zhi - zlo) / 0.5)) + 1))
     lo, hi = _bounds(field, start, goal, params.pad)
     lo = np.floor((lo - start[:2]) / params.cell) * params.cell + start[:2]  # the start on a cell centre
-    grid = clearance_grid(field, lo, hi, zs, params.cell)
+    grid = clearance_grid(field, lo, hi, zs, params.cell, compiled)
     c = grid.c
     ij_s, ij_g = grid.index(start[None])[0], grid.index(goal[None])[0]
     usable = c >= params.inflation
@@ -275,9 +297,9 @@ def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
     path = grid.centre(cells)
     path[0], path[-1] = start[:2], goal[:2]
     keep = _shortcut(grid, path, params.prefer, params.inflation,
-                     lambda q: clearance_grid_points(field, q, zs) if len(q) else np.zeros(0))
+                     lambda q: clearance_grid_points(field, q, zs, query) if len(q) else np.zeros(0))
     xy = path[keep]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     z = start[2] + (goal[2] - start[2]) * s / max(s[-1], 1e-9)  # altitude: linear in arc length
     pts = np.column_stack([xy, z])
-    return Route(pts, polyline_clearance(field, pts), len(pts) == 2, True)
+    return Route(pts, polyline_clearance(field, pts, query=query), len(pts) == 2, True)

@@ -41,7 +41,7 @@ class RouteGuidance:
         cfg = st.config
         params = RouteParams(cell=cfg.route_cell, inflation=cfg.route_inflation,
                              prefer=max(cfg.route_prefer, cfg.route_inflation), weight=cfg.route_weight)
-        self.route = plan_route(st.obstacles, st.start, st.goal, params)
+        self.route = plan_route(st.obstacles, st.start, st.goal, params, compiled=st.compiled)
         self.follower = RouteFollower(self.route, st.obstacles, cfg.route_lookahead, cfg.route_inflation,
                                       queries.min_dist, queries.packed)
         self.active = self.follower.active
