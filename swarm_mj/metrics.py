@@ -13,6 +13,14 @@ import numpy as np
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.log import RunLog
 
+
+def nearest_surface(field: ObstacleField, pts: np.ndarray) -> np.ndarray:
+    """`field.min_distance` over a whole log's positions, bit for bit, through the compiled obstacle
+    grid (no (points, obstacles, 3) temporaries: a 60 s log of 100 UAVs among 500 obstacles fits)."""
+    from controllers.planning.compiled_grid import nearest_surface as grid_nearest  # numba: imported when used
+
+    return grid_nearest(field, pts)
+
 FORMATION_BREAK_M = 0.5  # worst follower slot error above which the formation counts as broken
 FORMATION_OK_M = 0.2  # ... and below which it counts as re-formed
 
@@ -65,7 +73,7 @@ def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None,
     speed = np.linalg.norm(vel, axis=-1)
     track = np.linalg.norm(pos[1:] - log.pos_sp[1:], axis=-1) if len(pos) > 1 else np.zeros((0, n))
     if obstacles.count and len(pos):
-        clearance = float(obstacles.min_distance(pos.reshape(-1, 3)).min())
+        clearance = float(nearest_surface(obstacles, pos).min())
     else:
         clearance = math.inf
     inter = float(pair_distances(pos).min()) if n > 1 and len(pos) else math.inf
@@ -159,7 +167,7 @@ def flight_indices(log: RunLog, obstacles: ObstacleField, l_safe: float, obstacl
         below_uav = float(np.count_nonzero(pair_min < l_safe) * dt)
     below_obs = 0.0
     if obstacles.count and len(pos):
-        clear = obstacles.min_distance(pos.reshape(-1, 3)).reshape(len(pos), n).min(axis=1)
+        clear = nearest_surface(obstacles, pos).reshape(len(pos), n).min(axis=1)
         below_obs = float(np.count_nonzero(clear < obstacle_safe) * dt)
     thrust = np.clip(log.rotor_thrust, 0.0, None)
     area = math.pi * rotor_disk_radius_m**2

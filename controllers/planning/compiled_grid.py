@@ -19,6 +19,7 @@ NumPy and numba only: flight software, never imports MuJoCo or the simulator.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -33,6 +34,23 @@ def packed_field(field) -> tuple:
     """(kind, par, grid) of a field with obstacles: the arguments of the compiled distance queries."""
     kind, par = pack(field)
     return kind, par, ObstacleGrid(kind, par).params
+
+
+@lru_cache(maxsize=8)
+def _packed_cached(field) -> tuple:
+    return packed_field(field)
+
+
+def nearest_surface(field, points: np.ndarray) -> np.ndarray:
+    """(m, 3) -> (m,) m: `ObstacleField.min_distance` (the same values, bit for bit; +inf without
+    obstacles) in O(1) per point and without its (m, k, 3) temporaries: for whole flight logs."""
+    p = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    if field.count == 0:
+        return np.full(len(p), np.inf)
+    kind, par, grid = _packed_cached(field)
+    out = np.empty(len(p))
+    grid_min_distance(p, kind, par, grid, out)
+    return out
 
 
 class ObstacleGrid:
