@@ -35,9 +35,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from controllers.planning import compiled_grid
 from controllers.planning.obstacles import ObstacleField
@@ -103,6 +100,8 @@ class ClearanceGrid:
     def sample(self, xy: np.ndarray) -> np.ndarray:
         """(m, 2) m -> (m,) bilinear clearance (edge cells repeated outside)."""
         f = (np.asarray(xy)[..., :2] - [self.x0, self.y0]) / self.cell
+        from scipy import ndimage  # SciPy is imported by a route search only (0.3 s of start-up otherwise)
+
         return ndimage.map_coordinates(self.c, f.T, order=1, mode="nearest")
 
 
@@ -202,7 +201,7 @@ def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float =
     return float((query or field.min_distance)(samples[keep]).min())
 
 
-def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float) -> csr_matrix:
+def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float):
     """8-connected graph over usable cells; an edge costs its length x the entered cell's factor."""
     nx, ny = usable.shape
     idx = np.arange(nx * ny).reshape(nx, ny)
@@ -222,6 +221,8 @@ def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float) -> csr_m
         cols += [ib, ia]
         w += [length * cb, length * ca]  # entering b, entering a
     r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    from scipy.sparse import csr_matrix
+
     return csr_matrix((v, (r, c)), shape=(nx * ny, nx * ny))
 
 
@@ -286,6 +287,8 @@ def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
     graph = _grid_graph(factor, usable, params.cell)
     ny = c.shape[1]
     s_id, g_id = int(ij_s[0] * ny + ij_s[1]), int(ij_g[0] * ny + ij_g[1])
+    from scipy.sparse.csgraph import dijkstra
+
     dist, pred = dijkstra(graph, indices=s_id, return_predecessors=True)
     if not math.isfinite(dist[g_id]):
         return Route(straight, direct_c, direct_c >= params.inflation, False)
