@@ -17,7 +17,7 @@ import numpy as np
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
-from swarm_mj import jit_notice
+from swarm_mj import jit_notice, numba_start
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
@@ -76,6 +76,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
     """
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
+    numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")

@@ -157,3 +157,18 @@ def test_warm_flies_every_shipped_scenario_with_each_planner():
     assert sorted((row[0], row[1]) for row in rows) == sorted((s.name, k) for s in list_scenarios() for k in KINDS)
     assert all(row[2] in ("reached", "timeout", "collision", "diverged") for row in rows)
     assert r.stdout.splitlines()[-1].startswith(("compiled ", "nothing to compile"))
+
+
+def test_numba_loads_the_flight_without_scipy_and_still_has_blas_for_np_dot():
+    """numba's first load imports no scipy.linalg (swarm_mj/numba_start.py), yet numba still knows
+    BLAS is there: a kernel using np.dot compiles through it and gives NumPy's numbers."""
+    code = ("from swarm_mj import runner\nimport sys\nr = runner.fly(runner.prepare('open_field', duration_s=1.0))\n"
+            "assert r.status == 'timeout', r.status\n"
+            "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg imported'\n"
+            "import numba, numpy as np\nimport numba.np.arraymath as am\nassert am._HAVE_BLAS\n"
+            "@numba.njit(cache=False)\ndef mm(a, b):\n    return np.dot(a, b)\n"
+            "a = np.arange(12.0).reshape(3, 4)\nassert np.array_equal(mm(a, a.T), a @ a.T)\n"
+            "assert 'scipy.linalg.cython_blas' in sys.modules\n")
+    mods = _modules_after(code)
+    assert "numba" in mods
+
