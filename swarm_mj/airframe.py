@@ -8,7 +8,8 @@
   disk, so "no contact" means no prop strike;
 - an explicit `<inertial>` computed from the same geometry (body box + four rotor disks);
 - four `general` actuators on rotor sites, thrust along the site's z axis with a yaw-torque gear term
-  (-spin * yaw_coeff), first-order lag (`dyntype="filter"`), ctrl in newtons, 0..thrust_max;
+  (-spin * yaw_coeff), first-order lag (`dyntype="filter"`), ctrl in newtons, 0..thrust_max
+  (`actuators=False` leaves them out: the simulation applies the same forces itself, `swarm_mj.rotors`);
 - an `imu` site at the centre of mass with a gyro and an accelerometer.
 """
 
@@ -115,8 +116,10 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
     return Airframe(**{**proto.__dict__, "vehicle": vehicle})
 
 
-def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float]) -> mjcf.RootElement:
-    """A fresh MJCF model of one quadrotor named `name`; its origin is the centre of mass."""
+def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float],
+                    actuators: bool = True) -> mjcf.RootElement:
+    """A fresh MJCF model of one quadrotor named `name`; its origin is the centre of mass.
+    actuators=False: no rotor actuators (the thrust sites stay), for the simulation's own rotor wrench."""
     v = airframe.vehicle
     model = mjcf.RootElement(model=name)
     visual = model.default.add("default", dclass="visual")
@@ -145,7 +148,7 @@ def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, flo
         body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01,), group=5)
     body.add("site", name="imu", pos=(0, 0, 0), size=(0.01,), group=5)
 
-    for rname, s in zip(airframe.rotor_names, v.spin):
+    for rname, s in zip(airframe.rotor_names, v.spin if actuators else ()):
         model.actuator.add(
             "general", name=f"motor_{rname}", site=f"thrust_{rname}",
             gear=(0, 0, 1, 0, 0, -s * v.yaw_coeff),

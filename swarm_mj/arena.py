@@ -18,7 +18,7 @@ def arena_simulation(start_positions: np.ndarray, heading: float = 0.0, obstacle
     airframe = airframe or load_airframe()
     starts = np.atleast_2d(np.asarray(start_positions, float))
     goal = starts[0] + (10.0, 0.0, 0.0) if goal is None else np.asarray(goal, float)
-    model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe))
+    model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe, actuators=False))
     sim = Simulation(model, starts.shape[0], airframe.vehicle, gains, controller=controller, engine=engine)
     sim.reset(starts, heading)
     return sim

@@ -39,11 +39,26 @@ class TimedPlanner:
         return getattr(self.inner, name)
 
 
+def _rotors_at(model: mujoco.MjModel, data: mujoco.MjData, ctrl, act) -> None:
+    """Rotor commands and motor states into `data`: MuJoCo's actuators if the model has them, else the
+    rotor wrench they make at data's attitude into xfrc_applied (`swarm_mj.rotors`), held over the steps."""
+    if model.nu:
+        data.ctrl[:], data.act[:] = np.ravel(ctrl), np.ravel(act)
+        return
+    from swarm_mj.airframe import load_airframe
+    from swarm_mj.rotors import RotorLoop, RotorSet
+
+    n = model.njnt
+    loop = RotorLoop(RotorSet.from_model(model, n, load_airframe().vehicle), data.xfrc_applied,
+                     data.qpos.reshape(n, 7)[:, 3:7], model.opt.timestep)
+    loop.act[:] = np.reshape(act, (n, 4))
+    loop.apply_wrench()
+
+
 def raw_steps_per_s(model: mujoco.MjModel, hover: float, n_steps: int) -> float:
-    """Bare `mujoco.mj_step` in a Python loop, rotors at hover thrust, contacts on."""
+    """Bare `mujoco.mj_step` in a Python loop, rotors at hover thrust (the hover wrench), contacts on."""
     data = mujoco.MjData(model)
-    data.ctrl[:] = hover
-    data.act[:] = hover
+    _rotors_at(model, data, hover, np.full(4 * model.njnt, hover))
     mujoco.mj_forward(model, data)
     t0 = time.perf_counter()
     for _ in range(n_steps):
@@ -62,8 +77,7 @@ def raw_along_flight(model: mujoco.MjModel, log: RunLog, steps_per_row: int) -> 
     for i in range(len(log.t)):
         data.qpos[:] = log.qpos[i]
         data.qvel[:] = qvel[i]
-        data.ctrl[:] = log.rotor_cmd[i].ravel()
-        data.act[:] = log.rotor_thrust[i].ravel()
+        _rotors_at(model, data, log.rotor_cmd[i], log.rotor_thrust[i])
         mujoco.mj_forward(model, data)
         t0 = time.perf_counter()
         for _ in range(steps_per_row):
@@ -194,10 +208,10 @@ def scaled_scenario(n_uav: int, n_obstacles: int, duration_s: float, kind: str =
 
 def transmission_us(model: mujoco.MjModel, hover: float, n_calls: int = 200) -> float:
     """us per call of MuJoCo's actuator transmission (each rotor is a site actuator: one site Jacobian
-    of 3 x nv per rotor, so its cost grows as rotors x nv = O(N^2) in the swarm size)."""
+    of 3 x nv per rotor, so its cost grows as rotors x nv = O(N^2) in the swarm size). The simulation's
+    model has no actuators (`swarm_mj.rotors`): there it is the empty call's cost."""
     data = mujoco.MjData(model)
-    data.ctrl[:] = hover
-    data.act[:] = hover
+    _rotors_at(model, data, hover, np.full(4 * model.njnt, hover))
     mujoco.mj_forward(model, data)
     t0 = time.perf_counter()
     for _ in range(n_calls):

@@ -2,7 +2,8 @@
 
 `run_steps` runs, for each physics step k of one planner period, what `Simulation.run`'s NumPy loop
 does: the built-in cascade (`controllers.flight.compiled.cascade_tick`, on the NumPy controller's
-own arrays), the 100 Hz log row and divergence check, and MuJoCo's `mj_step`, called through its C
+own arrays), the 100 Hz log row and divergence check, the rotor wrenches and motor lag
+(`_rotor_step`, the formulas of `swarm_mj.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C
 library from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python
 per step). Contacts are still caught at every step: the kernel reads `mjData.ncon` after each step
 and returns to Python when it is non-zero, so Python classifies them exactly as the NumPy loop does
@@ -71,14 +72,52 @@ def _bad_state(qpos, qvel, vel, pos, warn, warn_idx, max_speed, max_alt):
     return False
 
 
+@njit(cache=True, inline="always")
+def _rotor_step(q2, ctrl, act, eff, body, arm, yaw, tau, fmax, xfrc, dt):
+    """swarm_mj.rotors.RotorLoop.step: every UAV's rotor wrench into xfrc_applied from the motor state
+    and the qpos attitude, then the motor state advanced one step (MuJoCo's filter, Euler)."""
+    for u in range(q2.shape[0]):
+        w, x, y, z = q2[u, 3], q2[u, 4], q2[u, 5], q2[u, 6]
+        nrm = np.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / nrm, x / nrm, y / nrm, z / nrm
+        f = 0.0
+        mx = 0.0
+        my = 0.0
+        mz = 0.0
+        for c in range(4):
+            j = 4 * u + c
+            t = eff[j] * act[j]
+            f += t
+            mx += t * arm[u, c, 0]
+            my += t * arm[u, c, 1]
+            mz += t * yaw[u, c]
+        ww, xx, yy, zz = w * w, x * x, y * y, z * z
+        r00, r01, r02 = ww + xx - yy - zz, 2 * (x * y - w * z), 2 * (x * z + w * y)
+        r10, r11, r12 = 2 * (x * y + w * z), ww - xx + yy - zz, 2 * (y * z - w * x)
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), ww - xx - yy + zz
+        b = body[u]
+        xfrc[b, 0] = r02 * f
+        xfrc[b, 1] = r12 * f
+        xfrc[b, 2] = r22 * f
+        tx, ty = my, -mx  # body-frame torque (m_y, -m_x, yaw)
+        xfrc[b, 3] = r00 * tx + r01 * ty + r02 * mz
+        xfrc[b, 4] = r10 * tx + r11 * ty + r12 * mz
+        xfrc[b, 5] = r20 * tx + r21 * ty + r22 * mz
+    for j in range(act.shape[0]):
+        c = ctrl[j]
+        c = 0.0 if c < 0.0 else (fmax if c > fmax else c)
+        act[j] += (c - act[j]) / tau * dt
+
+
 @njit(cache=True)
 def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl, act, n,
-              pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits):
+              pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R):
     """Physics steps k0 <= k < k1 of the closed loop -> (code, k).
 
     DONE, k1: all steps ran. DIVERGED, k: the state at the log tick k (before its step) failed the
     divergence check. CONTACT, k: step k ran and left contacts (ncon > 0) for Python to classify.
-    every = (plan_every, log_every, rate_every); L = the log's state columns; count[0] its row count.
+    every = (plan_every, log_every, rate_every); L = the log's state columns; count[0] its row count;
+    R = (efficiency, body, arm, yaw, (tau, thrust_max), xfrc_applied): the rotors (`swarm_mj.rotors`).
     """
     q2 = qpos.reshape(n, 7)
     v2 = qvel.reshape(n, 6)
@@ -86,6 +125,8 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
     lt, lqpos, lpos, lvel, lquat, lomega, lcmd, lthrust, lpsp = L
     target = S[12]
     plan_every, log_every, rate_every = every[0], every[1], every[2]
+    eff, body, arm, yaw, motor, xfrc = R
+    tau, fmax = motor[0], motor[1]
     for k in range(k0, k1):
         if k % rate_every == 0:
             cascade_tick(k // rate_every, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp,
@@ -109,6 +150,7 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
                 count[0] = i + 1
             if _bad_state(qpos, qvel, vel, pos, warn, warn_idx, limits[0], limits[1]):
                 return DIVERGED, k
+        _rotor_step(q2, ctrl, act, eff, body, arm, yaw, tau, fmax, xfrc, dt)
         _mj_step(fn, m_addr, d_addr)
         if ncon[0] > 0:
             return CONTACT, k
@@ -201,9 +243,12 @@ class CompiledLoop:
             d, sim = self.sim.data, self.sim
             L = (log.t, log.qpos, log.pos, log.vel, log.quat, log.omega, log.rotor_cmd, log.rotor_thrust, log.pos_sp)
             self._head = (self.fn, self.m_addr, self.d_addr, self.ncon, self.warn, self.warn_idx, self.tnow, d.qpos,
-                          d.qvel, d.ctrl, d.act, sim.n)
+                          d.qvel, sim.ctrl.reshape(-1), sim.act.reshape(-1), sim.n)
+            r = sim.rotors.rotors
+            rotors = (sim.efficiency.reshape(-1), r.body, r.arm, r.yaw, np.array([r.tau, r.thrust_max]),
+                      d.xfrc_applied)
             self._tail = (self.twin.params, self.twin.ints, self.twin.state, L, self.count, self.every,
-                          sim.rates.physics_dt, self.limits)
+                          sim.rates.physics_dt, self.limits, rotors)
             self._src = None
         src = (sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)
         old = self._src

@@ -94,7 +94,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
-    model = compile_model(build_world(layout, airframe))
+    model = compile_model(build_world(layout, airframe, actuators=False))  # the rotors: swarm_mj.rotors
     n = sc.swarm.n_uav
     try:
         sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,

@@ -1,4 +1,4 @@
-"""The closed loop: planner tick -> controller ticks -> actuators -> `mj_step`, with contacts and logs.
+"""The closed loop: planner tick -> controller ticks -> rotor wrenches -> `mj_step`, with contacts and logs.
 
 Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
 of one physics step: the rate loop runs every step, the attitude and position loops as
@@ -6,10 +6,12 @@ of one physics step: the rate loop runs every step, the attitude and position lo
 and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
 
 The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
-never MuJoCo state. The controller is the built-in cascade (its fused fast path writes MjData.ctrl
-in place), or any `controllers.protocols.Controller` (the built-in "se3" or a user's object): called
+never MuJoCo state. The controller is the built-in cascade (its fused fast path writes the rotor
+commands in place), or any `controllers.protocols.Controller` (the built-in "se3" or a user's object): called
 at its `rate_hz` with the state estimate and the setpoints, its rotor thrusts are clipped to the
-rotor range, or its collective thrust and body torques allocated by the mixer.
+rotor range, or its collective thrust and body torques allocated by the mixer. The rotors are not
+MuJoCo actuators: `swarm_mj.rotors` integrates the motor lag and applies each UAV's rotor wrench
+through `MjData.xfrc_applied` before every step (the model is built with ``actuators=False``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Controller, Setpoints, StateEstimate
 from swarm_mj.estimator import Estimator
+from swarm_mj.rotors import RotorLoop, RotorSet
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS  # beyond these a UAV has diverged
 from swarm_mj.sensor_noise import SensorNoise
 from swarm_mj.log import ContactEvent, RunLog
@@ -62,7 +65,8 @@ class RunResult:
 
 
 class Simulation:
-    """n quadrotors in one compiled MuJoCo model; UAV i's free joint is joint i, its rotors actuators 4i..4i+3."""
+    """n quadrotors in one compiled MuJoCo model without actuators; UAV i's free joint is joint i, its
+    rotors `ctrl[i]`, `act[i]`, `efficiency[i]` (the airframe's rotor order)."""
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
@@ -88,8 +92,10 @@ class Simulation:
         self.quat = self.qpos[:, 3:7]  # wxyz
         self.vel = self.qvel[:, 0:3]  # m/s, world
         self.omega = self.qvel[:, 3:6]  # rad/s, body
-        self.ctrl = d.ctrl.reshape(n, 4)
-        self.act = d.act.reshape(n, 4)
+        self.rotors = RotorLoop(RotorSet.from_model(model, n, vehicle), d.xfrc_applied, self.quat, rates.physics_dt)
+        self.ctrl = self.rotors.ctrl  # (n, 4) N, the rotor commands
+        self.act = self.rotors.act  # (n, 4) N, the motor states (lagged thrusts before a fault's efficiency)
+        self.efficiency = self.rotors.efficiency  # (n, 4), 1 = healthy
         # what the planner and the controller see: the truth, or the truth plus sensor noise
         self.estimator = Estimator(self.pos, self.vel, self.quat, self.omega, noise, seed)
         est = self.estimator
@@ -103,8 +109,7 @@ class Simulation:
         self._uav_of_body = {model.jnt_bodyid[i]: i for i in range(n)}
         self.geom_uav = np.array([self._uav_of_body.get(int(r), -1) for r in root])
         self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
-        self._gain0 = model.actuator_gainprm[:, 0].copy()
-        self.faults: list[tuple[float, int, float]] = []  # (t, actuator index, efficiency), time order
+        self.faults: list[tuple[float, int, float]] = []  # (t, rotor index 4 uav + rotor, efficiency), time order
         self.engine, self.engine_note = self._pick_engine(engine)
 
     def _pick_engine(self, engine: str) -> tuple[str, str]:
@@ -123,7 +128,7 @@ class Simulation:
 
     def _set_controller(self, controller: str | Controller, gains: ControllerGains) -> None:
         self.fast = isinstance(controller, str) and controller == "cascade"
-        if self.fast:  # the built-in cascade: fused rate loop + mixer writing MjData.ctrl in place
+        if self.fast:  # the built-in cascade: fused rate loop + mixer writing the rotor commands in place
             self.controller = CascadedController(self.vehicle, self.n, gains, out=self.ctrl, rates=self.rates)
             self.controller_name = "cascade"
             return
@@ -157,7 +162,7 @@ class Simulation:
             self.controller.reset(self.vehicle, self.state)
 
     def _user_tick(self, t: float, sp, age: float) -> None:
-        """A protocol controller's tick: setpoints extrapolated by `age` s, output into MjData.ctrl."""
+        """A protocol controller's tick: setpoints extrapolated by `age` s, output into the rotor commands."""
         now = self._sp_now
         if age > 0.0:  # as the cascade's position loop: pos_sp + vel_sp age + acc_sp age^2 / 2
             np.multiply(sp.acc_sp, 0.5 * age, out=now.pos_sp)
@@ -190,14 +195,14 @@ class Simulation:
         m, n = self.model, self.n
         if m.njnt != n or any(m.jnt_type[i] != mujoco.mjtJoint.mjJNT_FREE for i in range(n)):
             raise ValueError(f"expected exactly {n} free joints (one per UAV), model has {m.njnt} joints")
-        if m.nu != 4 * n or m.na != 4 * n:
-            raise ValueError(f"expected {4 * n} rotor actuators with filter dynamics, model has nu={m.nu}, na={m.na}")
+        if m.nu or m.na:
+            raise ValueError(f"expected a model without actuators (the loop applies the rotor forces: build the world "
+                             f"with actuators=False), model has nu={m.nu}, na={m.na}")
 
     def reset(self, start_pos: np.ndarray, yaw: np.ndarray | float = 0.0) -> None:
         """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        m.actuator_gainprm[:, 0] = self._gain0  # healthy rotors again
         self.pos[:] = start_pos
         half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
         self.quat[:] = 0.0
@@ -205,6 +210,8 @@ class Simulation:
         self.quat[:, 3] = np.sin(half)
         self.act[:] = self.vehicle.hover_thrust
         self.ctrl[:] = self.vehicle.hover_thrust
+        self.efficiency[:] = 1.0  # healthy rotors again
+        self.rotors.apply_wrench()
         self.reset_controller()
 
     def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
@@ -229,6 +236,7 @@ class Simulation:
         truth = self.pos
         noisy = est.enabled
         step = mujoco.mj_step
+        rotors = self.rotors
         plan_every, log_every, rate_every = self.plan_every, self.log_every, self.rate_every
         dt = self.rates.physics_dt
         contacts: list[ContactEvent] = []
@@ -246,7 +254,7 @@ class Simulation:
                     status, reason, t_goal = "reached", "goal reached", float(d.time)
                     break
                 sp = source.step(d.time, pos, vel)
-            # writes d.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
+            # writes self.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
             if k % ctl_every == 0:
                 if fast:
                     ctl.tick(k // rate_every, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp,
@@ -261,6 +269,7 @@ class Simulation:
                 if bad:
                     status, reason = "diverged", bad
                     break
+            rotors.step()
             step(m, d)
             if d.ncon:
                 bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
@@ -279,8 +288,8 @@ class Simulation:
     def _apply_faults(self, faults: list[tuple[float, int, float]]) -> None:
         """Apply (and pop) the pending faults that are due by now."""
         while faults and self.data.time >= faults[0][0] - 1e-9:
-            _, act_id, eff = faults.pop(0)
-            self.model.actuator_gainprm[act_id, 0] = self._gain0[act_id] * eff
+            _, rotor, eff = faults.pop(0)
+            self.efficiency.flat[rotor] = eff
 
     def _result(self, status: str, reason: str, t_goal, contacts: list[ContactEvent], log: RunLog, sp,
                 wall: float) -> RunResult:

@@ -30,17 +30,18 @@ def uav_rgba(i: int) -> tuple[float, float, float, float]:
     return float(r), float(g), float(b), 1.0
 
 
-def build_world(layout: Layout, airframe: Airframe | None = None) -> mjcf.RootElement:
-    """The MJCF model of one scenario at one seed."""
+def build_world(layout: Layout, airframe: Airframe | None = None, actuators: bool = True) -> mjcf.RootElement:
+    """The MJCF model of one scenario at one seed. actuators=False: the rotors without MuJoCo actuators,
+    as the simulation flies it (`swarm_mj.rotors` applies their forces); True: a self-contained world."""
     sc = layout.scenario
     return build_arena(sc.name, layout.start_positions, layout.heading, layout.obstacles,
-                       np.asarray(sc.swarm.goal, float), airframe, wind=sc.wind_mps)
+                       np.asarray(sc.swarm.goal, float), airframe, wind=sc.wind_mps, actuators=actuators)
 
 
 def build_arena(name: str, start_positions: np.ndarray, heading: float,
                 obstacles: tuple[CylinderSpec | BoxSpec | SphereSpec, ...], goal: np.ndarray,
-                airframe: Airframe | None = None, wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
-                ) -> mjcf.RootElement:
+                airframe: Airframe | None = None, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                actuators: bool = True) -> mjcf.RootElement:
     """The world from its parts: UAV start positions (n, 3) m, heading (rad), obstacle specs, goal (3,) m,
     steady wind (3,) m/s (it acts through the bodies' drag)."""
     airframe = airframe or load_airframe()
@@ -89,7 +90,7 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
         _add_obstacle(world, spec)
 
     for i, p in enumerate(start_positions):
-        uav = build_quadrotor(f"uav{i + 1}", airframe, uav_rgba(i))
+        uav = build_quadrotor(f"uav{i + 1}", airframe, uav_rgba(i), actuators)
         if i == 0:  # chase camera: behind and above the leader, following its centre of mass
             uav.find("body", "core").add("camera", name="chase", mode="trackcom", pos=(-6.0, 0.0, 3.0),
                                          xyaxes=(0, -1, 0, 0.45, 0, 1), fovy=60)

@@ -113,7 +113,6 @@ def test_a_motor_fault_in_flight_is_survived(tmp_path):
     m = metrics_of(p, r)
     assert m["status"] == "reached" and m["contacts"] == 0, m["end_reason"]
     assert m["min_inter_uav_distance_m"] >= 1.0
-    i = p.model.actuator("uav3/motor_fl").id
-    assert p.model.actuator_gainprm[i, 0] == pytest.approx(0.6)
+    assert p.sim.efficiency[2, 0] == pytest.approx(0.6) and (p.sim.efficiency == 1.0).sum() == 4 * 5 - 1
     late = r.log.t > 4.0
     assert r.log.rotor_cmd[late, 2, 0].mean() > 1.3 * r.log.rotor_cmd[late, 1, 0].mean()  # UAV3 works harder
