@@ -152,3 +152,11 @@ def test_flights_are_the_ones_flown_with_mujoco_actuators(scenario):
     pos = run.log.pos
     assert np.abs(pos[len(pos) // 2] - mid).max() <= 1e-6  # measured ~1e-12 m
     assert np.abs(pos[-1] - end).max() <= 1e-6
+
+
+def test_a_model_with_rotor_actuators_is_refused_by_the_simulation():
+    """Its actuators would push on top of the loop's own rotor wrench: one clear error instead."""
+    from swarm_mj.sim import Simulation
+    vehicle, (ma, _) = _pair()
+    with pytest.raises(ValueError, match="without actuators.*nu=12"):
+        Simulation(ma, len(STARTS), vehicle)
