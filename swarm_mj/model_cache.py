@@ -59,20 +59,20 @@ def _dm_control_version() -> str:
     return ",".join(infos) or f"dm_control at {pkg}"
 
 
-def key(layout, airframe) -> str:
+def key(layout, airframe, actuators: bool = True) -> str:
     """The entry's name for this layout and airframe (the arguments `build_world` uses)."""
     sc = layout.scenario
     inputs = (_FORMAT, sc.name, np.asarray(layout.start_positions, float), float(layout.heading),
-              tuple(layout.obstacles), np.asarray(sc.swarm.goal, float), airframe, tuple(sc.wind_mps))
+              tuple(layout.obstacles), np.asarray(sc.swarm.goal, float), airframe, tuple(sc.wind_mps), bool(actuators))
     h = hashlib.sha256(_code_digest())
     h.update(pickle.dumps(inputs, protocol=4))
     return h.hexdigest()[:32]
 
 
-def world_xml(layout, airframe) -> tuple[str, dict[str, bytes]]:
-    """(MJCF text, assets) of `build_world(layout, airframe)`: from the cache, or generated and stored."""
+def world_xml(layout, airframe, actuators: bool = True) -> tuple[str, dict[str, bytes]]:
+    """(MJCF text, assets) of `build_world(layout, airframe, actuators)`: from the cache, or generated and stored."""
     try:
-        path = cache_dir() / f"{key(layout, airframe)}.pickle"
+        path = cache_dir() / f"{key(layout, airframe, actuators)}.pickle"
     except Exception:  # noqa: BLE001 - inputs that do not pickle (a user's object): no cache
         path = None
     try:
@@ -85,18 +85,18 @@ def world_xml(layout, airframe) -> tuple[str, dict[str, bytes]]:
         pass
     from swarm_mj.world import build_world
 
-    root = build_world(layout, airframe)
+    root = build_world(layout, airframe, actuators)
     xml, assets = root.to_xml_string(), root.get_assets()
     if path is not None:
         _store(path, (xml, assets))
     return xml, assets
 
 
-def world_model(layout, airframe) -> mujoco.MjModel:
-    """The compiled model of `build_world(layout, airframe)` (raises ValueError with MuJoCo's message)."""
+def world_model(layout, airframe, actuators: bool = True) -> mujoco.MjModel:
+    """The compiled model of `build_world(layout, airframe, actuators)` (raises ValueError with MuJoCo's message)."""
     from swarm_mj.compile import compile_xml
 
-    return compile_xml(*world_xml(layout, airframe))
+    return compile_xml(*world_xml(layout, airframe, actuators))
 
 
 def _store(path: Path, entry: tuple[str, dict[str, bytes]]) -> None:
