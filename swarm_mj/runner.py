@@ -94,7 +94,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
-    model = world_model(layout, airframe)  # dm_control's MJCF, from the model cache when built before
+    # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
+    model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
     try:
         sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,

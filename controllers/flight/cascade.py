@@ -42,7 +42,7 @@ class CascadedController:
 
     def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains(),
                  out: np.ndarray | None = None, rates: LoopRates = RATES) -> None:
-        """out: optional (n, 4) array the rotor thrusts are written into (e.g. a view of MjData.ctrl).
+        """out: optional (n, 4) array the rotor thrusts are written into (e.g. the simulation's rotor commands).
         rates: the loop rates; `tick` is called at rates.rate_hz."""
         self.vehicle = vehicle
         self.n = n

@@ -23,7 +23,7 @@ class Mixer:
         self.share = float(inv[0, 0])  # per-rotor share of collective thrust (1/4)
         self.rp = inv[:, 1:3].T.copy()  # (2, 4): roll/pitch torque -> rotor thrusts
         self.yaw = inv[:, 3:4].T.copy()  # (1, 4): yaw torque -> rotor thrusts
-        self.thrust = np.zeros((n, 4)) if out is None else out  # N: the output (may be MjData.ctrl)
+        self.thrust = np.zeros((n, 4)) if out is None else out  # N: the output (may be the simulation's rotor commands)
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
         self.saturated = np.zeros(n, dtype=bool)  # (n,) which UAVs hit a rotor limit in the last combine
