@@ -110,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--camera", choices=("overview", "chase", "top"), default="overview", help="video camera (default overview)")
     r.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL backend (default: MUJOCO_GL, else egl)")
     r.add_argument("--keep-going", action="store_true", help="do not stop at the first contact")
-    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar, no summary table and no first-run compile notice")
 
     sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
     sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
@@ -335,6 +336,10 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant)
+    if args.quiet:
+        from swarm_mj import jit_notice
+
+        jit_notice.quiet = True
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

@@ -170,6 +170,10 @@ class PlannerConfig:
             if v < lo or (v == lo and not lo_incl):
                 rel = ">=" if lo_incl else ">"
                 raise ValueError(f"planner.{f.name} must be {rel} {lo}, got {v!r}")
+        for f in fields(self):  # numbers as floats: one type per field (the compiled kernels' signatures)
+            v = getattr(self, f.name)
+            if isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, f.name, float(v))
         if self.m <= 1.0:
             raise ValueError(
                 f"planner.m must be > 1 so both repulsive terms vanish at the goal, got {self.m!r}"
