@@ -254,13 +254,13 @@ def _warm() -> int:
     from swarm_mj import jit_notice, runner
     from swarm_mj.scenario import list_scenarios
 
-    jit_notice.quiet = True
     t0 = time.perf_counter()
     for sc in list_scenarios():
         for kind in KINDS:
             n0, s0 = jit_notice.compiled()
             t = time.perf_counter()
-            r = runner.fly(runner.prepare(sc, planner=kind))
+            with jit_notice.silenced():
+                r = runner.fly(runner.prepare(sc, planner=kind))
             n, s = jit_notice.compiled()
             print(f"  {sc.name:<24}{kind:<13}{r.status:<10}{time.perf_counter() - t:6.1f} s"
                   + (f"  (compiled {n - n0} in {s - s0:.1f} s)" if n > n0 else ""), flush=True)
@@ -298,8 +298,11 @@ def _run(args: argparse.Namespace) -> int:
         from swarm_mj.plot_workers import PlotWorkers
 
         workers = PlotWorkers()
+    from swarm_mj import jit_notice
+
     try:
-        return _fly_and_write(args, workers)
+        with jit_notice.silenced(args.quiet):
+            return _fly_and_write(args, workers)
     finally:
         if workers is not None:
             workers.close()
@@ -336,10 +339,6 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant)
-    if args.quiet:
-        from swarm_mj import jit_notice
-
-        jit_notice.quiet = True
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

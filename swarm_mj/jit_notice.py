@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 
 _watch = None
 
@@ -47,7 +48,19 @@ def compiled() -> tuple[int, float]:
     return (_watch.count, _watch.seconds) if _watch is not None else (0, 0.0)
 
 
-quiet = False  # `swarm-mj warm` reports its own totals
+quiet = False  # set through `silenced()`: `swarm-mj warm` reports its own totals, `run --quiet` none
+
+
+@contextmanager
+def silenced(on: bool = True):
+    """No compile notice while inside (when `on`); the previous setting afterwards."""
+    global quiet
+    before = quiet
+    quiet = quiet or on
+    try:
+        yield
+    finally:
+        quiet = before
 
 
 def report(file=None) -> None:

@@ -121,10 +121,12 @@ def test_a_worker_that_cannot_write_raises_the_same_oserror_here(short_run, tmp_
             w.finish()
 
 
-def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys):
+def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys, monkeypatch):
     import numba
 
     from swarm_mj import jit_notice
+
+    monkeypatch.setattr(jit_notice, "quiet", False)  # whatever ran before in this process
 
     jit_notice.watch()
     jit_notice.report()  # whatever this test process compiled before
