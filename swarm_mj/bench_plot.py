@@ -31,7 +31,9 @@ def scaling_plot(report: dict, path: Path) -> None:
         tw.loglog(x, [r["planner_us_per_tick"] for r in rows], "d:", color="tab:red", label="planner us/tick")
         tw.set_ylabel("planner us per tick", color="tab:red")
         ax.legend(fontsize=7, loc="lower left")
-    fig.suptitle("swarm-mj bench: one process, 2-core VM shared with other jobs", fontsize=9)
+    m = report.get("machine", {})
+    fig.suptitle(f"swarm-mj bench, {m.get('date_utc', '?')} UTC: one process, {m.get('cpus', '?')} CPUs, "
+                 f"1-minute load average {m.get('load_avg_1min', float('nan')):.1f}", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
