@@ -170,7 +170,7 @@ def write_plots(
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    pre = f"{title}: " if title else ""
+    pre = f"{title}\n" if title else ""  # the run on a line of its own: a one-line title overflowed the figure
     contact = d_collision / 2
     jobs = [
         ("trajectory.png", lambda: trajectory_figure(log, obstacles=obstacles, start=start, goal=goal,
