@@ -105,7 +105,8 @@ class ObstacleGeometry:
 
 
 class _CompiledSelection:
-    """`DistanceKernel`'s interface (select, k, cols, __call__) on the compiled kernel."""
+    """The selected columns and their output arrays for `compiled_sdf.surface_distance` (what
+    `DistanceKernel.select` keeps on the NumPy path)."""
 
     def __init__(self, kind: np.ndarray, par: np.ndarray, n: int) -> None:
         self.kind, self.par, self.n = kind, par, n
@@ -116,10 +117,6 @@ class _CompiledSelection:
         self.k = len(self.cols)
         self.dist = np.zeros((self.n, self.k))
         self.normal = np.zeros((self.n, self.k, 3))
-
-    def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        compiled_sdf.surface_distance(p, self.kind, self.par, self.cols, self.dist, self.normal)
-        return self.dist, self.normal
 
 
 class PairGeometry:
