@@ -117,7 +117,9 @@ def surface_distance(p, kind, par, cols, dist, normal):
 
 @njit(cache=True)
 def min_distance(p, kind, par, out):
-    """out (n,) = distance from each point p (n, 3) to the nearest surface (+inf without obstacles)."""
+    """out (n,) = distance from each point p (n, 3) to the nearest surface (+inf without obstacles).
+    Brute force over every obstacle: the reference the grid's queries (compiled_grid.py) are tested
+    against; the planner queries through the grid."""
     for i in range(p.shape[0]):
         best = math.inf
         for c in range(kind.shape[0]):
@@ -129,7 +131,8 @@ def min_distance(p, kind, par, out):
 
 @njit(cache=True)
 def nearest_over_points(p, kind, par, out):
-    """out (k,) = each obstacle's least distance to any of the points p (n, 3) (the reach pre-filter)."""
+    """out (k,) = each obstacle's least distance to any of the points p (n, 3): brute force, the
+    reference of compiled_grid.grid_nearest_over_points (the reach pre-filter's query)."""
     for c in range(kind.shape[0]):
         best = math.inf
         for i in range(p.shape[0]):

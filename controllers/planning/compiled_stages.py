@@ -34,17 +34,21 @@ def _saturate_row(v, i, limit):
         v[i, 2] *= s
 
 
+@njit(cache=True, inline="always")
+def _cap3(x, y, z, cap):
+    """(x, y, z) scaled to norm <= cap, as apf.saturate_inplace scales one row."""
+    nrm = math.sqrt(x * x + y * y + z * z)
+    if nrm > cap:
+        s = min(cap / max(nrm, SAT_EPS), 1.0)
+        return x * s, y * s, z * s
+    return x, y, z
+
+
 @njit(cache=True)
 def saturate_rows(v, limit):
     """apf.saturate_inplace with a per-row limit (n,)."""
     for i in range(v.shape[0]):
         _saturate_row(v, i, limit[i])
-
-
-@njit(cache=True)
-def saturate_rows_scalar(v, limit):
-    for i in range(v.shape[0]):
-        _saturate_row(v, i, limit)
 
 
 @njit(cache=True)
@@ -321,12 +325,7 @@ def obstacle_repulsion(dist, normal, margin, inv_rho0, eta, improved, d_goal_slo
             fx += s * to_goal_slot[i, 0]
             fy += s * to_goal_slot[i, 1]
             fz += s * to_goal_slot[i, 2]
-            nrm = math.sqrt(fx * fx + fy * fy + fz * fz)
-            if nrm > cap:
-                sc = min(cap / max(nrm, SAT_EPS), 1.0)
-                fx *= sc
-                fy *= sc
-                fz *= sc
+            fx, fy, fz = _cap3(fx, fy, fz, cap)
         F[i, 0] += fx
         F[i, 1] += fy
         F[i, 2] += fz
@@ -363,12 +362,7 @@ def khatib_pair_repulsion(D, L2, influence2, core, inv_l0e, eta, kappa, cap, F):
             ox += mag * fx
             oy += mag * fy
             oz += mag * fz
-        nrm = math.sqrt(ox * ox + oy * oy + oz * oz)
-        if nrm > cap:
-            s = min(cap / max(nrm, SAT_EPS), 1.0)
-            ox *= s
-            oy *= s
-            oz *= s
+        ox, oy, oz = _cap3(ox, oy, oz, cap)
         F[i, 0] += ox
         F[i, 1] += oy
         F[i, 2] += oz
@@ -468,13 +462,7 @@ def reference_integrate(X, V, v_old, pos, dt, leash, z_min, z_reach, brake_accel
         for c in range(3):
             X[i, c] += (v_old[i, c] + V[i, c]) * (0.5 * dt)
         if leash >= 0.0:
-            dx, dy, dz = X[i, 0] - pos[i, 0], X[i, 1] - pos[i, 1], X[i, 2] - pos[i, 2]
-            nrm = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if nrm > leash:
-                s = min(leash / max(nrm, SAT_EPS), 1.0)
-                dx *= s
-                dy *= s
-                dz *= s
+            dx, dy, dz = _cap3(X[i, 0] - pos[i, 0], X[i, 1] - pos[i, 1], X[i, 2] - pos[i, 2], leash)
             X[i, 0], X[i, 1], X[i, 2] = pos[i, 0] + dx, pos[i, 1] + dy, pos[i, 2] + dz
         zlow = min(zlow, X[i, 2])
     if zlow < z_min + z_reach:
