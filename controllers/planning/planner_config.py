@@ -102,6 +102,8 @@ class PlannerConfig:
     stop_margin: float = 0.3  # m, the reference can always stop obstacle_safe + this from a surface
     pair_margin: float = 0.4  # m, the reference can always stop l_safe + this from another UAV
     reaction_time: float = 0.25  # s, the vehicle's lag behind its reference, allowed for in both stop limits
+    body_radius: float = 0.36  # m, the airframe's radius (X2: 0.72 m tip to tip): the safety filter's guard
+    tracking_margin: float = 0.15  # m, the controller's measured tracking error allowed for by the guard
     limit_override: bool = False  # the stop limits also cut v_ref after the slew (may exceed accel_max)
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
@@ -123,6 +125,7 @@ class PlannerConfig:
     break_blend_s: float = 0.5  # s, ramp time between V and column targets
     column_trail: float = 2.0  # m, spacing along the leader's path in the column (single file)
     crumb_step: float = 0.1  # m, spacing of the recorded leader path (breadcrumbs)
+    trail_lookahead: float = 2.0  # m, a follower this far behind its column slot pursues the trail instead
 
     # --- coarse global route and reference shaping (engineered; docs/planner.md) ---------------
     route_cell: float = 0.25  # m, grid cell of the route search

@@ -16,11 +16,32 @@ Applied to the commanded velocity v_des (obstacles first, pairs last, so that an
 cannot re-open a closing speed the pair limit removed). After the reference's acceleration slew:
 with `limit_override` both limits cut v_ref itself again; otherwise only the obstacle limit, and
 only for a reference already inside the stopping margin (the backstop).
+
+The guard (`guard`, one kernel, last on v_des): the two limits above are sequential, so the pair
+limit, pushing a UAV away from a closing neighbour, could push it into a surface (a follower struck
+a slalom gate that way). The guard holds *every* limit at once. The constraints, all linear in the
+stacked commands V with non-negative bounds once the vehicles' own lag is accounted for:
+
+- each surface, at the reference: -n.v_i <= b(rho - stop);
+- each surface, at the vehicle: -n.(v_i + lag_i) <= b(rho + n.(pos_i - p_ref_i) - body_stop), with
+  body_stop = `body_radius` + `tracking_margin` (the airframe and the measured tracking error) and
+  lag_i = track_gain (p_ref_i - pos_i) the position loop's correction;
+- each pair: the closing speed of w = v + lag <= the stoppable one (as the pair limit);
+
+b the stoppable approach speed sqrt((a t_r)^2 + 2 a d) - a t_r >= 0. If the limits' result already
+meets them all, nothing changes (bit for bit). Otherwise a few rounds of projections onto each
+violated constraint (obstacles, then pairs), and last one common scaling of every v_i toward 0, to
+the largest factor that meets all constraints whose bound is >= 0 (V = 0 meets them: the swarm's
+references stop). So the command that leaves the filter always satisfies every obstacle limit, and
+every pair limit the vehicles' lags alone do not already break.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
@@ -50,6 +71,10 @@ class SafetyFilter:
         self.w = np.zeros((n, 3))
         self.lag = np.zeros((n, 3))
         self.s = np.zeros(n)
+        self.body_stop = cfg.body_radius + cfg.tracking_margin
+        self.guard_buf = np.zeros((n, max(st.obstacles.count, 1)))
+        self.guard_count = 0  # ticks on which the guard changed the command (diagnostics)
+        self.guard = guard if st.compiled else guard.py_func
         self.in_reach = False
         if st.compiled:
             self.limit_obstacles = self._limit_obstacles_compiled
@@ -67,6 +92,7 @@ class SafetyFilter:
 
     def reset(self, st: PlanState) -> None:
         self.in_reach = False
+        self.guard_count = 0
 
     def limit_command(self, t: float, st: PlanState, v: np.ndarray) -> None:
         """Both stopping limits on the commanded velocity v (n, 3), in place."""
@@ -75,6 +101,18 @@ class SafetyFilter:
             self.limit_obstacles(st, v)
         if st.n > 1:
             self.limit_pairs(st, v)
+        self.apply_guard(st, v)
+
+    def apply_guard(self, st: PlanState, v: np.ndarray) -> None:
+        """Every obstacle and pair limit at once on v (n, 3), in place (module docstring)."""
+        if self.in_reach:
+            dist, normal = st.dist, st.normal
+        else:
+            dist, normal = _NO_DIST, _NO_NORMAL
+        if self.guard(v, st.pos, st.p_ref, dist, normal, self.obs_stop, self.body_stop, 2.0 * self.a,
+                      self.obs_rt, self.obs_rt2, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
+                      self.pair_rt, self.pair_rt2, self.track_gain, self.lag, self.guard_buf, self.pair_vmax):
+            self.guard_count += 1
 
     def limit_reference(self, t: float, st: PlanState, v: np.ndarray) -> None:
         """After the slew, on v_ref: the override (both limits) or the obstacle backstop."""
@@ -140,3 +178,95 @@ class SafetyFilter:
             C *= A
             C /= l
             V += einsum("ij,ijc->ic", C, D)
+
+
+_NO_DIST = np.zeros((0, 0))
+_NO_NORMAL = np.zeros((0, 0, 3))
+GUARD_ROUNDS = 8  # projection rounds before the final common scaling
+GUARD_TOL = 1e-9  # m/s, an obstacle constraint counts as violated above this
+PAIR_TOL = 0.05  # m/s, a pair constraint above this (the pair limit's two passes leave less, by design)
+
+
+@njit(cache=True, inline="always")
+def _stoppable(d, two_a, rt, rt2):
+    """The approach speed from which a vehicle reacting after t_r and braking at a stops within d."""
+    return math.sqrt(max(d, 0.0) * two_a + rt2) - rt
+
+
+@njit(cache=True)
+def guard(V, pos, p_ref, dist, normal, obs_stop, body_stop, two_a, rt, rt2, D, L2, pair_stop, four_a,
+          prt, prt2, track_gain, lag, cob, cpair):
+    """SafetyFilter's guard: every obstacle and pair limit at once on V (n, 3); True if V changed.
+
+    cob (n, k) and cpair (n, n) are scratch: the obstacle and pair bounds on V.
+    """
+    n = V.shape[0]
+    k = dist.shape[1] if dist.shape[0] == n else 0
+    for i in range(n):
+        for c in range(3):
+            lag[i, c] = (p_ref[i, c] - pos[i, c]) * track_gain
+    # bounds: -n.V_i <= cob[i, j] (obstacles); -u.V_i + u.V_j <= cpair[i, j] (pairs, i < j)
+    worst = 0.0
+    for i in range(n):
+        for j in range(k):
+            nx, ny, nz = normal[i, j, 0], normal[i, j, 1], normal[i, j, 2]
+            off = nx * (pos[i, 0] - p_ref[i, 0]) + ny * (pos[i, 1] - p_ref[i, 1]) + nz * (pos[i, 2] - p_ref[i, 2])
+            b_ref = _stoppable(dist[i, j] - obs_stop, two_a, rt, rt2)
+            b_pos = _stoppable(dist[i, j] + off - body_stop, two_a, rt, rt2)
+            b_pos += nx * lag[i, 0] + ny * lag[i, 1] + nz * lag[i, 2]
+            b = min(b_ref, b_pos)
+            cob[i, j] = b
+            worst = max(worst, -(nx * V[i, 0] + ny * V[i, 1] + nz * V[i, 2]) - b)
+    for i in range(n):
+        for j in range(i + 1, n):
+            l = max(math.sqrt(L2[i, j]), 1e-9)
+            ux, uy, uz = D[i, j, 0] / l, D[i, j, 1] / l, D[i, j, 2] / l
+            b = _stoppable(l - pair_stop, four_a, prt, prt2)
+            b += ux * (lag[i, 0] - lag[j, 0]) + uy * (lag[i, 1] - lag[j, 1]) + uz * (lag[i, 2] - lag[j, 2])
+            cpair[i, j] = b
+            a = -(ux * (V[i, 0] - V[j, 0]) + uy * (V[i, 1] - V[j, 1]) + uz * (V[i, 2] - V[j, 2]))
+            worst = max(worst, a - b - PAIR_TOL)
+    if worst <= GUARD_TOL:
+        return False
+    for _ in range(GUARD_ROUNDS):  # projections onto each violated constraint
+        for i in range(n):
+            for j in range(k):
+                e = -(normal[i, j, 0] * V[i, 0] + normal[i, j, 1] * V[i, 1] + normal[i, j, 2] * V[i, 2]) - cob[i, j]
+                if e > 0.0:
+                    for c in range(3):
+                        V[i, c] += e * normal[i, j, c]
+        for i in range(n):
+            for j in range(i + 1, n):
+                l = max(math.sqrt(L2[i, j]), 1e-9)
+                ux, uy, uz = D[i, j, 0] / l, D[i, j, 1] / l, D[i, j, 2] / l
+                e = -(ux * (V[i, 0] - V[j, 0]) + uy * (V[i, 1] - V[j, 1]) + uz * (V[i, 2] - V[j, 2])) - cpair[i, j]
+                if e > 0.0:  # half each: V_i away from j, V_j away from i
+                    h = 0.5 * e
+                    V[i, 0] += h * ux
+                    V[i, 1] += h * uy
+                    V[i, 2] += h * uz
+                    V[j, 0] -= h * ux
+                    V[j, 1] -= h * uy
+                    V[j, 2] -= h * uz
+    # the common scaling toward V = 0, which meets every constraint with a bound >= 0
+    s = 1.0
+    for i in range(n):
+        for j in range(k):
+            a = -(normal[i, j, 0] * V[i, 0] + normal[i, j, 1] * V[i, 1] + normal[i, j, 2] * V[i, 2])
+            b = max(cob[i, j], 0.0)
+            if a > b + GUARD_TOL:
+                s = min(s, b / a)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if cpair[i, j] < 0.0:
+                continue  # the lags alone break it: no command of the planner's can meet it
+            l = max(math.sqrt(L2[i, j]), 1e-9)
+            a = -((V[i, 0] - V[j, 0]) * D[i, j, 0] + (V[i, 1] - V[j, 1]) * D[i, j, 1]
+                  + (V[i, 2] - V[j, 2]) * D[i, j, 2]) / l
+            if a > cpair[i, j] + GUARD_TOL:
+                s = min(s, cpair[i, j] / a)
+    if s < 1.0:
+        for i in range(n):
+            for c in range(3):
+                V[i, c] *= s
+    return True

@@ -9,6 +9,15 @@ leader's reference velocity direction (the heading when slow) and toward its own
 beyond the goal slot. Blocked: any point nearer than `break_clearance` to a surface, or a virtual
 target engaged. The V re-forms `break_hold_s` after the last blocked check; the targets (and the
 feed-forward: the column predecessor's reference velocity) blend over `break_blend_s`.
+
+Followers that follow (the trail pursuit, `trail_pursuit`): each follower's progress along the
+leader's recorded path is its own projection onto it (never running backwards). A follower whose
+column slot runs more than `trail_lookahead` ahead of its progress (it was held back: by a neighbour,
+by the safety filter) is not pulled in a straight line toward that slot, which would cut the corners
+the leader went round: its target is the trail point `trail_lookahead` ahead of its own progress,
+so it turns each corner where the leader turned it. A follower within `trail_lookahead` of its slot
+gets the slot, as before. The V does not re-form while any follower lags its slot by more than
+`trail_lookahead` + `column_trail`: a follower still behind a gate would otherwise fly straight at it.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ import bisect
 import math
 
 import numpy as np
+from numba import njit
 
 from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
@@ -40,10 +50,14 @@ class SingleFile:
         self.heading_list = st.heading_u.tolist()
         self.look = np.linspace(0.0, 1.0, LOOKAHEAD_SAMPLES) * cfg.break_lookahead
         self.blend_step = SLOW_EVERY * st.dt / cfg.break_blend_s
-        if st.compiled:
-            self.targets = self._targets_compiled
+        self.s_prog = np.full(st.n, -math.inf)  # each follower's progress along the trail (m of arc)
+        self.lag_max = 0.0  # the worst follower's lag behind its column slot, m (trail pursuit)
+        self.pursuit = trail_pursuit if st.compiled else trail_pursuit.py_func
+        self._column_targets = self._targets_compiled if st.compiled else self._targets_numpy
 
     def reset(self, st: PlanState) -> None:
+        self.s_prog.fill(-math.inf)
+        self.lag_max = 0.0
         self.break_events.clear()
         st.column_blend = 0.0
         self.broken = False
@@ -57,10 +71,20 @@ class SingleFile:
 
     # -- per tick ---------------------------------------------------------------------------------
     def targets(self, t: float, st: PlanState) -> None:
-        """Blend the followers' targets and feed-forward toward the column by st.column_blend."""
+        """Blend the followers' targets toward the column by st.column_blend; the trail pursuit."""
         b = st.column_blend
         if b <= 0.0:
+            if self.lag_max or self.s_prog[1] != -math.inf:
+                self.s_prog.fill(-math.inf)
+                self.lag_max = 0.0
             return
+        self._column_targets(t, st)
+        cfg = self.cfg
+        self.lag_max = self.pursuit(self.crumb, self.crumb_s, self.n_crumb, st.pos, st.column_rank, self.s_leader,
+                                    cfg.column_trail, cfg.trail_lookahead, self.s_prog, st.slot_v, b, st.targets)
+
+    def _targets_numpy(self, t: float, st: PlanState) -> None:
+        b = st.column_blend
         col = self.column_slots(st)
         tgt, tmp, ff = st.targets, st.tmp, st.feed_forward
         np.subtract(col, st.slot_v, out=tgt)
@@ -73,8 +97,6 @@ class SingleFile:
 
     def _targets_compiled(self, t: float, st: PlanState) -> None:
         b = st.column_blend
-        if b <= 0.0:
-            return
         K.single_file_targets(self.crumb, self.crumb_s, self.n_crumb, self.s_leader, st.column_rank,
                               self.cfg.column_trail, st.heading_u, st.goal, st.slot_v, st.column_pred, st.v_ref,
                               b, self.column, st.targets, st.feed_forward)
@@ -191,6 +213,7 @@ class SingleFile:
             blocked = bool(d.min() < cfg.break_clearance)
         blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
         blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
+        blocked = blocked or self.lag_max > cfg.trail_lookahead + cfg.column_trail  # a follower left behind
         if blocked:
             self.t_blocked = t
         want = blocked or (t - self.t_blocked < cfg.break_hold_s)
@@ -199,3 +222,54 @@ class SingleFile:
             self.break_events.append((t, "break" if want else "reform"))
         step = self.blend_step
         st.column_blend = min(1.0, st.column_blend + step) if want else max(0.0, st.column_blend - step)
+
+
+TRAIL_SEARCH_BACK = 1.0  # m of arc behind a follower's progress searched for its projection
+TRAIL_SEARCH_AHEAD = 4.0  # m ahead (a follower flies at most ~0.12 m per tick)
+TRAIL_FIRST_BACK = 10.0  # m behind its column slot searched at the first column tick
+
+
+@njit(cache=True)
+def trail_pursuit(crumb, crumb_s, m, pos, rank, s_leader, trail, lookahead, s_prog, slot_v, b, targets):
+    """SingleFile's trail pursuit (module docstring): progress, and the targets of lagging followers.
+
+    s_prog (n,) is updated in place (-inf: not yet projected); a follower whose column slot is more
+    than `lookahead` ahead of its progress gets the trail point `lookahead` ahead of it, blended by b
+    like the column slots. Returns the largest lag (column slot - progress) over the followers, m.
+    """
+    worst = 0.0
+    if m < 2:
+        return worst
+    for i in range(1, pos.shape[0]):
+        s_slot = s_leader - rank[i] * trail
+        if s_prog[i] == -math.inf:
+            lo, hi = s_slot - TRAIL_FIRST_BACK, s_slot + lookahead
+        else:
+            lo, hi = s_prog[i] - TRAIL_SEARCH_BACK, s_prog[i] + TRAIL_SEARCH_AHEAD
+        j = max(np.searchsorted(crumb_s[:m], lo) - 1, 0)
+        best, s_best = math.inf, crumb_s[0]
+        while j < m - 1 and crumb_s[j] <= hi:
+            ax, ay, az = crumb[j, 0], crumb[j, 1], crumb[j, 2]
+            ex, ey, ez = crumb[j + 1, 0] - ax, crumb[j + 1, 1] - ay, crumb[j + 1, 2] - az
+            L2 = ex * ex + ey * ey + ez * ez
+            f = ((pos[i, 0] - ax) * ex + (pos[i, 1] - ay) * ey + (pos[i, 2] - az) * ez) / max(L2, 1e-12)
+            f = min(max(f, 0.0), 1.0)
+            dx, dy, dz = ax + f * ex - pos[i, 0], ay + f * ey - pos[i, 1], az + f * ez - pos[i, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 < best:
+                best = d2
+                s_best = crumb_s[j] + f * (crumb_s[j + 1] - crumb_s[j])
+            j += 1
+        if best < math.inf:
+            s_prog[i] = max(s_prog[i], s_best)
+        lag = s_slot - s_prog[i]
+        worst = max(worst, lag)
+        if lag > lookahead:
+            s_t = s_prog[i] + lookahead
+            k = min(max(np.searchsorted(crumb_s[:m], s_t), 1), m - 1)
+            s0 = crumb_s[k - 1]
+            f = min(max((s_t - s0) / max(crumb_s[k] - s0, 1e-9), 0.0), 1.0)
+            for c in range(3):
+                p = (crumb[k, c] - crumb[k - 1, c]) * f + crumb[k - 1, c]
+                targets[i, c] = (p - slot_v[i, c]) * b + slot_v[i, c]
+    return worst
