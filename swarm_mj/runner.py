@@ -110,6 +110,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         start=np.asarray(sc.swarm.start, float),
         goal=np.asarray(sc.swarm.goal, float),
         goal_tolerance=sc.swarm.goal_tolerance_m,
+        goal_slots=layout.goal_slots,
     )
     try:
         plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")

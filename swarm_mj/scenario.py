@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.planning.formation import PAPER_TREE, formation_slots
+from controllers.planning.formation import (GOAL_SLOT_CLEARANCE_M, GOAL_SLOT_SPACING_M, PAPER_TREE, fit_goal_slots,
+                                           formation_slots)
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import KINDS as PLANNER_KINDS
 from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
@@ -262,7 +263,25 @@ def resolve(scenario: Scenario, seed: int | None = None) -> Layout:
     starts.setflags(write=False)
     goal_slots.setflags(write=False)
     obstacles = order_by_kind(obstacles)  # so that field column j is obstacles[j]
-    return Layout(scenario, seed, obstacles, obstacle_field(obstacles), starts, goal_slots, heading)
+    field = obstacle_field(obstacles)
+    goal_slots = _fit_goal(scenario, field, goal_slots, heading)
+    return Layout(scenario, seed, obstacles, field, starts, goal_slots, heading)
+
+
+def _fit_goal(scenario: Scenario, field: ObstacleField, goal_slots: np.ndarray, heading: float) -> np.ndarray:
+    """The goal formation with slots against an obstacle moved (formation.fit_goal_slots), or refused."""
+    if not field.count:
+        return goal_slots
+    try:
+        slots, moved = fit_goal_slots(goal_slots, heading, field.min_distance, GOAL_SLOT_CLEARANCE_M,
+                                      GOAL_SLOT_SPACING_M)
+    except ValueError as e:
+        raise InputError(str(e), file=scenario.path, key="swarm.goal") from None
+    if moved.any():
+        slots = slots.copy()
+        slots.setflags(write=False)
+        return slots
+    return goal_slots
 
 
 def obstacle_field(obstacles: tuple[ObstacleSpec, ...] | list[ObstacleSpec]) -> ObstacleField:

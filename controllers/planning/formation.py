@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+GOAL_SLOT_CLEARANCE_M = 0.9  # m, a goal slot nearer a surface is moved (= the break detector's clearance)
+GOAL_SLOT_SPACING_M = 1.5  # m, spacing of the free places (> l_safe + pair_margin = 1.4 m)
 PAPER_TREE = (0, 1, 1, 2, 3)  # UAV2, UAV3 follow UAV1; UAV4 follows UAV2; UAV5 follows UAV3
 ALL_TO_LEADER = (0, 1, 1, 1, 1)
 
@@ -111,3 +113,52 @@ def column_order(offsets: np.ndarray) -> np.ndarray:
     keys = (-o[:, 1], np.abs(o[:, 1]), -o[:, 0])  # np.lexsort: last key is primary
     order = np.lexsort(keys)
     return np.concatenate([[0], order[order != 0]])
+
+
+def fit_goal_slots(goal_slots: np.ndarray, yaw: float, min_distance, need: float, spacing: float,
+                   reach: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """A goal formation that fits among the obstacles: (slots (n, 3), moved (n,) bool).
+
+    Follower slots nearer a surface than `need` (m) are reassigned to free places: a hexagonal
+    lattice of `spacing` (m) round the goal, in the formation's plane and heading, out to `reach` m
+    beyond the formation's extent, keeping `need` from every surface and `spacing` from the leader
+    and from the slots that stay; `scipy.optimize.linear_sum_assignment` picks the places nearest
+    (squared distance) to the slots they replace. Returns the input slots unchanged (same values,
+    moved all False) when every slot keeps `need`. Raises ValueError (the reason, one line) when no
+    formation fits. min_distance(points (m, 3)) -> (m,) surface distances.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    slots = np.asarray(goal_slots, float)
+    n = slots.shape[0]
+    moved = np.zeros(n, dtype=bool)
+    if n < 2:
+        return slots, moved
+    d = np.asarray(min_distance(slots), float)
+    bad = np.flatnonzero(d[1:] < need) + 1
+    if bad.size == 0:
+        return slots, moved
+    keep = np.setdiff1d(np.arange(n), bad)
+    extent = float(np.max(np.linalg.norm(slots - slots[0], axis=1)))
+    r = extent + reach
+    m = int(np.ceil(r / spacing)) + 1
+    ii, jj = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+    lat = np.stack([(ii + 0.5 * jj).ravel() * spacing, jj.ravel() * spacing * np.sqrt(3.0) / 2.0,
+                    np.zeros(ii.size)], axis=1)
+    lat = lat[np.linalg.norm(lat[:, :2], axis=1) <= r] @ rotation_z(yaw).T + slots[0]
+    lat[:, 2] = slots[bad, 2].mean()
+    ok = np.asarray(min_distance(lat), float) >= need
+    sep = np.linalg.norm(lat[:, None, :] - slots[keep][None, :, :], axis=2).min(axis=1)
+    cand = lat[ok & (sep >= spacing - 1e-9)]
+    names = ", ".join(f"UAV{i + 1}" for i in bad)
+    if len(cand) < bad.size:
+        raise ValueError(
+            f"the goal formation does not fit: the goal slots of {names} lie within {need:g} m of an obstacle "
+            f"and only {len(cand)} free places within {r:.1f} m of the goal keep {need:g} m clearance and "
+            f"{spacing:g} m spacing; move the goal farther from the obstacles")
+    cost = ((cand[None, :, :] - slots[bad][:, None, :]) ** 2).sum(axis=2)
+    rows, cols = linear_sum_assignment(cost)
+    out = slots.copy()
+    out[bad[rows]] = cand[cols]
+    moved[bad] = True
+    return out, moved

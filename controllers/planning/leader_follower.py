@@ -14,9 +14,13 @@ asked to stop faster than it can.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from controllers.planning import compiled_stages as K
+from controllers.planning.formation import formation_slots
 from controllers.planning.state import PlanState, small_max
 
 
@@ -87,3 +91,51 @@ class GoalBraking:
         np.multiply(st.d_goal_slot, self.two_a, out=b)
         np.sqrt(b, out=b)
         np.minimum(lim, b, out=lim)
+
+
+FIT_REACH_M = 10.0  # m, the leader's distance to the goal where the followers start to take the fitted slots
+FIT_SPAN_M = 4.0  # m, ... fully taken this much nearer
+
+
+class GoalFit:
+    """A goal formation fitted among the obstacles (formation.fit_goal_slots; engineered and paper alike).
+
+    The goal slots that lay against an obstacle were moved to free places before the flight (the
+    scenario's layout: the simulator judges "reached" on the same slots). Near the goal every
+    follower's V slot blends from its parent-relative place to its own goal slot:
+    w = clip((FIT_REACH_M - d) / FIT_SPAN_M, 0, 1), d the leader's horizontal distance to the goal,
+    slot_i <- slot_i + w (goal_slot_i - slot_i), and the parent's feed-forward fades by (1 - w). The
+    break detector sees these slots, so once they keep their clearance the column re-forms into the
+    fitted formation (a slot that hangs on a parent still in the column would keep it blocked); a
+    follower's virtual target no longer breaks the V once w = 1 (st.goal_fit_w): it may lead a
+    follower round an obstacle to its slot, but flipping the formation back to the column stalled it.
+    """
+
+    def __init__(self, st: PlanState) -> None:
+        self.fit = fit if st.compiled else fit.py_func
+
+    @staticmethod
+    def needed(st: PlanState) -> bool:
+        return not np.array_equal(st.goal_slots, formation_slots(st.goal, st.offsets, st.yaw))
+
+    def reset(self, st: PlanState) -> None:
+        st.goal_fit_w = 0.0
+
+    def targets(self, t: float, st: PlanState) -> None:
+        st.goal_fit_w = self.fit(st.pos, st.goal, st.goal_slots, FIT_REACH_M, FIT_SPAN_M, st.slot_v, st.targets,
+                                 st.feed_forward)
+
+
+@njit(cache=True)
+def fit(pos, goal, goal_slots, reach, span, slot_v, targets, ff):
+    """GoalFit.targets: the followers' V slots blended toward their fitted goal slots, in place."""
+    d = math.hypot(pos[0, 0] - goal[0], pos[0, 1] - goal[1])
+    w = min(max((reach - d) / span, 0.0), 1.0)
+    if w <= 0.0:
+        return w
+    for i in range(1, pos.shape[0]):
+        for c in range(3):
+            slot_v[i, c] += w * (goal_slots[i, c] - slot_v[i, c])
+            targets[i, c] = slot_v[i, c]
+            ff[i, c] *= 1.0 - w
+    return w

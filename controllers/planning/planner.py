@@ -37,7 +37,7 @@ from controllers.planning import compiled_stages
 from controllers.planning.apf import einsum, saturate_inplace
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
-from controllers.planning.leader_follower import GoalBraking, LeaderFollower
+from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
 from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import PlannerConfig
@@ -63,6 +63,8 @@ def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry
     """The stages the config switches on, in hook order (see the module docstring)."""
     cfg = st.config
     stages: list = [LeaderFollower(st)]
+    if st.n > 1 and GoalFit.needed(st):  # goal slots moved off the obstacles (formation.fit_goal_slots)
+        stages.append(GoalFit(st))
     if cfg.goal_braking:
         stages.append(GoalBraking(st))
     if cfg.single_file and st.n > 1:

@@ -49,6 +49,7 @@ class FormationSpec:
     start: np.ndarray  # (3,) m, leader start
     goal: np.ndarray  # (3,) m, leader goal
     goal_tolerance: float  # m
+    goal_slots: np.ndarray | None = None  # (n, 3) m, the goal formation if fitted (formation.fit_goal_slots)
 
 
 class PlanState:
@@ -75,6 +76,8 @@ class PlanState:
         self.parent_idx = np.maximum(parents.astype(int) - 1, 0)  # (n,) 0-based, leader -> 0
         self.rel_world = relative_offsets(offsets, parents, self.yaw)  # (n, 3)
         self.goal_slots = formation_slots(self.goal, offsets, self.yaw)  # (n, 3)
+        if formation.goal_slots is not None:  # a goal formation fitted among the obstacles
+            self.goal_slots = np.array(formation.goal_slots, dtype=float).reshape(n, 3)
         self.start_slots = formation_slots(self.start, offsets, self.yaw)
         self.small = n * n <= 64  # small arrays: Python min/max over tolist() beats ndarray.max()
         idx = np.arange(n)
