@@ -150,6 +150,7 @@ def fit_goal_slots(goal_slots: np.ndarray, yaw: float, min_distance, need: float
     ok = np.asarray(min_distance(lat), float) >= need
     sep = np.linalg.norm(lat[:, None, :] - slots[keep][None, :, :], axis=2).min(axis=1)
     cand = lat[ok & (sep >= spacing - 1e-9)]
+    cand = cand[_seen_from(slots[0], cand, min_distance, min(need, float(d[0])) - 0.05)]
     names = ", ".join(f"UAV{i + 1}" for i in bad)
     if len(cand) < bad.size:
         raise ValueError(
@@ -162,3 +163,14 @@ def fit_goal_slots(goal_slots: np.ndarray, yaw: float, min_distance, need: float
     out[bad[rows]] = cand[cols]
     moved[bad] = True
     return out, moved
+
+
+def _seen_from(a: np.ndarray, pts: np.ndarray, min_distance, keep: float, step: float = 0.2) -> np.ndarray:
+    """(m,) bool: the straight segment a -> pts[k] keeps `keep` from every surface (sampled every `step`)."""
+    if len(pts) == 0:
+        return np.zeros(0, dtype=bool)
+    length = float(np.max(np.linalg.norm(pts - a, axis=1)))
+    f = np.linspace(0.0, 1.0, max(int(np.ceil(length / step)), 1) + 1)
+    seg = a + f[None, :, None] * (pts - a)[:, None, :]  # (m, S, 3)
+    d = np.asarray(min_distance(seg.reshape(-1, 3)), float).reshape(len(pts), len(f))
+    return d.min(axis=1) >= keep

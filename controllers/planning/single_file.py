@@ -17,8 +17,7 @@ by the safety filter) is not pulled in a straight line toward that slot, which w
 the leader went round: its target is the trail point `trail_lookahead` ahead of its own progress,
 so it turns each corner where the leader turned it. A follower within `trail_lookahead` of its slot
 gets the slot, as before. The V does not re-form while any follower lags its slot by more than
-`trail_lookahead` + `column_trail` (unless the leader is within `LAG_HOLD_GOAL_M` of the goal): a
-follower still behind a gate would otherwise fly straight at it.
+`trail_lookahead` + `column_trail`: a follower still behind a gate would otherwise fly straight at it.
 """
 
 from __future__ import annotations
@@ -215,8 +214,7 @@ class SingleFile:
         if getattr(st, "goal_fit_w", 0.0) < 1.0:  # (settling into a fitted goal formation: GoalFit)
             blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
         blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
-        if self.lag_max > cfg.trail_lookahead + cfg.column_trail:  # a follower left behind, the leader en route
-            blocked = blocked or math.dist(st.p_ref[0].tolist()[:2], st.goal.tolist()[:2]) > LAG_HOLD_GOAL_M
+        blocked = blocked or self.lag_max > cfg.trail_lookahead + cfg.column_trail  # a follower left behind
         if blocked:
             self.t_blocked = t
         want = blocked or (t - self.t_blocked < cfg.break_hold_s)
@@ -227,7 +225,6 @@ class SingleFile:
         st.column_blend = min(1.0, st.column_blend + step) if want else max(0.0, st.column_blend - step)
 
 
-LAG_HOLD_GOAL_M = 3.0  # m, at the goal the lagging column re-forms all the same (its slots are the goal's)
 TRAIL_SEARCH_BACK = 1.0  # m of arc behind a follower's progress searched for its projection
 TRAIL_SEARCH_AHEAD = 4.0  # m ahead (a follower flies at most ~0.12 m per tick)
 TRAIL_FIRST_BACK = 10.0  # m behind its column slot searched at the first column tick
