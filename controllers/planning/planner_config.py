@@ -133,6 +133,9 @@ class PlannerConfig:
     route_prefer: float = 3.0  # m, clearance the route keeps where there is room
     route_weight: float = 1.0  # extra cost per metre flown at route_inflation instead of route_prefer
     route_lookahead: float = 8.0  # m, the leader's carrot runs this far ahead along the route
+    route_ceiling: float = 6.0  # m, the route may climb over obstacles up to this altitude (route_climb.py)
+    climb_rate: float = 2.0  # m/s, the climb the route's altitude profile asks of the airframe at cruise
+    descent_rate: float = 1.5  # m/s, ... and the descent
     jerk_max: float = 50.0  # m/s^3, |da/dt| of the jerk-limited reference
     jerk_settle_tau: float = 0.04  # s, time constant of its last approach to v_des (>= the planner period)
 

@@ -201,8 +201,11 @@ def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float =
     return float((query or field.min_distance)(samples[keep]).min())
 
 
-def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float):
-    """8-connected graph over usable cells; an edge costs its length x the entered cell's factor."""
+def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float, z_need: np.ndarray | None = None,
+                up: float = 0.0, down: float = 0.0):
+    """8-connected graph over usable cells; an edge costs its length x the entered cell's factor,
+    plus (the 2.5D cost of route_climb.py) `up` per metre the altitude `z_need` rises into the
+    entered cell and `down` per metre it falls."""
     nx, ny = usable.shape
     idx = np.arange(nx * ny).reshape(nx, ny)
     rows, cols, w = [], [], []
@@ -219,7 +222,12 @@ def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float):
         ca, cb = cost_cell[xa, ya][ok], cost_cell[xb, yb][ok]
         rows += [ia, ib]
         cols += [ib, ia]
-        w += [length * cb, length * ca]  # entering b, entering a
+        wb, wa = length * cb, length * ca  # entering b, entering a
+        if z_need is not None:
+            dz = z_need[xb, yb][ok] - z_need[xa, ya][ok]  # rise from a into b
+            wb = wb + up * np.maximum(dz, 0.0) + down * np.maximum(-dz, 0.0)
+            wa = wa + up * np.maximum(-dz, 0.0) + down * np.maximum(dz, 0.0)
+        w += [wb, wa]
     r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
     from scipy.sparse import csr_matrix
 

@@ -4,7 +4,9 @@
 obstacle field for a route from the start to the goal (controllers/planning/route.py: Dijkstra on a
 clearance grid inflated by `route_inflation`, keeping `route_prefer` where there is room, then
 line-of-sight shortcuts). When the straight line already keeps `route_prefer` the stage does
-nothing. Otherwise, every tick, its ``targets`` hook replaces the leader's target (the goal) by the
+nothing. When it does not, `plan_climbing_route` (route_climb.py) also weighs climbing over the
+obstacles lower than `route_ceiling` (a 2.5D cost with `climb_rate` and `descent_rate`) and its
+route replaces the flat one if its cheapest way climbs. Otherwise, every tick, its ``targets`` hook replaces the leader's target (the goal) by the
 route point `route_lookahead` m ahead of the leader (`RouteFollower`: pure pursuit, pulled back to
 the next waypoint or the route itself when the straight line to it would pass nearer a surface than
 `route_inflation`); at the end of the route the target is the goal itself, so the final approach is
@@ -28,6 +30,7 @@ import numpy as np
 
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.route import RouteParams, plan_route
+from controllers.planning.route_climb import plan_climbing_route
 from controllers.planning.route_follower import RouteFollower
 from controllers.planning.state import SLOW_EVERY, PlanState
 
@@ -42,6 +45,10 @@ class RouteGuidance:
         params = RouteParams(cell=cfg.route_cell, inflation=cfg.route_inflation,
                              prefer=max(cfg.route_prefer, cfg.route_inflation), weight=cfg.route_weight)
         self.route = plan_route(st.obstacles, st.start, st.goal, params, compiled=st.compiled)
+        if not self.route.direct:  # over obstacles lower than the ceiling, if that is cheaper (route_climb.py)
+            climb = plan_climbing_route(st.obstacles, st.start, st.goal, params, cfg.route_ceiling, cfg.cruise_speed,
+                                        cfg.climb_rate, cfg.descent_rate, compiled=st.compiled)
+            self.route = climb if climb is not None else self.route
         self.follower = RouteFollower(self.route, st.obstacles, cfg.route_lookahead, cfg.route_inflation,
                                       queries.min_dist, queries.packed)
         self.active = self.follower.active
