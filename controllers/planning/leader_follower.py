@@ -95,13 +95,16 @@ class GoalBraking:
 
 FIT_REACH_M = 10.0  # m, the leader's distance to the goal where the followers start to take the fitted slots
 FIT_SPAN_M = 4.0  # m, ... fully taken this much nearer
+GOAL_NEAR_M = 1.5  # m, a follower's goal slot this near a surface: the followers take their goal slots near the goal
 
 
 class GoalFit:
-    """A goal formation fitted among the obstacles (formation.fit_goal_slots; engineered and paper alike).
+    """A goal formation fitted among the obstacles (formation.fit_goal_slots; improved, single file).
 
     The goal slots that lay against an obstacle were moved to free places before the flight (the
-    scenario's layout: the simulator judges "reached" on the same slots). Near the goal every
+    scenario's layout: the simulator judges "reached" on the same slots). The stage is built when a
+    slot was moved or a follower's goal slot lies within GOAL_NEAR_M of a surface (a slot hanging on
+    a parent still in the column, behind the obstacle, kept the column blocked). Near the goal every
     follower's V slot blends from its parent-relative place to its own goal slot:
     w = clip((FIT_REACH_M - d) / FIT_SPAN_M, 0, 1), d the leader's horizontal distance to the goal,
     slot_i <- slot_i + w (goal_slot_i - slot_i), and the parent's feed-forward fades by (1 - w). The
@@ -116,7 +119,14 @@ class GoalFit:
 
     @staticmethod
     def needed(st: PlanState) -> bool:
-        return not np.array_equal(st.goal_slots, formation_slots(st.goal, st.offsets, st.yaw))
+        """The improved planner with single file (the stage settles a column into the goal formation):
+        goal slots moved, or a follower's goal slot within GOAL_NEAR_M of a surface. The traditional
+        planner keeps the paper's parent-relative slots (its GNRON equilibrium short of the slots)."""
+        if not (st.config.improved and st.config.single_file):
+            return False
+        if not np.array_equal(st.goal_slots, formation_slots(st.goal, st.offsets, st.yaw)):
+            return True
+        return bool(st.obstacles.count) and float(st.obstacles.min_distance(st.goal_slots[1:]).min()) < GOAL_NEAR_M
 
     def reset(self, st: PlanState) -> None:
         st.goal_fit_w = 0.0
