@@ -9,6 +9,7 @@ imports neither MuJoCo nor any GL library and prints nothing:
     Setpoints, Planner, StateEstimate, Controller, ROTOR_THRUSTS, THRUST_TORQUES
                                    the planner and controller protocols (controllers.protocols)
     InputError                     bad input: the message names the file, key and problem
+    __version__                    the installed distribution's version (pyproject.toml's, one source)
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ __all__ = sorted(_LAZY)
 
 
 def __getattr__(name: str):
+    if name == "__version__":  # importlib.metadata costs tens of ms: read on first use only
+        from swarm_mj.provenance import package_version
+
+        globals()[name] = value = package_version()
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'swarm_mj' has no attribute {name!r}")
@@ -37,4 +43,4 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | {"__version__"})

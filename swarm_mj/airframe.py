@@ -25,11 +25,12 @@ import numpy as np
 
 from controllers.flight.vehicle import VehicleParams
 from swarm_mj.gl import import_mjcf
+from swarm_mj.resources import data_dir
 
 if TYPE_CHECKING:
     from dm_control import mjcf
 
-MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+MODELS_DIR = data_dir("models")  # the airframe files (package data when installed: swarm_mj.resources)
 AIRFRAME_FILE = MODELS_DIR / "x2.toml"
 
 

@@ -43,6 +43,8 @@ class Run:
     prepared: runner.Prepared
     result: RunResult
     metrics: dict
+    out_dir: Path | None = None  # where `write` last wrote the run folder
+    spec: OutputSpec | None = None  # and with what (the video's fps and size)
 
     @property
     def status(self) -> str:
@@ -67,12 +69,47 @@ class Run:
         return self.prepared.scenario
 
     def write(self, out_dir: str | Path, *, video: bool = True, plots: bool = True, fps: int = 30,
-              size: tuple[int, int] = (640, 480), camera: str = "overview") -> Path:
-        """Write the run folder as `swarm-mj run` does (log.npz, metrics.json, plots, video.mp4); returns it."""
+              size: tuple[int, int] = (640, 480), camera: str = "overview", overwrite: bool = False) -> Path:
+        """Write the run folder as `swarm-mj run` does (log.npz, metrics.json, plots, video.mp4,
+        scenario.toml, provenance.json); returns it. A folder holding a run of another configuration
+        is refused (InputError) unless `overwrite`."""
+        from swarm_mj.choices import check_replace
+
+        check_replace(Path(out_dir), self.prepared, overwrite, option="out_dir", force="overwrite=True")
         if video:
             gl.check_rendering()  # InputError saying how to fix, before anything is written
-        return write_run(self.prepared, self.result, self.metrics, Path(out_dir),
-                         OutputSpec(plots=plots, video=video, fps=fps, size=size, camera=camera))
+        self.spec = OutputSpec(plots=plots, video=video, fps=fps, size=size, camera=camera)
+        self.out_dir = write_run(self.prepared, self.result, self.metrics, Path(out_dir), self.spec)
+        return self.out_dir
+
+    def _written(self) -> Path:
+        """The run folder, with its video: written now (into a temporary folder) if `write` was not called."""
+        if self.out_dir is None or not (self.out_dir / "video.mp4").is_file():
+            import tempfile
+
+            self.write(Path(tempfile.mkdtemp(prefix="swarm-mj-run-")), video=True, plots=True)
+        return self.out_dir
+
+    def show(self, *, return_html: bool = False) -> str | None:
+        """Display the run's video inline (Jupyter, through mediapy); writes the run folder first if needed."""
+        from swarm_mj.notebook import show_video
+        from swarm_mj.outputs import label_of
+
+        return show_video(self._written(), title=f"{label_of(self.prepared)} | seed {self.prepared.seed}",
+                          return_html=return_html)
+
+    def show_frames(self, times_s, *, return_html: bool = False, **kwargs) -> str | None:
+        """Display the video's frames at `times_s` [s] inline (mediapy.show_images; kwargs such as height go to it)."""
+        from swarm_mj.notebook import show_frames
+
+        out = self._written()
+        return show_frames(out, list(times_s), self.spec.fps, return_html=return_html, **kwargs)
+
+    def show_plots(self, names=None, *, return_html: bool = False, **kwargs) -> str | None:
+        """Display the run's PNG plots inline (all five, or `names` such as ["clearance.png"])."""
+        from swarm_mj.notebook import show_plots
+
+        return show_plots(self._written(), names, return_html=return_html, **kwargs)
 
 
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,

@@ -83,14 +83,29 @@ def _parents(text: str) -> tuple[int, ...] | str:
         raise argparse.ArgumentTypeError(f"--topology: 'tree', 'leader' or a list like 0,1,1,2,3, got {text!r}") from None
 
 
+class _Version(argparse.Action):
+    """--version: the version is read only when asked (swarm_mj.provenance.package_version)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from swarm_mj.provenance import package_version
+
+        print(f"swarm-mj {package_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="swarm-mj", description="MuJoCo simulation of quadrotor swarms flying APF planners.",
                 epilog=EXAMPLES_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("run", help="fly a scenario and write metrics, plots and a video",
-                       description="Fly one scenario. Writes metrics.json, log.npz, plots (PNG) and video.mp4 "
-                                   "into --out (default runs/<scenario>-<planner>-seed<N>/).",
+                       description="Fly one scenario. Writes metrics.json, log.npz, plots (PNG), video.mp4, "
+                                   "scenario.toml (the scenario as flown: `swarm-mj run OUT/scenario.toml` flies it "
+                                   "again) and provenance.json into --out.",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
     r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
@@ -99,7 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
                    help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
-    r.add_argument("--out", type=_out_path, help="output folder")
+    r.add_argument("--out", type=_out_path, help="output folder (default runs/<scenario>-<planner>-<every non-default "
+                   "choice>-seed<N>, e.g. runs/dense_gap-improved-paper-se3-seed0)")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the output folder even when it holds a run of another configuration")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
     r.add_argument("--topology", type=_parents, default=None,
                    help="information topology: 'tree' (the paper's: UAV4<-UAV2, UAV5<-UAV3), 'leader' (all follow UAV1), or parents like 0,1,1,2,3")
@@ -161,6 +179,7 @@ def _handle_signals() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = ["swarm-mj", *(sys.argv[1:] if argv is None else argv)]  # provenance.json's command line
     command = __name__ == "__main__" or _is_console_script()
     if command:
         _handle_signals()
@@ -330,15 +349,20 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
             raise InputError(f"--topology needs {sc.swarm.n_uav} parents, got {len(parents)}")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
-    out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
-                                             sc.seed if args.seed is None else args.seed, args.variant or "engineered")
-    runner.check_output_dir(out, "--out")
+    if args.out is not None:
+        runner.check_output_dir(args.out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant)
+    from swarm_mj.choices import check_replace, default_out_dir
+
+    out = args.out or default_out_dir(prep)  # names every choice that is not the default
+    if args.out is None:
+        runner.check_output_dir(out, "--out")
+    check_replace(out, prep, args.overwrite)  # before the flight: exit 2, nothing written
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:
@@ -361,7 +385,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
     try:  # a full disk, a folder removed under us: the run flew, but nothing is kept (outputs stages it)
         outputs.write_run(prep, result, metrics, out, outputs.OutputSpec(
             plots=not args.no_plots, video=not args.no_video, fps=args.fps, size=args.size, camera=args.camera,
-            progress=not args.quiet), workers=workers)
+            progress=not args.quiet), workers=workers, command=getattr(args, "argv", None))
     except OSError as e:
         where = f" ({e.filename})" if e.filename and ".partial-" not in str(e.filename) else ""
         raise InputError(f"cannot write the run folder {out}: {e.strerror or e}{where}; the flight ended "

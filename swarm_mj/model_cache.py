@@ -39,10 +39,14 @@ def cache_dir() -> Path:
 def _code_digest() -> bytes:
     """The generator's own version: the bytes of every source file that could change the XML."""
     h = hashlib.sha256()
-    files = [*sorted((_ROOT / "swarm_mj").rglob("*.py")), *sorted((_ROOT / "controllers").rglob("*.py")),
-             *sorted(p for p in (_ROOT / "models").rglob("*") if p.is_file())]
-    for f in files:
-        h.update(str(f.relative_to(_ROOT)).encode() + b"\0" + f.read_bytes() + b"\0")
+    from swarm_mj.resources import data_dir
+
+    models = data_dir("models")
+    files = [*((f, f.relative_to(_ROOT)) for f in sorted((_ROOT / "swarm_mj").rglob("*.py"))),
+             *((f, f.relative_to(_ROOT)) for f in sorted((_ROOT / "controllers").rglob("*.py"))),
+             *((f, Path("models") / f.relative_to(models)) for f in sorted(models.rglob("*")) if f.is_file())]
+    for f, name in files:
+        h.update(str(name).encode() + b"\0" + f.read_bytes() + b"\0")
     h.update(_dm_control_version().encode())
     return h.digest()
 

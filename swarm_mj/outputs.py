@@ -1,4 +1,4 @@
-"""A run folder: log.npz, the PNG plots, video.mp4 and metrics.json, written all-or-nothing.
+"""A run folder: log.npz, the PNG plots, video.mp4, metrics.json, scenario.toml and provenance.json, all-or-nothing.
 
 Shared by the command line (`swarm-mj run`) and the Python API (`Run.write`). Everything is written
 into a staging folder first and moved into place at the end (`runner.staged_output`), so a failure
@@ -13,7 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from swarm_mj import runner
+from swarm_mj.choices import identity, label, run_choices
 from swarm_mj.plot_workers import PlotWorkers
+from swarm_mj.provenance import provenance
+from swarm_mj.resolved import scenario_text
 from swarm_mj.sim import RunResult
 
 
@@ -28,15 +31,18 @@ class OutputSpec:
 
 
 def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path,
-              spec: OutputSpec = OutputSpec(), workers: PlotWorkers | None = None) -> Path:
+              spec: OutputSpec = OutputSpec(), workers: PlotWorkers | None = None,
+              command: list[str] | None = None) -> Path:
     """Write the run folder `out` (replacing an earlier run's artefacts there); returns `out`.
 
     `workers`: started before the flight, they draw the plots in their own processes while this one
-    writes the log, the video and the metrics (the caller closes them)."""
+    writes the log, the video and the metrics (the caller closes them). `command`: the command line
+    provenance.json records (default: this process's)."""
     out = Path(out)
     with runner.staged_output(out) as stage:
         if spec.plots and workers is not None:
             workers.submit(stage, plot_kwargs(prep, result))
+        write_recipe(prep, stage, command)
         runner.save_log(stage / "log.npz", result.log)
         if spec.plots and workers is None:
             write_run_plots(prep, result, stage)
@@ -48,10 +54,27 @@ def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path
     return out
 
 
+def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml") -> list[str]:
+    """The command that flies the run again from its folder's scenario.toml."""
+    cmd = ["swarm-mj", "run", scenario_file, "--seed", str(prep.seed)]
+    for name, value, default in run_choices(prep):
+        if value != default and name != "topology":  # the topology is the file's swarm.parents
+            cmd += [f"--{name}", value]
+    return cmd
+
+
+def write_recipe(prep: runner.Prepared, out: Path, command: list[str] | None = None) -> None:
+    """scenario.toml (the scenario as flown) and provenance.json (what flew it, on what) in `out`."""
+    refly = refly_command(prep)
+    runner.write_text_atomic(out / "scenario.toml", scenario_text(prep, refly))
+    runner.write_json_atomic(out / "provenance.json", provenance(command, prep.started_utc, {
+        "identity": identity(prep), "scenario_file": str(prep.scenario.path) if prep.scenario.path else None,
+        "duration_s": prep.duration_s, "refly": refly}))
+
+
 def label_of(prep: runner.Prepared) -> str:
-    """Scenario and planner, and the controller when it is not the default cascade."""
-    ctl = prep.sim.controller_name
-    return f"{prep.scenario.name} | {prep.planner_name}" + ("" if ctl == "cascade" else f" | {ctl}")
+    """Scenario, planner and variant, and every other choice that is not the default (swarm_mj.choices)."""
+    return label(prep)
 
 
 def title_of(prep: runner.Prepared, result: RunResult) -> str:

@@ -24,7 +24,7 @@ import numpy as np
 from swarm_mj.errors import InputError
 
 RUN_ARTEFACTS = ("metrics.json", "log.npz", "video.mp4", "trajectory.png", "speed.png", "distances.png",
-                 "clearance.png", "formation_error.png")
+                 "clearance.png", "formation_error.png", "scenario.toml", "provenance.json")
 _STAGE = re.compile(r"^\..+\.partial-(\d+)-[A-Za-z0-9_]{8}$")
 _STAGE_EXTRA_CHARS = len(".") + len(".partial-") + 10 + len("-") + 8  # around NAME in the staging folder's name
 _PATH_MAX_MARGIN = 64  # the longest file written inside (".formation_error.png.tmp" and the like) and then some
@@ -150,14 +150,18 @@ def staged_output(out: Path) -> Iterator[Path]:
 def write_json_atomic(path: Path, obj: object) -> None:
     """Write JSON to a temporary file in the same folder, then rename: never a half-written file."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write text through a temporary file in the same folder and a rename (readable by all, as the umask allows)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
-            f.write("\n")
+            f.write(text)
         umask = os.umask(0)
         os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; metrics are for everyone
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

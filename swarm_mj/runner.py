@@ -7,7 +7,8 @@ Scripts and tests call these directly; the command line is a thin layer over the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
@@ -22,7 +23,8 @@ from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
-from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
+from swarm_mj.rundir import (RUN_ARTEFACTS, check_output_dir, save_log, staged_output,  # noqa: F401
+                            write_json_atomic, write_text_atomic)
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
 
@@ -37,6 +39,9 @@ class Prepared:
     sim: Simulation
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
+    parents: tuple[int, ...] = ()  # the information topology flown (1-based parents, 0 the leader)
+    planner_params: dict = field(default_factory=dict)  # the [planner] keys flown: the file's and the overrides
+    started_utc: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     @property
     def seed(self) -> int:
@@ -118,7 +123,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s,
+                    tuple(int(v) for v in formation.parents), dict(sc.planner_params) | dict(planner_params or {}))
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -156,7 +162,8 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
-def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered") -> Path:
-    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>."""
-    tag = "" if variant == "engineered" else f"-{variant}"
-    return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"
+def default_out_dir(prep: Prepared) -> Path:
+    """runs/<scenario>-<planner>-<each non-default choice>-seed<N> (swarm_mj.choices)."""
+    from swarm_mj.choices import default_out_dir as named
+
+    return named(prep)

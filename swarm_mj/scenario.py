@@ -28,9 +28,10 @@ from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
 from controllers.planning.planner_config import PlannerConfig
 from swarm_mj.errors import InputError
 from swarm_mj.limits import CEILING_MARGIN_M, MAX_ALTITUDE_M, MAX_NAME_CHARS, MAX_OBSTACLES, MAX_UAVS, RANGES, range_of
+from swarm_mj.resources import data_dir
 from swarm_mj.sensor_noise import SensorNoise
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIO_DIR = data_dir("scenarios")  # the shipped scenarios (package data when installed: swarm_mj.resources)
 
 MIN_DURATION_S = RANGES["duration_s"].lo  # a run is at least a few planner ticks
 MAX_DURATION_S = RANGES["duration_s"].hi  # a run's log is allocated up front: about 40 MB an hour for five UAVs
@@ -144,6 +145,9 @@ class Scenario:
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
     randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
+    # the tables and keys as read (the file's TOML, or from_dict's dict): swarm_mj.resolved writes the
+    # scenario as flown from it into the run folder
+    source: Any = dataclasses.field(default=None, compare=False, repr=False)
 
     @classmethod
     def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
@@ -187,7 +191,7 @@ def load_scenario(ref: str | Path) -> Scenario:
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=path) from None
     try:
-        scenario = _Parser(path).scenario(data)
+        scenario = replace(_Parser(path).scenario(data), source=data)
     except RecursionError:
         raise _too_deep(path) from None
     resolve(scenario)  # the random field for the default seed must be placeable
@@ -214,7 +218,8 @@ def scenario_from_dict(data: dict, origin: str = "scenario dict") -> Scenario:
     if not isinstance(data, dict):
         raise InputError(f"a scenario is a dict of the scenario file's tables, got {_describe(data)}", file=origin)
     try:
-        scenario = replace(_Parser(Path(origin)).scenario(plain(data)), path=None)
+        data = plain(data)
+        scenario = replace(_Parser(Path(origin)).scenario(data), path=None, source=data)
     except RecursionError:
         raise _too_deep(Path(origin)) from None
     resolve(scenario)  # the random field for the default seed must be placeable

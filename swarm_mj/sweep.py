@@ -262,6 +262,10 @@ def main(args: argparse.Namespace) -> int:
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
+    from swarm_mj.provenance import write_sweep_recipe
+
+    write_sweep_recipe(args.out, args.scenarios, getattr(args, "argv", None),
+                       {"seeds": args.seeds, "planners": args.planners, "variants": args.variants, "duration_s": args.duration})
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet,
                       after_record=_hold_hook(os.environ.get(HOLD_ENV)))

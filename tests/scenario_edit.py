@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 import tomllib
 from pathlib import Path
 from typing import Any, Iterator
+
+from swarm_mj.resolved import toml_value
 
 #: A valid scenario with every section and every key of the format (explicit values everywhere).
 KITCHEN_SINK = """
@@ -94,23 +95,7 @@ def kitchen_sink() -> dict:
 
 
 def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(type(v))
+    return toml_value(v, ascii_only=True)
 
 
 def dumps(data: dict) -> str:

@@ -136,7 +136,8 @@ def test_rerun_into_the_same_folder_leaves_no_stale_artefacts(tmp_path):
     (out / "notes.txt").write_text("mine")
     r = swarm_mj("run", "open_field", "--no-video", "--no-plots", "--quiet", "--duration", "2", "--out", str(out))
     assert r.returncode == 1  # 2 s is too short to reach: a completed, failed run
-    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "notes.txt"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "notes.txt", "provenance.json",
+                                                     "scenario.toml"]
     assert json.loads((out / "metrics.json").read_text())["status"] == "timeout"
     assert oct((out / "metrics.json").stat().st_mode & 0o777) != "0o600"
     assert not list(tmp_path.glob(".run.partial-*"))

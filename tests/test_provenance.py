@@ -1,0 +1,137 @@
+"""Every run re-flies itself: scenario.toml (the scenario as flown) and provenance.json in its folder,
+the version, the folder names that say what flew and the refusal to replace another configuration."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_mj.resolved import dumps, resolved_tables
+from swarm_mj.scenario import SCENARIO_DIR, load_scenario, resolve, scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def swarm_mj(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "swarm_mj.cli", *args], capture_output=True, text=True, env=env,
+                          cwd=cwd, timeout=300)
+
+
+def _same_layout(a, b) -> None:
+    skip = {"path", "randomize", "random_obstacles", "source", "obstacles", "seed", "duration_s", "planner_kind"}
+    for f in a.scenario.__dataclass_fields__:
+        if f not in skip:
+            assert getattr(a.scenario, f) == getattr(b.scenario, f), f
+    assert a.obstacles == b.obstacles  # names, shapes and every number, in the field's order
+    np.testing.assert_array_equal(a.start_positions, b.start_positions)
+    np.testing.assert_array_equal(a.goal_slots, b.goal_slots)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+def test_the_written_scenario_resolves_to_the_same_map(name):
+    """[randomize] draws, random fields and start jitter: the file written for a seed, read back and
+    resolved for that seed, is the same map to the last bit (every shipped scenario, two seeds)."""
+    sc = load_scenario(name)
+    for seed in (0, 7):
+        layout = resolve(sc, seed)
+        tables = resolved_tables(layout, duration_s=12.5, planner_kind="traditional", planner_params={},
+                                 parents=tuple(sc.swarm.parents))
+        again = scenario_from_dict(tomllib.loads(dumps(tables)))
+        assert again.randomize is None and again.random_obstacles is None
+        assert again.duration_s == 12.5 and again.planner_kind == "traditional" and again.seed == seed
+        _same_layout(layout, resolve(again, seed))
+
+
+def test_toml_writer_reads_back():
+    data = {"name": "x", "f": 0.1 + 0.2, "big": 1e300, "neg": -3, "ok": True, "s": 'a "q" \\ é\n',
+            "arr": [[1.0, 2.0], [3.0, 4.5]], "t": {"k": [1, 2], "sub": {"z": 1.5}}, "aot": [{"a": 1}, {"a": 2.0}]}
+    assert tomllib.loads(dumps(data)) == data
+
+
+def test_version_is_pyprojects():
+    import swarm_mj as pkg
+
+    want = re.search(r'^version\s*=\s*"([^"]+)"', (ROOT / "pyproject.toml").read_text(), re.M).group(1)
+    assert pkg.__version__ == want
+    r = swarm_mj("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"swarm-mj {want}", r.stderr
+
+
+def test_license_and_citation():
+    assert "MIT License" in (ROOT / "LICENSE").read_text()
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert "cff-version: 1.2.0" in cff and "10.3390/eng7010010" in cff
+    assert re.search(r"^version: ", cff, re.M)
+
+
+def test_folder_names_say_what_flew_and_a_run_never_replaces_another_configuration(tmp_path):
+    """Default names carry every non-default choice; a folder holding another configuration is refused
+    with one line naming --out (exit 2, nothing written) unless --overwrite; re-running the same
+    configuration replaces its own folder."""
+    fast = ("--duration", "0.5", "--no-video", "--no-plots", "--quiet")
+    assert swarm_mj("run", "open_field", *fast, cwd=tmp_path).returncode == 1  # timeout
+    assert swarm_mj("run", "open_field", *fast, "--controller", "se3", "--variant", "paper",
+                    "--topology", "leader", cwd=tmp_path).returncode == 1  # timeout
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
+        "open_field-improved-paper-se3-leader-seed0", "open_field-improved-seed0"]
+    out = tmp_path / "runs" / "open_field-improved-seed0"
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    r = swarm_mj("run", "open_field", *fast, "--controller", "se3", "--out", str(out))
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "--out" in r.stderr and "--overwrite" in r.stderr
+    assert "controller cascade (this run: se3)" in r.stderr, r.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # nothing written
+    assert swarm_mj("run", "open_field", *fast, "--out", str(out)).returncode == 1  # the same configuration
+    assert swarm_mj("run", "open_field", *fast, "--controller", "se3", "--out", str(out), "--overwrite").returncode == 1
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["run"]["identity"]["controller"] == "se3"
+
+
+@pytest.mark.slow
+def test_a_run_folder_re_flies_the_identical_run(tmp_path):
+    """dense_gap (a [randomize] map) at seed 4 with the paper variant: the folder's scenario.toml
+    flown with the command in its header gives the same log.npz to the last bit."""
+    first = tmp_path / "first"
+    r = swarm_mj("run", "dense_gap", "--seed", "4", "--variant", "paper", "--duration", "6", "--no-video",
+                 "--no-plots", "--quiet", "--out", str(first))
+    assert r.returncode in (0, 1), r.stderr
+    text = (first / "scenario.toml").read_text()
+    refly = re.search(r"^#   (swarm-mj run .*)$", text, re.M).group(1).split()
+    assert refly == ["swarm-mj", "run", "scenario.toml", "--seed", "4", "--variant", "paper"]
+    prov = json.loads((first / "provenance.json").read_text())
+    assert prov["command"][:3] == ["swarm-mj", "run", "dense_gap"] and prov["run"]["refly"] == refly
+    assert prov["swarm_mj_version"] and prov["versions"]["mujoco"] and prov["versions"]["numba"]
+    assert prov["git"] is None or re.fullmatch(r"[0-9a-f]{40}", prov["git"]["commit"])
+    second = tmp_path / "second"
+    r = swarm_mj("run", str(first / "scenario.toml"), *refly[3:], "--no-video", "--no-plots", "--quiet",
+                 "--out", str(second))
+    assert r.returncode in (0, 1), r.stderr
+    a, b = np.load(first / "log.npz"), np.load(second / "log.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert (second / "scenario.toml").read_text() == text
+
+
+def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
+    """write_sweep_recipe (what `swarm-mj sweep` calls): each scenario as read, [randomize] kept, loads
+    back to the same scenario; provenance.json names the command."""
+    from swarm_mj.provenance import write_sweep_recipe
+
+    write_sweep_recipe(tmp_path, ["dense_gap", str(SCENARIO_DIR / "open_field.toml")], ["swarm-mj", "sweep", "x"],
+                       {"seeds": [0, 1]})
+    for name in ("dense_gap", "open_field"):
+        again = load_scenario(tmp_path / "scenarios" / f"{name}.toml")
+        assert again == dataclasses.replace(load_scenario(name), path=again.path)
+    prov = json.loads((tmp_path / "provenance.json").read_text())
+    assert prov["command"] == ["swarm-mj", "sweep", "x"] and prov["run"] == {"seeds": [0, 1]}
