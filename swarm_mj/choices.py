@@ -38,7 +38,7 @@ def run_choices(prep) -> list[tuple[str, str, str]]:
 
 
 def identity(prep) -> dict:
-    """What makes two runs the same configuration (provenance.json's "run" key holds it)."""
+    """What flew: the configuration (scenario, planner, every choice) and the seed (provenance.json's "run")."""
     return {"scenario": prep.scenario.name, "planner": prep.planner_name, "seed": prep.seed} | {
         name: value for name, value, _ in run_choices(prep)}
 
@@ -81,8 +81,9 @@ def check_replace(out: Path, prep, overwrite: bool = False, option: str = "--out
     old = recorded_identity(out)
     if old is None:
         return
-    new = identity(prep)
-    differ = [f"{k} {old[k]} (this run: {new[k]})" for k in new if k in old and str(old[k]) != str(new[k])]
+    new = identity(prep)  # another seed of the same configuration is the same configuration
+    differ = [f"{k} {old[k]} (this run: {new[k]})" for k in new
+              if k != "seed" and k in old and str(old[k]) != str(new[k])]
     if differ:
         raise InputError(f"{out} holds a run of another configuration ({', '.join(differ)}); give another "
                          f"{option} or pass {force} to replace it")

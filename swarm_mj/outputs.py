@@ -42,12 +42,12 @@ def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path
     with runner.staged_output(out) as stage:
         if spec.plots and workers is not None:
             workers.submit(stage, plot_kwargs(prep, result))
-        write_recipe(prep, stage, command)
         runner.save_log(stage / "log.npz", result.log)
         if spec.plots and workers is None:
             write_run_plots(prep, result, stage)
         if spec.video:
             write_run_video(prep, result, stage, spec)
+        write_recipe(prep, stage, command)
         runner.write_json_atomic(stage / "metrics.json", metrics)
         if spec.plots and workers is not None:
             workers.finish()
