@@ -74,27 +74,32 @@ def test_license_and_citation():
     assert re.search(r"^version: ", cff, re.M)
 
 
-def test_folder_names_say_what_flew_and_a_run_never_replaces_another_configuration(tmp_path):
+def test_folder_names_say_what_flew_and_a_run_never_replaces_another_configuration(tmp_path, monkeypatch, capsys):
     """Default names carry every non-default choice; a folder holding another configuration is refused
     with one line naming --out (exit 2, nothing written) unless --overwrite; re-running the same
     configuration replaces its own folder."""
-    fast = ("--duration", "0.5", "--no-video", "--no-plots", "--quiet")
-    assert swarm_mj("run", "open_field", *fast, cwd=tmp_path).returncode == 1  # timeout
-    assert swarm_mj("run", "open_field", *fast, "--controller", "se3", "--variant", "paper",
-                    "--topology", "leader", cwd=tmp_path).returncode == 1  # timeout
+    from swarm_mj import cli
+
+    monkeypatch.chdir(tmp_path)
+    fast = ["--duration", "0.5", "--no-video", "--no-plots", "--quiet"]
+    assert cli.main(["run", "open_field", *fast]) == 1  # timeout
+    assert cli.main(["run", "open_field", *fast, "--controller", "se3", "--variant", "paper", "--topology", "leader"]) == 1
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [
         "open_field-improved-paper-se3-leader-seed0", "open_field-improved-seed0"]
     out = tmp_path / "runs" / "open_field-improved-seed0"
     before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
-    r = swarm_mj("run", "open_field", *fast, "--controller", "se3", "--out", str(out))
-    assert r.returncode == 2 and r.stdout == ""
-    assert len(r.stderr.strip().splitlines()) == 1 and "--out" in r.stderr and "--overwrite" in r.stderr
-    assert "controller cascade (this run: se3)" in r.stderr, r.stderr
+    capsys.readouterr()
+    assert cli.main(["run", "open_field", *fast, "--controller", "se3", "--out", str(out)]) == 2
+    r = capsys.readouterr()
+    assert r.out == "" and len(r.err.strip().splitlines()) == 1 and "--out" in r.err and "--overwrite" in r.err
+    assert "controller cascade (this run: se3)" in r.err, r.err
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # nothing written
-    assert swarm_mj("run", "open_field", *fast, "--out", str(out)).returncode == 1  # the same configuration
-    assert swarm_mj("run", "open_field", *fast, "--controller", "se3", "--out", str(out), "--overwrite").returncode == 1
+    assert cli.main(["run", "open_field", *fast, "--seed", "1", "--out", str(out)]) == 1  # the same configuration
+    assert cli.main(["run", "open_field", *fast, "--controller", "se3", "--out", str(out), "--overwrite"]) == 1
     prov = json.loads((out / "provenance.json").read_text())
-    assert prov["run"]["identity"]["controller"] == "se3"
+    assert prov["run"]["identity"]["controller"] == "se3" and prov["run"]["identity"]["seed"] == 0
+    assert prov["command"] == ["swarm-mj", "run", "open_field", *fast, "--controller", "se3", "--out", str(out),
+                               "--overwrite"]
 
 
 @pytest.mark.slow
