@@ -134,35 +134,46 @@ class TextDrawer:
         region += (((255 - region) * a + 127) // 255).astype(np.uint8)
 
 
-def legend_items(overlay: OverlayData | None) -> list[tuple[str, str, tuple[int, ...]]]:
-    """(shape, label, RGBA 0-255) for each marker kind the overlay draws."""
+MAX_SWATCHES = 5  # colours shown side by side in one legend swatch (formation slots, paths)
+
+
+def legend_items(overlay: OverlayData | None, n_uav: int = 5) -> list[tuple[str, str, tuple]]:
+    """(shape, label, colours) for each marker kind the overlay draws; colours is a tuple of RGBA
+    0-255 tuples, one per swatch drawn: the formation slots and the paths show each follower's (each
+    UAV's) colour, as they are drawn, up to MAX_SWATCHES of them."""
     if overlay is None:
         return []
 
     def rgba(rgb, a=1.0):
         return tuple(int(round(255 * v)) for v in (*rgb, a))
 
+    uavs = [UAV_COLORS[i % len(UAV_COLORS)] for i in range(max(1, n_uav))]
     items = []
     if overlay.goal is not None:
-        items.append(("circle", "goal", rgba(GOAL_COLOR)))
-    if overlay.show_slots:
-        items.append(("circle", "formation slot", rgba(UAV_COLORS[1], 0.35 + SLOT_ALPHA)))
+        items.append(("circle", "goal", (rgba(GOAL_COLOR),)))
+    if overlay.show_slots and n_uav > 1:
+        items.append(("circle", "formation slot", tuple(rgba(c, 0.35 + SLOT_ALPHA) for c in uavs[1:1 + MAX_SWATCHES])))
     if overlay.show_virtual_targets:
-        items.append(("diamond", "virtual target", rgba(VT_COLOR)))
+        items.append(("diamond", "virtual target", (rgba(VT_COLOR),)))
     if overlay.trails:
-        items.append(("line", "recent path", rgba(UAV_COLORS[0])))
+        items.append(("line", "recent path", tuple(rgba(c) for c in uavs[:MAX_SWATCHES])))
     if overlay.ground_shadows:
-        items.append(("disc", "shadow (below UAV)", rgba(SHADOW_RGBA[:3], 0.85)))
+        items.append(("disc", "shadow (below UAV)", (rgba(SHADOW_RGBA[:3], 0.85),)))
     return items
+
+
+def _swatch_width(shape: str, n_colours: int, mark: int) -> int:
+    """Pixels of a swatch: one mark, and each further colour half a mark more."""
+    return mark + (n_colours - 1) * (mark // 2 + 1) if shape in ("circle", "line") else mark
 
 
 class Legend:
     """A one-line strip at the bottom left naming the overlay markers; prepared once, blended per frame."""
 
-    def __init__(self, overlay: OverlayData | None, width: int, height: int) -> None:
+    def __init__(self, overlay: OverlayData | None, width: int, height: int, n_uav: int = 5) -> None:
         from PIL import Image, ImageDraw
 
-        items = legend_items(overlay)
+        items = legend_items(overlay, n_uav)
         self.patch = None
         if not items:
             return
@@ -170,7 +181,8 @@ class Legend:
         while True:  # the largest font (down to 7 px) at which the strip fits the frame's width
             font = load_font(size)
             pad, mark = max(2, size // 3), size
-            x, widths = pad, [mark + pad + int(font.getbbox(label)[2]) + 2 * pad for _, label, _ in items]
+            x, widths = pad, [_swatch_width(shape, len(colours), mark) + pad + int(font.getbbox(label)[2]) + 2 * pad
+                              for shape, label, colours in items]
             if pad + sum(widths) <= width or size <= 7:
                 break
             size -= 1
@@ -178,19 +190,27 @@ class Legend:
         img = Image.new("RGBA", (bw, bh), (0, 0, 0, 140))
         draw = ImageDraw.Draw(img)
         cy = bh // 2
-        for (shape, label, colour), wdt in zip(items, widths):
+        for (shape, label, colours), wdt in zip(items, widths):
             r = mark // 2
-            cx = x + r
-            if shape == "circle":
-                draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=colour)
+            sw = _swatch_width(shape, len(colours), mark)
+            if shape == "circle":  # one dot per colour, overlapping a little
+                step = (sw - mark) / max(1, len(colours) - 1)
+                for k, colour in enumerate(colours):
+                    cx = x + r + round(k * step)
+                    draw.ellipse((cx - r, cy - r, cx + r, cy + r), fill=colour)
+            elif shape == "line":  # parallel strokes, one per colour
+                step = (sw - mark) / max(1, len(colours) - 1)
+                for k, colour in enumerate(colours):
+                    cx = x + r + round(k * step)
+                    draw.line((cx - r, cy + r // 2, cx + r // 2, cy - r // 2), fill=colour, width=max(2, size // 6))
             elif shape == "diamond":
-                draw.polygon([(cx, cy - r), (cx + r, cy), (cx, cy + r), (cx - r, cy)], fill=colour)
-            elif shape == "line":
-                draw.line((cx - r, cy + r // 2, cx + r, cy - r // 2), fill=colour, width=max(2, size // 6))
+                cx = x + r
+                draw.polygon([(cx, cy - r), (cx + r, cy), (cx, cy + r), (cx - r, cy)], fill=colours[0])
             else:  # disc: a flat ellipse on a patch of ground, as the shadow under a UAV looks
+                cx = x + r
                 draw.rectangle((cx - r - 2, cy - r, cx + r + 2, cy + r), fill=GROUND_RGBA)
-                draw.ellipse((cx - r, cy - r // 2, cx + r, cy + r // 2), fill=colour)
-            draw.text((x + mark + pad, cy), label, font=font, fill=(255, 255, 255, 255), anchor="lm")
+                draw.ellipse((cx - r, cy - r // 2, cx + r, cy + r // 2), fill=colours[0])
+            draw.text((x + sw + pad, cy), label, font=font, fill=(255, 255, 255, 255), anchor="lm")
             x += wdt
         a = np.asarray(img, np.uint16)
         self.rgb_a = a[..., :3] * a[..., 3:4]  # premultiplied

@@ -85,7 +85,8 @@ def plot_kwargs(prep: runner.Prepared, result: RunResult) -> dict:
     """`swarm_mj.plots.write_plots`' arguments for this run, but the folder."""
     sc = prep.scenario
     return {"log": result.log, "obstacles": prep.layout.field, "start": sc.swarm.start, "goal": sc.swarm.goal,
-            "l_safe": runner.L_SAFE_M, "d_collision": 2 * prep.airframe.radius, "title": title_of(prep, result)}
+            "l_safe": runner.L_SAFE_M, "d_collision": 2 * prep.airframe.radius, "title": title_of(prep, result),
+            "contacts": [(float(c.t), str(c.a), str(c.b)) for c in result.contacts]}
 
 
 def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:

@@ -13,15 +13,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from swarm_mj.log import RunLog
-from swarm_mj.palette import UAV_COLORS
+from swarm_mj.palette import GOAL_COLOR, SHADOW_RGBA, UAV_COLORS, VT_COLOR  # noqa: F401 (annotate imports them here)
 
 if TYPE_CHECKING:
     import mujoco
 
 
-GOAL_COLOR = np.array([1.0, 0.84, 0.0])  # gold
-VT_COLOR = np.array([1.0, 0.0, 0.9])  # magenta
-SHADOW_RGBA = np.array([0.12, 0.12, 0.14, 0.32])  # translucent dark grey: reads as a shadow, not a hole
+GOAL_ALPHA = 0.3  # the goal sphere: translucent, so a UAV at the goal shows through it (drawn after opaque geoms)
 SLOT_ALPHA = 0.35  # formation slot spheres, in the follower's colour
 
 
@@ -41,7 +39,7 @@ class OverlayData:
     """What to draw over the replay. Positions are world-frame metres."""
 
     trails: bool = True  # each UAV's recent path in its colour
-    goal: np.ndarray | None = None  # (3,) goal position; drawn as a gold sphere on a pole
+    goal: np.ndarray | None = None  # (3,) goal position; a translucent gold sphere on a pole ending below it
     show_slots: bool = True  # log.slots[k]: formation slots, small translucent spheres
     show_virtual_targets: bool = True  # log.virtual_target[k] where log.vt_active[k]
     trail_seconds: float | None = 4.0  # trail length in seconds; None: the whole path so far
@@ -202,10 +200,12 @@ def add_markers(scene: "mujoco.MjvScene", overlay: OverlayData, pos: np.ndarray,
 
     if overlay.goal is not None:
         goal = np.asarray(overlay.goal, float).reshape(3)
-        gold = np.array([*GOAL_COLOR, 0.85], np.float32)
-        add.sphere(goal, overlay.goal_radius, gold, emission=0.5)
+        # the pole stops below the sphere and the sphere is translucent: the leader arriving at the
+        # goal stays in sight (an opaque gold sphere hid it)
         if goal[2] > overlay.goal_radius:
-            add.capsule(np.array([goal[0], goal[1], 0.0]), goal, 0.03, np.array([*GOAL_COLOR, 0.6], np.float32))
+            pole_top = goal - np.array([0.0, 0.0, overlay.goal_radius])
+            add.capsule(np.array([goal[0], goal[1], 0.0]), pole_top, 0.03, np.array([*GOAL_COLOR, 1.0], np.float32))
+        add.sphere(goal, overlay.goal_radius, np.array([*GOAL_COLOR, GOAL_ALPHA], np.float32), emission=0.5)
 
     if overlay.trails and trail is not None and len(trail) > 1:
         m = len(trail)

@@ -11,6 +11,7 @@ red solid).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import matplotlib
@@ -19,11 +20,12 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from swarm_mj.log import RunLog
+from swarm_mj.plot_marks import Contact, clip_top, contact_uavs, mark_contacts, sample_of
 from swarm_mj.plot_style import MAX_LINES, color, label, n_samples, new_axes, thin, times
 
 PAIR_CMAP = "cividis"
 PAIR_STYLES = ("-", "-.", ":")  # cycled with the shades; "--" is the safe line's
-CLEARANCE_TOP_M = 8.0  # clearance.png shows 0..8 m at most: the close approaches are what matters
+CLEARANCE_TOP_M = 3.0  # clearance.png shows 0..3 m at most (6x the safe distance): the near misses are what matters
 CHUNK_ELEMENTS = 4_000_000  # samples x pairs per chunk of the pair-distance reduction (~100 MB of float64 x 3)
 
 
@@ -68,11 +70,13 @@ def _limits(ax, t: np.ndarray, top: float) -> None:
     ax.grid(True, alpha=0.3)
 
 
-def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0.72, title: str = "") -> Figure:
+def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0.72, title: str = "",
+                     contacts: Sequence[Contact] = ()) -> Figure:
     """Inter-UAV centre distances [m] over time [s] with the safe and collision thresholds.
 
     Up to MAX_LINES pairs: every pair. More: the MAX_LINES pairs that came closest, and the closest
-    pair at each instant over all pairs.
+    pair at each instant over all pairs. A contact is crossed at its pair's distance (two UAVs) or
+    at its UAV's distance to the nearest other UAV (an obstacle or the ground).
     """
     n = n_samples(log)
     fig, ax = new_axes()
@@ -93,6 +97,14 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
         if len(i) > 1:
             what = "closest pair" if every else f"closest of all {len(i)} pairs"
             ax.plot(t, per_time, color="black", lw=6, alpha=0.15, label=what, zorder=1, solid_capstyle="butt")
+    if contacts and n and log.n_uav > 1:
+        pts = []
+        for c in contacts:
+            k, who = sample_of(t, c[0]), contact_uavs(c) or [0]
+            d = np.linalg.norm(pos[k] - pos[k, who[0]], axis=1)
+            d[who[0]] = np.inf
+            pts.append((t[k], d[who[1]] if len(who) > 1 else d.min()))
+        mark_contacts(ax, contacts, pts)
     ax.axhline(l_safe, color="black", ls="--", lw=2.0, label=f"safe distance {l_safe:.1f} m", gid="l_safe")
     ax.axhline(d_collision, color="red", ls="-", lw=2.0, label=f"collision distance {d_collision:.2f} m",
                gid="d_collision")
@@ -136,9 +148,13 @@ def clearances(log: RunLog, obstacles: Any, samples: np.ndarray | None = None) -
 
 
 def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact: float = 0.36,
-                     title: str = "") -> Figure:
+                     title: str = "", contacts: Sequence[Contact] = ()) -> Figure:
     """Each UAV centre's distance to the nearest obstacle surface [m] over time [s], with the safe
-    distance and the contact distance (the airframe's radius: closer than that, a prop strikes)."""
+    distance and the contact distance (the airframe's radius: closer than that, a prop strikes).
+
+    The axis ends at CLEARANCE_TOP_M (or lower, when every value is lower), so that the near-miss
+    band stays readable; farther values are drawn on the top edge under a hatched band that says so.
+    """
     fig, ax = new_axes()
     # a big swarm at most MAX_POINTS samples per line (the exact minimum is in metrics.json)
     k_idx = np.arange(n_samples(log)) if log.n_uav <= MAX_LINES else thin(n_samples(log))
@@ -147,6 +163,8 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     top = safe * 3
     if c.size and np.isfinite(c).any():
         top = max(top, min(float(np.nanmax(np.where(np.isfinite(c), c, np.nan))), CLEARANCE_TOP_M))
+        c_all = c
+        c = clip_top(ax, c, top, "clearance")
         if log.n_uav <= MAX_LINES:
             for u in range(log.n_uav):
                 ax.plot(t, c[:, u], color=color(u), lw=1.4, label=label(u))
@@ -155,13 +173,19 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
             ax.add_collection(LineCollection(segs, colors=[(0.35, 0.45, 0.6, 0.25)], linewidths=0.6,
                                              label=f"each of {log.n_uav} UAVs"))
             ax.plot(t, c.min(axis=1), color="0.1", lw=1.8, label="closest UAV")
+        if contacts:
+            pts = []
+            for ct in contacts:
+                k = sample_of(t, ct[0])
+                pts.append((t[k], min(float(c_all[k, (contact_uavs(ct) or [0])[0]]), top)))
+            mark_contacts(ax, contacts, pts)
     else:
         ax.text(0.5, 0.5, "no obstacles in this scenario", transform=ax.transAxes, ha="center", va="center")
     ax.axhline(safe, color="black", ls="--", lw=1.6, label=f"safe distance {safe:.1f} m", gid="obstacle_safe")
     # black, not red: this plot draws each UAV in its own colour and UAV1's is red
     ax.axhline(contact, color="black", ls="-", lw=2.2, label=f"contact distance {contact:.2f} m (airframe radius)",
                gid="contact")
-    _limits(ax, t, top * 1.05)
+    _limits(ax, t, top * 1.06)
     ax.set_ylabel("distance to the nearest obstacle [m]")
     ax.set_title(title or "Obstacle clearance (UAV centre to surface)")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)

@@ -22,7 +22,8 @@ from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from matplotlib.patches import Circle, Polygon
 
 from swarm_mj.log import RunLog
-from swarm_mj.palette import UAV_COLORS
+from swarm_mj.palette import GOAL_COLOR, UAV_COLORS
+from swarm_mj.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, sample_of
 from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
 from swarm_mj.plot_style import DPI, MAX_LINES, color, label, n_samples, new_axes, thin, times
 
@@ -56,8 +57,9 @@ def _uav_lines(ax, x: np.ndarray, y: np.ndarray, first: int = 0, lw: float = 1.4
     ax.autoscale_view()
 
 
-def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: np.ndarray, title: str = "") -> Figure:
-    """Top view (x, y): each UAV's path, obstacles to scale, start and goal. Equal aspect."""
+def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: np.ndarray, title: str = "",
+                      contacts: Sequence[Contact] = ()) -> Figure:
+    """Top view (x, y): each UAV's path, obstacles to scale, start and goal, a cross at each contact. Equal aspect."""
     n = n_samples(log)
     fig, ax = new_axes()
     first = True
@@ -84,7 +86,12 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
         ax.scatter(p[-1, :, 0], p[-1, :, 1], s=ms * 1.5, c=colours, zorder=4)
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     ax.plot(start[0], start[1], "s", ms=10, mfc="none", mec="black", mew=1.8, label="start", zorder=5)
-    ax.plot(goal[0], goal[1], "*", ms=16, color="gold", mec="black", label="goal", zorder=5)
+    # the goal star lies under the UAV markers (zorder 3 < 4): a UAV that arrived stays visible
+    ax.plot(goal[0], goal[1], "*", ms=16, color=GOAL_COLOR, mec="black", alpha=0.8, label="goal", zorder=3)
+    if contacts and n:
+        t = times(log)
+        ax_pts = [p[sample_of(t, c[0]), (contact_uavs(c) or [0])[0], :2] for c in contacts]
+        mark_contacts(ax, contacts, ax_pts)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.set_xlabel("x [m]")
@@ -116,21 +123,27 @@ def speed_figure(log: RunLog, title: str = "") -> Figure:
 
 
 def formation_error_figure(log: RunLog, title: str = "") -> Figure:
-    """Each follower's distance to its formation slot [m] over time [s]."""
+    """Each follower's distance to its formation slot [m] over time [s], the worst follower (what
+    metrics.json judges), the break and re-form thresholds and the break and re-form times."""
     n = n_samples(log)
     fig, ax = new_axes()
     t = times(log)
     err = log.formation_error[:n]
     _uav_lines(ax, t, err, first=1)
-    if log.n_uav - 1 > MAX_LINES and n:
-        ax.plot(t, err[:, 1:].max(axis=1), color="0.1", lw=1.6, label="worst follower")
+    if log.n_uav > 1 and n:
+        worst = err[:, 1:].max(axis=1)
+        if log.n_uav - 1 > MAX_LINES:
+            ax.plot(t, worst, color="0.1", lw=1.6, label="worst follower")
+        else:
+            ax.plot(t, worst, color="black", lw=6, alpha=0.15, label="worst follower", zorder=1, solid_capstyle="butt")
+        mark_formation(ax, t, worst)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to formation slot [m]")
     ax.set_title(title or "Formation error (followers)")
     ax.set_ylim(bottom=0)
     ax.grid(True, alpha=0.3)
     if log.n_uav > 1:
-        ax.legend(loc="best", fontsize=8)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -157,6 +170,7 @@ def write_plots(
     title: str = "",
     timings: dict[str, float] | None = None,
     only: Sequence[str] | None = None,
+    contacts: Sequence[Contact] = (),
 ) -> list[Path]:
     """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png
     (`only`: just these of `PLOT_NAMES`, in that order).
@@ -166,7 +180,8 @@ def write_plots(
     [cx, cy, cz, r] (missing attributes count as none). `d_collision` is the UAV centre distance
     at which two airframes touch (twice the radius; half of it is the contact distance to an
     obstacle). `title` is prefixed to each figure's title. `timings`, if given, receives the
-    seconds each PNG took. Returns the paths.
+    seconds each PNG took. `contacts`: (t, geom a, geom b) of every contact, marked on the
+    trajectory, distance and clearance plots. Returns the paths.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -174,13 +189,13 @@ def write_plots(
     contact = d_collision / 2
     jobs = [
         ("trajectory.png", lambda: trajectory_figure(log, obstacles=obstacles, start=start, goal=goal,
-                                                     title=pre + "Trajectories (top view)"), None),
+                                                     title=pre + "Trajectories (top view)", contacts=contacts), None),
         ("speed.png", lambda: speed_figure(log, title=pre + "UAV speeds"), None),
         ("distances.png", lambda: distances_figure(log, l_safe=l_safe, d_collision=d_collision,
-                                                   title=pre + "Inter-UAV distances"),
+                                                   title=pre + "Inter-UAV distances", contacts=contacts),
          {"l_safe_m": f"{l_safe:g}", "d_collision_m": f"{d_collision:g}"}),
         ("clearance.png", lambda: clearance_figure(log, obstacles, safe=obstacle_safe, contact=contact,
-                                                   title=pre + "Obstacle clearance"),
+                                                   title=pre + "Obstacle clearance", contacts=contacts),
          {"obstacle_safe_m": f"{obstacle_safe:g}", "contact_m": f"{contact:g}"}),
         ("formation_error.png", lambda: formation_error_figure(log, title=pre + "Formation error (followers)"), None),
     ]

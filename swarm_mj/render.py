@@ -288,7 +288,7 @@ class _Replay:
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.option = mujoco.MjvOption()
         self.draw_text = TextDrawer(spec.height)
-        self.legend = Legend(overlay, spec.width, spec.height)
+        self.legend = Legend(overlay, spec.width, spec.height, log.n_uav)
         self.last = np.empty(self.shape, np.uint8)  # the last replayed picture, for the end hold
         self.end_t = max(float(log.t[n - 1]), events.end_t) if events is not None else 0.0
         self._renderer: mujoco.Renderer | None = None

@@ -150,7 +150,10 @@ def test_clearance_png_decodes_and_has_the_safe_line(written: list[Path]) -> Non
         log = _log()
         from swarm_mj.plot_distances import as_field
 
-        np.testing.assert_allclose(uav1, as_field(_obstacles()).min_distance(log.pos[: log.count, 0]), atol=1e-9)
+        true = as_field(_obstacles()).min_distance(log.pos[: log.count, 0])
+        from swarm_mj.plot_distances import CLEARANCE_TOP_M as top
+        assert true.max() > top  # the far part is drawn on the axis's top edge (tests/test_plot_marks.py)
+        np.testing.assert_allclose(uav1, np.minimum(true, top), atol=1e-9)
     finally:
         import matplotlib.pyplot as plt
 
