@@ -1,0 +1,53 @@
+"""Docs that state facts about the tree are tested against it: the README's layout names every
+package, and no doc names a file that does not exist (a renamed or removed module, script or doc)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+PREFIXES = ("swarm_mj", "controllers", "scripts", "tests", "examples", "docs", "models", "scenarios")
+PATH_RE = re.compile(r"(?<![\w./-])((?:%s)/[\w./-]*\w\.(?:py|md|toml|ipynb|png|cff))\b" % "|".join(PREFIXES))
+
+
+def _layout() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Layout", 1)[1]
+    return section.split("```", 2)[1]
+
+
+def test_readme_layout_names_every_package_and_top_level_folder():
+    layout = _layout()
+    top = sorted(p.name for p in ROOT.iterdir() if p.is_dir() and not p.name.startswith(".")
+                 and p.name not in ("runs", "build", "bench", "__pycache__") and not p.name.endswith(".egg-info"))
+    missing = [f"{name}/" for name in top if not re.search(rf"^{re.escape(name)}/", layout, re.M)]
+    for top_pkg in ("swarm_mj", "controllers"):
+        for init in sorted((ROOT / top_pkg).rglob("__init__.py")):
+            sub = init.parent.relative_to(ROOT / top_pkg)
+            if sub.parts and not re.search(rf"^\s+{re.escape(sub.parts[-1])}/", layout, re.M):
+                missing.append(f"{top_pkg}/{sub.as_posix()}/")
+    assert not missing, f"README.md's layout does not name {missing}"
+
+
+def test_readme_layout_names_only_modules_that_exist():
+    names = {p.name for top in ("swarm_mj", "controllers") for p in (ROOT / top).rglob("*.py")}
+    named = set(re.findall(r"(?<![\w/])(\w+\.py)\b", _layout()))
+    assert named - names == set(), f"README.md's layout names modules that do not exist: {sorted(named - names)}"
+    assert len(named) >= 30  # the test reads the layout (it names most modules)
+
+
+def test_docs_name_only_files_that_exist():
+    missing = []
+    for doc in DOCS:
+        for m in PATH_RE.finditer(doc.read_text()):
+            path = m.group(1)
+            if not (ROOT / path).exists():
+                missing.append(f"{doc.name}: {path}")
+    assert not missing, f"docs name files that do not exist: {missing}"
+
+
+def test_the_path_pattern_finds_paths():
+    text = "see `swarm_mj/plots.py`, scripts/reproduce_paper.py and docs/img/scaling.png; not runs/x.py or a/swarm_mj/y.py"
+    assert PATH_RE.findall(text) == ["swarm_mj/plots.py", "scripts/reproduce_paper.py", "docs/img/scaling.png"]
