@@ -78,7 +78,7 @@ class Run:
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         controller: str | Controller = "cascade", *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
-        progress: Callable[[float], None] | None = None, engine: str = "compiled") -> Run:
+        progress: Callable[[float], None] | None = None, engine: str = "compiled", dynamics: str = "rigid") -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 
     planner: None (the scenario's [planner] kind), "improved", "traditional", or a Planner object.
@@ -89,6 +89,8 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     progress: called with the simulated time about once per simulated second.
     engine: "compiled" (default: numba inner loop and planner kernels) or "numpy" (the NumPy reference
     of both; same flight to rounding).
+    dynamics: "rigid" (default: the MuJoCo X2) or "point" (the paper's first-order point masses at the
+    planner's step; "point-accel" and "point-lag" are the bridge's second-order points, `swarm_mj.point`).
     """
     kwargs: dict = {}
     if variant is not None:
@@ -97,7 +99,7 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         kwargs["variant"] = variant
     own_planner = planner is not None and not isinstance(planner, str)
     prep = runner.prepare(scenario, planner=None if own_planner else planner, seed=seed, duration_s=duration_s,
-                          controller=controller, engine=engine, **kwargs)
+                          controller=controller, engine=engine, dynamics=dynamics, **kwargs)
     if own_planner:
         prep.use_planner(planner)
     result = runner.fly(prep, progress, stop_on_contact=stop_on_contact)

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
+DYNAMICS = ("rigid", "point", "point-accel", "point-lag")  # = swarm_mj.point.DYNAMICS (kept free of numba here)
 
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
@@ -98,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "paper (the paper's method as printed; docs/planner.md)")
     r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
                    help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
+    r.add_argument("--dynamics", choices=DYNAMICS, default="rigid",
+                   help="rigid (the MuJoCo X2, default), point (the paper's first-order point masses), or the "
+                        "bridge's point-accel / point-lag (docs/RESULTS.md)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -338,7 +342,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
-                          controller=args.controller, variant=args.variant)
+                          controller=args.controller, variant=args.variant, dynamics=args.dynamics)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

@@ -139,6 +139,14 @@ def reference_jerk_sq_integral(vel_sp: np.ndarray, log_dt: float, planner_dt: fl
     return float((np.einsum("tnc,tnc->tn", j, j) * planner_dt).sum(axis=0).mean())
 
 
+def time_within(log: RunLog, obstacles: ObstacleField, radius_m: float) -> float | None:
+    """Time (at the log rate) some UAV's centre is closer than radius_m to an obstacle surface, s."""
+    if not obstacles.count or not len(log.pos):
+        return 0.0
+    clear = nearest_surface(obstacles, log.pos).reshape(len(log.pos), -1).min(axis=1)
+    return _num(float(np.count_nonzero(clear < radius_m) * log.dt), 2)
+
+
 def flight_indices(log: RunLog, obstacles: ObstacleField, l_safe: float, obstacle_safe: float,
                    rotor_disk_radius_m: float, planner_dt: float) -> dict:
     """Per-run figures beyond the contract (docs/RESULTS.md gives the definitions).

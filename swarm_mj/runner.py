@@ -14,6 +14,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from controllers.flight.rates import RATES, LoopRates
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
@@ -21,7 +22,8 @@ from swarm_mj import jit_notice, numba_start
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
-from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
+from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices, time_within
+from swarm_mj.point import DYNAMICS, PointSimulation
 from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
@@ -34,9 +36,10 @@ class Prepared:
     planner_config: PlannerConfig
     airframe: Airframe
     model: mujoco.MjModel
-    sim: Simulation
+    sim: Simulation | PointSimulation
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
+    dynamics: str = "rigid"  # "rigid" (the MuJoCo X2) or a point model (swarm_mj.point)
 
     @property
     def seed(self) -> int:
@@ -64,7 +67,7 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None, engine: str = "compiled") -> Prepared:
+            variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid") -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
@@ -74,6 +77,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     the [planner] table's keys apply on top of the variant's defaults.
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
+    dynamics: "rigid" (the MuJoCo X2, default) or "point" (the paper's first-order point masses),
+    "point-accel", "point-lag" (the bridge's point models: `swarm_mj.point`).
     """
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
@@ -83,6 +88,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
+    if dynamics not in DYNAMICS:
+        raise InputError(f"--dynamics must be one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     if variant is not None and variant not in VARIANTS:
         raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     try:
@@ -91,17 +98,24 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
+    rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
-    try:
-        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
-                         engine=engine)
-    except ValueError as e:
-        raise InputError(f"--controller: {e}") from None
+    if dynamics == "rigid":
+        try:
+            sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed,
+                             controller=controller, engine=engine, rates=rates)
+        except ValueError as e:
+            raise InputError(f"--controller: {e}") from None
+    else:
+        if sc.faults or sc.sensor_noise.enabled:
+            raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults and sensor noise need the rigid "
+                             "X2 (use --dynamics rigid)", file=sc.path)
+        sim = PointSimulation(dynamics, n, airframe.vehicle, layout.field, model.nq, rates, float(layout.heading))
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
@@ -118,7 +132,19 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s, dynamics)
+
+
+def planner_rates(planner_dt: float, path=None) -> LoopRates:
+    """The loop rates with the planner ticking every `planner_dt` s: a whole number of physics steps
+    that divides the physics rate (the rigid loop decimates one step; the point loop steps the same)."""
+    hz = RATES.physics_hz
+    steps = planner_dt * hz
+    if abs(steps - round(steps)) > 1e-6 or round(steps) < 1 or hz % round(steps):
+        ok = ", ".join(f"{k / hz:g}" for k in range(1, hz // 10 + 1) if hz % k == 0)
+        raise InputError(f"planner.planner_dt = {planner_dt:g} s is not a whole number of {1 / hz:g} s physics steps "
+                         f"dividing {hz} Hz; use one of {ok}", file=path, key="planner.planner_dt")
+    return LoopRates(planner_hz=hz // round(steps))
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -150,6 +176,10 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "controller": p.sim.controller_name,
+        "dynamics": p.dynamics,
+        # the centre nearer a surface than the X2's rotor tips: a real airframe would have touched it
+        "time_within_rotor_radius_s": time_within(r.log, p.layout.field, p.airframe.radius),
+        "rotor_radius_m": round(p.airframe.radius, 4),
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
         "planner_switches": p.planner_config.switches() if isinstance(p.planner, SwarmPlanner) else None,

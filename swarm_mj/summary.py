@@ -41,8 +41,14 @@ INDICES: tuple[tuple[str, str, str, bool], ...] = (
 STAT_FIELDS = ("mean", "sd", "ci_lo", "ci_hi", "n")
 
 
+def variant_label(r: dict) -> str:
+    """The record's variant, with its dynamics when they are not the rigid X2 ("paper@point")."""
+    v, dyn = r.get("variant") or "default", r.get("dynamics") or "rigid"
+    return v if dyn == "rigid" else f"{v}@{dyn}"
+
+
 def group_key(r: dict) -> tuple[str, str, str]:
-    return (r["scenario"], r["planner"], r.get("variant") or "default")
+    return (r["scenario"], r["planner"], variant_label(r))
 
 
 def _leader_path(r: dict) -> float | None:
@@ -53,11 +59,11 @@ def _leader_path(r: dict) -> float | None:
 def with_relative_paths(records: list[dict]) -> list[dict]:
     """Copies of the successful records with `path_rel_improved` (None where no improved run)."""
     ok = [r for r in records if r.get("status") != "error"]
-    improved = {(r["scenario"], r.get("variant") or "default", r["seed"]): _leader_path(r)
+    improved = {(r["scenario"], variant_label(r), r["seed"]): _leader_path(r)
                 for r in ok if r["planner"] == "improved"}
     out = []
     for r in ok:
-        base = improved.get((r["scenario"], r.get("variant") or "default", r["seed"]))
+        base = improved.get((r["scenario"], variant_label(r), r["seed"]))
         own = _leader_path(r)
         rel = own / base if own is not None and base else None
         out.append(r | {"path_rel_improved": rel})

@@ -43,10 +43,12 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
 
     @property
     def key(self) -> str:
-        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+        tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
 def run_item(item: WorkItem) -> dict:
@@ -58,7 +60,8 @@ def run_item(item: WorkItem) -> dict:
         from swarm_mj.runner import fly, metrics_of, prepare
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
-        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
+        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
+                    dynamics=item.dynamics, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -69,7 +72,7 @@ def run_item(item: WorkItem) -> dict:
 
 def record_head(item: WorkItem) -> dict:
     return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
-            "variant": item.variant or "default", "seed": item.seed}
+            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -141,7 +144,7 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None) -> list[WorkItem]:
+         duration_s: float | None = None, dynamics: list[str] | None = None) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order."""
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
@@ -156,14 +159,16 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         from controllers.planning.planner_config import PlannerConfig
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
+    dynamics = dynamics or ["rigid"]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
             for v in variants:
-                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
-                        **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s)
-            for s in seeds for ref, sc in loaded for v in variants for pl in planners]
+                for dy in dynamics:
+                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                            **({"variant": v} if v is not None else {}))
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, dy)
+            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -244,6 +249,8 @@ def add_parser(sub) -> None:
     s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--dynamics", type=_names, default=["rigid"],
+                   help="comma list: rigid (default), point (the paper's point masses), point-accel, point-lag")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
@@ -258,7 +265,7 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)

@@ -139,8 +139,11 @@ def single_file_targets(crumb, crumb_s, m, s_leader, rank, trail, heading_u, goa
 
 @njit(cache=True)
 def virtual_target_force(t, engaged, t_release, decay_tau, active_gain, gain, vt_active, p_ref, vt_pos,
-                         gain_k, saturate, cap, replace, f_vir, F, ff):
-    """VirtualTargets.force; returns False (and clears the gains) once no virtual target pulls any more."""
+                         gain_k, law_force, saturate, cap, replace, f_vir, F, ff):
+    """VirtualTargets.force; returns False (and clears the gains) once no virtual target pulls any more.
+
+    law_force: the printed F_vir = 1/2 phi d^2 toward X_v (d = |X_v - X|); else the potential's gradient
+    phi (X_v - X). gain_k = phi phi_scale."""
     n = F.shape[0]
     any_active = False
     for i in range(n):
@@ -158,9 +161,9 @@ def virtual_target_force(t, engaged, t_release, decay_tau, active_gain, gain, vt
         t_release[:] = -math.inf
         return False
     for i in range(n):
-        fx = (p_ref[i, 0] - vt_pos[i, 0]) * -gain_k
-        fy = (p_ref[i, 1] - vt_pos[i, 1]) * -gain_k
-        fz = (p_ref[i, 2] - vt_pos[i, 2]) * -gain_k
+        dx, dy, dz = vt_pos[i, 0] - p_ref[i, 0], vt_pos[i, 1] - p_ref[i, 1], vt_pos[i, 2] - p_ref[i, 2]
+        k = gain_k * 0.5 * math.sqrt(dx * dx + dy * dy + dz * dz) if law_force else gain_k
+        fx, fy, fz = dx * k, dy * k, dz * k
         if saturate:
             s = min(cap / max(math.sqrt(fx * fx + fy * fy + fz * fz), EPS), 1.0)
             fx, fy, fz = fx * s, fy * s, fz * s

@@ -48,6 +48,7 @@ from controllers.planning.safety_filter import SafetyFilter
 from controllers.planning.shaping import JerkLimitedShaper
 from controllers.planning.single_file import SingleFile
 from controllers.planning.state import FormationSpec, PlanState
+from controllers.planning.stopping_governor import StoppingGovernor
 from controllers.planning.trap_detection import ForceTrapDetector, WindowedTrapDetector
 from controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
 from controllers.planning.virtual_targets import VirtualTargets
@@ -78,6 +79,8 @@ def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry
     if st.obstacles.count:
         stages.append(GeCuiRepulsion(st, obstacles) if cfg.improved else KhatibRepulsion(st, obstacles))
     stages.append(PaperPairRepulsion(st, pairs) if cfg.uav_repulsion == "paper" else KhatibPairRepulsion(st, pairs))
+    if cfg.governor and st.obstacles.count:
+        stages.append(StoppingGovernor(st))
     if cfg.safety_filter:
         stages.append(SafetyFilter(st, obstacles, pairs))
     return stages

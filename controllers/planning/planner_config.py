@@ -18,10 +18,14 @@ from typing import Mapping
 L_SAFE_M = 1.0  # m, Table 1: minimum safe distance between UAVs (centre to centre)
 OBSTACLE_SAFE_M = 0.5  # m, Table 1: minimum safe distance UAV centre to obstacle surface
 KINDS = ("improved", "traditional")  # the planner kinds (scenario [planner] kind, --planner)
-VARIANTS = ("engineered", "paper")  # --variant: the paper exactly, or the paper plus every addition
+VARIANTS = ("engineered", "paper", "adapted")  # --variant: the paper plus every addition; the paper exactly;
+# the paper with the few changes a rigid body needs (ADAPTED_VARIANT)
 UAV_LAWS = ("khatib", "paper")  # inter-UAV repulsion law
 VT_MODES = ("replace", "add")  # the virtual target replaces the attraction, or adds to the field
 TRAP_DETECTORS = ("window", "force")  # windowed progress test, or the paper's |F_total| < trap_force
+VT_LAWS = ("potential", "force")  # F_vir = phi d (gradient of 1/2 phi d^2), or the printed force 1/2 phi d^2
+VT_PLACEMENTS = ("nearest", "escape")  # least-detour feasible point, or vt_distance out along the escape side
+REP_CAP_MODES = ("speed", "fixed")  # obstacle-repulsion cap: rep_cap_ratio x the cruise force, or rep_cap_force
 
 # The paper variant: the engineered defaults with every addition switched off (docs/planner.md, section 7).
 PAPER_VARIANT: dict[str, object] = {
@@ -40,12 +44,26 @@ PAPER_VARIANT: dict[str, object] = {
     "route": False,
     "reform_guard": False,
     "jerk_limit": False,
+    # the readings of the printed text that reproduce the paper on point masses (docs/planner.md, section 10)
+    "vt_law": "force",
+    "vt_placement": "escape",
+    "rep_cap_mode": "fixed",
+    "reference_slew": False,
+    "planner_dt": 0.01,
+}
+# The adapted variant: the paper's reading (PAPER_VARIANT) plus the smallest declared set of changes a rigid
+# quadrotor needs, no route and no single file, so that the paper's own virtual targets do the work
+# (docs/planner.md, section 10: each change with its measured effect).
+ADAPTED_VARIANT: dict[str, object] = PAPER_VARIANT | {
+    "reference_slew": True,  # a reference the vehicle can follow (accel_max)
+    "governor": True,  # the speed governed by the stopping distance to the obstacles ahead (stopping_governor.py)
 }
 SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "single_file", "position_filter",
             "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
-            "route", "reform_guard", "jerk_limit")
+            "route", "reform_guard", "jerk_limit", "reference_slew", "governor")
 CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
-                                       "trap_detector": TRAP_DETECTORS}
+                                       "trap_detector": TRAP_DETECTORS, "vt_law": VT_LAWS,
+                                       "vt_placement": VT_PLACEMENTS, "rep_cap_mode": REP_CAP_MODES}
 
 
 @dataclass(frozen=True)
@@ -69,6 +87,14 @@ class PlannerConfig:
     uav_repulsion: str = "khatib"  # inter-UAV law: "khatib" (on l - uav_core, capped) or "paper" (cos l)
     vt_mode: str = "replace"  # "replace": (1-g) F_att + g F_vir; "add": F + g F_vir (the paper)
     trap_detector: str = "window"  # "window" (progress test) or "force" (the paper's |F| < trap_force)
+    # --- readings of the printed text (docs/planner.md, section 10: each reading's measured effect) ---
+    vt_law: str = "potential"  # F_vir: "potential" phi (X_v - X), or "force" 1/2 phi |X_v - X|^2 toward X_v
+    vt_placement: str = "nearest"  # "nearest" (least detour) or "escape" (vt_distance out on the escape side)
+    rep_cap_mode: str = "speed"  # improved repulsion cap: "speed" (rep_cap_ratio x cruise force) or "fixed"
+    reference_slew: bool = True  # v_ref slews at accel_max (false: v_ref = v_des, the paper's point mass)
+    planner_dt: float = 0.02  # s, the planner's step (the paper's Table 1: 0.01 s); a whole number of physics steps
+    governor: bool = False  # stopping-distance speed governor (stopping_governor.py; the adapted variant)
+    governor_hold: float = 0.45  # m, surface distance the governor can always stop at (< the field's own 0.57 m stall)
 
     # --- the paper's Table 1 -------------------------------------------------------------------
     K: float = 100.0  # attraction gain (force per m)
@@ -84,7 +110,8 @@ class PlannerConfig:
     m: float = 2.0  # goal-distance exponent (> 1: both repulsive terms vanish at the goal)
     goal_weight_length: float = 5.0  # m, rho_g is measured in this unit: q = (rho_g/L)^m; = rho0
     goal_weight_bounded: bool = True  # w = q/(1+q) (-> 1 far from the goal); false: w = q (Ge-Cui literal)
-    rep_cap_ratio: float = 2.5  # obstacle repulsion cap, x the saturated attraction force (improved)
+    rep_cap_ratio: float = 2.5  # obstacle repulsion cap, x the saturated attraction force (improved, rep_cap_mode "speed")
+    rep_cap_force: float = 1500.0  # force units, the cap with rep_cap_mode "fixed" (= 2.5 x the 6 m/s cruise force)
 
     # --- safety margins (X2 airframe, 0.72 m tip to tip) ----------------------------------------
     obstacle_margin: float = 0.4  # m, obstacle terms act on rho - margin (singular 0.4 m from surface)
@@ -145,6 +172,7 @@ class PlannerConfig:
     vt_reach: float = 1.0  # m, VT released when the UAV is this close to it
     vt_timeout_s: float = 10.0  # s, VT released after this long regardless
     vt_decay_tau: float = 0.5  # s, time constant of the released VT's exponential gain decay
+    vt_distance: float = 25.0  # m, how far out the "escape" placement puts the VT
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -191,8 +219,8 @@ class PlannerConfig:
 
     @property
     def rep_cap(self) -> float:
-        """Improved obstacle-repulsion cap (force units)."""
-        return self.rep_cap_ratio * self.attraction_cap
+        """Improved obstacle-repulsion cap (force units): tied to the cruise speed, or fixed."""
+        return self.rep_cap_force if self.rep_cap_mode == "fixed" else self.rep_cap_ratio * self.attraction_cap
 
     @property
     def uav_cap(self) -> float:
@@ -206,7 +234,8 @@ class PlannerConfig:
     def switches(self) -> dict[str, object]:
         """Every stage switch and law choice, by name (metrics.json records them)."""
         return {k: getattr(self, k) for k in SWITCHES + tuple(CHOICES)} | {
-            "obstacle_margin": self.obstacle_margin, "phi_scale": self.phi_scale, "kappa": self.kappa}
+            "obstacle_margin": self.obstacle_margin, "phi_scale": self.phi_scale, "kappa": self.kappa,
+            "planner_dt": self.planner_dt}
 
     @classmethod
     def from_mapping(
@@ -223,7 +252,7 @@ class PlannerConfig:
         if variant not in VARIANTS:
             raise ValueError(f"planner.variant must be one of {VARIANTS}, got {variant!r}")
         names = [f.name for f in fields(cls)]
-        kw: dict[str, object] = dict(PAPER_VARIANT) if variant == "paper" else {}
+        kw: dict[str, object] = dict({"paper": PAPER_VARIANT, "adapted": ADAPTED_VARIANT}.get(variant, {}))
         for key, value in params.items():
             if key == "kind":
                 continue

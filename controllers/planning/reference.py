@@ -2,7 +2,7 @@
 
 The paper's point mass stepping on a grid becomes a reference a quadrotor can track (docs/planner.md,
 section 1): v_ref slews toward v_des by at most `accel_max` dt per tick (followers x
-`follower_accel_ratio`); the velocity limits of later stages (the safety filter's
+`follower_accel_ratio`; with `reference_slew = false` it takes v_des at once, the paper's point mass); the velocity limits of later stages (the safety filter's
 `limit_reference`) act on v_ref; p_ref integrates v_ref (trapezoid); with `leash_reference` it is kept
 within `leash` of the measured position (engineered); it is floored at `z_min` with a ground
 stopping-speed limit (the paper's world has no ground). Setpoints: p_ref, v_ref, the slew's own
@@ -32,7 +32,8 @@ class AccelLimitedReference:
         cfg = self.cfg = st.config
         n = st.n
         acc = np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max)  # m/s^2
-        self.dv_lim = acc * st.dt  # m/s per tick
+        # m/s per tick; without `reference_slew` v_ref = v_des (the paper's point mass: no acceleration limit)
+        self.dv_lim = acc * st.dt if cfg.reference_slew else np.full(n, np.inf)
         self.inv_dt = 1.0 / st.dt
         self.z_reach = cfg.cruise_speed**2 / (2.0 * cfg.brake_accel)  # m, ground stop distance
         self.leash = cfg.leash if cfg.leash_reference else None

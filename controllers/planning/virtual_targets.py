@@ -1,7 +1,10 @@
 """Stage: virtual target points, the improved planner's escape from local minima (docs/apf_math.md).
 
 When the trap detector (`controllers.planning.trap_detection`) flags UAV i, a virtual target X_v is
-placed (`place`) and its attraction F_vir = -phi phi_scale (X - X_v) acts with gain g:
+placed (`place`) and its attraction acts with gain g. Its law (`vt_law`, a reading of the printed
+"F_vir = 1/2 phi D^2"): "potential", F_vir = phi phi_scale (X_v - X), the gradient of the potential
+1/2 phi d^2; or "force", the printed expression taken as the force itself, 1/2 phi phi_scale d^2
+toward X_v (d = |X_v - X|; kernel `compiled_stages.virtual_target_force`, one body for both engines).
 
 - mode "add" (the paper: F_total = F_rep + F_att + F_vir): F += g F_vir;
 - mode "replace" (engineered): F <- (1 - g) F_att + g F_vir (and the feed-forward x (1 - g)), F_vir
@@ -17,18 +20,18 @@ d = vt_step .. vt_max_offset and set-backs b in SETBACKS. Feasible: `vt_clearanc
 path X -> C never nearer a surface than the UAV is now (or vt_clearance), and C sees the target (path
 C -> target keeps vt_clearance). The VT is the feasible candidate with the least detour d + 2b; a tie
 (symmetric obstacle) goes to the side with more free lateral space, then to the left. If nothing is
-feasible: the free lateral point farthest out on the freer side.
+feasible: the free lateral point farthest out on the freer side. With `vt_placement = "escape"` the
+side is chosen the same way and the VT goes `vt_distance` out along it (X + s vt_distance p): the
+reading in which the virtual target is a far point of the escape direction, not the nearest gap.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
 from controllers.planning import compiled_stages as K
 from controllers.planning.geometry import DistanceQueries
-from controllers.planning.state import EPS, SLOW_EVERY, PlanState
+from controllers.planning.state import SLOW_EVERY, PlanState
 
 SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, candidate set-backs against the target direction
 PATH_SAMPLES = 12  # samples per straight path in the clearance checks
@@ -55,17 +58,18 @@ class VirtualTargets:
         self.t_release = np.full(n, -np.inf)
         self.gain = np.zeros(n)
         self.f_vir = np.zeros((n, 3))
-        self.sq = np.zeros((n, 3))
+        self.law_force = cfg.vt_law == "force"
+        self.escape = cfg.vt_placement == "escape"
         self.events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off")
-        if st.compiled:
-            self.force = self._force_compiled
+        # one body: the kernel, or its interpreted .py_func on the NumPy path
+        self.kernel = K.virtual_target_force if st.compiled else K.virtual_target_force.py_func
 
-    def _force_compiled(self, t: float, st: PlanState) -> None:
+    def force(self, t: float, st: PlanState) -> None:
+        """The virtual targets' pull on st.force (after the attraction, before the repulsions)."""
         if self.any:
-            self.any = K.virtual_target_force(t, self.engaged, self.t_release, self.cfg.vt_decay_tau, ACTIVE_GAIN,
-                                              self.gain, st.out.vt_active, st.p_ref, self.pos, self.gain_k,
-                                              self.saturate, self.cap, self.replace, self.f_vir, st.force,
-                                              st.feed_forward)
+            self.any = self.kernel(t, self.engaged, self.t_release, self.cfg.vt_decay_tau, ACTIVE_GAIN, self.gain,
+                                   st.out.vt_active, st.p_ref, self.pos, self.gain_k, self.law_force, self.saturate,
+                                   self.cap, self.replace, self.f_vir, st.force, st.feed_forward)
 
     def reset(self, st: PlanState) -> None:
         self.detector.reset(st)
@@ -76,49 +80,6 @@ class VirtualTargets:
         self.any = False
         st.out.vt_active[:] = False
         self.events.clear()
-
-    # -- per tick ---------------------------------------------------------------------------------
-    def force(self, t: float, st: PlanState) -> None:
-        """The virtual targets' pull on st.force (after the attraction, before the repulsions)."""
-        if not self.any:
-            return
-        g = self.gain
-        eng = self.engaged.tolist()
-        rel = self.t_release.tolist()
-        dec = [i for i in range(st.n) if not eng[i] and math.isfinite(rel[i])]
-        gl = [1.0 if e else 0.0 for e in eng]
-        if dec:
-            ex = np.exp(-(t - np.array([rel[i] for i in dec])) / self.cfg.vt_decay_tau).tolist()
-            for i, v in zip(dec, ex):
-                gl[i] = v
-        g[:] = gl
-        np.greater(g, ACTIVE_GAIN, out=st.out.vt_active)
-        if not any(v > ACTIVE_GAIN for v in gl):
-            g[:] = 0.0
-            self.t_release[:] = -np.inf
-            self.any = False
-            return
-        fv = self.f_vir  # F_vir = -phi phi_scale (X - X_v) [saturated at the attraction cap]
-        np.subtract(st.p_ref, self.pos, out=fv)
-        fv *= -self.gain_k
-        if self.saturate:
-            sq = self.sq
-            np.multiply(fv, fv, out=sq)
-            nv = np.sqrt(np.add.reduce(sq, axis=-1))
-            np.maximum(nv, EPS, out=nv)
-            np.divide(self.cap, nv, out=nv)
-            np.minimum(nv, 1.0, out=nv)
-            fv *= nv[:, None]
-        fv *= g[:, None]
-        F = st.force
-        if self.replace:
-            omg = 1.0 - g
-            omg = omg[:, None]
-            F *= omg
-            F += fv
-            st.feed_forward *= omg
-        else:
-            F += fv
 
     def monitor(self, t: float, st: PlanState) -> None:
         """10 Hz: the detector, placement and release (take effect from the next tick)."""
@@ -194,10 +155,12 @@ class VirtualTargets:
                 k = 0 if free[0] >= free[1] else 1  # symmetric: more free space, then left
             else:
                 k = int(np.argmin(best))
+            if self.escape:  # the escape side found, the VT placed vt_distance out along it
+                return x + sides[k] * cfg.vt_distance * p
             ib, idd = np.unravel_index(np.argmin(cost[:, k, :]), cost[:, k, :].shape)
             return cand[ib, k, idd].copy()
         k = 0 if free[0] >= free[1] else 1
-        return x + sides[k] * max(free[k], cfg.vt_step) * p
+        return x + sides[k] * (cfg.vt_distance if self.escape else max(free[k], cfg.vt_step)) * p
 
 
 def _free_length(ok: np.ndarray, d: np.ndarray) -> float:
