@@ -48,8 +48,9 @@ EXTRA = (
     ("jerk integral of the reference, m^2/s^5", "reference_jerk_sq_integral_m2ps5", ""),
     ("rotor energy, ideal induced (swarm)", "rotor_induced_energy_J", "J"),
 )
-ORDER = [("paper", "improved"), ("paper", "traditional"), ("engineered", "improved"), ("engineered", "traditional"),
-         ("default", "improved"), ("default", "traditional")]
+ORDER = [("paper", "improved"), ("paper", "traditional"), ("paper@point", "improved"), ("paper@point", "traditional"),
+         ("adapted", "improved"), ("adapted", "traditional"), ("engineered", "improved"),
+         ("engineered", "traditional"), ("default", "improved"), ("default", "traditional")]
 
 
 def environment() -> dict:

@@ -187,9 +187,11 @@ def test_attraction_stage(saturate: bool) -> None:
     np.testing.assert_allclose(p.st.force, ref, rtol=1e-12)
 
 
-def test_virtual_target_is_added_in_paper_mode() -> None:
-    """Paper: F_total = F_rep + F_att + F_vir, F_vir = -phi (X - X_v) with Table 1's phi = 10 (phi_scale 1)."""
-    p = _planner(**PAPER_VARIANT)
+@pytest.mark.parametrize("law", ["potential", "force"])
+def test_virtual_target_is_added_in_paper_mode(law: str) -> None:
+    """Paper: F_total = F_rep + F_att + F_vir with Table 1's phi = 10 (phi_scale 1); F_vir = -phi (X - X_v)
+    (the potential's gradient) or the printed 1/2 phi d^2 along X_v - X (the force reading)."""
+    p = _planner(**(PAPER_VARIANT | {"vt_law": law}))
     vt = p.stage(VirtualTargets)
     x = np.random.default_rng(4).uniform([7, -4, 1.5], [14, 5, 3], size=(5, 3))
     _place(p, x)
@@ -204,6 +206,8 @@ def test_virtual_target_is_added_in_paper_mode() -> None:
     for f in p._force:
         f(0.0, p.st)
     added = apf.virtual_target_attraction(x, vt.pos, p.config.phi * p.config.phi_scale)
+    if law == "force":  # 1/2 phi d^2 in the direction of X_v - X: the gradient's phi d, times d / 2
+        added *= 0.5 * np.linalg.norm(vt.pos - x, axis=1)[:, None]
     added[~vt.engaged] = 0.0
     assert p.config.phi * p.config.phi_scale == 10.0
     np.testing.assert_allclose(p.st.force, without + added, rtol=1e-12, atol=1e-9)

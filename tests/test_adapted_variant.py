@@ -1,0 +1,32 @@
+"""The `adapted` variant on the rigid X2: the paper's improved method plus the few declared changes a
+rigid body needs (reference slew, stopping-distance governor), no route, no single file: its own
+virtual targets take it round target_behind_obstacle's varied walls (docs/planner.md, section 10)."""
+
+from __future__ import annotations
+
+import pytest
+
+from controllers.planning.planner_config import OBSTACLE_SAFE_M
+from swarm_mj.runner import fly, metrics_of, prepare
+
+
+@pytest.mark.slow
+def test_adapted_escapes_by_virtual_targets_on_the_rigid_x2_seeds_0_to_4() -> None:
+    for seed in range(5):
+        p = prepare("target_behind_obstacle", planner="improved", variant="adapted", seed=seed, duration_s=30.0)
+        m = metrics_of(p, fly(p))
+        sw = m["planner_switches"]
+        assert not sw["route"] and not sw["single_file"] and not sw["safety_filter"] and sw["governor"]
+        assert m["status"] == "reached" and m["contacts"] == 0, (seed, m["status"], m["end_reason"])
+        assert m["virtual_target_events"] > 0, seed  # the paper's mechanism did the escaping
+        assert m["min_obstacle_clearance_m"] > 0.45, seed  # measured 0.49-0.52 m on seeds 0-9
+        assert m["min_inter_uav_distance_flight_m"] > 1.0, seed
+        assert m["time_within_rotor_radius_s"] == 0.0
+
+
+@pytest.mark.slow
+def test_paper_traditional_still_fails_where_adapted_arrives() -> None:
+    p = prepare("target_behind_obstacle", planner="traditional", variant="adapted", seed=0, duration_s=30.0)
+    m = metrics_of(p, fly(p))
+    assert m["status"] != "reached" and m["contacts"] == 0  # stalled in front of the wall, no contact
+    assert m["min_obstacle_clearance_m"] > OBSTACLE_SAFE_M * 0.6
