@@ -48,6 +48,12 @@ def test_the_wheel_installs_and_flies_outside_the_repository(tmp_path):
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(src)],
                    check=True, env=env, capture_output=True, cwd=tmp_path)
     (wheel,) = (tmp_path / "dist").glob("swarm_mj-*.whl")
+    import zipfile
+
+    held = set(zipfile.ZipFile(wheel).namelist())
+    data = {f"swarm_mj/{p.relative_to(ROOT).as_posix()}" for d in ("scenarios", "models")
+            for p in (ROOT / d).rglob("*") if p.is_file() and "__pycache__" not in p.parts}
+    assert data and data <= held, f"the wheel lacks {sorted(data - held)}"
     venv = tmp_path / "venv"  # the test machine's libraries (offline), this wheel's swarm_mj before any other
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(venv)], check=True)
     py = venv / "bin" / "python"
