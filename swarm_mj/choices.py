@@ -28,11 +28,13 @@ def topology_name(parents: tuple[int, ...], scenario_parents: tuple[int, ...]) -
 
 def run_choices(prep) -> list[tuple[str, str, str]]:
     """(name, value, default) of each choice of `prep` (a `runner.Prepared`), in folder-name order."""
+    dynamics = str(getattr(prep, "dynamics", "rigid"))
     return [
         ("variant", str(prep.planner_config.variant), "engineered"),
-        ("controller", str(prep.sim.controller_name), "cascade"),
+        # point-mass dynamics fly no flight controller ("none"): that is their default, not a choice
+        ("controller", str(prep.sim.controller_name), "cascade" if dynamics == "rigid" else "none"),
         ("topology", topology_name(prep.parents, prep.scenario.swarm.parents), "file"),
-        ("dynamics", str(getattr(prep, "dynamics", "rigid")), "rigid"),
+        ("dynamics", dynamics, "rigid"),
         ("airframe", str(getattr(prep.airframe, "name", "x2")), "x2"),
     ]
 
