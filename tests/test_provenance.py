@@ -140,3 +140,23 @@ def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
         assert again == dataclasses.replace(load_scenario(name), path=again.path)
     prov = json.loads((tmp_path / "provenance.json").read_text())
     assert prov["command"] == ["swarm-mj", "sweep", "x"] and prov["run"] == {"seeds": [0, 1]}
+
+
+def test_names_follow_every_choice_and_point_dynamics_fly_no_controller():
+    from types import SimpleNamespace as NS
+
+    from swarm_mj.choices import default_out_dir, label
+
+    def prep(**kw):
+        base = dict(planner_config=NS(variant="engineered", kind="improved"), sim=NS(controller_name="cascade"),
+                    parents=(0, 1, 1, 2, 3), scenario=NS(name="x", swarm=NS(parents=(0, 1, 1, 2, 3))),
+                    dynamics="rigid", airframe=NS(name="x2"), planner_name="improved", seed=3)
+        return NS(**(base | kw))
+
+    assert default_out_dir(prep()) == Path("runs/x-improved-seed3")
+    point = prep(planner_config=NS(variant="paper", kind="improved"), sim=NS(controller_name="none"), dynamics="point")
+    assert default_out_dir(point) == Path("runs/x-improved-paper-point-seed3")
+    assert label(point) == "x | improved paper | point"
+    odd = prep(parents=(0, 1, 2, 3, 4), airframe=NS(name="crazyflie2"), sim=NS(controller_name="se3"))
+    assert default_out_dir(odd) == Path("runs/x-improved-se3-topology_0_1_2_3_4-crazyflie2-seed3")
+    assert label(odd) == "x | improved engineered | se3 | topology 0.1.2.3.4 | crazyflie2"
