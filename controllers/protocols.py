@@ -8,9 +8,10 @@ reference trajectories of the flight tests are two implementations among many.
 `StateEstimate`, `Controller`: a controller is any object that declares the rate it runs at
 (``rate_hz``) and what it outputs (``output``: rotor thrusts, or collective thrust and body torques
 that the project's mixer allocates), and maps the state estimate and the setpoints to that output
-(``compute``). The built-in cascade (`controllers.flight.cascade`, with its own fused fast path) and
-the geometric SE(3) controller (`controllers.flight.se3`) are two of them. docs/api.md documents
-both protocols. NumPy only: this module never imports MuJoCo.
+(``compute``). The built-in cascade (`controllers.flight.cascade`) and the geometric SE(3)
+controller (`controllers.flight.se3`) are two of them. A controller may also offer a fused tick
+(`FusedController`: the cascade does), which the simulator then calls in place of ``compute``.
+docs/api.md documents the protocols. NumPy only: this module never imports MuJoCo.
 """
 
 from __future__ import annotations
@@ -103,3 +104,26 @@ class Controller(Protocol):
     def compute(self, t: float, state: StateEstimate, sp: Setpoints) -> np.ndarray:
         """Output (n, 4) for time t (s). sp.pos_sp is the planner's position setpoint extrapolated to t
         along its velocity and acceleration (the planner runs slower than the controller)."""
+
+
+@runtime_checkable
+class FusedController(Controller, Protocol):
+    """A `Controller` that also offers a fused tick, which the simulator uses in place of `compute`.
+
+    bind(out): the (n, 4) array of rotor commands the tick writes into (the simulator's own), once.
+    tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, setpoint_age): the k-th call
+      (k = 0, 1, ... at rate_hz) with the planner's own setpoints and their age in s (the controller
+      extrapolates them itself); writes the rotor thrusts, already within the rotors' range, into `out`.
+    target: (n, 3) m, the position setpoint it tracked at its last tick (the log's `pos_sp`).
+    compiled(): optional; the state of its compiled tick for the simulator's compiled inner loop.
+    """
+
+    target: np.ndarray
+
+    def bind(self, out: np.ndarray) -> None:
+        """Write the rotor thrusts into `out` (n, 4) from now on."""
+
+    def tick(self, k: int, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
+             pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray,
+             setpoint_age: float) -> np.ndarray:
+        """Rotor thrusts (n, 4) N for the k-th tick, written into the bound array."""

@@ -162,8 +162,7 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
 
 def log_cost(scenario, n_steps: int) -> dict:
     """The compiled kernel's own cost with and without writing log rows (hover, no planner, no Python per step)."""
-    from swarm_mj.engine import CompiledLoop
-    from swarm_mj.sim import _INSTABILITY, MAX_ALTITUDE_M, MAX_SPEED_MPS
+    from swarm_mj.engine import CompiledSteps
 
     loops = {}
     for name, cap in (("with_log", n_steps), ("without_log", 0)):
@@ -171,7 +170,7 @@ def log_cost(scenario, n_steps: int) -> dict:
         sim = p.sim
         starts = p.layout.start_positions
         sp = StepReference(starts, starts, p.layout.heading).step(0.0, sim.pos, sim.vel)
-        loop = CompiledLoop(sim, [int(w) for w in _INSTABILITY], MAX_SPEED_MPS, MAX_ALTITUDE_M)
+        loop = CompiledSteps(sim)
         log = RunLog(n_uav=sim.n, nq=sim.model.nq, dt=sim.rates.log_dt, capacity=cap)
         loop.warm(sp, log)
         loops[name] = (p, loop, sp, cap)

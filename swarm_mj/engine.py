@@ -1,21 +1,23 @@
-"""The compiled closed loop: every physics step between two planner ticks in one numba call.
+"""The compiled inner steps: every physics step between two planner ticks in one numba call.
 
-`run_steps` runs, for each physics step k of one planner period, what `Simulation.run`'s NumPy loop
-does: the built-in cascade (`controllers.flight.compiled.cascade_tick`, on the NumPy controller's
-own arrays), the 100 Hz log row and divergence check, the rotor wrenches and motor lag
-(`_rotor_step`, the formulas of `swarm_mj.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C
-library from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python
-per step). Contacts are still caught at every step: the kernel reads `mjData.ncon` after each step
-and returns to Python when it is non-zero, so Python classifies them exactly as the NumPy loop does
-and then resumes the kernel. Python keeps what needs Python: the planner, faults, the goal check,
-the setpoint columns of the log, progress callbacks and the reasons written into the result.
+`CompiledSteps` is the default engine of `swarm_mj.inner_steps` (the seam between the loop's policy,
+`swarm_mj.sim.Simulation.step`, and its engine): `run_steps` runs, for each physics step k of one
+planner period, what `InterpretedSteps` does in Python: the controller's compiled fused tick (the
+built-in cascade: `controllers.flight.compiled.cascade_tick`, on the controller's own arrays), the
+100 Hz log row and divergence test, the rotor wrenches and motor lag (`_rotor_step`, the formulas of
+`swarm_mj.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C library
+from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python per
+step). Contacts are caught at every step: the kernel reads `mjData.ncon` after each step and returns
+to the policy when it is non-zero, which classifies them and resumes the kernel. The policy keeps
+what needs Python: the planner, faults, the goal check, contacts, the setpoint columns of the log,
+progress callbacks and the reasons written into the result.
 
-What it cannot fly falls back to the NumPy loop (`Simulation.engine` says which one runs and why):
-a controller other than the built-in cascade, and sensor noise (the estimator's NumPy random stream).
+What it cannot fly runs in the interpreted steps (`Simulation.engine` says which one runs and why):
+a controller without a compiled fused tick, and sensor noise (the estimator's NumPy random stream).
 
 The `mjData` fields the kernel reads (`ncon`, `time`, warning counters) are found once per process
 from the binding's own array views and verified on a probe model with a known contact; if anything
-does not check out, the compiled engine is reported unavailable and the NumPy loop runs.
+does not check out, the compiled engine is reported unavailable and the interpreted steps run.
 """
 
 from __future__ import annotations
@@ -23,7 +25,6 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-import time
 from functools import lru_cache
 
 import mujoco
@@ -32,9 +33,10 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from controllers.flight.compiled import CompiledCascade, cascade_tick
-
-DONE, DIVERGED, CONTACT = 0, 1, 2  # run_steps return codes
+from controllers.flight.compiled import cascade_tick
+from swarm_mj.health import INSTABILITY
+from swarm_mj.inner_steps import CONTACT, DIVERGED, DONE
+from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
 
 
 @intrinsic
@@ -54,7 +56,7 @@ def _mj_step(typingctx, fn, m, d):
 
 @njit(cache=True)
 def _bad_state(qpos, qvel, vel, pos, warn, warn_idx, max_speed, max_alt):
-    """The NumPy loop's `_diverged` test (True/False only; Python writes the reason)."""
+    """`swarm_mj.health.diverged_reason`'s test (True/False only; Python writes the reason)."""
     for x in qpos:
         if not np.isfinite(x):
             return True
@@ -205,27 +207,29 @@ def availability() -> str:
     return ""
 
 
-class CompiledLoop:
-    """Everything `run_steps` needs about one Simulation, gathered once per run."""
+class CompiledSteps:
+    """The inner steps of `swarm_mj.inner_steps` in one numba call per planner period: everything
+    `run_steps` needs about one Simulation (public attributes only), gathered once per run."""
 
-    def __init__(self, sim, warn_idx: np.ndarray, max_speed: float, max_alt: float) -> None:
+    def __init__(self, sim) -> None:
         m, d = sim.model, sim.data
         self.sim = sim
-        self.twin = CompiledCascade(sim.controller)
+        self.twin = sim.controller.compiled()  # the fused tick's compiled state, on the controller's arrays
         self.fn, self.m_addr, self.d_addr = _mj_step_address(), m._address, d._address
         self.ncon, self.tnow, self.warn = _field_views(d)
-        self.warn_idx = np.asarray(warn_idx, np.int64)
-        self.every = np.array([sim.plan_every, sim.log_every, sim.rate_every], np.int64)
-        self.limits = np.array([max_speed, max_alt])
+        self.warn_idx = np.asarray([int(w) for w in INSTABILITY], np.int64)
+        self.every = np.array([sim.plan_every, sim.log_every, sim.ctl_every], np.int64)
+        self.limits = np.array([MAX_SPEED_MPS, MAX_ALTITUDE_M])
         self.count = np.zeros(1, np.int64)
 
         self._call = run_steps  # the dispatcher; `warm` swaps in the compiled entry point
         self._log = None
-        self._src, self._same, self._cols_key = None, False, None
+        self._src, self._same = None, False
 
     def warm(self, sp, log) -> None:
-        """Load (or compile) the kernel for these argument types, then call its entry point directly:
-        the dispatcher's type check of ~40 arguments costs more than the unboxing (15 vs 6 us a call here)."""
+        """Load (or compile, the first time: `swarm_mj.jit_notice` says so) the kernel for these argument
+        types, then call its entry point directly: the dispatcher's type check of ~40 arguments costs
+        more than the unboxing (15 vs 6 us a call here)."""
         args = self._args(0, 0, sp, log)
         run_steps(*args)
         try:
@@ -258,83 +262,14 @@ class CompiledLoop:
             self._src = src
         return (k0, k1, *self._head, *self._conv, *self._tail)
 
-    def _columns(self, log) -> list:
-        """(log column, setpoint attribute) pairs of the setpoint columns, built once per log."""
-        if self._cols_key is not log:
-            self._cols = [(getattr(log, name), name) for name in
-                          ("vel_sp", "yaw_sp", "slots", "virtual_target", "vt_active", "formation_error")]
-            self._cols_key = log
-        return self._cols
-
     def steps(self, k0: int, k1: int, sp, log) -> tuple[int, int]:
-        """Run physics steps k0..k1-1 with setpoints `sp`; the log's rows are filled in place."""
-        c0 = self.count[0] = log.count
+        """Physics steps k0..k1-1 with setpoints `sp`; the log's state rows are filled in place."""
+        self.count[0] = log.count
         code, k = self._call(*self._args(k0, k1, sp, log))
-        c1 = log.count = int(self.count[0])
-        if c1 > c0:  # the setpoint columns, constant over the planner period
-            for dst, name in self._columns(log):
-                v = getattr(sp, name, None)
-                if v is not None:
-                    dst[c0:c1] = v
+        log.count = int(self.count[0])
         return code, k
 
 
 def _f64(a) -> np.ndarray:
     """A C-contiguous float64 array (the same object when it already is one)."""
     return np.ascontiguousarray(a, dtype=np.float64)
-
-
-def _warm(loop: CompiledLoop, sp, log) -> None:
-    """Load the compiled loop (or compile it, the first time: `swarm_mj.jit_notice` says so) before the
-    flight's clock starts."""
-    loop.warm(sp, log)
-
-
-def run_compiled(sim, source, duration_s: float, *, reached=None, stop_on_contact: bool = True, progress=None):
-    """`Simulation.run` with the compiled inner loop: the same steps, checks, log and result."""
-    from swarm_mj.log import RunLog
-    from swarm_mj.sim import _INSTABILITY, MAX_ALTITUDE_M, MAX_SPEED_MPS
-
-    d, n, rates = sim.data, sim.n, sim.rates
-    n_steps = int(round(duration_s * rates.physics_hz))
-    log = RunLog(n_uav=n, nq=sim.model.nq, dt=rates.log_dt, capacity=n_steps // sim.log_every + 2)
-    loop = CompiledLoop(sim, [int(w) for w in _INSTABILITY], MAX_SPEED_MPS, MAX_ALTITUDE_M)
-    pos, vel, truth = sim.estimator.pos, sim.estimator.vel, sim.pos
-    plan_every, log_hz = sim.plan_every, rates.log_hz
-    contacts, active = [], set()
-    status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
-    sp = source.step(d.time, pos, vel)
-    faults = list(sim.faults)
-    _warm(loop, sp, log)
-    t0 = time.perf_counter()
-    k = 0
-    while k < n_steps:
-        if k % plan_every == 0 and k > 0:
-            sim._apply_faults(faults)
-            if reached is not None and reached(truth):  # judged on the truth
-                status, reason, t_goal = "reached", "goal reached", float(d.time)
-                break
-            sp = source.step(d.time, pos, vel)
-        k_end = min((k // plan_every + 1) * plan_every, n_steps)
-        c0 = log.count
-        code, kr = loop.steps(k, k_end, sp, log)
-        if progress is not None and log.count // log_hz > c0 // log_hz:
-            progress(d.time)
-        if code == DIVERGED:
-            status, reason = "diverged", sim._diverged() or f"diverged at t = {d.time:.3f} s"
-            break
-        if (kr if code == CONTACT else k_end) > k:  # the steps before were free of contacts
-            active.clear()
-        if code == DONE:
-            k = k_end
-            continue
-        bad = sim._diverged()  # a NaN state makes contacts of its own: diverged wins
-        if bad:
-            status, reason = "diverged", bad
-            break
-        if sim._contacts(active, contacts) and stop_on_contact:
-            status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
-            sim._record(log, sp)
-            break
-        k = kr + 1
-    return sim._result(status, reason, t_goal, contacts, log, sp, time.perf_counter() - t0)

@@ -23,6 +23,9 @@ class ContactEvent:
         return {"t": round(self.t, 4), "a": self.a, "b": self.b}
 
 
+SETPOINT_COLUMNS = ("vel_sp", "yaw_sp", "slots", "virtual_target", "vt_active", "formation_error")
+
+
 @dataclass
 class RunLog:
     """Time series of one run, sampled every `dt` seconds (the log rate).
@@ -73,6 +76,33 @@ class RunLog:
     @property
     def full(self) -> bool:
         return self.count >= self.capacity
+
+    def record(self, t: float, qpos, pos, vel, quat, omega, rotor_cmd, rotor_thrust, pos_sp) -> None:
+        """One row of the state columns (and the tracked position setpoint); nothing when full.
+        The compiled inner loop (`swarm_mj.engine.run_steps`) writes the same columns in numba."""
+        i = self.count
+        if i >= self.capacity:
+            return
+        self.t[i] = t
+        self.qpos[i] = qpos
+        self.pos[i] = pos
+        self.vel[i] = vel
+        self.quat[i] = quat
+        self.omega[i] = omega
+        self.rotor_cmd[i] = rotor_cmd
+        self.rotor_thrust[i] = rotor_thrust
+        self.pos_sp[i] = pos_sp
+        self.count = i + 1
+
+    def fill_setpoints(self, c0: int, c1: int, sp) -> None:
+        """Rows c0..c1-1 get the planner's setpoint columns of `sp` (constant over a planner period);
+        an overlay field the planner leaves None is left as it is."""
+        if c1 <= c0:
+            return
+        for name in SETPOINT_COLUMNS:
+            v = getattr(sp, name, None)
+            if v is not None:
+                getattr(self, name)[c0:c1] = v
 
     def trimmed(self) -> "RunLog":
         """A shallow copy whose arrays are views of the first `count` samples."""

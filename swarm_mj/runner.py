@@ -118,7 +118,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    duration_s = duration_s or sc.duration_s
+    sim.configure(duration_s, reached=goal_check(layout.goal_slots, sc.swarm.goal_tolerance_m))
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s)
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -136,10 +138,11 @@ def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray
 
 
 def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
-    """Run the closed loop until the goal, a contact, divergence or the time limit."""
-    reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
+    """Run the closed loop until the goal, a contact, divergence or the time limit (`Simulation.run`:
+    the engine chosen at `prepare`; a loop of other dynamics would be entered here)."""
     try:
-        return p.sim.run(p.planner, p.duration_s, reached=reached, progress=progress, stop_on_contact=stop_on_contact)
+        return p.sim.run(p.planner, p.duration_s, reached=p.sim.flight["reached"], progress=progress,
+                         stop_on_contact=stop_on_contact)
     finally:
         jit_notice.report()
 

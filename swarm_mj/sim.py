@@ -1,39 +1,47 @@
 """The closed loop: planner tick -> controller ticks -> rotor wrenches -> `mj_step`, with contacts and logs.
 
-Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
-of one physics step: the rate loop runs every step, the attitude and position loops as
-`controllers.flight.cascade` says, the planner at `planner_hz` and the log at `log_hz`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the planner
-and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus sensor noise).
+One policy, one engine per run. `Simulation.step(command)` is one planner tick: the controller
+flies the command until the next tick (the physics steps between two ticks go to an inner-steps
+object, `swarm_mj.inner_steps`: compiled by default, `swarm_mj.engine`, or interpreted), then the
+policy judges what happened: contacts (classified, recorded once per touch), divergence, the time
+limit, motor faults due by now, the goal. `Simulation.run(source, ...)` is a loop over `step` that
+asks `source` for each command; `reset` / `step` / `result` give the same flight tick by tick.
 
-The planner (anything with `step(t, pos, vel) -> setpoints`) gets positions and velocities only,
-never MuJoCo state. The controller is the built-in cascade (its fused fast path writes the rotor
-commands in place), or any `controllers.protocols.Controller` (the built-in "se3" or a user's object): called
-at its `rate_hz` with the state estimate and the setpoints, its rotor thrusts are clipped to the
-rotor range, or its collective thrust and body torques allocated by the mixer. The rotors are not
-MuJoCo actuators: `swarm_mj.rotors` integrates the motor lag and applies each UAV's rotor wrench
-through `MjData.xfrc_applied` before every step (the model is built with ``actuators=False``).
+Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
+of one physics step: the controller at its `rate_hz`, the planner at `planner_hz` and the log at
+`log_hz`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the
+planner and the controller see it through `swarm_mj.estimator` (the truth, or the truth plus noise).
+
+The controller is any `controllers.protocols.Controller` (the built-in "cascade", "se3", or a user's
+object), called through `swarm_mj.drives`: its fused tick when it offers one (the cascade: the
+planner's own setpoints, rotor commands written in place; its compiled form runs in the compiled
+engine), else `compute` with the setpoints extrapolated to the tick. The rotors are not MuJoCo
+actuators: `swarm_mj.rotors` integrates the motor lag and applies each UAV's rotor wrench through
+`MjData.xfrc_applied` before every step (the model is built with ``actuators=False``).
 """
 
 from __future__ import annotations
 
+import importlib
 import time
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
 
 import mujoco
 import numpy as np
 
 from controllers.flight.cascade import CascadedController, ControllerGains
-from controllers.flight.mixer import Mixer
 from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
-from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Controller, Setpoints, StateEstimate
+from controllers.protocols import Controller, Setpoints, StateEstimate
+from swarm_mj.drives import check_controller, drive_for
 from swarm_mj.estimator import Estimator
-from swarm_mj.rotors import RotorLoop, RotorSet
-from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS  # beyond these a UAV has diverged
-from swarm_mj.sensor_noise import SensorNoise
+from swarm_mj.health import ContactTracker, diverged_reason
+from swarm_mj.inner_steps import CONTACT, DIVERGED, DONE
 from swarm_mj.log import ContactEvent, RunLog
+from swarm_mj.rotors import RotorLoop, RotorSet
+from swarm_mj.sensor_noise import SensorNoise
 
 PHYSICS_HZ = RATES.physics_hz  # the default rates, for scripts; a Simulation uses its own `rates`
 PLANNER_HZ = RATES.planner_hz
@@ -41,9 +49,8 @@ LOG_HZ = RATES.log_hz
 
 BUILT_IN_CONTROLLERS = ("cascade", "se3")
 
-
-_INSTABILITY = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+# engine name -> "module:class" of its inner steps (imported when a run asks for it: numba loads only then)
+INNER_STEPS = {"compiled": "swarm_mj.engine:CompiledSteps", "numpy": "swarm_mj.inner_steps:InterpretedSteps"}
 
 
 class SetpointSource(Protocol):
@@ -64,6 +71,28 @@ class RunResult:
     reason: str = ""  # a sentence on why the run ended
 
 
+@dataclass
+class Episode:
+    """One flight from `Simulation.begin` to its end: what the policy keeps between two ticks."""
+
+    duration_s: float
+    n_steps: int  # physics steps of the time limit
+    reached: Callable[[np.ndarray], bool] | None
+    stop_on_contact: bool
+    progress: Callable[[float], None] | None
+    inner: object  # the inner steps (swarm_mj.inner_steps)
+    log: RunLog
+    faults: list[tuple[float, int, float]]  # pending, in time order
+    contacts: list[ContactEvent] = field(default_factory=list)
+    k: int = 0  # physics steps flown
+    sp: Setpoints | None = None  # the last command
+    status: str | None = None  # None while flying
+    reason: str = ""
+    t_goal: float | None = None
+    t0: float | None = None  # wall clock at the first step (after the inner loop is warm)
+    wall_s: float = 0.0
+
+
 class Simulation:
     """n quadrotors in one compiled MuJoCo model without actuators; UAV i's free joint is joint i, its
     rotors `ctrl[i]`, `act[i]`, `efficiency[i]` (the airframe's rotor order)."""
@@ -73,8 +102,9 @@ class Simulation:
                  seed: int = 0, rates: LoopRates = RATES, controller: str | Controller = "cascade",
                  engine: str = "compiled") -> None:
         """controller: "cascade" (with `gains` and `rates`), "se3", or any `Controller` object.
-        engine: "compiled" (the built-in cascade and mj_step in one numba call per planner tick,
-        `swarm_mj.engine`; where it cannot run, the NumPy loop runs and `engine_note` says why) or "numpy"."""
+        engine: "compiled" (the physics steps between two planner ticks in one numba call,
+        `swarm_mj.engine`; where it cannot run, the interpreted steps run and `engine_note` says why)
+        or "numpy" (`swarm_mj.inner_steps.InterpretedSteps`)."""
         self.model = model
         self.rates = rates
         # A blow-up must end the run as "diverged", not be papered over by MuJoCo's reset to qpos0.
@@ -100,96 +130,43 @@ class Simulation:
         self.estimator = Estimator(self.pos, self.vel, self.quat, self.omega, noise, seed)
         est = self.estimator
         self.state = StateEstimate(est.pos, est.vel, est.quat, est.omega)
-        self._set_controller(controller, gains)
         self.plan_every = rates.steps("planner")
         self.log_every = rates.steps("log")
-        self.rate_every = rates.steps("rate")
-        # geom id -> UAV index (or -1), for contact classification
-        root = model.body_rootid[model.geom_bodyid]
-        self._uav_of_body = {model.jnt_bodyid[i]: i for i in range(n)}
-        self.geom_uav = np.array([self._uav_of_body.get(int(r), -1) for r in root])
-        self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
+        self._set_controller(controller, gains)
+        self.contact_tracker = ContactTracker(model, n)
         self.faults: list[tuple[float, int, float]] = []  # (t, rotor index 4 uav + rotor, efficiency), time order
         self.engine, self.engine_note = self._pick_engine(engine)
+        self.flight = {"duration_s": 60.0, "reached": None, "stop_on_contact": True}  # `configure`
+        self.episode: Episode | None = None
+        self._start: tuple[np.ndarray, np.ndarray] | None = None
+
+    # -- set-up -----------------------------------------------------------------------------------
+    def _set_controller(self, controller: str | Controller, gains: ControllerGains) -> None:
+        if isinstance(controller, str):
+            if controller not in BUILT_IN_CONTROLLERS:
+                raise ValueError(f"unknown controller {controller!r}: one of {', '.join(BUILT_IN_CONTROLLERS)} "
+                                 "or an object with rate_hz, output, reset() and compute()")
+            controller = (CascadedController(self.vehicle, self.n, gains, rates=self.rates)
+                          if controller == "cascade" else SE3Controller())
+        self.ctl_every = check_controller(controller, self.rates.physics_hz)
+        self.controller = controller
+        self.controller_name = getattr(controller, "name", type(controller).__name__)
+        self.drive = drive_for(controller, self.state, self.ctrl, self.vehicle)
 
     def _pick_engine(self, engine: str) -> tuple[str, str]:
         """(engine that runs, why the compiled one does not, or '')."""
-        if engine not in ("compiled", "numpy"):
+        if engine not in INNER_STEPS:
             raise ValueError(f"engine = {engine!r}: 'compiled' or 'numpy'")
-        if engine == "numpy":
-            return "numpy", ""
-        if not self.fast:
-            return "numpy", f"the compiled loop flies the built-in cascade only: {self.controller_name} runs in the NumPy loop"
+        if engine != "compiled":
+            return engine, ""
+        if not callable(getattr(self.controller, "compiled", None)):
+            return "numpy", (f"the compiled loop flies controllers with a compiled fused tick (the built-in cascade): "
+                             f"{self.controller_name} runs in the NumPy loop")
         if self.estimator.enabled:
             return "numpy", "sensor noise is drawn by the estimator's NumPy stream: the NumPy loop runs"
         from swarm_mj.engine import availability  # numba is imported only when the compiled loop is wanted
         why = availability()
         return ("numpy", f"compiled loop unavailable ({why}): the NumPy loop runs") if why else ("compiled", "")
-
-    def _set_controller(self, controller: str | Controller, gains: ControllerGains) -> None:
-        self.fast = isinstance(controller, str) and controller == "cascade"
-        if self.fast:  # the built-in cascade: fused rate loop + mixer writing the rotor commands in place
-            self.controller = CascadedController(self.vehicle, self.n, gains, out=self.ctrl, rates=self.rates)
-            self.controller_name = "cascade"
-            return
-        if isinstance(controller, str):
-            if controller != "se3":
-                raise ValueError(f"unknown controller {controller!r}: one of {', '.join(BUILT_IN_CONTROLLERS)} "
-                                 "or an object with rate_hz, output, reset() and compute()")
-            controller = SE3Controller()
-        missing = [a for a in ("rate_hz", "output", "reset", "compute") if not hasattr(controller, a)]
-        if missing:
-            raise ValueError(f"the controller {type(controller).__name__} lacks {', '.join(missing)} "
-                             "(see controllers.protocols.Controller)")
-        rate, hz = controller.rate_hz, self.rates.physics_hz
-        if not (isinstance(rate, (int, float)) and rate > 0 and abs(hz / rate - round(hz / rate)) < 1e-9):
-            raise ValueError(f"controller rate_hz = {rate!r} must divide the physics rate {hz} Hz")
-        if controller.output not in (ROTOR_THRUSTS, THRUST_TORQUES):
-            raise ValueError(f"controller output = {controller.output!r}: {ROTOR_THRUSTS!r} or {THRUST_TORQUES!r}")
-        self.controller = controller
-        self.controller_name = getattr(controller, "name", type(controller).__name__)
-        self.ctl_every = int(round(hz / rate))
-        self.mixer = Mixer(self.vehicle, self.n, out=self.ctrl)
-        self._sp_now = Setpoints.zeros(self.n, overlays=False)  # the setpoints extrapolated to the tick
-
-    def reset_controller(self) -> None:
-        """Restart the controller from the current state (after `reset`, or after setting a state by hand)."""
-        mujoco.mj_forward(self.model, self.data)
-        self.estimator.update()
-        if self.fast:
-            self.controller.reset(self.estimator.omega)
-        else:
-            self.controller.reset(self.vehicle, self.state)
-
-    def _user_tick(self, t: float, sp, age: float) -> None:
-        """A protocol controller's tick: setpoints extrapolated by `age` s, output into the rotor commands."""
-        now = self._sp_now
-        if age > 0.0:  # as the cascade's position loop: pos_sp + vel_sp age + acc_sp age^2 / 2
-            np.multiply(sp.acc_sp, 0.5 * age, out=now.pos_sp)
-            now.pos_sp += sp.vel_sp
-            now.pos_sp *= age
-            now.pos_sp += sp.pos_sp
-        else:
-            now.pos_sp[:] = sp.pos_sp
-        now.vel_sp[:] = sp.vel_sp
-        now.acc_sp[:] = sp.acc_sp
-        now.yaw_sp[:] = sp.yaw_sp
-        u = np.asarray(self.controller.compute(t, self.state, now), float)
-        if u.shape != (self.n, 4):
-            raise ValueError(f"{self.controller_name}.compute returned shape {u.shape}, expected ({self.n}, 4)")
-        if self.controller.output == THRUST_TORQUES:
-            self.mixer.allocate(u[:, 0], u[:, 1:4])
-        else:
-            np.clip(u, 0.0, self.vehicle.thrust_max, out=self.ctrl)
-
-    @property
-    def pos_target(self) -> np.ndarray:
-        """(n, 3) m: the position the controller tracks now (the planner's setpoint, extrapolated)."""
-        return self.controller.position.target if self.fast else self._sp_now.pos_sp
-
-    def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
-        """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
-        self.faults = sorted((float(t), 4 * int(u) + int(r), float(e)) for t, u, r, e in faults)
 
     def _check_layout(self) -> None:
         m, n = self.model, self.n
@@ -199,12 +176,39 @@ class Simulation:
             raise ValueError(f"expected a model without actuators (the loop applies the rotor forces: build the world "
                              f"with actuators=False), model has nu={m.nu}, na={m.na}")
 
-    def reset(self, start_pos: np.ndarray, yaw: np.ndarray | float = 0.0) -> None:
-        """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
+    @property
+    def pos_target(self) -> np.ndarray:
+        """(n, 3) m: the position the controller tracks now (the planner's setpoint, extrapolated)."""
+        return self.drive.target
+
+    def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
+        """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
+        self.faults = sorted((float(t), 4 * int(u) + int(r), float(e)) for t, u, r, e in faults)
+
+    def configure(self, duration_s: float | None = None, reached: Callable[[np.ndarray], bool] | None = None,
+                  stop_on_contact: bool | None = None) -> None:
+        """The flight that `reset` + `step` fly: time limit (s; 60 until set), goal check (callable(pos) ->
+        bool on the true positions, at the planner rate), whether a contact ends it."""
+        for key, value in (("duration_s", duration_s), ("reached", reached), ("stop_on_contact", stop_on_contact)):
+            if value is not None:
+                self.flight[key] = value
+
+    # -- a flight -------------------------------------------------------------------------------
+    def reset(self, start_pos: np.ndarray | None = None, yaw: np.ndarray | float | None = None, *,
+              seed: int | None = None) -> StateEstimate:
+        """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust, the
+        motor faults pending again; start_pos and yaw: those of the last reset when None. seed restarts
+        the sensor-noise stream. The next `step` opens a new flight (`configure`). Returns the state."""
+        if start_pos is None:
+            if self._start is None:
+                raise ValueError("reset(): no start positions yet (give start_pos the first time)")
+            start_pos, yaw = self._start if yaw is None else (self._start[0], yaw)
+        yaw = 0.0 if yaw is None else yaw
+        self._start = (np.array(start_pos, float), np.array(np.broadcast_to(np.asarray(yaw, float), (self.n,))))
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        self.pos[:] = start_pos
-        half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
+        self.pos[:] = self._start[0]
+        half = 0.5 * self._start[1]
         self.quat[:] = 0.0
         self.quat[:, 0] = np.cos(half)
         self.quat[:, 3] = np.sin(half)
@@ -212,78 +216,129 @@ class Simulation:
         self.ctrl[:] = self.vehicle.hover_thrust
         self.efficiency[:] = 1.0  # healthy rotors again
         self.rotors.apply_wrench()
+        if seed is not None:
+            self.estimator.reseed(seed)
         self.reset_controller()
+        self.episode = None
+        return self.state
+
+    def reset_controller(self) -> None:
+        """Restart the controller from the current state (after `reset`, or after setting a state by hand)."""
+        mujoco.mj_forward(self.model, self.data)
+        self.estimator.update()
+        self.controller.reset(self.vehicle, self.state)
+
+    def begin(self, duration_s: float | None = None, *, reached: Callable[[np.ndarray], bool] | None = None,
+              stop_on_contact: bool = True, progress: Callable[[float], None] | None = None,
+              inner=None) -> Episode:
+        """Open a flight from the current state: at most `duration_s` simulated s (None: `configure`'s),
+        ended by `reached(pos)` (checked at the planner rate on the truth), a contact (unless
+        `stop_on_contact` is False), divergence or the limit. inner: the inner steps to fly it with
+        (None: this simulation's engine, `INNER_STEPS`)."""
+        duration_s = self.flight["duration_s"] if duration_s is None else duration_s
+        n_steps = int(round(duration_s * self.rates.physics_hz))
+        log = RunLog(n_uav=self.n, nq=self.model.nq, dt=self.rates.log_dt, capacity=n_steps // self.log_every + 2)
+        if inner is None:
+            module, name = INNER_STEPS[self.engine].split(":")
+            inner = getattr(importlib.import_module(module), name)(self)
+        self.contact_tracker.clear()
+        self.episode = Episode(duration_s, n_steps, reached, stop_on_contact, progress, inner, log, list(self.faults),
+                               reason=f"goal not reached within {duration_s:g} s")
+        return self.episode
+
+    def step(self, command: Setpoints) -> str | None:
+        """One planner tick: the controller flies `command` until the next tick; then the policy's checks.
+        Returns None while the flight goes on, else its status ("reached", "timeout", "collision",
+        "diverged"). Opens the `configure`d flight when none is open."""
+        ep = self.episode
+        if ep is None:
+            ep = self.begin(self.flight["duration_s"], reached=self.flight["reached"],
+                            stop_on_contact=self.flight["stop_on_contact"])
+        if ep.status is not None:
+            raise RuntimeError(f"the flight has ended ({ep.status}: {ep.reason}); reset() or begin() first")
+        d, log, inner = self.data, ep.log, ep.inner
+        if ep.t0 is None:
+            inner.warm(command, log)
+            ep.t0 = time.perf_counter()
+        ep.sp = command
+        k = ep.k
+        k_end = min((k // self.plan_every + 1) * self.plan_every, ep.n_steps)
+        c0 = log.count
+        while k < k_end:
+            code, kr = inner.steps(k, k_end, command, log)
+            if code == DIVERGED:
+                self._finish(ep, "diverged", self._diverged() or f"diverged at t = {d.time:.3f} s")
+                break
+            if (kr if code == CONTACT else k_end) > k:  # the steps before were free of contacts
+                self.contact_tracker.clear()
+            if code == DONE:
+                k = k_end
+                break
+            bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
+            if bad:
+                self._finish(ep, "diverged", bad)
+                break
+            if self.contact_tracker.check(d, ep.contacts) and ep.stop_on_contact:
+                c = ep.contacts[-1]
+                self._finish(ep, "collision", f"contact {c.a} / {c.b} at t = {d.time:.3f} s")
+                self._record_row(log)
+                break
+            k = kr + 1
+        ep.k = k
+        log.fill_setpoints(c0, log.count, command)
+        if ep.progress is not None and log.count // self.rates.log_hz > c0 // self.rates.log_hz:
+            ep.progress(d.time)
+        if ep.status is None:
+            if k >= ep.n_steps:
+                self._finish(ep, "timeout", ep.reason)
+            else:
+                self._apply_faults(ep.faults)
+                if ep.reached is not None and ep.reached(self.pos):  # judged on the truth
+                    ep.t_goal = float(d.time)
+                    self._finish(ep, "reached", "goal reached")
+        return ep.status
 
     def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
             progress=None) -> RunResult:
-        """Fly `source` for at most `duration_s` simulated seconds.
+        """Fly `source` for at most `duration_s` simulated seconds: `begin`, then `step` with
+        `source.step(t, pos, vel)` at every planner tick until the flight ends.
 
         reached: optional callable(pos) -> bool, checked at the planner rate; True ends the run ("reached").
         progress: optional callable(sim_time_s) called about once per simulated second.
         """
-        if self.engine == "compiled":
-            from swarm_mj.engine import run_compiled
-            return run_compiled(self, source, duration_s, reached=reached, stop_on_contact=stop_on_contact,
-                                progress=progress)
-        m, d, ctl, n = self.model, self.data, self.controller, self.n
-        fast = self.fast
-        ctl_every = self.rate_every if fast else self.ctl_every
-        hz = self.rates.physics_hz
-        n_steps = int(round(duration_s * hz))
-        log = RunLog(n_uav=n, nq=m.nq, dt=self.rates.log_dt, capacity=n_steps // self.log_every + 2)
-        est = self.estimator
-        pos, vel, quat, omega = est.pos, est.vel, est.quat, est.omega  # estimates (MjData views if noise-free)
-        truth = self.pos
-        noisy = est.enabled
-        step = mujoco.mj_step
-        rotors = self.rotors
-        plan_every, log_every, rate_every = self.plan_every, self.log_every, self.rate_every
-        dt = self.rates.physics_dt
-        contacts: list[ContactEvent] = []
-        active: set[tuple[int, int]] = set()
-        status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
-        sp = source.step(d.time, pos, vel)
-        faults = list(self.faults)  # pending, in time order; applied at the planner ticks they fall in
-        t0 = time.perf_counter()
-        for k in range(n_steps):
-            if noisy:
-                est.update()
-            if k % plan_every == 0 and k > 0:
-                self._apply_faults(faults)
-                if reached is not None and reached(truth):  # judged on the truth
-                    status, reason, t_goal = "reached", "goal reached", float(d.time)
-                    break
-                sp = source.step(d.time, pos, vel)
-            # writes self.ctrl; the setpoint's age lets the position loop extrapolate it between planner ticks
-            if k % ctl_every == 0:
-                if fast:
-                    ctl.tick(k // rate_every, pos, vel, quat, omega, sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp,
-                             (k % plan_every) * dt)
-                else:
-                    self._user_tick(d.time, sp, (k % plan_every) * dt)
-            if k % log_every == 0:  # the state at t_k with the targets the controller just formed for t_k
-                self._record(log, sp)
-                if progress is not None and log.count % self.rates.log_hz == 0:
-                    progress(d.time)
-                bad = self._diverged()
-                if bad:
-                    status, reason = "diverged", bad
-                    break
-            rotors.step()
-            step(m, d)
-            if d.ncon:
-                bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
-                if bad:
-                    status, reason = "diverged", bad
-                    break
-                new = self._contacts(active, contacts)
-                if new and stop_on_contact:
-                    status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
-                    self._record(log, sp)
-                    break
-            elif active:
-                active.clear()
-        return self._result(status, reason, t_goal, contacts, log, sp, time.perf_counter() - t0)
+        self.begin(duration_s, reached=reached, stop_on_contact=stop_on_contact, progress=progress)
+        d, pos, vel = self.data, self.estimator.pos, self.estimator.vel
+        while self.step(source.step(d.time, pos, vel)) is None:
+            pass
+        return self.result()
+
+    def result(self) -> RunResult:
+        """The flight's result (a flight still in progress reads as a timeout at the current time)."""
+        ep, d = self.episode, self.data
+        if ep is None:
+            raise RuntimeError("no flight yet: step() or run() first")
+        status, reason = ep.status, ep.reason
+        wall = ep.wall_s
+        if status is None:
+            status, reason = "timeout", f"stopped by the caller at t = {d.time:.3f} s"
+            wall = time.perf_counter() - ep.t0 if ep.t0 is not None else 0.0
+        contacts = ep.contacts
+        if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
+            status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
+                f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
+        log, c = ep.log, ep.log.count
+        if c == 0 or log.t[c - 1] < d.time - 1e-9:  # the final state, once
+            self._record_row(log)
+            if ep.sp is not None:
+                log.fill_setpoints(c, log.count, ep.sp)
+        return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=ep.t_goal,
+                         contacts=list(contacts), log=log.trimmed(),
+                         steps=int(round(d.time * self.rates.physics_hz)), reason=reason)
+
+    # -- the policy's parts -----------------------------------------------------------------------
+    def _finish(self, ep: Episode, status: str, reason: str) -> None:
+        ep.status, ep.reason = status, reason
+        ep.wall_s = time.perf_counter() - ep.t0
 
     def _apply_faults(self, faults: list[tuple[float, int, float]]) -> None:
         """Apply (and pop) the pending faults that are due by now."""
@@ -291,77 +346,9 @@ class Simulation:
             _, rotor, eff = faults.pop(0)
             self.efficiency.flat[rotor] = eff
 
-    def _result(self, status: str, reason: str, t_goal, contacts: list[ContactEvent], log: RunLog, sp,
-                wall: float) -> RunResult:
-        d = self.data
-        if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
-            status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
-                f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
-        if log.count == 0 or log.t[log.count - 1] < d.time - 1e-9:
-            self._record(log, sp)
-        return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=t_goal,
-                         contacts=contacts, log=log.trimmed(), steps=int(round(d.time * self.rates.physics_hz)),
-                         reason=reason)
-
-    def _contacts(self, active: set[tuple[int, int]], events: list[ContactEvent]) -> bool:
-        """Record contacts that start this step and involve a UAV geom; True if any started."""
-        d, gu, names = self.data, self.geom_uav, self.geom_names
-        now: set[tuple[int, int]] = set()
-        started = False
-        for g1, g2, dist in _iter_contacts(d):
-            if dist > 0.0 or (gu[g1] < 0 and gu[g2] < 0):
-                continue
-            key = (g1, g2) if g1 < g2 else (g2, g1)
-            now.add(key)
-            if key not in active:
-                a, b = (g1, g2) if gu[g1] >= 0 else (g2, g1)
-                events.append(ContactEvent(t=float(d.time), a=names[a], b=names[b]))
-                started = True
-        active.clear()
-        active.update(now)
-        return started
-
-    def _record(self, log: RunLog, sp) -> None:
-        if log.full:
-            return
-        i = log.count
-        log.t[i] = self.data.time
-        log.qpos[i] = self.data.qpos
-        log.pos[i] = self.pos
-        log.vel[i] = self.vel
-        log.quat[i] = self.quat
-        log.omega[i] = self.omega
-        log.rotor_cmd[i] = self.ctrl
-        log.rotor_thrust[i] = self.act
-        if sp is not None:
-            log.pos_sp[i] = self.pos_target  # the planner's setpoint, extrapolated to now
-            log.vel_sp[i] = sp.vel_sp
-            log.yaw_sp[i] = sp.yaw_sp
-            for name in ("slots", "virtual_target", "vt_active", "formation_error"):
-                v = getattr(sp, name, None)
-                if v is not None:
-                    getattr(log, name)[i] = v
-        log.count = i + 1
+    def _record_row(self, log: RunLog) -> None:
+        log.record(self.data.time, self.data.qpos, self.pos, self.vel, self.quat, self.omega, self.ctrl, self.act,
+                   self.drive.target)
 
     def _diverged(self) -> str:
-        """A reason when the state is no longer physical, else ''."""
-        d = self.data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            return f"non-finite state at t = {d.time:.3f} s"
-        speed = np.sqrt(np.einsum("ij,ij->i", self.vel, self.vel))
-        if speed.max() > MAX_SPEED_MPS:
-            return f"uav{int(speed.argmax()) + 1} speed {speed.max():.1f} m/s > {MAX_SPEED_MPS} m/s at t = {d.time:.3f} s"
-        if self.pos[:, 2].max() > MAX_ALTITUDE_M:
-            return f"uav{int(self.pos[:, 2].argmax()) + 1} above {MAX_ALTITUDE_M} m at t = {d.time:.3f} s"
-        for w in _INSTABILITY:
-            if d.warning[w].number > 0:
-                # MuJoCo resets the state when it meets NaN/Inf, so its warning counter is the evidence
-                return f"MuJoCo found the simulation unstable ({w.name}) at t = {d.time:.3f} s"
-        return ""
-
-
-def _iter_contacts(d: mujoco.MjData):
-    con = d.contact
-    g1, g2, dist = con.geom1, con.geom2, con.dist
-    for j in range(d.ncon):
-        yield int(g1[j]), int(g2[j]), float(dist[j])
+        return diverged_reason(self.data, self.pos, self.vel)

@@ -9,6 +9,7 @@ import pytest
 
 from controllers.flight.cascade import CascadedController
 from controllers.flight.compiled import CompiledCascade
+from controllers.protocols import ROTOR_THRUSTS, StateEstimate
 from swarm_mj import flight_tests as ft
 from swarm_mj.airframe import load_airframe
 from swarm_mj.arena import arena_simulation
@@ -17,15 +18,24 @@ TOL_N = 1e-9
 
 
 class _Recorder:
-    """Stands in for the simulation's controller: ticks the real one and keeps every input and output."""
+    """A fused controller around the real cascade, flown by the simulation: ticks it and keeps every
+    input and output."""
+
+    output = ROTOR_THRUSTS
 
     def __init__(self, ctl: CascadedController) -> None:
         self.ctl, self.rows = ctl, []
-        self.position = ctl.position
+        self.rate_hz, self.target = ctl.rate_hz, ctl.target
 
-    def reset(self, omega=None):
-        self.ctl.reset(omega)
-        self.omega0 = None if omega is None else np.array(omega)
+    def bind(self, out):
+        self.ctl.bind(out)
+
+    def reset(self, vehicle=None, state=None):
+        self.ctl.reset(vehicle, state)
+        self.omega0 = None if state is None else np.array(state.omega)
+
+    def compute(self, t, state, sp):
+        raise AssertionError("the simulation calls the fused tick of a fused controller")
 
     def tick(self, k, *args):
         f = self.ctl.tick(k, *args)
@@ -33,10 +43,14 @@ class _Recorder:
         return f
 
 
+def _omega_state(omega):
+    return None if omega is None else StateEstimate(None, None, None, omega)
+
+
 def _recorded_flight(fly) -> tuple[list, np.ndarray | None, int]:
-    sim = arena_simulation([ft.P0], engine="numpy")
-    rec = _Recorder(sim.controller)
-    sim.controller = rec
+    rec = _Recorder(CascadedController(load_airframe().vehicle, 1))
+    sim = arena_simulation([ft.P0], controller=rec, engine="numpy")
+    assert sim.drive.controller is rec
     fly(sim)
     return rec.rows, rec.omega0, sim.n
 
@@ -44,8 +58,8 @@ def _recorded_flight(fly) -> tuple[list, np.ndarray | None, int]:
 def _replay(rows, omega0, n):
     vehicle = load_airframe().vehicle
     ref, twin = CascadedController(vehicle, n), CompiledCascade(CascadedController(vehicle, n))
-    ref.reset(omega0)
-    twin.ctl.reset(omega0)
+    ref.reset(state=_omega_state(omega0))
+    twin.ctl.reset(state=_omega_state(omega0))
     worst, worst_rec, saturated = 0.0, 0.0, 0
     for k, args, age, f_rec in rows:
         f_np = ref.tick(k, *args, age).copy()

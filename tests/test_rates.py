@@ -41,7 +41,7 @@ def test_a_rate_that_does_not_divide_its_base_is_refused(kwargs, words):
 def test_simulation_and_cascade_derive_from_the_rates():
     sim = arena_simulation([ft.P0])
     assert sim.model.opt.timestep == RATES.physics_dt
-    assert (sim.plan_every, sim.log_every, sim.rate_every) == (10, 5, 1)
+    assert (sim.plan_every, sim.log_every, sim.ctl_every) == (10, 5, 1)
     c = sim.controller
     assert c.dt == RATES.rate_dt and (c.att_every, c.pos_every) == (2, 5)
     assert c.rate.dt == RATES.rate_dt

@@ -1,5 +1,10 @@
 """The cascaded flight controller: position -> velocity -> attitude -> body rate -> rotor thrusts.
 
+A `controllers.protocols.Controller` (``rate_hz``, ``output``, ``reset``, ``compute``) that also
+offers the fused tick of `controllers.protocols.FusedController`: the simulator calls `tick` with
+the planner's own setpoints and their age, the rotor thrusts go straight into its rotor commands
+(`bind`), and `compiled()` hands the same arrays to the compiled tick (`controllers.flight.compiled`).
+
 Loop rates come from `controllers.flight.rates` (`RATES` unless a `LoopRates` is handed in) and are
 set by decimation of the rate loop, which runs every physics step by default:
 
@@ -28,6 +33,7 @@ from controllers.flight.position import PositionController, PositionGains
 from controllers.flight.rate import RateController, RateGains
 from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.vehicle import VehicleParams
+from controllers.protocols import ROTOR_THRUSTS, Setpoints, StateEstimate
 
 
 @dataclass(frozen=True)
@@ -39,6 +45,9 @@ class ControllerGains:
 
 class CascadedController:
     """Call `tick(k, ...)` once per rate-loop step k = 0, 1, 2, ...; it runs the outer loops when due."""
+
+    name = "cascade"
+    output = ROTOR_THRUSTS
 
     def __init__(self, vehicle: VehicleParams, n: int, gains: ControllerGains = ControllerGains(),
                  out: np.ndarray | None = None, rates: LoopRates = RATES) -> None:
@@ -64,12 +73,42 @@ class CascadedController:
         self._f_rp = np.zeros((n, 4))
         self._f_y = np.zeros((n, 4))
         self._pos_dt = self.pos_every * self.dt
+        self._k = 0  # `compute`'s own tick count
 
-    def reset(self, omega: np.ndarray | None = None) -> None:
+    @property
+    def rate_hz(self) -> int:
+        return self.rates.rate_hz
+
+    @property
+    def target(self) -> np.ndarray:
+        """(n, 3) m: the position setpoint the position loop tracked at its last tick."""
+        return self.position.target
+
+    def bind(self, out: np.ndarray) -> None:
+        """Write the rotor thrusts into `out` (n, 4) from now on (the simulation's rotor commands)."""
+        self.mixer.thrust = out
+
+    def compiled(self):
+        """The compiled tick on this controller's own arrays (`controllers.flight.compiled`; loads numba)."""
+        from controllers.flight.compiled import CompiledCascade
+
+        return CompiledCascade(self)
+
+    def reset(self, vehicle: VehicleParams | None = None, state: StateEstimate | None = None) -> None:
+        """Start a flight from `state` (its body rates seed the rate loop's derivative); the
+        airframe is the one the controller was built for."""
         self.position.reset()
         self.attitude.reset()
-        self.rate.reset(omega)
+        self.rate.reset(None if state is None else state.omega)
         self.attitude.collective[:] = self.vehicle.weight
+        self._k = 0
+
+    def compute(self, t: float, state: StateEstimate, sp: Setpoints) -> np.ndarray:
+        """The protocol's call: the next tick with setpoints already extrapolated to t."""
+        f = self.tick(self._k, state.pos, state.vel, state.quat, state.omega, sp.pos_sp, sp.vel_sp, sp.acc_sp,
+                      sp.yaw_sp, 0.0)
+        self._k += 1
+        return f
 
     def tick(self, k: int, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, omega: np.ndarray,
              pos_sp: np.ndarray, vel_sp: np.ndarray, acc_sp: np.ndarray, yaw_sp: np.ndarray,
