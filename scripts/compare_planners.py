@@ -27,6 +27,7 @@ gl.select_backend()
 
 from swarm_mj import camera, runner  # noqa: E402
 from swarm_mj.annotate import RunEvents  # noqa: E402
+from swarm_mj.outputs import title_of  # noqa: E402
 from swarm_mj.overlays import OverlayData  # noqa: E402
 from swarm_mj.plots import write_plots  # noqa: E402
 from swarm_mj.render import VideoSpec, _frame_samples, _interp_rows, iter_frames, write_mp4  # noqa: E402
@@ -75,8 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         m = runner.metrics_of(p, r)
         runner.write_json_atomic(out / f"metrics_{kind}.json", m)
         write_plots(r.log, out / kind, obstacles=p.layout.field, start=p.scenario.swarm.start,
-                    goal=p.scenario.swarm.goal, d_collision=2 * p.airframe.radius,
-                    title=f"{p.scenario.name} | {kind} | {r.status}")
+                    goal=p.scenario.swarm.goal, d_collision=2 * p.airframe.radius, title=title_of(p, r),
+                    contacts=[(c.t, c.a, c.b) for c in r.contacts])
         runs.append((p, r, m))
         print(f"{kind:<12} {m['status']:<9} goal distance {m['final_goal_distance_m']} m, "
               f"t = {m['sim_time_s']} s, min clearance {m['min_obstacle_clearance_m']} m, "
@@ -86,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     path = shared_camera(runs, spec, args.camera)
     streams = [iter_frames(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float),
                                                              trail_seconds=None, trail_segments=80),
-                           text=p.planner_config.kind, events=RunEvents.from_result(r), camera_path=path)
+                           text=f"{p.planner_config.kind} {p.planner_config.variant}", events=RunEvents.from_result(r),
+                           camera_path=path)
                for p, r, _ in runs]
 
     def side_by_side():
