@@ -27,19 +27,20 @@ class Estimator:
             self.pos, self.vel, self.quat, self.omega = pos, vel, quat, omega
             return
         n = pos.shape[0]
-        self.reseed(seed)
         self.pos, self.vel = np.zeros((n, 3)), np.zeros((n, 3))
         self.quat, self.omega = np.zeros((n, 4)), np.zeros((n, 3))
         self._z = np.zeros((n, 12))  # standard normal draws: pos, vel, attitude, gyro
         self._dq = np.zeros((n, 4))
         self._dq[:, 0] = 1.0
         self._sigma = np.repeat([noise.position_m, noise.velocity_mps, 0.5 * noise.attitude_rad, noise.gyro_rads], 3)
-        self.update()
+        self.reseed(seed)
 
     def reseed(self, seed: int) -> None:
-        """Restart the noise stream: the run's seed gives the same draws again (no-op without noise)."""
+        """Restart the noise stream and draw the first estimate: a seed gives the same draws again, as
+        from a new Estimator (no-op without noise)."""
         if self.enabled:
             self.rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+            self.update()
 
     def update(self) -> None:
         """Refresh the estimates from the truth (only when noise is on; otherwise they are the truth)."""

@@ -7,9 +7,9 @@ engine's name, or given to `Simulation.begin(inner=...)`). An inner-steps object
     warm(sp, log)                  before the flight's clock starts (load or compile what it runs)
     steps(k0, k1, sp, log) -> (code, k)
 
-and runs, for each physics step k0 <= k < k1 of the run with the setpoints `sp`: the state estimate,
-the controller at its rate, at the log rate a log row (`RunLog.record`: the state columns and the
-tracked position) and the divergence test, the rotors, one `mj_step`, and a contact test. It returns
+and runs, for each physics step k0 <= k < k1 of the run with the setpoints `sp`: the controller at
+its rate, at the log rate a log row (`RunLog.record`: the state columns and the
+tracked position) and the divergence test, the rotors, one `mj_step`, the state estimate of the new state, and a contact test. It returns
 DONE, k1 when all ran; DIVERGED, k when the state at the log tick k (before its step) failed the
 divergence test; CONTACT, k when step k left contacts for the policy to classify (it then resumes
 at k + 1). The planner's setpoint columns of the log are the policy's.
@@ -42,9 +42,9 @@ class InterpretedSteps:
         noisy, step = est.enabled, mujoco.mj_step
         ctl_every, plan_every, log_every, dt = s.ctl_every, s.plan_every, s.log_every, s.rates.physics_dt
         pos, vel, quat, omega, ctrl, act, target = s.pos, s.vel, s.quat, s.omega, s.ctrl, s.act, drive.target
+        if noisy and k0 == 0:  # the flight's first estimate of its own (the planner's first call saw reset's)
+            est.update()
         for k in range(k0, k1):
-            if noisy:
-                est.update()
             if k % ctl_every == 0:  # the setpoint's age lets the controller extrapolate it between planner ticks
                 drive.tick(k // ctl_every, d.time, sp, (k % plan_every) * dt)
             if k % log_every == 0:  # the state at t_k with the targets the controller just formed for t_k
@@ -53,6 +53,8 @@ class InterpretedSteps:
                     return DIVERGED, k
             rotors.step()
             step(m, d)
+            if noisy:  # the estimate of the state after the step: the planner's at a tick, the controller's next
+                est.update()
             if d.ncon:
                 return CONTACT, k
         return DONE, k1

@@ -72,7 +72,8 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid") -> Prepared:
+            variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid",
+            reuse: Prepared | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
@@ -84,6 +85,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
     dynamics: "rigid" (the MuJoCo X2, default) or "point" (the paper's first-order point masses),
     "point-accel", "point-lag" (the bridge's point models: `swarm_mj.point`).
+    reuse: a rigid Prepared of the same scenario whose model and simulation fly this seed too when its
+    world is the same (`same_world`: no model is built; the flight is the same as a fresh one's).
     """
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
@@ -107,10 +110,14 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
-    # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
-    model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
-    if dynamics == "rigid":
+    reusing = (reuse is not None and dynamics == reuse.dynamics == "rigid" and reuse.sim.rates == rates
+               and same_world(reuse.layout, layout))
+    # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
+    model = reuse.model if reusing else world_model(layout, airframe, actuators=False)
+    if reusing:
+        sim = reuse.sim
+    elif dynamics == "rigid":
         try:
             sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed,
                              controller=controller, engine=engine, rates=rates)
@@ -121,7 +128,10 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults and sensor noise need the rigid "
                              "X2 (use --dynamics rigid)", file=sc.path)
         sim = PointSimulation(dynamics, n, airframe.vehicle, layout.field, model.nq, rates, float(layout.heading))
-    sim.reset(layout.start_positions, layout.heading)
+    if dynamics == "rigid":
+        sim.reset(layout.start_positions, layout.heading, seed=layout.seed)  # the seed's sensor-noise stream
+    else:
+        sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
         offsets=np.asarray(sc.swarm.formation, float),
@@ -155,6 +165,14 @@ def planner_rates(planner_dt: float, path=None) -> LoopRates:
         raise InputError(f"planner.planner_dt = {planner_dt:g} s is not a whole number of {1 / hz:g} s physics steps "
                          f"dividing {hz} Hz; use one of {ok}", file=path, key="planner.planner_dt")
     return LoopRates(planner_hz=hz // round(steps))
+
+
+def same_world(a: Layout, b: Layout) -> bool:
+    """Two layouts fly in the same model and simulation: the same obstacles, goal, wind, sensors and
+    swarm size (the UAVs' start positions and heading are state, set by `Simulation.reset`)."""
+    sa, sb = a.scenario, b.scenario
+    return (a.obstacles == b.obstacles and sa.swarm.goal == sb.swarm.goal and sa.wind_mps == sb.wind_mps
+            and sa.sensor_noise == sb.sensor_noise and sa.swarm.n_uav == sb.swarm.n_uav)
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
