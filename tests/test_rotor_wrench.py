@@ -141,11 +141,23 @@ BEFORE = {
 }
 
 
+def _planner_of_then(scenario: str) -> dict:
+    import tomllib
+
+    from swarm_mj.scenario import SCENARIO_DIR
+
+    d = tomllib.loads((SCENARIO_DIR / f"{scenario}.toml").read_text())
+    d.setdefault("planner", {}).update(safety_guard=False, trail_lookahead=1e6)
+    return d
+
+
 @pytest.mark.parametrize("scenario", sorted(BEFORE))
 def test_flights_are_the_ones_flown_with_mujoco_actuators(scenario):
     import swarm_mj
     t_goal, steps, mid, end = BEFORE[scenario]
-    run = swarm_mj.fly(scenario, seed=0)
+    # the planner of that time: without the safety filter's guard and the trail pursuit (issue 16),
+    # which change these flights (their effect: docs/planner.md, sections 5 and 6)
+    run = swarm_mj.fly(swarm_mj.Scenario.from_dict(_planner_of_then(scenario)), seed=0)
     assert run.prepared.model.nu == 0
     assert (run.status, run.result.steps) == ("reached", steps)
     assert run.result.time_to_goal_s == pytest.approx(t_goal, abs=1e-9)

@@ -58,7 +58,7 @@ ADAPTED_VARIANT: dict[str, object] = PAPER_VARIANT | {
     "reference_slew": True,  # a reference the vehicle can follow (accel_max)
     "governor": True,  # the speed governed by the stopping distance to the obstacles ahead (stopping_governor.py)
 }
-SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "single_file", "position_filter",
+SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "safety_guard", "single_file", "position_filter",
             "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
             "route", "reform_guard", "jerk_limit", "reference_slew", "governor")
 CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
@@ -77,6 +77,7 @@ class PlannerConfig:
     attraction_saturation: bool = True  # attraction saturated at attraction_cap (xy) and clipped (z)
     goal_braking: bool = True  # |v_des| <= sqrt(2 brake_accel d_goal_slot)
     safety_filter: bool = True  # velocity-level safety filter (stopping limits) on v_des and v_ref
+    safety_guard: bool = True  # the filter's guard: every stopping limit at once (safety_filter.py)
     single_file: bool = True  # break the V into a column on the leader's path in narrow passages
     position_filter: bool = True  # noise-gated complementary filter of the measured positions
     leash_reference: bool = True  # the reference never leads the measured position by more than leash

@@ -75,6 +75,7 @@ class SafetyFilter:
         self.guard_buf = np.zeros((n, max(st.obstacles.count, 1)))
         self.guard_count = 0  # ticks on which the guard changed the command (diagnostics)
         self.guard = guard if st.compiled else guard.py_func
+        self.guard_on = cfg.safety_guard
         self.in_reach = False
         if st.compiled:
             self.limit_obstacles = self._limit_obstacles_compiled
@@ -101,7 +102,8 @@ class SafetyFilter:
             self.limit_obstacles(st, v)
         if st.n > 1:
             self.limit_pairs(st, v)
-        self.apply_guard(st, v)
+        if self.guard_on:
+            self.apply_guard(st, v)
 
     def apply_guard(self, st: PlanState, v: np.ndarray) -> None:
         """Every obstacle and pair limit at once on v (n, 3), in place (module docstring)."""
