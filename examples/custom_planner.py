@@ -4,6 +4,11 @@
 
 A planner is any object with reset(pos) and step(t, pos, vel) -> Setpoints (docs/api.md). This one
 knows nothing of obstacles: fly it where the route is clear (open_field, sparse_columns).
+
+By name, from the repository's folder (`straight_line` builds one from the scenario, docs/api.md):
+
+    swarm-mj run open_field --planner examples.custom_planner:straight_line --no-video
+    swarm-mj sweep open_field --planners examples.custom_planner:straight_line,improved --seeds 0-1 --out runs/sl
 """
 
 from __future__ import annotations
@@ -53,6 +58,12 @@ class StraightLinePlanner:
         self.sp.vel_sp[:] = v * self.u
         self.sp.acc_sp[:] = a * self.u
         return self.sp
+
+
+def straight_line(scenario, speed: float = 4.0) -> StraightLinePlanner:
+    """The plug-in factory: `--planner examples.custom_planner:straight_line` (or `[planner] kind = ...` in a
+    scenario file, whose other [planner] keys, here `speed`, come in as keyword arguments)."""
+    return StraightLinePlanner(np.subtract(scenario.swarm.goal, scenario.swarm.start), speed=speed)
 
 
 def main() -> None:

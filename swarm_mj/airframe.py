@@ -1,4 +1,8 @@
-"""The X2-class quadrotor: its parameters (from `models/x2.toml`) and its MJCF model.
+"""Quadrotor airframes: their parameters (`models/x2.toml`, `models/crazyflie2.toml`, or a file of
+your own) and their MJCF model.
+
+`load_airframe(path)` reads a parameter file; `airframe_named(model)` takes the scenario's
+`[airframe] model` (a shipped model's name or a file's path). `shipped_airframes()` lists the names.
 
 `build_quadrotor()` is a pure function returning a fresh `mjcf.RootElement`; call it once per UAV
 (an MJCF model may be attached only once). Conventions, as MuJoCo Menagerie's:
@@ -30,7 +34,7 @@ if TYPE_CHECKING:
     from dm_control import mjcf
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
-AIRFRAME_FILE = MODELS_DIR / "x2.toml"
+AIRFRAME_FILE = MODELS_DIR / "x2.toml"  # the default airframe, and the reference of the gain scaling
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,8 @@ class Airframe:
     disk_half_height: float  # m
     air_density: float  # kg/m^3
     air_viscosity: float  # Pa s
+    name: str = "x2"
+    cruise_speed_max_mps: float | None = None  # the planner's cruise speed is capped to this (None: no cap)
 
     @property
     def radius(self) -> float:
@@ -71,12 +77,36 @@ class Airframe:
         return tuple(float(v) for v in total)  # type: ignore[return-value]
 
 
-@lru_cache(maxsize=4)
+def shipped_airframes() -> tuple[str, ...]:
+    """The names of the shipped airframes (models/*.toml), x2 first."""
+    names = sorted(p.stem for p in MODELS_DIR.glob("*.toml"))
+    return tuple(sorted(names, key=lambda n: n != "x2"))
+
+
+def airframe_named(model: str = "x2") -> Airframe:
+    """A shipped airframe by name (`x2`, `crazyflie2`) or a parameter file by path."""
+    if model in shipped_airframes():
+        return load_airframe(MODELS_DIR / f"{model}.toml")
+    return load_airframe(Path(model))
+
+
+@lru_cache(maxsize=8)
 def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
-    """Read an airframe parameter file (TOML, units in the key names)."""
-    with open(path, "rb") as f:
-        p = tomllib.load(f)
-    body, rotors, aero = p["body"], p["rotors"], p["aero"]
+    """Read an airframe parameter file (TOML, units in the key names).
+
+    [body] inertia_kg_m2 = [ixx, iyy, izz], when given, is the measured principal inertia; otherwise the
+    inertia is computed from the geometry (body box + four rotor disks)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            p = tomllib.load(f)
+        body, rotors, aero = p["body"], p["rotors"], p["aero"]
+    except (OSError, ValueError, KeyError) as e:
+        from swarm_mj.errors import InputError
+
+        what = f"missing table [{e.args[0]}]" if isinstance(e, KeyError) else str(e)
+        raise InputError(f"not a usable airframe parameter file ({what}; see models/x2.toml)", file=path) from None
+    flight = p.get("flight", {})
     pos = np.array(rotors["positions_m"], dtype=float)
     rotor_mass = float(body["rotor_mass_kg"])
     mass = float(body["mass_kg"]) + 4 * rotor_mass
@@ -104,8 +134,11 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
         disk_half_height=float(rotors["disk_half_height_m"]),
         air_density=float(aero["air_density_kg_m3"]),
         air_viscosity=float(aero["air_viscosity_pa_s"]),
+        name=str(p.get("name", path.stem)),
+        cruise_speed_max_mps=None if "cruise_speed_max_mps" not in flight else float(flight["cruise_speed_max_mps"]),
     )
-    inertia = proto.inertia_about_com()
+    measured = body.get("inertia_kg_m2")
+    inertia = tuple(float(v) for v in measured) if measured is not None else proto.inertia_about_com()
     vehicle = VehicleParams(
         mass=mass,
         inertia=inertia,

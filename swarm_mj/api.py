@@ -5,10 +5,11 @@
     run.status, run.metrics, run.log           # "reached", the metrics.json dict, the RunLog (100 Hz)
     run.write("runs/dense", video=True)        # log.npz, metrics.json, PNG plots, video.mp4
 
-`planner` is "improved", "traditional" (the built-in APF planners) or any object with
-``reset(pos)`` and ``step(t, pos, vel) -> Setpoints`` (`controllers.protocols.Planner`).
-`controller` is "cascade", "se3" or any `controllers.protocols.Controller`. docs/api.md documents
-both protocols. Bad input raises `swarm_mj.InputError` naming the file (or dict), key and problem.
+`planner` is "improved", "traditional" (the built-in APF planners), an installed plug-in's name,
+"package.module:Name" (`swarm_mj.plugins`) or any object with ``reset(pos)`` and
+``step(t, pos, vel) -> Setpoints`` (`controllers.protocols.Planner`). `controller` is "cascade",
+"se3", a plug-in's name or "package.module:Name", or any `controllers.protocols.Controller`.
+docs/api.md documents both protocols. Bad input raises `swarm_mj.InputError` naming the file (or dict), key and problem.
 """
 
 from __future__ import annotations
@@ -76,13 +77,15 @@ class Run:
 
 
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
-        controller: str | Controller = "cascade", *, seed: int | None = None, duration_s: float | None = None,
+        controller: str | Controller | None = None, *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
         progress: Callable[[float], None] | None = None, engine: str = "compiled") -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 
-    planner: None (the scenario's [planner] kind), "improved", "traditional", or a Planner object.
-    controller: "cascade" (default), "se3", or a Controller object.
+    planner: None (the scenario's [planner] kind), "improved", "traditional", a plug-in's name
+    ("package.module:Name" or an installed entry point's), or a Planner object.
+    controller: None (the scenario's [controller] kind, default "cascade"), "cascade", "se3", a plug-in's
+    name, or a Controller object.
     seed: the scenario's seed when None. duration_s: the scenario's duration_s when None.
     variant: passed to the runner where it supports variants.
     stop_on_contact: False flies on after a contact (the status is then "collision" with all contacts).

@@ -25,6 +25,7 @@ EXAMPLES_RUN = """examples:
   swarm-mj run target_behind_obstacle --planner traditional --no-video
   swarm-mj run scenarios/dense_gap.toml --seed 3 --out /tmp/dense3 --camera chase
   swarm-mj run dense_gap --controller se3      the geometric SE(3) flight controller instead of the cascade
+  swarm-mj run open_field --controller examples.custom_controller:SmallAnglePD   a plug-in by name
 """
 
 EXAMPLES_MAIN = """examples:
@@ -93,11 +94,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    "into --out (default runs/<scenario>-<planner>-seed<N>/).",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
-    r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
+    r.add_argument("--planner", metavar="NAME", help="override the scenario's [planner] kind: improved, traditional, "
+                   "an installed plug-in's name (swarm-mj list) or package.module:Name")
     r.add_argument("--variant", choices=VARIANTS, help="engineered (default: the paper plus every addition) or "
                    "paper (the paper's method as printed; docs/planner.md)")
-    r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
-                   help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
+    r.add_argument("--controller", metavar="NAME", default=None,
+                   help="flight controller: cascade (PX4-style; the default unless the scenario's [controller] says), "
+                        "se3 (geometric, Lee et al. 2010), an installed plug-in's name or package.module:Name")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -113,7 +116,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar, no summary table and no first-run compile notice")
 
-    sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
+    sub.add_parser("list", help="list the shipped scenarios, planners and controllers",
+                   description="The shipped scenarios, one a line, with their descriptions; then the planners and "
+                               "controllers by name (built in, and those installed packages add through the entry "
+                               "points swarm_mj.planners and swarm_mj.controllers).")
     sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
                    description="Fly every shipped scenario once with each built-in planner, writing nothing, so that "
                                "numba compiles every kernel these flights use into its on-disk cache (or finds it "
@@ -245,6 +251,10 @@ def _list() -> int:
     width = max((len(s.name) for s in scs), default=0)
     for s in scs:
         print(f"{s.name:<{width}}  {s.description}")
+    from swarm_mj.plugins import listing
+
+    for kind, text in listing():
+        print(f"{kind + ':':<{width}}  {text}")
     return 0
 
 
@@ -330,7 +340,9 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
             raise InputError(f"--topology needs {sc.swarm.n_uav} parents, got {len(parents)}")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
-    out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
+    from swarm_mj.plugins import label
+
+    out = args.out or runner.default_out_dir(sc.name, label(args.planner or sc.planner_kind),
                                              sc.seed if args.seed is None else args.seed, args.variant or "engineered")
     runner.check_output_dir(out, "--out")
     if not args.no_video:

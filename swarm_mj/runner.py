@@ -17,7 +17,7 @@ import numpy as np
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
-from swarm_mj import jit_notice, numba_start
+from swarm_mj import jit_notice, numba_start, plugins
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
@@ -63,13 +63,17 @@ class Prepared:
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None, engine: str = "compiled") -> Prepared:
+            planner_params: dict[str, object] | None = None, controller: str | Controller | None = None,
+            variant: str | None = None, engine: str = "compiled", *,
+            arg_names: tuple[str, str] = ("--planner", "--controller")) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
     switches such as ``safety_filter=False`` included).
-    controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
+    planner, controller: a built-in name, an installed plug-in's name, ``package.module:Name``
+    (`swarm_mj.plugins`), or (controller) a `controllers.protocols.Controller` object; None: the
+    scenario's `[planner] kind` / `[controller] kind` (default cascade).
+    arg_names: how bad planner and controller names are called in messages (sweep: --planners, --controllers).
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
     the [planner] table's keys apply on top of the variant's defaults.
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
@@ -85,14 +89,25 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     kind = planner or sc.planner_kind
     if variant is not None and variant not in VARIANTS:
         raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    plugin_planner = kind not in plugins.BUILT_IN_PLANNERS
+    if plugin_planner:  # the scenario's [planner] keys go to the plug-in's factory when it is the scenario's own
+        own = planner is None or planner == sc.planner_kind
+        plugin_params = (dict(sc.planner_params) if own else {}) | dict(planner_params or {})
+        planner_what = arg_names[0] if planner is not None else f"{sc.path or 'scenario'}: key 'planner.kind'"
+    controller = controller if controller is not None else (sc.controller or "cascade")
+    if isinstance(controller, str) and controller not in plugins.BUILT_IN_CONTROLLERS:
+        controller = plugins.make_controller(controller, arg_names[1])
     try:
-        cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params) | dict(planner_params or {}),
+        cfg = PlannerConfig.from_mapping("improved" if plugin_planner else kind,
+                                         {} if plugin_planner else dict(sc.planner_params) | dict(planner_params or {}),
                                          sc.swarm.cruise_speed_mps, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
+    if plugin_planner:  # built (and checked) before the world: a bad plug-in fails fast
+        plan = plugins.make_planner(kind, planner_what, scenario=sc, params=plugin_params)
     airframe = load_airframe()
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = world_model(layout, airframe, actuators=False)
@@ -101,7 +116,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
                          engine=engine)
     except ValueError as e:
-        raise InputError(f"--controller: {e}") from None
+        raise InputError(f"{arg_names[1]}: {e}") from None
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
@@ -111,6 +126,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal=np.asarray(sc.swarm.goal, float),
         goal_tolerance=sc.swarm.goal_tolerance_m,
     )
+    if plugin_planner:
+        plan.reset(sim.pos.copy())
+        return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
     try:
         plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
     except ValueError as e:

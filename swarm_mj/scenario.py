@@ -144,6 +144,8 @@ class Scenario:
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
     randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
+    controller: str | None = None  # [controller] kind: a built-in or plug-in name (None: cascade)
+    airframe: str = "x2"  # [airframe] model: a shipped model's name, or the resolved path of a parameter file
 
     @classmethod
     def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
@@ -319,7 +321,9 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment", "sensors", "faults", "randomize")
+             "environment", "sensors", "faults", "randomize", "controller", "airframe")
+_CONTROLLER_KEYS = ("kind",)
+_AIRFRAME_KEYS = ("model",)
 _FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
 _ENV_KEYS = ("wind_mps",)
 # [sensors] key -> (SensorNoise field, factor to SI); the accepted ranges are in swarm_mj.limits
@@ -438,6 +442,39 @@ class _Parser:
             raise self.fail(key, f"unknown value {text!r}{hint} (expected one of: {', '.join(options)})")
         return text
 
+    def plugin_name(self, value: Any, key: str, built_in: tuple[str, ...], group: str) -> str:
+        """A built-in name, an installed entry point's name or a `module:Name` reference (not imported here)."""
+        text = self.string(value, key)
+        if text in built_in or ":" in text:
+            return text
+        from swarm_mj.plugins import installed
+
+        names = (*built_in, *installed(group))
+        if text not in names:
+            close = difflib.get_close_matches(text, names, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise self.fail(key, f"unknown value {text!r}{hint} (expected one of: {', '.join(names)}, "
+                            "or package.module:Name)")
+        return text
+
+    def airframe_model(self, value: Any) -> str:
+        """A shipped airframe's name (models/NAME.toml) or a parameter file's path (relative to this file)."""
+        from swarm_mj.airframe import MODELS_DIR, shipped_airframes
+
+        text = self.string(value, "airframe.model")
+        if text in shipped_airframes():
+            return text
+        path = Path(text)
+        if not path.is_absolute():
+            path = self.path.parent / path
+        if text.endswith(".toml") and path.is_file():
+            return str(path.resolve())
+        names = shipped_airframes()
+        close = difflib.get_close_matches(text, names, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise self.fail("airframe.model", f"no shipped airframe {text!r} and no such parameter file{hint} "
+                        f"(expected one of: {', '.join(names)} ({MODELS_DIR.name}/), or a path to a .toml file)")
+
     def vector(self, value: Any, key: str, length: int, *, positive: bool = False) -> tuple[float, ...]:
         if not isinstance(value, list):
             raise self.fail(key, f"expected an array of {length} numbers, got {_describe(value)}")
@@ -471,15 +508,24 @@ class _Parser:
             random_spec = self.random_obstacles(self.table(data["random_obstacles"], "random_obstacles"), swarm)
 
         planner = self.table(data.get("planner", {}), "planner")
-        kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
+        kind = self.plugin_name(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS, "swarm_mj.planners")
         params = tuple((k, v) for k, v in planner.items() if k != "kind")
-        try:  # checked at load, so that every command (run, export, sweep) refuses the same bad key
-            PlannerConfig.from_mapping(kind, dict(params), swarm.cruise_speed_mps)
-        except (KeyError, TypeError, ValueError) as e:
-            raise self.fail(None, str(e.args[0] if e.args else e)) from None
-        for k, v in params:  # keys, types and lower bounds are the planner's to check; magnitudes are ours
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                self.in_range(v, f"planner.{k}")
+        if kind in PLANNER_KINDS:  # a plug-in's keys are its factory's to check (swarm_mj.plugins)
+            try:  # checked at load, so that every command (run, export, sweep) refuses the same bad key
+                PlannerConfig.from_mapping(kind, dict(params), swarm.cruise_speed_mps)
+            except (KeyError, TypeError, ValueError) as e:
+                raise self.fail(None, str(e.args[0] if e.args else e)) from None
+            for k, v in params:  # keys, types and lower bounds are the planner's to check; magnitudes are ours
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    self.in_range(v, f"planner.{k}")
+        ctl = self.table(data.get("controller", {}), "controller")
+        self.check_keys(ctl, "controller", _CONTROLLER_KEYS, "[controller]")
+        controller = None
+        if "kind" in ctl:
+            controller = self.plugin_name(ctl["kind"], "controller.kind", ("cascade", "se3"), "swarm_mj.controllers")
+        af = self.table(data.get("airframe", {}), "airframe")
+        self.check_keys(af, "airframe", _AIRFRAME_KEYS, "[airframe]")
+        airframe = self.airframe_model(af.get("model", "x2"))
 
         env = self.table(data.get("environment", {}), "environment")
         self.check_keys(env, "environment", _ENV_KEYS, "[environment]")
@@ -501,7 +547,7 @@ class _Parser:
 
         scenario = Scenario(
             name, description, duration, seed, swarm, obstacles, random_spec, kind, params, self.path.resolve(),
-            wind, SensorNoise(**noise), faults,
+            wind, SensorNoise(**noise), faults, controller=controller, airframe=airframe,
         )
         self.geometry(scenario)
         if "randomize" in data:

@@ -1,4 +1,4 @@
-"""`swarm-mj sweep`: every scenario x planner x variant x seed, in parallel, resumable.
+"""`swarm-mj sweep`: every scenario x planner x variant x controller x seed, in parallel, resumable.
 
     swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \
         --variants paper,engineered --jobs 2 --out runs/sweep
@@ -43,10 +43,12 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    controller: str | None = None  # None: the scenario's (cascade unless its [controller] says)
 
     @property
     def key(self) -> str:
-        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+        base = f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+        return base if self.controller is None else f"{base}|{self.controller}"  # old sweeps' keys still resume
 
 
 def run_item(item: WorkItem) -> dict:
@@ -58,7 +60,8 @@ def run_item(item: WorkItem) -> dict:
         from swarm_mj.runner import fly, metrics_of, prepare
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
-        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
+        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
+                    controller=item.controller, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -68,8 +71,9 @@ def run_item(item: WorkItem) -> dict:
 
 
 def record_head(item: WorkItem) -> dict:
-    return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
+    head = {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
             "variant": item.variant or "default", "seed": item.seed}
+    return head if item.controller is None else head | {"controller": item.controller}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -141,14 +145,19 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None) -> list[WorkItem]:
-    """Every combination, validated (InputError before anything runs), seed-major order."""
+         duration_s: float | None = None, controllers: list[str | None] | None = None) -> list[WorkItem]:
+    """Every combination, validated (InputError before anything runs), seed-major order.
+
+    planners, controllers: built-in names, installed plug-ins' names or package.module:Name
+    (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says)."""
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
-    bad = [p for p in planners if p not in PLANNERS]
-    if bad or not planners:
-        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
+    if not planners:
+        raise InputError(f"--planners: empty (expected a list such as {','.join(PLANNERS)})")
+    controllers = controllers or [None]
+    if any(c is not None and not c for c in controllers) or len(set(controllers)) != len(controllers):
+        raise InputError(f"--controllers: expected distinct names such as cascade,se3, got {controllers}")
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
@@ -160,10 +169,11 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
             for v in variants:
-                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
-                        **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s)
-            for s in seeds for ref, sc in loaded for v in variants for pl in planners]
+                for c in controllers:
+                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, controller=c,
+                            arg_names=("--planners", "--controllers"), **({"variant": v} if v is not None else {}))
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c)
+            for s in seeds for ref, sc in loaded for v in variants for pl in planners for c in controllers]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -230,6 +240,7 @@ EXAMPLES = """examples:
   swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \\
       --variants paper,engineered --jobs 2 --out runs/table2
   swarm-mj sweep random_forest --seeds 0-99 --scheduler tcp://10.0.0.5:8786 --out runs/rf
+  swarm-mj sweep dense_gap --seeds 0-9 --planners improved --controllers cascade,se3 --out runs/ctl
 Rerun the same command to resume: runs already in DIR/runs.jsonl are skipped.
 """
 
@@ -241,7 +252,12 @@ def add_parser(sub) -> None:
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or shipped scenario names")
     s.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"), help="e.g. 0-29 or 0,3,7 (default 0-29)")
-    s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
+    s.add_argument("--planners", type=_names, default=list(PLANNERS),
+                   help="comma list of planner names: built in, installed plug-ins (swarm-mj list) or "
+                        "package.module:Name (default traditional,improved)")
+    s.add_argument("--controllers", type=_names, default=None,
+                   help="comma list of flight controllers to vary, e.g. cascade,se3 or package.module:Name "
+                        "(default: each scenario's, cascade unless its [controller] says)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
@@ -258,7 +274,8 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration,
+                 args.controllers)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)

@@ -21,7 +21,7 @@ def describe(run: Run) -> str:
     return f"{m['scenario']} ({m['planner']} planner, {m['controller']} controller, seed {m['seed']})"
 
 
-def assert_flies(scenario, planner=None, controller="cascade", *, seed: int | None = 0,
+def assert_flies(scenario, planner=None, controller=None, *, seed: int | None = 0,
                  duration_s: float | None = None, reach_goal: bool = True, min_clearance_m: float | None = None,
                  min_separation_m: float | None = None, **fly_kwargs) -> Run:
     """Fly and assert: no contact; the goal reached (unless reach_goal=False: then no divergence);
