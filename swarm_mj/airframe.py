@@ -151,6 +151,20 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
     return Airframe(**{**proto.__dict__, "vehicle": vehicle})
 
 
+def controller_for(airframe: Airframe, controller):
+    """(controller, cascade gains) for `Simulation`: the gains derived from the airframe
+    (`controllers.flight.gains`, the X2 the reference), and "se3" as an SE3Controller with its derived gains."""
+    from controllers.flight.gains import cascade_gains, se3_gains
+
+    ref = load_airframe(AIRFRAME_FILE).vehicle
+    gains = cascade_gains(airframe.vehicle, ref)
+    if isinstance(controller, str) and controller == "se3":
+        from controllers.flight.se3 import SE3Controller
+
+        controller = SE3Controller(se3_gains(airframe.vehicle, ref))
+    return controller, gains
+
+
 def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float],
                     actuators: bool = True) -> mjcf.RootElement:
     """A fresh MJCF model of one quadrotor named `name`; its origin is the centre of mass.
@@ -166,6 +180,7 @@ def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, flo
     body = model.worldbody.add("body", name="core")
     body.add("inertial", pos=(0, 0, 0), mass=v.mass, diaginertia=v.inertia)
     body_z = airframe.body_z
+    vs = airframe.disk_radius / 0.13  # visual detail (arms, hubs) drawn to the X2's proportions
     hx, hy, hz = airframe.body_half_size
     body.add("geom", name="body", dclass="collision", type="box", size=(hx, hy, hz), pos=(0, 0, body_z))
     body.add("geom", name="shell", dclass="visual", type="ellipsoid", size=(hx * 1.1, hy * 1.3, hz * 1.2),
@@ -173,16 +188,17 @@ def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, flo
     for (x, y), rname in zip(v.rotor_pos, airframe.rotor_names):
         z = airframe.rotor_z
         arm_len = float(np.hypot(x, y))
-        body.add("geom", name=f"arm_{rname}", dclass="visual", type="capsule", size=(0.012,),
-                 fromto=(0, 0, body_z, x * (1 - 0.02 / arm_len), y * (1 - 0.02 / arm_len), z), rgba=(0.15, 0.15, 0.15, 1))
+        body.add("geom", name=f"arm_{rname}", dclass="visual", type="capsule", size=(0.012 * vs,),
+                 fromto=(0, 0, body_z, x * (1 - 0.02 * vs / arm_len), y * (1 - 0.02 * vs / arm_len), z),
+                 rgba=(0.15, 0.15, 0.15, 1))
         body.add("geom", name=f"rotor_{rname}", dclass="collision", type="cylinder",
                  size=(airframe.disk_radius, airframe.disk_half_height), pos=(x, y, z))
         body.add("geom", name=f"disk_{rname}", dclass="visual", type="cylinder",
-                 size=(airframe.disk_radius, 0.004), pos=(x, y, z), rgba=(*rgba[:3], 0.35))
-        body.add("geom", name=f"hub_{rname}", dclass="visual", type="cylinder", size=(0.018, 0.015),
-                 pos=(x, y, z - 0.01), rgba=(0.1, 0.1, 0.1, 1))
-        body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01,), group=5)
-    body.add("site", name="imu", pos=(0, 0, 0), size=(0.01,), group=5)
+                 size=(airframe.disk_radius, 0.004 * vs), pos=(x, y, z), rgba=(*rgba[:3], 0.35))
+        body.add("geom", name=f"hub_{rname}", dclass="visual", type="cylinder", size=(0.018 * vs, 0.015 * vs),
+                 pos=(x, y, z - 0.01 * vs), rgba=(0.1, 0.1, 0.1, 1))
+        body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01 * vs,), group=5)
+    body.add("site", name="imu", pos=(0, 0, 0), size=(0.01 * vs,), group=5)
 
     for rname, s in zip(airframe.rotor_names, v.spin if actuators else ()):
         model.actuator.add(

@@ -101,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--controller", metavar="NAME", default=None,
                    help="flight controller: cascade (PX4-style; the default unless the scenario's [controller] says), "
                         "se3 (geometric, Lee et al. 2010), an installed plug-in's name or package.module:Name")
+    r.add_argument("--airframe", metavar="MODEL", help="the quadrotor: x2 or crazyflie2 (models/), or a parameter "
+                   "file (.toml); default: the scenario's [airframe] model, x2")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
     r.add_argument("--out", type=_out_path, help="output folder")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
@@ -350,7 +352,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
-                          controller=args.controller, variant=args.variant)
+                          controller=args.controller, variant=args.variant, airframe=args.airframe)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

@@ -18,7 +18,7 @@ from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start, plugins
-from swarm_mj.airframe import Airframe, load_airframe
+from swarm_mj.airframe import Airframe, airframe_named, controller_for
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
@@ -64,7 +64,7 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller | None = None,
-            variant: str | None = None, engine: str = "compiled", *,
+            variant: str | None = None, engine: str = "compiled", *, airframe: str | None = None,
             arg_names: tuple[str, str] = ("--planner", "--controller")) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
@@ -73,6 +73,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     planner, controller: a built-in name, an installed plug-in's name, ``package.module:Name``
     (`swarm_mj.plugins`), or (controller) a `controllers.protocols.Controller` object; None: the
     scenario's `[planner] kind` / `[controller] kind` (default cascade).
+    airframe: a shipped airframe's name (x2, crazyflie2) or a parameter file; None: the scenario's
+    `[airframe] model`. The controllers' gains are derived from it (`controllers.flight.gains`) and the
+    planner's cruise speed is capped to its `[flight] cruise_speed_max_mps`.
     arg_names: how bad planner and controller names are called in messages (sweep: --planners, --controllers).
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
     the [planner] table's keys apply on top of the variant's defaults.
@@ -97,10 +100,16 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     controller = controller if controller is not None else (sc.controller or "cascade")
     if isinstance(controller, str) and controller not in plugins.BUILT_IN_CONTROLLERS:
         controller = plugins.make_controller(controller, arg_names[1])
+    if airframe is not None and not isinstance(airframe, str):
+        raise InputError(f"--airframe must be a name or a file path, got {airframe!r}")
+    frame = airframe_named(airframe or sc.airframe)
+    cruise = sc.swarm.cruise_speed_mps
+    if frame.cruise_speed_max_mps is not None:  # the airframe's own speed (models/<name>.toml [flight])
+        cruise = min(cruise, frame.cruise_speed_max_mps)
     try:
         cfg = PlannerConfig.from_mapping("improved" if plugin_planner else kind,
                                          {} if plugin_planner else dict(sc.planner_params) | dict(planner_params or {}),
-                                         sc.swarm.cruise_speed_mps, variant=variant or "engineered")
+                                         cruise, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
@@ -108,13 +117,14 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     if plugin_planner:  # built (and checked) before the world: a bad plug-in fails fast
         plan = plugins.make_planner(kind, planner_what, scenario=sc, params=plugin_params)
-    airframe = load_airframe()
+    airframe = frame
+    controller, gains = controller_for(airframe, controller)  # gains derived from the airframe
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
     try:
-        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
-                         engine=engine)
+        sim = Simulation(model, n, airframe.vehicle, gains, noise=sc.sensor_noise, seed=layout.seed,
+                         controller=controller, engine=engine)
     except ValueError as e:
         raise InputError(f"{arg_names[1]}: {e}") from None
     sim.reset(layout.start_positions, layout.heading)
@@ -168,6 +178,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "controller": p.sim.controller_name,
+        "airframe": p.airframe.name,
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
         "planner_switches": p.planner_config.switches() if isinstance(p.planner, SwarmPlanner) else None,

@@ -136,7 +136,7 @@ def test_user_planner_and_controller_fly_and_get_metrics_plots_video(tmp_path, o
 def test_builtin_controllers_by_name_and_bad_controllers_refused():
     m = swarm_mj.fly("open_field", controller="se3", seed=0, duration_s=0.5, variant="paper").metrics
     assert (m["controller"], m["variant"]) == ("se3", "paper")
-    with pytest.raises(swarm_mj.InputError, match="unknown controller 'pid'"):
+    with pytest.raises(swarm_mj.InputError, match="--controller 'pid': no built-in or installed name"):
         swarm_mj.fly("open_field", controller="pid", duration_s=0.5)
 
     class NoCompute:
