@@ -189,4 +189,4 @@ def test_cli_controller_flag(tmp_path):
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["controller"] == "se3"
     r = subprocess.run([sys.executable, "-m", "swarm_mj.cli", "run", "open_field", "--controller", "lqr"],
                        capture_output=True, text=True, env=env, timeout=300)
-    assert r.returncode == 2 and "invalid choice: 'lqr'" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "--controller 'lqr': no built-in or installed name" in r.stderr and "Traceback" not in r.stderr
