@@ -99,13 +99,16 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
     path = Path(path)
     try:
         with open(path, "rb") as f:
-            p = tomllib.load(f)
-        body, rotors, aero = p["body"], p["rotors"], p["aero"]
-    except (OSError, ValueError, KeyError) as e:
+            return _parse(tomllib.load(f), path)
+    except (OSError, ValueError, KeyError, TypeError, IndexError, np.linalg.LinAlgError) as e:
         from swarm_mj.errors import InputError
 
-        what = f"missing table [{e.args[0]}]" if isinstance(e, KeyError) else str(e)
+        what = f"missing key {e.args[0]!r}" if isinstance(e, KeyError) else f"{type(e).__name__}: {e}"
         raise InputError(f"not a usable airframe parameter file ({what}; see models/x2.toml)", file=path) from None
+
+
+def _parse(p: dict, path: Path) -> Airframe:
+    body, rotors, aero = p["body"], p["rotors"], p["aero"]
     flight = p.get("flight", {})
     pos = np.array(rotors["positions_m"], dtype=float)
     rotor_mass = float(body["rotor_mass_kg"])
