@@ -127,7 +127,7 @@ def test_the_crazyflie_flies_every_shipped_scenario(scenario):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", ["dense_gap", "target_behind_obstacle"])
+@pytest.mark.parametrize("scenario", ["target_behind_obstacle"])  # every scenario: the campaign in docs/airframes.md
 def test_the_crazyflie_flies_the_paper_scenarios_with_se3(scenario):
     p = runner.prepare(scenario, seed=0, airframe="crazyflie2", controller="se3")
     assert isinstance(p.sim.controller, SE3Controller) and p.sim.controller.gains.kR[0] == 600.0
