@@ -55,12 +55,6 @@ def is_reference(name: str) -> bool:
     return ":" in name
 
 
-def label(name: str) -> str:
-    """A short, file-name-safe label of a name (`pkg.mod:Cls` -> `Cls`), for run folders."""
-    tail = name.rsplit(":", 1)[-1] if is_reference(name) else name
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in tail) or "plugin"
-
-
 def known(group: str) -> str:
     """The names one may give, for messages."""
     builtin = BUILT_IN_PLANNERS if group == PLANNER_GROUP else BUILT_IN_CONTROLLERS

@@ -7,7 +7,8 @@ Scripts and tests call these directly; the command line is a thin layer over the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
@@ -18,11 +19,12 @@ from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start, plugins
-from swarm_mj.airframe import Airframe, airframe_named, controller_for
+from swarm_mj.airframe import Airframe, airframe_named, controller_for, shipped_airframes
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
-from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
+from swarm_mj.rundir import (RUN_ARTEFACTS, check_output_dir, save_log, staged_output,  # noqa: F401
+                            write_json_atomic, write_text_atomic)
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
 
@@ -37,6 +39,16 @@ class Prepared:
     sim: Simulation
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
+    parents: tuple[int, ...] = ()  # the information topology flown (1-based parents, 0 the leader)
+    planner_params: dict = field(default_factory=dict)  # the [planner] keys flown: the file's and the overrides
+    started_utc: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    plugin_name: str | None = None  # the name a plug-in planner was given (`package.module:Name`, an entry point)
+    airframe_model: str = "x2"  # the [airframe] model flown: a shipped name or a parameter file's path
+
+    @property
+    def planner_kind(self) -> str:
+        """The [planner] kind that flies this run again: the built-in kind or the plug-in's name."""
+        return self.plugin_name or self.planner_config.kind
 
     @property
     def seed(self) -> int:
@@ -102,7 +114,13 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         controller = plugins.make_controller(controller, arg_names[1])
     if airframe is not None and not isinstance(airframe, str):
         raise InputError(f"--airframe must be a name or a file path, got {airframe!r}")
-    frame = airframe_named(airframe or sc.airframe)
+    model_name = airframe or sc.airframe
+    if model_name not in shipped_airframes():  # a parameter file: by its absolute path, so a run folder re-flies it
+        if not Path(model_name).is_file():
+            raise InputError(f"--airframe {model_name!r}: no shipped airframe ({', '.join(shipped_airframes())}) "
+                             "and no such parameter file")
+        model_name = str(Path(model_name).resolve())
+    frame = airframe_named(model_name)
     cruise = sc.swarm.cruise_speed_mps
     if frame.cruise_speed_max_mps is not None:  # the airframe's own speed (models/<name>.toml [flight])
         cruise = min(cruise, frame.cruise_speed_max_mps)
@@ -138,7 +156,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     )
     if plugin_planner:
         plan.reset(sim.pos.copy())
-        return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+        return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s,
+                        tuple(int(v) for v in formation.parents), plugin_params, plugin_name=kind,
+                        airframe_model=model_name)
     try:
         plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
     except ValueError as e:
@@ -146,7 +166,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s,
+                    tuple(int(v) for v in formation.parents), dict(sc.planner_params) | dict(planner_params or {}),
+                    airframe_model=model_name)
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -185,7 +207,8 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
-def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered") -> Path:
-    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>."""
-    tag = "" if variant == "engineered" else f"-{variant}"
-    return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"
+def default_out_dir(prep: Prepared) -> Path:
+    """runs/<scenario>-<planner>-<each non-default choice>-seed<N> (swarm_mj.choices)."""
+    from swarm_mj.choices import default_out_dir as named
+
+    return named(prep)
