@@ -92,6 +92,9 @@ def test_a_scenario_file_chooses_the_airframe(tmp_path):
     assert p.sim.controller.rate.K[0, 0] == pytest.approx(44.0 * CF.vehicle.inertia[0])  # the derived gains fly
     m = runner.metrics_of(p, runner.fly(p))
     assert m["airframe"] == "crazyflie2" and m["contacts"] == 0
+    from swarm_mj.resolved import tables_of
+
+    assert tables_of(p)["airframe"] == {"model": "crazyflie2"}  # the run folder's scenario.toml re-flies it
     own = tmp_path / "params" / "heavy.toml"  # a parameter file of one's own, relative to the scenario
     own.parent.mkdir()
     own.write_text(CF_TOML.replace('name = "crazyflie2"', 'name = "heavy_cf"').replace("mass_kg = 0.017", "mass_kg = 0.022"))

@@ -65,6 +65,9 @@ def test_fly_and_scenario_files_take_the_same_strings(tmp_path, from_root):
                   f'[planner]\nkind = "{PLANNER}"\nspeed = 2.5\n[controller]\nkind = "se3"\n')
     p = runner.prepare(str(sc))
     assert p.planner.speed == 2.5 and p.sim.controller_name == "se3"  # [planner] keys went to the factory
+    from swarm_mj.resolved import tables_of
+
+    assert tables_of(p)["planner"] == {"kind": PLANNER, "speed": 2.5}  # the run folder's scenario.toml re-flies it
     p = runner.prepare("open_field", planner=PLANNER, controller=CONTROLLER, duration_s=1.0)
     assert p.planner_name == "straight_line" and p.sim.controller_name == "small_angle_pd"
 
