@@ -41,8 +41,14 @@ INDICES: tuple[tuple[str, str, str, bool], ...] = (
 STAT_FIELDS = ("mean", "sd", "ci_lo", "ci_hi", "n")
 
 
+def variant_label(r: dict) -> str:
+    """The record's variant, with its dynamics when they are not the rigid X2 ("paper@point")."""
+    v, dyn = r.get("variant") or "default", r.get("dynamics") or "rigid"
+    return v if dyn == "rigid" else f"{v}@{dyn}"
+
+
 def group_key(r: dict) -> tuple[str, str, str, str]:
-    return (r["scenario"], r["planner"], r.get("variant") or "default", r.get("controller") or "cascade")
+    return (r["scenario"], r["planner"], variant_label(r), r.get("controller") or "cascade")
 
 
 def _leader_path(r: dict) -> float | None:
@@ -54,7 +60,7 @@ def with_relative_paths(records: list[dict]) -> list[dict]:
     """Copies of the successful records with `path_rel_improved` (None where no improved run)."""
     ok = [r for r in records if r.get("status") != "error"]
     def same(r: dict) -> tuple:  # the improved run this one is compared with: same controller too
-        return r["scenario"], r.get("variant") or "default", r["seed"], r.get("controller") or "cascade"
+        return r["scenario"], variant_label(r), r["seed"], r.get("controller") or "cascade"
 
     improved = {same(r): _leader_path(r) for r in ok if r["planner"] == "improved"}
     out = []

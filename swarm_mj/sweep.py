@@ -44,11 +44,13 @@ class WorkItem:
     seed: int
     duration_s: float | None = None
     controller: str | None = None  # None: the scenario's (cascade unless its [controller] says)
+    dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
 
     @property
     def key(self) -> str:
-        base = f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
-        return base if self.controller is None else f"{base}|{self.controller}"  # old sweeps' keys still resume
+        tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        tail += "" if self.controller is None else f"|{self.controller}"  # so do sweeps without --controllers
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
 def run_item(item: WorkItem) -> dict:
@@ -61,7 +63,7 @@ def run_item(item: WorkItem) -> dict:
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
-                    controller=item.controller, **kwargs)
+                    controller=item.controller, dynamics=item.dynamics, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -72,7 +74,7 @@ def run_item(item: WorkItem) -> dict:
 
 def record_head(item: WorkItem) -> dict:
     head = {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
-            "variant": item.variant or "default", "seed": item.seed}
+            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics}
     return head if item.controller is None else head | {"controller": item.controller}
 
 
@@ -145,7 +147,8 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None, controllers: list[str | None] | None = None) -> list[WorkItem]:
+         duration_s: float | None = None, dynamics: list[str] | None = None,
+         controllers: list[str | None] | None = None) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order.
 
     planners, controllers: built-in names, installed plug-ins' names or package.module:Name
@@ -165,15 +168,19 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         from controllers.planning.planner_config import PlannerConfig
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
+    dynamics = dynamics or ["rigid"]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
             for v in variants:
-                for c in controllers:
-                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, controller=c,
-                            arg_names=("--planners", "--controllers"), **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c)
-            for s in seeds for ref, sc in loaded for v in variants for pl in planners for c in controllers]
+                for dy in dynamics:
+                    for c in controllers:
+                        prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy, controller=c,
+                                arg_names=("--planners", "--controllers"),
+                                **({"variant": v} if v is not None else {}))
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c, dy)
+            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners
+            for c in controllers]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -260,6 +267,8 @@ def add_parser(sub) -> None:
                         "(default: each scenario's, cascade unless its [controller] says)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--dynamics", type=_names, default=["rigid"],
+                   help="comma list: rigid (default), point (the paper's point masses), point-accel, point-lag")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
@@ -274,7 +283,7 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration,
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
                  args.controllers)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
