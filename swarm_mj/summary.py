@@ -47,8 +47,8 @@ def variant_label(r: dict) -> str:
     return v if dyn == "rigid" else f"{v}@{dyn}"
 
 
-def group_key(r: dict) -> tuple[str, str, str, str]:
-    return (r["scenario"], r["planner"], variant_label(r), r.get("controller") or "cascade")
+def group_key(r: dict) -> tuple[str, str, str, str, str]:
+    return (r["scenario"], r["planner"], variant_label(r), r.get("controller") or "cascade", r.get("airframe") or "x2")
 
 
 def _leader_path(r: dict) -> float | None:
@@ -59,8 +59,8 @@ def _leader_path(r: dict) -> float | None:
 def with_relative_paths(records: list[dict]) -> list[dict]:
     """Copies of the successful records with `path_rel_improved` (None where no improved run)."""
     ok = [r for r in records if r.get("status") != "error"]
-    def same(r: dict) -> tuple:  # the improved run this one is compared with: same controller too
-        return r["scenario"], variant_label(r), r["seed"], r.get("controller") or "cascade"
+    def same(r: dict) -> tuple:  # the improved run this one is compared with: same controller and airframe too
+        return r["scenario"], variant_label(r), r["seed"], r.get("controller") or "cascade", r.get("airframe") or "x2"
 
     improved = {same(r): _leader_path(r) for r in ok if r["planner"] == "improved"}
     out = []
@@ -104,7 +104,7 @@ def summarise(records: list[dict]) -> list[dict]:
         errors = sum(1 for r in records if group_key(r) == key and r.get("status") == "error")
         reached = [r for r in mine if r["status"] == "reached"]
         row: dict = {"scenario": key[0], "planner": key[1], "variant": key[2], "controller": key[3],
-                     "runs": len(mine), "errors": errors}
+                     "airframe": key[4], "runs": len(mine), "errors": errors}
         att = proportion_interval(len(reached), len(mine))
         row |= {f"attainment_{k}": v for k, v in att.items() if k not in ("n",)}
         row["runs_with_contacts"] = sum(1 for r in mine if r.get("contacts"))
@@ -174,8 +174,8 @@ def to_markdown(rows: list[dict]) -> str:
     out = ["Cells: mean ± sd [95 % interval of the mean]; attainment k/n [95 % Clopper-Pearson].", ""]
     for sc in sorted({r["scenario"] for r in rows}):
         mine = [r for r in rows if r["scenario"] == sc]
-        several = len({r["controller"] for r in mine}) > 1  # name the controller where the sweep varied it
-        heads = [f"{r['variant']}-{r['planner']}" + (f" ({r['controller']})" if several else "") for r in mine]
+        varied = [k for k in ("controller", "airframe") if len({r[k] for r in mine}) > 1]  # named where varied
+        heads = [f"{r['variant']}-{r['planner']}" + "".join(f" ({r[k]})" for k in varied) for r in mine]
         out += [f"### {sc}", "", "| index | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
         out.append("| runs (errors) | " + " | ".join(f"{r['runs']} ({r['errors']})" for r in mine) + " |")
         out.append("| target attainment rate | " + " | ".join(attainment_cell(r) for r in mine) + " |")

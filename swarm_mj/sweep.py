@@ -1,4 +1,5 @@
-"""`swarm-mj sweep`: every scenario x planner x variant x controller x seed, in parallel, resumable.
+"""`swarm-mj sweep`: every scenario x planner x variant x dynamics x controller x airframe x seed, in
+parallel, resumable.
 
     swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \
         --variants paper,engineered --jobs 2 --out runs/sweep
@@ -45,11 +46,13 @@ class WorkItem:
     duration_s: float | None = None
     controller: str | None = None  # None: the scenario's (cascade unless its [controller] says)
     dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
+    airframe: str | None = None  # None: the scenario's [airframe] model (x2 unless it says)
 
     @property
     def key(self) -> str:
         tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
         tail += "" if self.controller is None else f"|{self.controller}"  # so do sweeps without --controllers
+        tail += "" if self.airframe is None else f"|{self.airframe}"  # ... and without --airframes
         return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
@@ -63,7 +66,7 @@ def run_item(item: WorkItem) -> dict:
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
-                    controller=item.controller, dynamics=item.dynamics, **kwargs)
+                    controller=item.controller, dynamics=item.dynamics, airframe=item.airframe, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -75,7 +78,8 @@ def run_item(item: WorkItem) -> dict:
 def record_head(item: WorkItem) -> dict:
     head = {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
             "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics}
-    return head if item.controller is None else head | {"controller": item.controller}
+    head |= {} if item.controller is None else {"controller": item.controller}
+    return head if item.airframe is None else head | {"airframe": item.airframe}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -148,11 +152,12 @@ def _names(text: str) -> list[str]:
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
          duration_s: float | None = None, dynamics: list[str] | None = None,
-         controllers: list[str | None] | None = None) -> list[WorkItem]:
+         controllers: list[str | None] | None = None, airframes: list[str | None] | None = None) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order.
 
     planners, controllers: built-in names, installed plug-ins' names or package.module:Name
-    (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says)."""
+    (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says).
+    airframes: shipped airframes' names or parameter files; None: the scenario's [airframe] model."""
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
@@ -161,6 +166,9 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     controllers = controllers or [None]
     if any(c is not None and not c for c in controllers) or len(set(controllers)) != len(controllers):
         raise InputError(f"--controllers: expected distinct names such as cascade,se3, got {controllers}")
+    airframes = airframes or [None]
+    if any(a is not None and not a for a in airframes) or len(set(airframes)) != len(airframes):
+        raise InputError(f"--airframes: expected distinct names such as x2,crazyflie2, got {airframes}")
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
@@ -175,12 +183,18 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
             for v in variants:
                 for dy in dynamics:
                     for c in controllers:
-                        prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy, controller=c,
-                                arg_names=("--planners", "--controllers"),
-                                **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c, dy)
+                        for af in airframes:
+                            try:
+                                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                                        controller=c, airframe=af, arg_names=("--planners", "--controllers"),
+                                        **({"variant": v} if v is not None else {}))
+                            except InputError as e:
+                                if af is not None and str(e).startswith("--airframe "):
+                                    raise InputError("--airframes " + str(e)[len("--airframe "):]) from None
+                                raise
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c, dy, af)
             for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners
-            for c in controllers]
+            for c in controllers for af in airframes]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,6 +262,7 @@ EXAMPLES = """examples:
       --variants paper,engineered --jobs 2 --out runs/table2
   swarm-mj sweep random_forest --seeds 0-99 --scheduler tcp://10.0.0.5:8786 --out runs/rf
   swarm-mj sweep dense_gap --seeds 0-9 --planners improved --controllers cascade,se3 --out runs/ctl
+  swarm-mj sweep dense_gap u_trap --seeds 0-4 --planners improved --airframes x2,crazyflie2 --out runs/af
 Rerun the same command to resume: runs already in DIR/runs.jsonl are skipped.
 """
 
@@ -265,6 +280,9 @@ def add_parser(sub) -> None:
     s.add_argument("--controllers", type=_names, default=None,
                    help="comma list of flight controllers to vary, e.g. cascade,se3 or package.module:Name "
                         "(default: each scenario's, cascade unless its [controller] says)")
+    s.add_argument("--airframes", type=_names, default=None,
+                   help="comma list of airframes to vary: x2, crazyflie2 or parameter files (.toml) "
+                        "(default: each scenario's [airframe] model, x2 unless it says)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
     s.add_argument("--dynamics", type=_names, default=["rigid"],
@@ -284,7 +302,7 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
-                 args.controllers)
+                 args.controllers, args.airframes)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)

@@ -136,3 +136,16 @@ def test_the_crazyflie_flies_the_paper_scenarios_with_se3(scenario):
     assert isinstance(p.sim.controller, SE3Controller) and p.sim.controller.gains.kR[0] == 600.0
     m = runner.metrics_of(p, runner.fly(p))
     assert m["status"] == "reached" and m["contacts"] == 0, m["end_reason"]
+
+
+def test_a_sweep_varies_the_airframe(tmp_path):
+    from swarm_mj.sweep import plan, run_sweep
+
+    items = plan(["open_field"], [0], ["improved"], [None], 1.0, airframes=["x2", "crazyflie2"])
+    assert [it.airframe for it in items] == ["x2", "crazyflie2"] and items[1].key.endswith("|crazyflie2")
+    run_sweep(items, tmp_path, jobs=1, progress=False)
+    recs = [__import__("json").loads(x) for x in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert sorted(r["airframe"] for r in recs) == ["crazyflie2", "x2"] and all(r["contacts"] == 0 for r in recs)
+    assert "(crazyflie2)" in (tmp_path / "summary.md").read_text()
+    with pytest.raises(InputError, match="--airframes 'cf3': no shipped airframe"):
+        plan(["open_field"], [0], ["improved"], [None], 1.0, airframes=["cf3"])

@@ -54,7 +54,7 @@ def test_sweep_varies_the_controller_and_takes_plugin_planners(tmp_path):
     assert got == {(p, c) for p in (PLANNER, "improved") for c in ("cascade", "se3")}
     assert all(rec["status"] == "timeout" and rec["contacts"] == 0 for rec in recs), recs
     csv_lines = (out / "summary.csv").read_text().splitlines()
-    assert csv_lines[0].split(",")[:4] == ["scenario", "planner", "variant", "controller"]
+    assert csv_lines[0].split(",")[:5] == ["scenario", "planner", "variant", "controller", "airframe"]
     assert len(csv_lines) == 5  # one row per planner x controller
     assert "engineered-improved (se3)" in (out / "summary.md").read_text()
 
