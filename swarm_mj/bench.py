@@ -11,7 +11,8 @@ columns): real-time factor, raw physics of the same model, planner us per tick, 
 "log_memory" (a 60 s five-UAV log); "render" (scripts/bench_render.py, a subprocess); "video" (the
 video in a full run of target_behind_obstacle, pipelined and serial, with the split: `bench_video.py`,
 a subprocess); "campaign" (flights per minute with `swarm-mj sweep` on all cores); "startup" (`swarm-mj run open_field
---no-video` as a process against the flight's own wall time). `--quick` shrinks every case to
+--no-video` as a process against the flight's own wall time); "envs" (Gymnasium/PettingZoo steps per second beside
+the closed loop's ticks per second: `swarm_mj.envs.bench`, needs the [rl] extra). `--quick` shrinks every case to
 seconds for CI; it asserts nothing about speed.
 """
 
@@ -55,7 +56,7 @@ def add_parser(sub) -> None:
 
 
 SECTIONS = ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render",
-            "video", "campaign", "startup")
+            "video", "campaign", "startup", "envs")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -188,6 +189,14 @@ def _startup(cfg) -> dict:
             "no_plots_process_wall_s": round(bare[0], 2)}
 
 
+def _envs(cfg) -> list[dict] | dict:
+    try:
+        from swarm_mj.envs.bench import env_rows
+    except ImportError as e:  # the optional [rl] extra is not installed
+        return {"skipped": f"{e}: pip install 'swarm-mj[rl]'"}
+    return [env_rows(s, cfg["flight_s"] or 10.0, cfg["repeat"]) for s in cfg["scenarios"]]
+
+
 def _planner(cfg) -> dict:
     from swarm_mj.bench_planner import planner_section
 
@@ -196,7 +205,7 @@ def _planner(cfg) -> dict:
 
 SECTION_RUNNERS = {"loop": _loop, "planner": _planner, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
                    "scaling_obstacles": _scaling_obstacles, "log_memory": _log_memory, "render": _render,
-                   "video": _video, "campaign": _campaign, "startup": _startup}
+                   "video": _video, "campaign": _campaign, "startup": _startup, "envs": _envs}
 
 
 def _machine() -> dict:
@@ -247,6 +256,10 @@ def print_tables(r: dict) -> None:
                   f"{t['render']} {t['annotate']} {t['encode']} | {t['encoder_cpu_s']}")
     elif v:
         print(f"\nvideo: {json.dumps(v)}")
+    if isinstance(r.get("envs"), list):
+        from swarm_mj.envs.bench import print_envs
+
+        print_envs(r["envs"])
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):
         if key in r:
             print(f"\n{key}: {json.dumps(r[key])}")

@@ -201,7 +201,7 @@ def plan_camera(model: mujoco.MjModel, log: RunLog, spec: VideoSpec) -> CameraPa
 # Rendering
 
 
-def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
+def make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
     """A renderer with `spec.quality`; the model's vis settings (and its planes' grid step) are changed
     only while it is made."""
     q = spec.quality
@@ -295,7 +295,7 @@ class _Replay:
 
     def __enter__(self) -> "_Replay":
         if self.total:
-            self._renderer = _make_renderer(self.model, self.spec)
+            self._renderer = make_renderer(self.model, self.spec)
         return self
 
     def __exit__(self, *exc) -> None:

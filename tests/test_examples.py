@@ -42,6 +42,30 @@ def test_example_script_reaches_the_goal(script):
     assert ": reached (goal reached), contacts 0" in r.stdout, r.stdout
 
 
+ENV_SCRIPTS = sorted((ROOT / "examples" / "envs").glob("*.py"))
+
+
+def test_the_environment_examples_are_there():
+    assert {p.name for p in ENV_SCRIPTS} >= {"random_rollout.py", "apf_policy.py"}
+
+
+def test_random_policy_rollouts_run_in_every_environment():
+    pytest.importorskip("gymnasium")
+    r = _run(ROOT / "examples" / "envs" / "random_rollout.py", "--steps", "20")
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    for name in ("Swarm-v0 open_field:", "parallel_env open_field:", "RotorControl-v0:"):
+        assert any(line.startswith(name) and "steps 20," in line for line in lines), r.stdout
+
+
+@pytest.mark.slow
+def test_the_apf_planner_as_a_policy_reaches_the_goal_through_the_environment():
+    pytest.importorskip("gymnasium")
+    r = _run(ROOT / "examples" / "envs" / "apf_policy.py", "--scenario", "target_behind_obstacle", "--seed", "0")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "target_behind_obstacle seed 0: reached" in r.stdout and "contacts 0" in r.stdout, r.stdout
+
+
 def test_ci_collects_the_examples_tests():
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert "examples" in cfg["tool"]["pytest"]["ini_options"]["testpaths"]

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-HEAVY = ("numpy", "mujoco", "dm_control", "matplotlib", "numba", "scipy")
+HEAVY = ("numpy", "mujoco", "dm_control", "matplotlib", "numba", "scipy", "gymnasium", "pettingzoo")
 RENDERER = ("swarm_mj.render", "swarm_mj.overlays", "swarm_mj.annotate", "swarm_mj.encode", "swarm_mj.camera",
             "OpenGL")
 
@@ -38,7 +38,7 @@ def test_importing_the_package_and_the_command_line_loads_nothing_heavy():
 
 def test_help_imports_neither_mujoco_nor_dm_control_nor_matplotlib():
     mods = _modules_after("from swarm_mj.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass")
-    assert not mods & {"mujoco", "dm_control", "matplotlib", "numba", "scipy"}
+    assert not mods & {"mujoco", "dm_control", "matplotlib", "numba", "scipy", "gymnasium", "pettingzoo"}
 
 
 def test_list_imports_no_simulator_and_no_plotting():

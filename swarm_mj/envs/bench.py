@@ -1,0 +1,78 @@
+"""`swarm-mj bench --only envs`: environment steps per second beside the closed loop's ticks per second.
+
+For each scenario, in one process, best of `repeat`: the closed loop's planner ticks per second
+flying its planner (`Simulation.run`), the same without the planner's own time, and hovering on a
+fixed reference (no planner: the physics and controller of the environments' zero action); the
+environments' steps per second on the zero action (`Swarm-v0`, the PettingZoo parallel env), and the
+observation's own cost per step. An environment step is one planner tick, so the two rates compare
+directly: the difference is the observation, the reward and the API around them.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from controllers.flight.trajectories import StepReference
+from swarm_mj.bench_cases import TimedPlanner
+from swarm_mj.envs.parallel import SwarmParallelEnv
+from swarm_mj.envs.swarm_env import SwarmEnv
+from swarm_mj.runner import prepare
+
+
+def _env_rate(env, steps: int, parallel: bool) -> float:
+    env.reset(seed=0)
+    n = env.task.n
+    act = {a: np.zeros(3, np.float32) for a in env.possible_agents} if parallel else np.zeros((n, 3), np.float32)
+    env.step(act)  # the first step warms the compiled loop
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(act)
+    return steps / (time.perf_counter() - t0)
+
+
+def env_rows(scenario: str, seconds: float, repeat: int) -> dict:
+    best: dict[str, float] = {}
+
+    def keep(key: str, v: float) -> None:
+        best[key] = max(best.get(key, 0.0), v)
+
+    swarm = SwarmEnv(scenario, duration_s=seconds + 1.0)
+    par = SwarmParallelEnv(scenario, duration_s=seconds + 1.0)
+    for _ in range(repeat):
+        p = prepare(scenario, seed=0, duration_s=seconds)
+        timed = TimedPlanner(p.planner)
+        r = p.sim.run(timed, seconds, reached=p.sim.flight["reached"])
+        ticks = r.steps / p.sim.plan_every
+        keep("loop_ticks_per_s", ticks / r.wall_time_s)
+        keep("loop_without_planner_ticks_per_s", ticks / max(r.wall_time_s - timed.ns * 1e-9, 1e-9))
+        starts = p.layout.start_positions
+        p.sim.reset(starts, p.layout.heading)
+        h = p.sim.run(StepReference(starts, starts, p.layout.heading), seconds)
+        keep("loop_hover_ticks_per_s", h.steps / p.sim.plan_every / h.wall_time_s)
+        steps = int(round(seconds * p.sim.rates.planner_hz))
+        keep("swarm_env_steps_per_s", _env_rate(swarm, steps, False))
+        keep("parallel_env_steps_per_s", _env_rate(par, steps, True))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            swarm.task.observe()
+        keep("observations_per_s", steps / (time.perf_counter() - t0))
+    out = {k: round(v) for k, v in best.items()}
+    out["observation_us"] = round(1e6 / best["observations_per_s"], 1)
+    out["env_step_us_over_hover_tick"] = round(1e6 / best["swarm_env_steps_per_s"] - 1e6 / best["loop_hover_ticks_per_s"], 1)
+    return {"scenario": scenario, "seconds": seconds, "repeat": repeat, "status_of_flight": r.status, **out}
+
+
+LABELS = {"loop_ticks_per_s": "closed loop, its planner", "loop_without_planner_ticks_per_s": "closed loop without planner time",
+          "loop_hover_ticks_per_s": "closed loop hovering (no planner)", "swarm_env_steps_per_s": "Swarm-v0, zero action",
+          "parallel_env_steps_per_s": "parallel_env, zero action"}
+
+
+def print_envs(rows: list[dict]) -> None:
+    for row in rows:
+        print(f"\nenvs: {row['scenario']}, {row['seconds']:g} s, best of {row['repeat']} (an env step = a planner tick)")
+        print(f"{'':<36}{'per s':>10}{'us':>9}")
+        for key, label in LABELS.items():
+            print(f"{label:<36}{row[key]:>10}{1e6 / row[key]:>9.1f}")
+        print(f"observation {row['observation_us']} us; env step - hovering tick {row['env_step_us_over_hover_tick']} us")

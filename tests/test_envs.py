@@ -1,0 +1,174 @@
+"""The Gymnasium and PettingZoo environments (swarm_mj.envs): the API checkers, exact replay of a
+seed, what a command does to the flight, rewards and episode ends with numbers, vectorisation."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+pytest.importorskip("pettingzoo")
+
+import swarm_mj.envs  # noqa: E402
+from swarm_mj.envs.observe import neighbour_table  # noqa: E402
+
+
+def _swarm(**kw):
+    return gymnasium.make("swarm_mj/Swarm-v0", **kw)
+
+
+@pytest.mark.parametrize("kw", [dict(scenario="target_behind_obstacle"), dict(scenario="dense_gap", observation="flat")],
+                         ids=["dict", "flat"])
+def test_swarm_env_passes_gymnasiums_checker_without_warnings(kw):
+    from gymnasium.utils.env_checker import check_env
+    env = _swarm(**kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning of the checker fails the test
+        check_env(env.unwrapped)
+    env.close()
+
+
+def test_rotor_env_passes_gymnasiums_checker_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+    env = gymnasium.make("swarm_mj/RotorControl-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+def test_parallel_env_passes_pettingzoos_api_test():
+    from pettingzoo.test import parallel_api_test
+    env = swarm_mj.envs.parallel_env(scenario="target_behind_obstacle")
+    parallel_api_test(env, num_cycles=60)
+    assert env.possible_agents == [f"uav{i}" for i in range(1, 6)]
+
+
+def _episode(env, seed, steps=60):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(1)
+    out = [obs["own"].copy()]
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(rng.uniform(-3.0, 3.0, (5, 3)).astype(np.float32))
+        out.append((obs["own"].copy(), r, info["t"]))
+    return out
+
+
+def test_a_seed_replays_its_episode_bit_for_bit_after_other_seeds():
+    """Seed 3 fresh, and seed 3 after seed 1 on the same environment (another world of the randomised
+    map, then this one rebuilt): the same observations and rewards, exactly."""
+    a = _episode(_swarm(scenario="target_behind_obstacle"), 3)
+    env = _swarm(scenario="target_behind_obstacle")
+    other = _episode(env, 1)
+    b = _episode(env, 3)
+    assert not np.array_equal(other[0], a[0])  # another layout
+    for x, y in zip(a[1:], b[1:]):
+        assert np.array_equal(x[0], y[0]) and x[1] == y[1] and x[2] == y[2]
+
+
+def test_the_first_observation_is_the_runs_start_for_that_seed():
+    from swarm_mj.runner import prepare
+    env = _swarm(scenario="target_behind_obstacle")
+    obs, info = env.reset(seed=2)
+    p = prepare("target_behind_obstacle", seed=2)
+    assert np.allclose(obs["own"][:, 0:3], p.layout.start_positions, atol=1e-6)
+    assert np.allclose(obs["goal"], p.layout.goal_slots - p.layout.start_positions, atol=1e-5)
+    assert info["seed"] == 2 and info["status"] == "flying"
+
+
+def test_a_velocity_command_is_flown_and_rewarded_as_progress():
+    """2 m/s toward the goal (+x) for 3 s in open field: from 0.6 s on every UAV flies 2.0 +- 0.25 m/s
+    along x (the cascade's velocity loop overshoots by ~10 % and its integrator unwinds over seconds),
+    in the last 0.5 s 2.0 +- 0.1 m/s, holding its height to 5 cm; the progress reward adds up to the
+    distance flown."""
+    env = _swarm(scenario="open_field")
+    obs, _ = env.reset(seed=0)
+    z0 = obs["own"][:, 2].copy()
+    x0 = obs["own"][:, 0].copy()
+    cmd = np.tile(np.float32([2.0, 0.0, 0.0]), (5, 1))
+    total = 0.0
+    for k in range(150):
+        obs, r, term, trunc, info = env.step(cmd)
+        total += r
+        if k >= 30:
+            assert np.abs(obs["own"][:, 3] - 2.0).max() < (0.1 if k >= 125 else 0.25), (k, obs["own"][:, 3])
+    assert not term and not trunc and info["contacts"] == 0
+    assert np.abs(obs["own"][:, 2] - z0).max() < 0.05
+    flown = float((obs["own"][:, 0] - x0).sum())
+    assert 4 * 5 < flown < 6 * 5  # ~5 m each
+    assert abs(total - flown) < 0.05 * flown  # open field: progress only (goal far along +x)
+
+
+def test_flying_into_the_wall_terminates_on_contact_with_its_penalty():
+    env = _swarm(scenario="target_behind_obstacle", duration_s=20.0)
+    env.reset(seed=0)
+    cmd = np.tile(np.float32([6.0, 0.0, 0.0]), (5, 1))
+    rewards = []
+    for _ in range(1000):
+        obs, r, term, trunc, info = env.step(cmd)
+        rewards.append(r)
+        if term or trunc:
+            break
+    assert term and not trunc and info["status"] == "collision" and info["contacts"] >= 1
+    assert any("obstacle" in b or "obstacle" in a for a, b in info["new_contacts"])
+    assert rewards[-1] < -9.0  # the contact penalty (10 per touch) outweighs one tick of progress
+    assert min(rewards[-20:-1]) < 0.12 * 5  # the clearance penalty grew as the wall came near
+
+
+def test_neighbours_follow_the_information_topology():
+    # the paper's tree: UAV1 leads 2 and 3, UAV2 leads 4, UAV3 leads 5 (1-based parents, 0 = leader)
+    t = neighbour_table(np.array([0, 1, 1, 2, 3]))
+    assert t.tolist() == [[1, 2], [0, 3], [0, 4], [1, -1], [2, -1]]
+    env = _swarm(scenario="target_behind_obstacle")
+    obs, _ = env.reset(seed=0)
+    own, nb = obs["own"], obs["neighbours"]
+    assert np.allclose(nb[3, 0, 0:3], own[1, 0:3] - own[3, 0:3], atol=1e-5) and nb[3, 0, 6] == 1.0
+    assert np.all(nb[3, 1] == 0.0)  # UAV4 has one neighbour: its parent
+
+
+def test_parallel_agents_act_alone_and_end_together():
+    env = swarm_mj.envs.parallel_env(scenario="open_field")
+    obs, infos = env.reset(seed=0)
+    x0 = {a: obs[a]["own"][0] for a in env.agents}
+    for _ in range(50):  # only uav2 moves: +y at 2 m/s
+        obs, rew, terms, truncs, infos = env.step({"uav2": np.float32([0.0, 2.0, 0.0])})
+    assert obs["uav2"]["own"][1] > 0.8 + obs["uav1"]["own"][1]
+    assert all(abs(obs[a]["own"][0] - x0[a]) < 0.05 for a in env.agents)
+    assert rew["uav1"] == pytest.approx(0.0, abs=1e-3) and set(terms.values()) == {False}
+
+
+def test_rotor_env_hovers_on_hover_thrust_and_falls_on_none():
+    env = gymnasium.make("swarm_mj/RotorControl-v0", start_offset_m=0.0)
+    obs, _ = env.reset(seed=0)
+    hover = np.full(4, env.unwrapped.hover_command, np.float32)
+    for _ in range(100):  # 1 s
+        obs, r, term, trunc, info = env.step(hover)
+    assert np.abs(obs[0:3]).max() < 0.01 and not term  # held to 1 cm
+    for k in range(200):
+        obs, r, term, trunc, info = env.step(np.zeros(4, np.float32))
+        if term:
+            break
+    # from 2 m with the rotors spinning down over 30 ms: the ground after ~0.65 s
+    assert term and info["status"] == "collision" and 0.55 < info["t"] - 1.0 < 0.85, info
+    assert r < -10.0
+
+
+def test_rgb_array_frames_come_from_the_video_renderer():
+    env = _swarm(scenario="target_behind_obstacle", render_mode="rgb_array", width=320, height=240)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    vivid = (frame.max(axis=2).astype(int) - frame.min(axis=2)) > 60  # the UAVs' colours; ground and sky are grey-ish
+    assert 20 < vivid.sum() < 0.2 * vivid.size
+    env.close()
+
+
+def test_async_vector_env_runs_one_simulation_per_process():
+    envs = gymnasium.make_vec("swarm_mj/Swarm-v0", num_envs=2, vectorization_mode="async", scenario="open_field")
+    obs, infos = envs.reset(seed=[0, 1])
+    assert obs["own"].shape == (2, 5, 13)
+    for _ in range(10):
+        obs, r, term, trunc, infos = envs.step(envs.action_space.sample())
+    assert r.shape == (2,) and np.all(np.abs(obs["own"][:, :, 2] - 2.0) < 1.0)
+    envs.close()
