@@ -79,7 +79,7 @@ def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry
     if st.obstacles.count:
         stages.append(GeCuiRepulsion(st, obstacles) if cfg.improved else KhatibRepulsion(st, obstacles))
     stages.append(PaperPairRepulsion(st, pairs) if cfg.uav_repulsion == "paper" else KhatibPairRepulsion(st, pairs))
-    if cfg.governor and st.obstacles.count:
+    if cfg.governor:
         stages.append(StoppingGovernor(st))
     if cfg.safety_filter:
         stages.append(SafetyFilter(st, obstacles, pairs))
