@@ -14,6 +14,8 @@ OUT/*.jsonl, so a rerun only re-renders):
 - ``bridge``: the paper's improved method on (a) first-order points, (b) second-order points with the
   X2's tilt/thrust limits, (c) + the reference slew, (d) + motor lag, (e) the rigid X2, at cruise
   6, 4, 3, 2 m/s, `--bridge-seeds` maps each (target_behind_obstacle); a table and a plot;
+- ``rigid``: the paper variant (the same reading) on the rigid X2, 30 maps of each paper scenario;
+- ``changes``: the adapted variant with each of its changes removed, rigid X2 (docs/planner.md section 10);
 - ``adapted``: the adapted variant and the traditional planner with the same changes on the rigid X2,
   30 maps of each paper scenario (= `swarm-mj sweep ... --variants adapted`).
 
@@ -52,6 +54,12 @@ READINGS = (
     ("repulsion cap tied to speed (identical at 6 m/s)", {"rep_cap_mode": "speed"}),
     ("reference slew 3.5 m/s^2", {"reference_slew": True}),
     ("planner step 0.02 s", {"planner_dt": 0.02}),
+    ("attraction limited (saturated at the cruise force)", {"attraction_saturation": True}),
+)
+# the readings that matter on the other two paper scenarios
+READINGS_OTHER = (
+    ("paper variant", {}),
+    ("attraction limited (saturated at the cruise force)", {"attraction_saturation": True}),
 )
 # (label, dynamics, [planner] overrides over the paper variant): one physical element at a time
 BRIDGE = (
@@ -62,6 +70,16 @@ BRIDGE = (
     ("(e) rigid X2 (cascade)", "rigid", {"reference_slew": True}),
 )
 SPEEDS = (6.0, 4.0, 3.0, 2.0)
+# (label, scenario, [planner] overrides over the adapted variant): each change of the adapted variant removed
+CHANGES = (
+    ("adapted", "target_behind_obstacle", {}),
+    ("- governor (= paper + reference slew)", "target_behind_obstacle", {"governor": False}),
+    ("- reference slew (governor only)", "target_behind_obstacle", {"reference_slew": False}),
+    ("adapted", "random_forest", {}),
+    ("- the governor's pair term (governor_pair_hold = 0)", "random_forest", {"governor_pair_hold": 0.0}),
+    ("adapted", "dense_gap", {}),
+    ("- the governor's pair term (governor_pair_hold = 0)", "dense_gap", {"governor_pair_hold": 0.0}),
+)
 
 
 def fly_set(path: Path, tag: str, scenario: str, planner: str, variant: str, dynamics: str, seeds, params: dict,
@@ -113,14 +131,15 @@ HEAD = ("| configuration | reached [95 % CI] | collisions | min obstacle distanc
         "|---|---|---|---|---|---|---|---|")
 
 
-def campaign(out: Path, name: str, seeds, variant: str, dynamics: str) -> list[dict]:
+def campaign(out: Path, name: str, seeds, variant: str, dynamics: str, seeds_other=None) -> list[dict]:
     """Both planners on the three paper scenarios, in this process (numba's cache loads once; a sweep's
     spawned workers would each load it again). The records are sweep records (summary.summarise)."""
     t0 = time.perf_counter()
     recs = []
     for sc in SCENARIOS:
         for pl in ("improved", "traditional"):
-            recs += fly_set(out / f"{name}.jsonl", f"{sc}|{pl}|{variant}|{dynamics}", sc, pl, variant, dynamics, seeds, {})
+            mine = seeds if sc == SCENARIOS[0] or seeds_other is None else seeds_other
+            recs += fly_set(out / f"{name}.jsonl", f"{sc}|{pl}|{variant}|{dynamics}", sc, pl, variant, dynamics, mine, {})
     print(f"{name}: {len(recs)} flights, {time.perf_counter() - t0:.0f} s", flush=True)
     return recs
 
@@ -142,8 +161,8 @@ def speed_figure() -> str:
 
     p = prepare("target_behind_obstacle", planner="improved", variant="paper", seed=0, dynamics="point")
     r = fly(p)
-    fig = plots.speed_figure(r.log, title=f"after Fig. 17: speeds, target_behind_obstacle, paper-improved on "
-                                          f"point masses, seed 0, {r.status} at {r.time_to_goal_s:.1f} s")
+    fig = plots.speed_figure(r.log, title=f"after Fig. 17: paper-improved, point masses, seed 0, "
+                                          f"{r.status} at {r.time_to_goal_s:.1f} s")
     FIG_DIR.mkdir(parents=True, exist_ok=True)
     name = "point_fig17_target_behind_obstacle_speed.png"
     fig.savefig(FIG_DIR / name, dpi=72)
@@ -158,7 +177,12 @@ def part_readings(out: Path, seeds) -> dict[str, str]:
         lines.append(row(label, cells(ms)))
     ms = fly_set(out / "readings.jsonl", "traditional", SCENARIOS[0], "traditional", "paper", "point", seeds, {})
     lines.append(row("paper traditional (for comparison)", cells(ms)))
-    return {"readings": "\n".join(lines)}
+    other = [HEAD]
+    for sc in SCENARIOS[1:]:
+        for label, params in READINGS_OTHER:
+            ms = fly_set(out / "readings.jsonl", f"{sc}|{label}", sc, "improved", "paper", "point", seeds, params)
+            other.append(row(f"{sc}: {label}", cells(ms)))
+    return {"readings": "\n".join(lines), "readings:other": "\n".join(other)}
 
 
 def part_bridge(out: Path, seeds) -> dict[str, str]:
@@ -194,23 +218,36 @@ def part_bridge(out: Path, seeds) -> dict[str, str]:
                                        "(figures/bridge_point_to_rigid.png)"}
 
 
-def part_adapted(out: Path, seeds) -> dict[str, str]:
-    recs = campaign(out, "adapted", seeds, "adapted", "rigid")
+def part_rigid(out: Path, seeds, variant: str, seeds_other) -> dict[str, str]:
+    """`variant` on the rigid X2: the headline table and the Table 2 blocks per scenario (`seeds` of
+    target_behind_obstacle, `seeds_other` of the others)."""
+    recs = campaign(out, variant, seeds, variant, "rigid", seeds_other)
     rows = summary.summarise(recs)
     lines = [HEAD]
     for sc in SCENARIOS:
         for pl in ("improved", "traditional"):
             ms = [r for r in recs if r["scenario"] == sc and r["planner"] == pl and r.get("status") != "error"]
             if ms:
-                lines.append(row(f"{sc}, adapted-{pl}", cells(ms)))
-    return {"adapted": "\n".join(lines)} | {f"adapted:{sc}": rt.table2_block(rows, sc, with_paper=False)
-                                             for sc in SCENARIOS}
+                lines.append(row(f"{sc}, {variant}-{pl}", cells(ms)))
+    return {variant: "\n".join(lines)} | {f"{variant}:{sc}": rt.table2_block(rows, sc, with_paper=sc == SCENARIOS[0])
+                                          for sc in SCENARIOS}
+
+
+def part_changes(out: Path, seeds) -> dict[str, str]:
+    lines = [HEAD]
+    for label, sc, params in CHANGES:
+        ms = fly_set(out / "changes.jsonl", f"{sc}|{label}", sc, "improved", "adapted", "rigid", seeds, params)
+        lines.append(row(f"{sc}: {label}", cells(ms)))
+    return {"changes": "\n".join(lines)}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--parts", default="setting,readings,bridge,adapted")
+    ap.add_argument("--parts", default="setting,readings,bridge,rigid,adapted,changes")
     ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"))
+    ap.add_argument("--rigid-other-seeds", type=parse_seeds, default=parse_seeds("0-9"),
+                    help="maps of dense_gap and random_forest in the rigid parts (default 0-9: a shared 2-core machine)")
+    ap.add_argument("--changes-seeds", type=parse_seeds, default=parse_seeds("0-4"))
     ap.add_argument("--bridge-seeds", type=parse_seeds, default=parse_seeds("0-9"))
     ap.add_argument("--out", type=Path, default=Path("runs/paper_setting"))
     a = ap.parse_args(argv)
@@ -228,14 +265,18 @@ def main(argv: list[str] | None = None) -> int:
             plan_blocks |= part_readings(a.out, a.seeds)
         elif part == "bridge":
             res |= part_bridge(a.out, a.bridge_seeds)
-        elif part == "adapted":
-            res |= part_adapted(a.out, a.seeds)
+        elif part == "changes":
+            plan_blocks |= part_changes(a.out, a.changes_seeds)
+        elif part in ("adapted", "rigid"):
+            res |= part_rigid(a.out, a.seeds, "adapted" if part == "adapted" else "paper", a.rigid_other_seeds)
         else:
-            raise SystemExit(f"--parts: unknown part {part!r} (setting, readings, bridge, adapted)")
+            raise SystemExit(f"--parts: unknown part {part!r} (setting, readings, bridge, rigid, adapted, changes)")
         res[f"env:{part}"] = env + f"\n- this part: {time.perf_counter() - t0:.0f} s of wall time"
         print(f"{part}: {time.perf_counter() - t0:.0f} s", flush=True)
-    if "readings" in parts:
-        plan_blocks["env:readings"] = res.pop("env:readings")
+    for part in ("readings", "changes"):
+        if part in parts:
+            plan_blocks[f"env:{part}"] = res.pop(f"env:{part}")
+    if plan_blocks:
         PLANNER_MD.write_text(rt.replace_blocks(PLANNER_MD.read_text(), plan_blocks))
     RESULTS.write_text(rt.replace_blocks(RESULTS.read_text(), res))
     print(f"wrote {RESULTS}" + (f" and {PLANNER_MD}" if plan_blocks else ""))

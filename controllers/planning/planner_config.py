@@ -299,4 +299,5 @@ _RANGES: dict[str, tuple[float, bool]] = {
     "rep_cap_ratio": (1.0, False),
     "uav_cap_ratio": (1.0, False),
     "route_weight": (0.0, True),
+    "governor_pair_hold": (0.0, True),
 }
