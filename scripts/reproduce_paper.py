@@ -12,6 +12,9 @@
    rewritten (command, machine, versions, timings, tables, figures); the prose around them is kept.
 
 --variants is left out where the planner has no variants (it then flies its default).
+4. Unless --no-paper-setting: scripts/paper_setting.py (the paper's setting on point masses, its
+   readings, the bridge to the rigid body, the paper and adapted variants on the X2), which rewrites
+   its own blocks of docs/RESULTS.md and docs/planner.md.
 """
 
 from __future__ import annotations
@@ -164,11 +167,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"))
     ap.add_argument("--out", type=Path, default=Path("runs/paper"), help="sweep folders (default runs/paper)")
     ap.add_argument("--no-figures", action="store_true", help="keep docs/figures as they are")
+    ap.add_argument("--no-paper-setting", action="store_true", help="skip scripts/paper_setting.py")
     a = ap.parse_args(argv)
     variants = variants_supported()
     timings = run_sweeps(a.out, a.seeds, a.jobs, variants)
     figures = [] if a.no_figures else make_figures(variants)
     write_doc(a.out, timings, figures, "python scripts/reproduce_paper.py " + " ".join(argv or sys.argv[1:]))
+    if not a.no_paper_setting:
+        import paper_setting
+
+        paper_setting.main([])
     return 0
 
 
