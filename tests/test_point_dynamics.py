@@ -19,10 +19,11 @@ from swarm_mj.runner import fly, metrics_of, prepare
 SEEDS = range(10)
 
 
-def _campaign(planner: str) -> list[dict]:
+def _campaign(planner: str, duration_s: float | None = None) -> list[dict]:
     out = []
     for s in SEEDS:
-        p = prepare("target_behind_obstacle", planner=planner, variant="paper", seed=s, dynamics="point")
+        p = prepare("target_behind_obstacle", planner=planner, variant="paper", seed=s, dynamics="point",
+                    duration_s=duration_s)
         out.append(metrics_of(p, fly(p)))
     return out
 
@@ -34,7 +35,7 @@ def improved() -> list[dict]:
 
 @pytest.fixture(scope="module")
 def traditional() -> list[dict]:
-    return _campaign("traditional")
+    return _campaign("traditional", 20.0)  # stalled from ~5 s on: 20 s of it, not the scenario's 60
 
 
 def test_paper_improved_on_point_masses_reproduces_table2(improved):
@@ -56,7 +57,7 @@ def test_paper_traditional_on_point_masses_stalls_at_0_3_m(traditional):
     assert abs(clear - 0.3) < 0.1, clear  # measured 0.328 m
     # the stall is mostly closer than the X2's 0.358 m rotor tips: a real airframe would have touched the
     # wall (seeds 2 and 6 stall at 0.357 and 0.370 m, just outside)
-    assert sum(m["time_within_rotor_radius_s"] > 50.0 for m in traditional) >= 8
+    assert sum(m["time_within_rotor_radius_s"] > 10.0 for m in traditional) >= 8
 
 
 class Straight:
