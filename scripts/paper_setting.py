@@ -201,13 +201,13 @@ def part_bridge(out: Path, seeds) -> dict[str, str]:
             clear = c["min_obstacle_clearance_m"].split(" ")[0]
             cols.append(f"{k}/{len(ms)} reached, {c['collisions']} coll., {clear} m, VT {c['vt']}")
         lines.append(f"| {label} | " + " | ".join(cols) + " |")
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(8.5, 3.6))
     for label, ys in reached.items():
         ax.plot(SPEEDS, [100 * y for y in ys], "o-", label=label)
     ax.set_xlabel("cruise speed (m/s)")
     ax.set_ylabel("reached (%)")
     ax.set_ylim(-5, 105)
-    ax.set_title(f"paper-improved, target_behind_obstacle, {len(seeds)} maps per point")
+    ax.set_title(f"paper-improved, target_behind_obstacle, {len(seeds)} maps per point", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
