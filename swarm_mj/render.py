@@ -201,7 +201,7 @@ def plan_camera(model: mujoco.MjModel, log: RunLog, spec: VideoSpec) -> CameraPa
 # Rendering
 
 
-def _make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
+def make_renderer(model: mujoco.MjModel, spec: VideoSpec) -> mujoco.Renderer:
     """A renderer with `spec.quality`; the model's vis settings (and its planes' grid step) are changed
     only while it is made."""
     q = spec.quality
@@ -288,14 +288,14 @@ class _Replay:
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.option = mujoco.MjvOption()
         self.draw_text = TextDrawer(spec.height)
-        self.legend = Legend(overlay, spec.width, spec.height)
+        self.legend = Legend(overlay, spec.width, spec.height, log.n_uav)
         self.last = np.empty(self.shape, np.uint8)  # the last replayed picture, for the end hold
         self.end_t = max(float(log.t[n - 1]), events.end_t) if events is not None else 0.0
         self._renderer: mujoco.Renderer | None = None
 
     def __enter__(self) -> "_Replay":
         if self.total:
-            self._renderer = _make_renderer(self.model, self.spec)
+            self._renderer = make_renderer(self.model, self.spec)
         return self
 
     def __exit__(self, *exc) -> None:
