@@ -44,3 +44,16 @@ def test_input_and_model_building_know_nothing_of_the_loop():
                 assert node.module not in loop, f"{name} imports {node.module}"
             elif isinstance(node, ast.Import):
                 assert not {a.name for a in node.names} & loop, f"{name} imports the loop"
+
+
+def test_the_loop_has_no_circle():
+    """The inner steps (engine.py, inner_steps.py) and the loop's parts (drives.py, health.py) never
+    import the simulation that uses them: `Simulation` hands itself over, they read its public fields."""
+    root = CONTROLLERS.parent / "swarm_mj"
+    for name in ("engine.py", "inner_steps.py", "drives.py", "health.py"):
+        path = root / name
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            mods = [node.module] if isinstance(node, ast.ImportFrom) and node.module else (
+                [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            assert "swarm_mj.sim" not in mods, f"{name} imports swarm_mj.sim"
+        assert "sim._" not in path.read_text(), f"{name} reads a private attribute of the simulation"

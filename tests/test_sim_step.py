@@ -77,3 +77,42 @@ def test_reset_with_a_seed_replays_the_noise():
     sim.reset(seed=5)
     other = sim.run(LineReference(sim.pos.copy(), [1.0, 0.0, 0.0], speed=2.0, accel=2.0), 1.0).log.qpos
     assert np.array_equal(runs[0], runs[1]) and not np.array_equal(runs[0], other)
+
+
+class _ComputeOnly:
+    """The cascade seen through the protocol's `compute` alone (no fused tick offered)."""
+
+    output = "rotor_thrusts"
+
+    def __init__(self, cascade) -> None:
+        self.cascade, self.rate_hz = cascade, cascade.rate_hz
+
+    def reset(self, vehicle, state):
+        self.cascade.reset(vehicle, state)
+
+    def compute(self, t, state, sp):
+        return self.cascade.compute(t, state, sp)
+
+
+def test_the_cascade_is_a_controller_whose_fused_tick_flies_as_its_compute():
+    """Through `compute` the simulator extrapolates the setpoints and clips the output; through the fused
+    tick the cascade does both itself: the same 3 s line flight, bit for bit."""
+    from controllers.flight.cascade import CascadedController
+    from controllers.protocols import Controller, FusedController
+    from swarm_mj.arena import arena_simulation
+    from swarm_mj.airframe import load_airframe
+
+    p0 = [[0.0, 0.0, 2.0], [0.0, 2.0, 2.0]]
+    fused = arena_simulation(p0, engine="numpy")
+    assert isinstance(fused.controller, FusedController) and type(fused.drive).__name__ == "FusedDrive"
+    cascade = CascadedController(load_airframe().vehicle, 2)
+    plain = arena_simulation(p0, controller=_ComputeOnly(cascade), engine="numpy")
+    assert isinstance(plain.controller, Controller) and type(plain.drive).__name__ == "ComputeDrive"
+    runs = [s.run(LineReference(np.array(p0), [1.0, 0.5, 0.2], speed=3.0, accel=2.0, t_start=0.2), 3.0)
+            for s in (fused, plain)]
+    for name in ("qpos", "rotor_cmd"):
+        assert np.array_equal(getattr(runs[0].log, name), getattr(runs[1].log, name)), name
+    # the tracked position at every log row but the final one (recorded after the last step: the cascade's
+    # position loop last ran 4 steps before it, `compute` ran at the step before it)
+    assert np.array_equal(runs[0].log.pos_sp[:-1], runs[1].log.pos_sp[:-1])
+    assert np.abs(runs[0].log.vel[-1, 0]).max() > 1.0  # it did fly the line
