@@ -70,6 +70,7 @@ BRIDGE = (
     ("(e) rigid X2 (cascade)", "rigid", {"reference_slew": True}),
 )
 SPEEDS = (6.0, 4.0, 3.0, 2.0)
+FLOWN = [0]  # flights flown by this process (the others came from the cache)
 # (label, scenario, [planner] overrides over the adapted variant): each change of the adapted variant removed
 CHANGES = (
     ("adapted", "target_behind_obstacle", {}),
@@ -98,6 +99,7 @@ def fly_set(path: Path, tag: str, scenario: str, planner: str, variant: str, dyn
             if (tag, s) not in cache:
                 p = prepare(sc, planner=planner, variant=variant, seed=s, dynamics=dynamics, planner_params=params)
                 m = metrics_of(p, fly(p)) | {"tag": tag, "key": f"{tag}|{s}"}
+                FLOWN[0] += 1
                 fh.write(json.dumps(m) + "\n")
                 fh.flush()
                 cache[(tag, s)] = m
@@ -258,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     res: dict[str, str] = {}
     plan_blocks: dict[str, str] = {}
     for part in parts:
-        t0 = time.perf_counter()
+        t0, flown0 = time.perf_counter(), FLOWN[0]
         if part == "setting":
             res |= part_setting(a.out, a.seeds)
         elif part == "readings":
@@ -271,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
             res |= part_rigid(a.out, a.seeds, "adapted" if part == "adapted" else "paper", a.rigid_other_seeds)
         else:
             raise SystemExit(f"--parts: unknown part {part!r} (setting, readings, bridge, rigid, adapted, changes)")
-        res[f"env:{part}"] = env + f"\n- this part: {time.perf_counter() - t0:.0f} s of wall time"
+        res[f"env:{part}"] = env + (f"\n- this part: {time.perf_counter() - t0:.0f} s of wall time, "
+                                    f"{FLOWN[0] - flown0} flights flown (any others read from {a.out})")
         print(f"{part}: {time.perf_counter() - t0:.0f} s", flush=True)
     for part in ("readings", "changes"):
         if part in parts:
