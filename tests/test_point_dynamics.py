@@ -124,3 +124,14 @@ def test_cli_point_run_records_dynamics(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert rc == 0 and m["dynamics"] == "point" and m["status"] == "reached"
     assert m["planner_switches"]["planner_dt"] == 0.01 and m["rotor_induced_energy_J"] is None
+
+
+def test_sweep_records_dynamics():
+    from swarm_mj.summary import summarise
+    from swarm_mj.sweep import plan, run_item
+
+    items = plan(["open_field"], [0], ["improved"], ["paper"], dynamics=["point"])
+    assert [it.key for it in items] == ["open_field|improved|paper|0|point"]  # rigid keys stay as they were
+    rec = run_item(items[0])  # what a sweep's worker returns and runs.jsonl holds
+    assert rec["dynamics"] == "point" and rec["status"] == "reached" and rec["variant"] == "paper"
+    assert summarise([rec])[0]["variant"] == "paper@point"  # its own row in summary.md
