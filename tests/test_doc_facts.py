@@ -51,3 +51,24 @@ def test_docs_name_only_files_that_exist():
 def test_the_path_pattern_finds_paths():
     text = "see `swarm_mj/plots.py`, scripts/reproduce_paper.py and docs/img/scaling.png; not runs/x.py or a/swarm_mj/y.py"
     assert PATH_RE.findall(text) == ["swarm_mj/plots.py", "scripts/reproduce_paper.py", "docs/img/scaling.png"]
+
+
+def test_every_commit_a_doc_names_is_in_this_history():
+    """A table or number labelled "at commit X" names a commit this checkout has (not a typo, not a
+    branch that never reached main); docs/planner.md's generated table is also re-flown against the
+    code (tests/test_doc_tables.py)."""
+    import subprocess
+
+    if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--is-shallow-repository"], capture_output=True,
+                      text=True).stdout.strip() != "false":
+        import pytest
+
+        pytest.skip("not a full git checkout")
+    label = re.compile(r"\b(?:commit|at|as)\s+([0-9a-f]{7,40})\b")
+    unknown = []
+    for doc in DOCS:
+        for sha in sorted(set(label.findall(doc.read_text()))):
+            r = subprocess.run(["git", "-C", str(ROOT), "merge-base", "--is-ancestor", sha, "HEAD"], capture_output=True)
+            if r.returncode != 0:
+                unknown.append(f"{doc.name}: {sha}")
+    assert not unknown, f"docs name commits that are not in this history: {unknown}"
