@@ -55,3 +55,20 @@ def color(i: int) -> tuple[float, float, float]:
 
 def label(i: int) -> str:
     return f"UAV{i + 1}" + (" (leader)" if i == 0 else "")
+
+
+def fit_titles(fig: Figure) -> None:
+    """Keep every axes title inside the figure: a title wider than its axes (an outside legend narrows
+    them) is centred on the figure instead, and shrunk if it is wider than the figure."""
+    renderer = fig.canvas.get_renderer()
+    width = fig.bbox.width
+    for ax in fig.axes:
+        title = ax.title
+        if not title.get_text():
+            continue
+        box = title.get_window_extent(renderer)
+        if box.x0 >= 0 and box.x1 <= width:
+            continue
+        title.set_x((width / 2 - ax.bbox.x0) / ax.bbox.width)  # the figure's centre, in axes coordinates
+        if box.width > 0.98 * width:
+            title.set_fontsize(title.get_fontsize() * 0.98 * width / box.width)

@@ -25,7 +25,7 @@ from swarm_mj.log import RunLog
 from swarm_mj.palette import GOAL_COLOR, UAV_COLORS
 from swarm_mj.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, sample_of
 from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
-from swarm_mj.plot_style import DPI, MAX_LINES, color, label, n_samples, new_axes, thin, times
+from swarm_mj.plot_style import DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, thin, times
 
 PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
 OBSTACLE_FACE = "#9c8f80"
@@ -153,6 +153,7 @@ def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Pa
     # figure once more before drawing it for real; the layout is done, so drop it (same pixels)
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
+    fit_titles(fig)
     fig.savefig(path, dpi=DPI, metadata=metadata)
     return path
 

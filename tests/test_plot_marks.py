@@ -128,3 +128,25 @@ def test_the_goal_marker_hides_no_uav():
     for g in geoms:
         if g.type == mujoco.mjtGeom.mjGEOM_CAPSULE:  # the pole: centre + half-length along z below the sphere
             assert g.pos[2] + g.size[2] <= goal[2] - ov.goal_radius + 1e-6
+
+
+def test_a_long_title_stays_inside_the_figure(tmp_path):
+    """A run's identity line over a plot with an outside legend ran off the figure's left edge
+    ('arget_behind_obstacle | ...'): titles are centred on the figure, shrunk if need be."""
+    from PIL import Image
+
+    from swarm_mj.plot_style import fit_titles
+
+    title = "target_behind_obstacle | improved engineered | se3 | topology 0.1.1.1.1 | crazyflie2 | seed 12 | reached"
+    paths = plots.write_plots(_log(3), tmp_path, obstacles=_obstacles(), start=np.zeros(3),
+                              goal=np.array([12.0, 0, 2]), title=title, only=["clearance.png", "distances.png"])
+    for path in paths:
+        fig = {"clearance.png": plots.clearance_figure, "distances.png": plots.distances_figure}[path.name]
+        f = fig(_log(3), _obstacles(), title=title) if path.name == "clearance.png" else fig(_log(3), title=title)
+        before = f.axes[0].title.get_window_extent(f.canvas.get_renderer())
+        assert before.x0 < 0 or before.x1 > f.bbox.width  # as drawn on the axes, it would run off
+        fit_titles(f)
+        box = f.axes[0].title.get_window_extent(f.canvas.get_renderer())
+        assert 0 <= box.x0 and box.x1 <= f.bbox.width, (path.name, box)
+        with Image.open(path) as im:
+            assert im.size == (800, 600)
