@@ -149,3 +149,23 @@ def test_a_sweep_varies_the_airframe(tmp_path):
     assert "(crazyflie2)" in (tmp_path / "summary.md").read_text()
     with pytest.raises(InputError, match="--airframes 'cf3': no shipped airframe"):
         plan(["open_field"], [0], ["improved"], [None], 1.0, airframes=["cf3"])
+
+
+@pytest.mark.slow
+def test_the_controller_report_gives_the_crazyflies_numbers(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "cf.json"
+    env = dict(os.environ, MUJOCO_GL="egl", PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, str(root / "scripts" / "controller_report.py"), "--airframe", "crazyflie2",
+                        "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rep = json.loads(out.read_text())
+    assert rep["hover"]["drift_max_m"] < 0.01 and rep["step_x"]["settle_s"] < 2.0, rep
+    assert rep["line_3mps"]["rms_m"] < 0.05 and rep["recovery_45deg_2rads"]["contacts"] == 0, rep
+    assert "line_3mps" in r.stdout and "rotor_fault_50pct" in r.stdout
