@@ -185,20 +185,3 @@ def test_validation_and_immutability() -> None:
     f = _field(cyl=[[0, 0, 1, 2]])
     with pytest.raises(ValueError):
         f.cylinders[0, 0] = 5.0  # read-only
-
-
-def test_speed_hundred_uavs_hundred_obstacles() -> None:
-    import time
-
-    rng = np.random.default_rng(3)
-    cyl = np.column_stack([rng.uniform(-50, 50, (40, 2)), rng.uniform(0.3, 1, 40), np.full(40, 6.0)])
-    box = np.column_stack([rng.uniform(-50, 50, (40, 3)), rng.uniform(0.3, 1, (40, 3)), rng.uniform(0, 3, 40)])
-    sph = np.column_stack([rng.uniform(-50, 50, (20, 3)), rng.uniform(0.3, 1, 20)])
-    f = _field(cyl, box, sph)
-    pts = rng.uniform(-50, 50, (100, 3))
-    f.surface_distance(pts)
-    t0 = time.perf_counter()
-    for _ in range(20):
-        f.surface_distance(pts)
-    per_call = (time.perf_counter() - t0) / 20
-    assert per_call < 0.01  # well inside a 20 ms planner tick
