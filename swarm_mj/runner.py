@@ -19,8 +19,8 @@ from controllers.flight.rates import RATES, LoopRates
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
-from swarm_mj import jit_notice, numba_start
-from swarm_mj.airframe import Airframe, load_airframe
+from swarm_mj import jit_notice, numba_start, plugins
+from swarm_mj.airframe import Airframe, airframe_named, controller_for, shipped_airframes
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices, time_within
@@ -44,7 +44,14 @@ class Prepared:
     parents: tuple[int, ...] = ()  # the information topology flown (1-based parents, 0 the leader)
     planner_params: dict = field(default_factory=dict)  # the [planner] keys flown: the file's and the overrides
     started_utc: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    plugin_name: str | None = None  # the name a plug-in planner was given (`package.module:Name`, an entry point)
+    airframe_model: str = "x2"  # the [airframe] model flown: a shipped name or a parameter file's path
     dynamics: str = "rigid"  # "rigid" (the MuJoCo X2) or a point model (swarm_mj.point)
+
+    @property
+    def planner_kind(self) -> str:
+        """The [planner] kind that flies this run again: the built-in kind or the plug-in's name."""
+        return self.plugin_name or self.planner_config.kind
 
     @property
     def seed(self) -> int:
@@ -71,14 +78,21 @@ class Prepared:
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
-            planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
+            planner_params: dict[str, object] | None = None, controller: str | Controller | None = None,
             variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid",
-            reuse: Prepared | None = None) -> Prepared:
+            reuse: Prepared | None = None, *, airframe: str | None = None,
+            arg_names: tuple[str, str] = ("--planner", "--controller")) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
     switches such as ``safety_filter=False`` included).
-    controller: "cascade", "se3" or a `controllers.protocols.Controller` object.
+    planner, controller: a built-in name, an installed plug-in's name, ``package.module:Name``
+    (`swarm_mj.plugins`), or (controller) a `controllers.protocols.Controller` object; None: the
+    scenario's `[planner] kind` / `[controller] kind` (default cascade).
+    airframe: a shipped airframe's name (x2, crazyflie2) or a parameter file; None: the scenario's
+    `[airframe] model`. The controllers' gains are derived from it (`controllers.flight.gains`) and the
+    planner's cruise speed is capped to its `[flight] cruise_speed_max_mps`.
+    arg_names: how bad planner and controller names are called in messages (sweep: --planners, --controllers).
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);
     the [planner] table's keys apply on top of the variant's defaults.
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
@@ -100,29 +114,55 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         raise InputError(f"--dynamics must be one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     if variant is not None and variant not in VARIANTS:
         raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    plugin_planner = kind not in plugins.BUILT_IN_PLANNERS
+    if plugin_planner:  # the scenario's [planner] keys go to the plug-in's factory when it is the scenario's own
+        own = planner is None or planner == sc.planner_kind
+        plugin_params = (dict(sc.planner_params) if own else {}) | dict(planner_params or {})
+        planner_what = arg_names[0] if planner is not None else f"{sc.path or 'scenario'}: key 'planner.kind'"
+    controller = controller if controller is not None else (sc.controller or "cascade")
+    if isinstance(controller, str) and controller not in plugins.BUILT_IN_CONTROLLERS:
+        controller = plugins.make_controller(controller, arg_names[1])
+    if airframe is not None and not isinstance(airframe, str):
+        raise InputError(f"--airframe must be a name or a file path, got {airframe!r}")
+    model_name = airframe or sc.airframe
+    if model_name not in shipped_airframes():  # a parameter file: by its absolute path, so a run folder re-flies it
+        if not Path(model_name).is_file():
+            raise InputError(f"--airframe {model_name!r}: no shipped airframe ({', '.join(shipped_airframes())}) "
+                             "and no such parameter file")
+        model_name = str(Path(model_name).resolve())
+    frame = airframe_named(model_name)
+    cruise = sc.swarm.cruise_speed_mps
+    if frame.cruise_speed_max_mps is not None:  # the airframe's own speed (models/<name>.toml [flight])
+        cruise = min(cruise, frame.cruise_speed_max_mps)
     try:
-        cfg = PlannerConfig.from_mapping(kind, dict(sc.planner_params) | dict(planner_params or {}),
-                                         sc.swarm.cruise_speed_mps, variant=variant or "engineered")
+        cfg = PlannerConfig.from_mapping("improved" if plugin_planner else kind,
+                                         {} if plugin_planner else dict(sc.planner_params) | dict(planner_params or {}),
+                                         cruise, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
     rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
-    airframe = load_airframe()
+    if plugin_planner:  # built (and checked) before the world: a bad plug-in fails fast
+        plan = plugins.make_planner(kind, planner_what, scenario=sc, params=plugin_params)
+    airframe = frame
+    asked = controller  # a built-in name, or a controller object (plug-in names are objects by now)
+    controller, gains = controller_for(airframe, controller)  # gains derived from the airframe
     n = sc.swarm.n_uav
     reusing = (reuse is not None and dynamics == reuse.dynamics == "rigid" and reuse.sim.rates == rates
-               and same_world(reuse.layout, layout))
+               and same_world(reuse.layout, layout) and reuse.airframe_model == model_name
+               and isinstance(asked, str) and reuse.sim.controller_name == asked)
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = reuse.model if reusing else world_model(layout, airframe, actuators=False)
     if reusing:
         sim = reuse.sim
     elif dynamics == "rigid":
         try:
-            sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed,
+            sim = Simulation(model, n, airframe.vehicle, gains, noise=sc.sensor_noise, seed=layout.seed,
                              controller=controller, engine=engine, rates=rates)
         except ValueError as e:
-            raise InputError(f"--controller: {e}") from None
+            raise InputError(f"{arg_names[1]}: {e}") from None
     else:
         if sc.faults or sc.sensor_noise.enabled:
             raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults and sensor noise need the rigid "
@@ -141,18 +181,20 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
         goal_slots=layout.goal_slots,
     )
-    try:
-        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
-    except ValueError as e:
-        if parents is not None:
-            raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
-        raise InputError(str(e), file=sc.path, key="swarm.parents") from None
+    if not plugin_planner:
+        try:
+            plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
+        except ValueError as e:
+            if parents is not None:
+                raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
+            raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
     duration_s = duration_s or sc.duration_s
     if dynamics == "rigid":  # the flight that `sim.reset` + `sim.step` fly
         sim.configure(duration_s, reached=goal_check(layout.goal_slots, sc.swarm.goal_tolerance_m))
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s,
-                    tuple(int(v) for v in formation.parents), dict(sc.planner_params) | dict(planner_params or {}),
+    flown_params = plugin_params if plugin_planner else dict(sc.planner_params) | dict(planner_params or {})
+    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s, tuple(int(v) for v in formation.parents),
+                    flown_params, plugin_name=kind if plugin_planner else None, airframe_model=model_name,
                     dynamics=dynamics)
 
 
@@ -206,6 +248,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "controller": p.sim.controller_name,
+        "airframe": p.airframe.name,
         "dynamics": p.dynamics,
         # the centre nearer a surface than the X2's rotor tips: a real airframe would have touched it
         "time_within_rotor_radius_s": time_within(r.log, p.layout.field, p.airframe.radius),

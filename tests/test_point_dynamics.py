@@ -19,10 +19,11 @@ from swarm_mj.runner import fly, metrics_of, prepare
 SEEDS = range(10)
 
 
-def _campaign(planner: str) -> list[dict]:
+def _campaign(planner: str, duration_s: float | None = None) -> list[dict]:
     out = []
     for s in SEEDS:
-        p = prepare("target_behind_obstacle", planner=planner, variant="paper", seed=s, dynamics="point")
+        p = prepare("target_behind_obstacle", planner=planner, variant="paper", seed=s, dynamics="point",
+                    duration_s=duration_s)
         out.append(metrics_of(p, fly(p)))
     return out
 
@@ -34,7 +35,7 @@ def improved() -> list[dict]:
 
 @pytest.fixture(scope="module")
 def traditional() -> list[dict]:
-    return _campaign("traditional")
+    return _campaign("traditional", 20.0)  # stalled from ~5 s on: 20 s of it, not the scenario's 60
 
 
 def test_paper_improved_on_point_masses_reproduces_table2(improved):
@@ -56,7 +57,7 @@ def test_paper_traditional_on_point_masses_stalls_at_0_3_m(traditional):
     assert abs(clear - 0.3) < 0.1, clear  # measured 0.328 m
     # the stall is mostly closer than the X2's 0.358 m rotor tips: a real airframe would have touched the
     # wall (seeds 2 and 6 stall at 0.357 and 0.370 m, just outside)
-    assert sum(m["time_within_rotor_radius_s"] > 50.0 for m in traditional) >= 8
+    assert sum(m["time_within_rotor_radius_s"] > 10.0 for m in traditional) >= 8
 
 
 class Straight:
@@ -123,3 +124,14 @@ def test_cli_point_run_records_dynamics(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert rc == 0 and m["dynamics"] == "point" and m["status"] == "reached"
     assert m["planner_switches"]["planner_dt"] == 0.01 and m["rotor_induced_energy_J"] is None
+
+
+def test_sweep_records_dynamics():
+    from swarm_mj.summary import summarise
+    from swarm_mj.sweep import plan, run_item
+
+    items = plan(["open_field"], [0], ["improved"], ["paper"], dynamics=["point"])
+    assert [it.key for it in items] == ["open_field|improved|paper|0|point"]  # rigid keys stay as they were
+    rec = run_item(items[0])  # what a sweep's worker returns and runs.jsonl holds
+    assert rec["dynamics"] == "point" and rec["status"] == "reached" and rec["variant"] == "paper"
+    assert summarise([rec])[0]["variant"] == "paper@point"  # its own row in summary.md
