@@ -14,6 +14,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from swarm_mj.errors import InputError
+
 #: The simulator's ceiling: a UAV above it has diverged (sim.py ends the run).
 MAX_ALTITUDE_M = 200.0
 #: Start and goal slots must stay this far below the ceiling (an overshoot must not end the run).
@@ -101,6 +103,8 @@ RANGES: dict[str, Range] = {
     "randomize.obstacles[].radius[]": Range(0.0, 500.0, "m", "as obstacles[].radius", lo_open=True),
     "randomize.obstacles[].height[]": Range(0.0, 1000.0, "m", "as obstacles[].height", lo_open=True),
     "randomize.obstacles[].yaw_deg[]": Range(-360.0, 360.0, "deg", "as obstacles[].yaw_deg"),
+    "planner.z_min": Range(-PLANNER_VALUE_MAX, _Z_TOP, "m", "the reference's altitude floor: below the ceiling "
+                           f"less its {CEILING_MARGIN_M:g} m margin, as every altitude"),
     "planner.*": Range(-PLANNER_VALUE_MAX, PLANNER_VALUE_MAX, "",
                        "a finite planner parameter (the planner checks its own lower bounds)"),
 }
@@ -129,3 +133,60 @@ def ranges_markdown() -> str:
     for key, r in RANGES.items():
         rows.append(f"| `{key}` | {r.text()} | {r.why} |")
     return "\n".join(rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# The memory budget: every buffer sized from input, checked before it is allocated
+#: How each budgeted key scales its buffer (bytes ~ value ** exponent): what a refusal suggests.
+_BUDGET_EXPONENT = {"route_cell": -2.0, "trap_window_s": 1.0, "vt_step": -1.0, "duration_s": 1.0}
+
+
+def memory_budget() -> int:
+    """The memory budget in bytes: SWARM_MJ_MEMORY_MB (default 1024 MB); InputError if it is not a number > 0."""
+    from controllers.planning.budget import budget_bytes
+
+    try:
+        return budget_bytes()
+    except ValueError as e:
+        raise InputError(str(e)) from None
+
+
+def log_bytes(n_uav: int, duration_s: float) -> int:
+    """Bytes of the run log `Simulation.run` allocates up front for `duration_s` (swarm_mj.log.RunLog)."""
+    from controllers.flight.rates import RATES
+    from swarm_mj.log import RunLog
+
+    one = RunLog(n_uav=n_uav, nq=7 * n_uav, dt=RATES.log_dt, capacity=1)
+    per_sample = sum(v.nbytes for v in vars(one).values() if hasattr(v, "nbytes"))
+    return int((duration_s * RATES.log_hz + 2) * per_sample)
+
+
+def check_memory(cfg, scenario, duration_s: float | None = None, numpy_queries: bool = False) -> None:
+    """Refuse (InputError naming the key) a scenario whose input-sized buffers exceed the memory budget:
+    the run log, the route grid, the trap window and the virtual-target probes (their sizes:
+    controllers/planning/budget.py). `cfg` is the PlannerConfig the run will fly."""
+    from controllers.flight.rates import RATES
+    from controllers.planning.budget import MEMORY_BUDGET_ENV, Buffer, over_budget, planner_buffers, size_text
+
+    sw = scenario.swarm
+    duration = scenario.duration_s if duration_s is None else duration_s
+    count = len(scenario.obstacles) + (scenario.random_obstacles.count if scenario.random_obstacles else 0)
+    rows = planner_buffers(cfg, sw.n_uav, RATES.planner_dt, sw.start, sw.goal, count, numpy_queries)
+    rows.append(Buffer("duration_s", f"the run log ({duration:g} s of {sw.n_uav} UAVs at {RATES.log_hz} Hz)",
+                       log_bytes(sw.n_uav, duration)))
+    budget = memory_budget()
+    worst = over_budget(rows, budget)
+    if worst is None:
+        return
+    key = worst.key if worst.key == "duration_s" else f"planner.{worst.key}"
+    value = duration if worst.key == "duration_s" else getattr(cfg, worst.key)
+    avail = budget - (sum(b.bytes for b in rows) - worst.bytes)
+    hint = ""
+    if avail > 0:
+        e = _BUDGET_EXPONENT[worst.key]
+        fit = value * (avail / worst.bytes) ** (1.0 / e)
+        hint = f"expected {key.split('.')[-1]} {'<=' if e > 0 else '>='} {fit:.3g}, or "
+    raise InputError(
+        f"{value:g} asks for {worst.what}: {size_text(worst.bytes)}, beyond the memory budget of "
+        f"{size_text(budget)} ({hint}a larger budget: {MEMORY_BUDGET_ENV}=MEGABYTES)",
+        file=scenario.path, key=key)

@@ -20,6 +20,7 @@ from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
+from swarm_mj.limits import check_memory
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
 from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
@@ -91,6 +92,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
+    check_memory(cfg, sc, duration_s, numpy_queries=engine == "numpy")  # the run's own planner and duration
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()

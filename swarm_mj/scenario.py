@@ -27,7 +27,8 @@ from controllers.planning.planner_config import KINDS as PLANNER_KINDS
 from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
 from controllers.planning.planner_config import PlannerConfig
 from swarm_mj.errors import InputError
-from swarm_mj.limits import CEILING_MARGIN_M, MAX_ALTITUDE_M, MAX_NAME_CHARS, MAX_OBSTACLES, MAX_UAVS, RANGES, range_of
+from swarm_mj.limits import (CEILING_MARGIN_M, MAX_ALTITUDE_M, MAX_NAME_CHARS, MAX_OBSTACLES, MAX_UAVS, RANGES,
+                             check_memory, range_of)
 from swarm_mj.sensor_noise import SensorNoise
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -469,12 +470,16 @@ class _Parser:
         random_spec = None
         if "random_obstacles" in data:
             random_spec = self.random_obstacles(self.table(data["random_obstacles"], "random_obstacles"), swarm)
+            if len(obstacles) + random_spec.count > MAX_OBSTACLES:
+                raise self.fail("random_obstacles.count", f"{random_spec.count} random obstacles and {len(obstacles)} "
+                                f"[[obstacles]] make {len(obstacles) + random_spec.count} (expected at most "
+                                f"{MAX_OBSTACLES} in all: the planner checks every one each tick)")
 
         planner = self.table(data.get("planner", {}), "planner")
         kind = self.choice(planner.get("kind", "improved"), "planner.kind", PLANNER_KINDS)
         params = tuple((k, v) for k, v in planner.items() if k != "kind")
         try:  # checked at load, so that every command (run, export, sweep) refuses the same bad key
-            PlannerConfig.from_mapping(kind, dict(params), swarm.cruise_speed_mps)
+            planner_cfg = PlannerConfig.from_mapping(kind, dict(params), swarm.cruise_speed_mps)
         except (KeyError, TypeError, ValueError) as e:
             raise self.fail(None, str(e.args[0] if e.args else e)) from None
         for k, v in params:  # keys, types and lower bounds are the planner's to check; magnitudes are ours
@@ -504,6 +509,7 @@ class _Parser:
             wind, SensorNoise(**noise), faults,
         )
         self.geometry(scenario)
+        check_memory(planner_cfg, scenario)  # every buffer the input sizes, before any exists
         if "randomize" in data:
             from swarm_mj import randomize
 
@@ -571,10 +577,6 @@ class _Parser:
         jitter = self.number(t.get("start_jitter_m", 0.0), "swarm.start_jitter_m", nonneg=True)
         tol = self.number(t.get("goal_tolerance_m", 0.5), "swarm.goal_tolerance_m", positive=True)
         speed = self.number(t.get("cruise_speed_mps", 6.0), "swarm.cruise_speed_mps", positive=True)
-        distance = math.hypot(goal[0] - start[0], goal[1] - start[1])
-        if tol >= distance:
-            raise self.fail("swarm.goal_tolerance_m", f"{tol:g} m is not below the start-goal distance {distance:.2f} m "
-                            "(the run would count as reached before it flies)")
         if jitter > 0:
             min_sep = min(
                 (math.dist(formation[i], formation[j]) for i in range(n) for j in range(i + 1, n)), default=math.inf
@@ -667,8 +669,13 @@ class _Parser:
 
     # -- geometry --------------------------------------------------------------------------------
     def geometry(self, sc: Scenario) -> None:
-        """Start, goal and every formation slot clear of the explicit obstacles and the ground."""
+        """The goal beyond the tolerance; start, goal and every formation slot clear of the explicit
+        obstacles, the ground and the ceiling. The rules of a file, and of each map [randomize] draws."""
         sw = sc.swarm
+        distance = math.hypot(sw.goal[0] - sw.start[0], sw.goal[1] - sw.start[1])
+        if sw.goal_tolerance_m >= distance:
+            raise self.fail("swarm.goal_tolerance_m", f"{sw.goal_tolerance_m:g} m is not below the start-goal "
+                            f"distance {distance:.2f} m (the run would count as reached before it flies)")
         offsets = np.array(sw.formation)
         field = obstacle_field(sc.obstacles)
         index = {o.name: i for i, o in enumerate(sc.obstacles)}

@@ -110,7 +110,7 @@ def test_deep_nesting_is_a_clean_refusal(tmp_path, text, capsys):
 # -- bounded sizes: fail fast with the bound in the message ----------------------------------------
 def test_a_placement_that_cannot_fit_is_refused_at_once_with_the_bound(tmp_path):
     data = se.kitchen_sink()
-    data["random_obstacles"].update(count=1000, region=[[10.0, -30.0], [30.0, -15.0]])
+    data["random_obstacles"].update(count=MAX_OBSTACLES - 3, region=[[10.0, -30.0], [30.0, -15.0]])  # with the 3 explicit
     t0 = time.perf_counter()
     err = _refused(tmp_path, data)
     assert time.perf_counter() - t0 < 30.0  # a hang guard (a hang took minutes), not a speed target

@@ -6,8 +6,10 @@ looks at the whole obstacle field once, before the flight, and gives the leader 
 waypoints from its start to its goal; `RouteFollower` turns it into a moving intermediate goal
 for the attractive field (the field still does the local avoidance and the formation).
 
-Grid (2.5D): square cells of `cell` m over the start, the goal and every obstacle's footprint,
-padded. Each cell's clearance is the exact surface distance (`ObstacleField.min_distance`, the same
+Grid (2.5D): square cells of `cell` m over a corridor round the start-goal line (`corridors`: half
+the start-goal distance each side, at least `pad`, clipped to the obstacles' footprints padded), its
+width doubled while no route is found in it, up to the whole field or the memory budget's grid
+(budget.py; far obstacles never size the grid). Each cell's clearance is the exact surface distance (`ObstacleField.min_distance`, the same
 numbers as the planner's repulsion) at the cell centre, the least over a few altitudes spanning the
 flight band (start and goal altitude +- `band`): an obstacle entirely above or below the band does
 not block. A cell is free when its clearance is at least `inflation` (the obstacle safe distance
@@ -37,6 +39,7 @@ from typing import Callable
 import numpy as np
 
 from controllers.planning import compiled_grid
+from controllers.planning.budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
 from controllers.planning.obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
@@ -180,6 +183,27 @@ def _bounds(field: ObstacleField, start: np.ndarray, goal: np.ndarray, pad: floa
     return allp.min(axis=0) - pad, allp.max(axis=0) + pad
 
 
+def corridors(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params: RouteParams,
+              max_cells: int | None = None):
+    """The rectangles (lo, hi) the route is searched on, smallest first: the start-goal box grown by
+    `corridor_margin`, doubled each time the route is not found in it, each clipped to the box of the
+    obstacles, the start and the goal grown by `pad` (the old whole-field grid, which the last one is);
+    lo puts the start on a cell centre. Stops before a grid of more than `max_cells` cells."""
+    a, b = start[:2], goal[:2]
+    full_lo, full_hi = _bounds(field, start, goal, params.pad)
+    margin = corridor_margin(start, goal, params.pad)
+    while True:
+        lo = np.maximum(np.minimum(a, b) - margin, full_lo)
+        hi = np.minimum(np.maximum(a, b) + margin, full_hi)
+        lo = np.floor((lo - a) / params.cell) * params.cell + a  # the start on a cell centre
+        if max_cells is not None and grid_cells(lo, hi, params.cell) > max_cells:
+            return
+        yield lo, hi
+        if np.all(lo <= full_lo) and np.all(hi >= full_hi):
+            return
+        margin *= 2.0
+
+
 def _segment_clearance(field: ObstacleField, a: np.ndarray, b: np.ndarray, step: float) -> np.ndarray:
     """Exact clearances at points every <= step along a -> b (both ends included)."""
     k = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / step)) + 1)
@@ -255,9 +279,11 @@ def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: f
 
 
 def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
-               params: RouteParams = RouteParams(), compiled: bool = False) -> Route:
+               params: RouteParams = RouteParams(), compiled: bool = False,
+               max_cells: int | None = None) -> Route:
     """The leader's route from start to goal (3,) m through `field`; see the module docstring.
-    compiled: the exact distances from the obstacle grid's compiled query (the same values)."""
+    compiled: the exact distances from the obstacle grid's compiled query (the same values).
+    max_cells: the largest grid searched (`corridors`; None: `max_grid_cells()`, the memory budget's)."""
     start = np.asarray(start, dtype=float).reshape(3)
     goal = np.asarray(goal, dtype=float).reshape(3)
     straight = np.stack([start, goal])
@@ -269,8 +295,20 @@ def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
         return Route(straight, direct_c, True, True)
     zlo, zhi = min(start[2], goal[2]) - params.band, max(start[2], goal[2]) + params.band
     zs = np.linspace(zlo, zhi, max(2, int(math.ceil((zhi - zlo) / 0.5)) + 1))
-    lo, hi = _bounds(field, start, goal, params.pad)
-    lo = np.floor((lo - start[:2]) / params.cell) * params.cell + start[:2]  # the start on a cell centre
+    route = Route(straight, direct_c, direct_c >= params.inflation, False)
+    if max_cells is None:
+        max_cells = budget_bytes() // BYTES_PER_CELL
+    for lo, hi in corridors(field, start, goal, params, max_cells):
+        route = _route_in(field, start, goal, params, compiled, query, direct_c, zs, lo, hi)
+        if route.found:
+            break
+    return route
+
+
+def _route_in(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params: RouteParams, compiled: bool,
+              query, direct_c: float, zs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Route:
+    """The route searched on the grid over the rectangle [lo, hi] (xy, m; lo has the start on a cell centre)."""
+    straight = np.stack([start, goal])
     grid = clearance_grid(field, lo, hi, zs, params.cell, compiled)
     c = grid.c
     ij_s, ij_g = grid.index(start[None])[0], grid.index(goal[None])[0]

@@ -19,6 +19,7 @@ import numpy as np
 
 from controllers.planning import compiled_stages as K
 from controllers.planning.apf import einsum
+from controllers.planning.budget import window_ticks
 from controllers.planning.state import SLOW_EVERY, PlanState
 
 
@@ -42,7 +43,7 @@ class WindowedTrapDetector:
     def __init__(self, st: PlanState) -> None:
         self.cfg = cfg = st.config
         n = st.n
-        self.window = max(2, int(round(cfg.trap_window_s / (st.dt * SLOW_EVERY))))
+        self.window = window_ticks(cfg.trap_window_s, st.dt * SLOW_EVERY)
         self.d_hist = np.zeros((n, self.window))
         self.v_hist = np.zeros((n, self.window, 3))
         self.v_sum = np.zeros((n, 3))

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from controllers.planning import compiled_stages as K
+from controllers.planning.budget import lateral_offsets
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.state import EPS, SLOW_EVERY, PlanState
 
@@ -165,7 +166,7 @@ class VirtualTargets:
         p = np.array([-u[1], u[0], 0.0])  # left of the target direction
         if field.count == 0:
             return x + cfg.vt_max_offset * p
-        d = np.arange(1, int(cfg.vt_max_offset / cfg.vt_step) + 1) * cfg.vt_step  # (nd,)
+        d = np.arange(1, lateral_offsets(cfg.vt_max_offset, cfg.vt_step) + 1) * cfg.vt_step  # (nd,)
         sides = np.array([1.0, -1.0])
         b = np.array(SETBACKS)
         cand = (
