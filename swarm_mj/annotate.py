@@ -204,3 +204,26 @@ class Legend:
         h = frame.shape[0]
         region = frame[h - bh:, :bw]
         region[:] = ((region * self.inv_a + self.rgb_a) // 255).astype(np.uint8)
+
+
+#: The longest status line a video shows (a contact names two geoms).
+_LONGEST_STATUS = "contact at 88.88 s: uav256/rotor_fl / obstacle_999 (+9 more)"
+
+
+def check_video_size(size: tuple[int, int]) -> None:
+    """Refuse (InputError, before any flight) a video size the encoder or the strips cannot take: odd
+    sides (H.264 in yuv420p halves both), or a frame whose status line and legend would leave less
+    than half of its height to the picture."""
+    from swarm_mj.errors import InputError
+
+    w, h = size
+    if w % 2 or h % 2:
+        raise InputError(f"--size {w}x{h}: the MP4 encoder needs an even width and height (e.g. "
+                         f"{w + w % 2}x{h + h % 2})")
+    status = TextDrawer(h).fit(_LONGEST_STATUS, w)[2]
+    legend = Legend(OverlayData(goal=np.zeros(3)), w, h).patch
+    strips = status + (legend[0] if legend else 0)
+    if 2 * strips > h:
+        raise InputError(f"--size {w}x{h}: the status line and the legend take {strips} px of the {h} px height "
+                         f"(expected a height of at least {2 * strips} px, so the picture "
+                         "keeps half the frame)")

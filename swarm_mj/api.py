@@ -69,10 +69,34 @@ class Run:
     def write(self, out_dir: str | Path, *, video: bool = True, plots: bool = True, fps: int = 30,
               size: tuple[int, int] = (640, 480), camera: str = "overview") -> Path:
         """Write the run folder as `swarm-mj run` does (log.npz, metrics.json, plots, video.mp4); returns it."""
-        if video:
-            gl.check_rendering()  # InputError saying how to fix, before anything is written
+        from swarm_mj.rundir import check_output_dir
+
+        _check_output_spec(fps, size, camera)
+        check_output_dir(Path(out_dir), "out_dir")
+        if video:  # InputError saying how to fix, before anything is written
+            from swarm_mj.annotate import check_video_size
+            from swarm_mj.encode import check_encoder
+
+            check_video_size(size)
+            check_encoder()
+            gl.check_rendering()
         return write_run(self.prepared, self.result, self.metrics, Path(out_dir),
                          OutputSpec(plots=plots, video=video, fps=fps, size=size, camera=camera))
+
+
+CAMERAS = ("overview", "chase", "top")
+
+
+def _check_output_spec(fps, size, camera) -> None:
+    """Run.write's arguments, with the command line's ranges (InputError naming the argument)."""
+    if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= 240:
+        raise InputError(f"fps must be a whole number 1..240, got {fps!r}", key="fps")
+    if not (isinstance(size, (tuple, list)) and len(size) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
+            and 16 <= size[0] <= 3840 and 16 <= size[1] <= 2160):
+        raise InputError(f"size must be (width, height) in pixels, 16..3840 x 16..2160, got {size!r}", key="size")
+    if camera not in CAMERAS:
+        raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}", key="camera")
 
 
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
@@ -91,6 +115,14 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     of both; same flight to rounding).
     """
     kwargs: dict = {}
+    if not isinstance(scenario, (str, Path, Scenario)):
+        raise InputError(f"scenario must be a shipped scenario's name, a .toml path or a Scenario "
+                         f"(swarm_mj.Scenario.from_dict builds one from a dict), got {type(scenario).__name__}",
+                         key="scenario")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be a function of the simulated time, got {progress!r}", key="progress")
+    if not isinstance(stop_on_contact, bool):
+        raise InputError(f"stop_on_contact must be True or False, got {stop_on_contact!r}", key="stop_on_contact")
     if variant is not None:
         if "variant" not in inspect.signature(runner.prepare).parameters:
             raise InputError(f"variant={variant!r}: this version has no planner variants")

@@ -333,10 +333,14 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
                                              sc.seed if args.seed is None else args.seed, args.variant or "engineered")
     runner.check_output_dir(out, "--out")
-    if not args.no_video:
+    if not args.no_video:  # fail now (exit 2), not after the flight
         from swarm_mj import gl
+        from swarm_mj.annotate import check_video_size
+        from swarm_mj.encode import check_encoder
 
-        gl.check_rendering()  # fail now (exit 2), not after the flight
+        check_video_size(args.size)
+        check_encoder()
+        gl.check_rendering()
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant)
 

@@ -155,3 +155,22 @@ def write_mp4(out_path: Path, frames: Iterable[np.ndarray], height: int, width: 
         for frame in frames:
             writer.write(frame)
     return writer.frames
+
+
+def check_encoder() -> None:
+    """Refuse (InputError, before any flight) a video when the encoder cannot run: no ffmpeg binary
+    (imageio-ffmpeg's, or IMAGEIO_FFMPEG_EXE), one that does not start, or one without libx264."""
+    from swarm_mj.errors import InputError
+
+    fix = "reinstall imageio-ffmpeg (pip install --force-reinstall imageio-ffmpeg) or set IMAGEIO_FFMPEG_EXE; " \
+          "or run with --no-video"
+    try:
+        import imageio_ffmpeg
+
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+        r = subprocess.run([exe, "-hide_banner", "-encoders"], capture_output=True, text=True, timeout=30)
+    except (ImportError, RuntimeError, OSError, subprocess.SubprocessError) as e:
+        raise InputError(f"the MP4 encoder cannot run ({type(e).__name__}: {e}); {fix}") from None
+    if r.returncode != 0 or "libx264" not in r.stdout:
+        raise InputError(f"the MP4 encoder {exe} cannot encode H.264 (exit status {r.returncode}, "
+                         f"{'no libx264' if r.returncode == 0 else (r.stderr.strip().splitlines() or [''])[-1]}); {fix}")

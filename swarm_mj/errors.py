@@ -23,3 +23,13 @@ class InputError(ValueError):
             parts.append(f"key '{key}'")
         parts.append(message)
         super().__init__(": ".join(parts))
+
+
+class PlannerError(InputError):
+    """A user's planner object failed: a call raised, or returned what the protocol does not allow.
+    The message names the object, the call and what came back (controllers.protocols.Planner)."""
+
+
+class ControllerError(InputError):
+    """A user's controller object failed: a call raised, or returned what the protocol does not allow.
+    The message names the object, the call and what came back (controllers.protocols.Controller)."""

@@ -104,7 +104,15 @@ def _client(address: str, jobs: int):
     Client, LocalCluster = _client_classes()
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would bury the progress bar
     if address == "local":
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
+        # the cluster's processes start with SIGINT ignored (inherited through exec), so a Ctrl-C at the
+        # terminal reaches this process only: it closes the cluster, and the workers print nothing
+        # and log errors only (a task cancelled by a Ctrl-C is not news)
+        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
+        finally:
+            signal.signal(signal.SIGINT, old)
         return Client(cluster), cluster
     try:
         return Client(address, timeout="10s"), None
@@ -134,6 +142,7 @@ def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit) -> None
             else:  # the task itself failed (e.g. KilledWorker: it took down workers repeatedly)
                 emit(error_record(by_key[fut.key], res))
     finally:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its shutdown notes: not the user's news
         if futs:
             client.cancel(futs)
         client.close()

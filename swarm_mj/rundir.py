@@ -72,8 +72,8 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
     """
     if not str(out).strip():
         raise InputError(f"{what} is empty (expected a folder name)")
-    out = Path(os.path.abspath(out))
-    _check_names(out.parts, 255, what)  # before any stat: a name too long fails every system call
+    _check_names(Path(os.path.abspath(out)).parts, 255, what)  # before any stat: a name too long fails every call
+    out = real_path(out)  # a symlink: the folder it names (maybe on another file system) is what gets written
     try:
         if out.exists() and not out.is_dir():
             raise InputError(f"{what} {out} exists and is not a folder")
@@ -96,6 +96,15 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
     _probe(anchor, what, out)
     if out.is_dir() and anchor != out:
         _probe(out, what, out)
+
+
+def real_path(out: Path) -> Path:
+    """The absolute path of `out` with its symlinks resolved (a run folder given as a symlink to a folder
+    on another file system is staged beside its target, where the final renames stay on one device)."""
+    try:
+        return Path(os.path.realpath(out))
+    except (OSError, RuntimeError, ValueError):  # a symlink loop: the checks that follow say what is wrong
+        return Path(os.path.abspath(out))
 
 
 def _alive(pid: int) -> bool:
@@ -132,7 +141,7 @@ def staged_output(out: Path) -> Iterator[Path]:
     On any exception (KeyboardInterrupt included) the staging folder is removed and `out` is left as
     it was. Stale staging folders of dead processes beside `out` are removed first.
     """
-    out = Path(os.path.abspath(out))
+    out = real_path(out)  # staged beside the real folder: a symlink to another file system renames fine
     out.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_stages(out.parent)
     stage = Path(tempfile.mkdtemp(prefix=_stage_prefix(out), dir=out.parent))

@@ -15,10 +15,11 @@ import mujoco
 import numpy as np
 
 from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
+from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start
 from swarm_mj.airframe import Airframe, load_airframe
+from swarm_mj.checked import CheckedController, CheckedPlanner
 from swarm_mj.errors import InputError
 from swarm_mj.limits import check_memory
 from swarm_mj.model_cache import world_model
@@ -54,12 +55,10 @@ class Prepared:
         return RunIdentity(self.scenario.name, self.planner_name, self.seed, self.planner_config.variant)
 
     def use_planner(self, planner: Planner) -> None:
-        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one."""
-        if not (callable(getattr(planner, "reset", None)) and callable(getattr(planner, "step", None))):
-            raise InputError(f"the planner {type(planner).__name__} needs reset(pos) and step(t, pos, vel) "
-                             "(see controllers.protocols.Planner)")
-        self.planner = planner
-        planner.reset(self.sim.pos.copy())
+        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one, held to the
+        protocol at every call (swarm_mj/checked.py: PlannerError naming the object and the call)."""
+        self.planner = CheckedPlanner(planner, self.scenario.swarm.n_uav)
+        self.planner.reset(self.sim.pos.copy())
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
@@ -79,6 +78,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    _check_arguments(planner, duration_s, engine)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
@@ -99,6 +99,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
+    if not isinstance(controller, str):
+        controller = CheckedController(controller, n)
     try:
         sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
                          engine=engine)
@@ -121,6 +123,17 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
     return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+
+
+def _check_arguments(planner, duration_s, engine) -> None:
+    """The arguments' types and names, each blamed on the argument (not on the scenario file)."""
+    if planner is not None and planner not in KINDS:
+        hint = "; fly your own planner object with swarm_mj.fly(..., planner=obj)" if not isinstance(planner, str) else ""
+        raise InputError(f"unknown planner {planner!r} (expected one of: {', '.join(KINDS)}){hint}", key="planner")
+    if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float))):
+        raise InputError(f"--duration must be a number of seconds, got {duration_s!r}", key="duration_s")
+    if engine not in ("compiled", "numpy"):
+        raise InputError(f"engine must be 'compiled' or 'numpy', got {engine!r}", key="engine")
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:

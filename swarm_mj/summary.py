@@ -3,7 +3,8 @@
 `summarise(records)` turns the records of `runs.jsonl` (one per run; see `swarm_mj.sweep`) into
 one row per (scenario, planner, variant). Every index is defined per run in `metrics.json`
 (docs/RESULTS.md, "Definitions"); here each becomes a mean, a standard deviation (n - 1) and a 95 %
-Student-t interval of the mean over the runs that have it. Target attainment is a proportion with
+Student-t interval of the mean over the runs that have it, cut at 0 for the quantities that cannot be
+negative (all but the obstacle clearance). Target attainment is a proportion with
 its 95 % Clopper-Pearson (exact binomial) interval (`scipy.stats.binomtest`). Runs that raised
 (`"error"` records) are counted apart and enter no index.
 
@@ -39,6 +40,9 @@ INDICES: tuple[tuple[str, str, str, bool], ...] = (
     ("wall_time_s", "wall time per run", "s", False),
 )
 STAT_FIELDS = ("mean", "sd", "ci_lo", "ci_hi", "n")
+#: The indices that can be negative (a clearance inside an obstacle); every other one is >= 0, and its
+#: interval is cut at 0 (the t interval of a mean near 0 with a large spread reaches below it).
+SIGNED = {"min_obstacle_clearance_m"}
 
 
 def group_key(r: dict) -> tuple[str, str, str]:
@@ -64,8 +68,9 @@ def with_relative_paths(records: list[dict]) -> list[dict]:
     return out
 
 
-def mean_interval(values: list[float]) -> dict:
-    """mean, sd (n - 1), 95 % Student-t interval of the mean, n; None where undefined."""
+def mean_interval(values: list[float], lower: float | None = None) -> dict:
+    """mean, sd (n - 1), 95 % Student-t interval of the mean, n; None where undefined. `lower`: the
+    quantity's least possible value (0 for a time or a count): the interval is cut there."""
     v = np.array([x for x in values if x is not None and math.isfinite(x)], float)
     n = len(v)
     if n == 0:
@@ -75,7 +80,8 @@ def mean_interval(values: list[float]) -> dict:
         return {"mean": mean, "sd": None, "ci_lo": None, "ci_hi": None, "n": 1}
     sd = float(v.std(ddof=1))
     half = float(stats.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
-    return {"mean": mean, "sd": sd, "ci_lo": mean - half, "ci_hi": mean + half, "n": n}
+    lo = mean - half if lower is None else max(mean - half, lower)
+    return {"mean": mean, "sd": sd, "ci_lo": lo, "ci_hi": mean + half, "n": n}
 
 
 def proportion_interval(k: int, n: int) -> dict:
@@ -103,7 +109,7 @@ def summarise(records: list[dict]) -> list[dict]:
         row["statuses"] = " ".join(f"{s}:{sum(1 for r in mine if r['status'] == s)}" for s in statuses)
         for name, _, _, reached_only in INDICES:
             src = reached if reached_only else mine
-            st = mean_interval([r.get(name) for r in src])
+            st = mean_interval([r.get(name) for r in src], None if name in SIGNED else 0.0)
             row |= {f"{name}_{f}": st[f] for f in STAT_FIELDS}
         rows.append(row)
     return rows

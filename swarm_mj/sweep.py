@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Callable
 
 from swarm_mj.errors import InputError
+from swarm_mj.sweep_state import (RecordFile, code_version, load_records, parse_seeds, read_config,  # noqa: F401
+                                  refuse_stale, scenario_hash, stale)
 
 PLANNERS = ("traditional", "improved")
 
@@ -43,6 +45,8 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    scenario_sha256: str = ""  # the content hash of the scenario file this item flies (`scenario_hash`)
+    code_version: str = ""  # the simulator's version that plans it (`code_version`)
 
     @property
     def key(self) -> str:
@@ -57,6 +61,9 @@ def run_item(item: WorkItem) -> dict:
     try:
         from swarm_mj.runner import fly, metrics_of, prepare
 
+        if item.scenario_sha256 and scenario_hash(item.scenario) != item.scenario_sha256:
+            raise InputError(f"{item.scenario} changed since the sweep was planned (its content hash differs); "
+                             "not flown")
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
         m = metrics_of(p, fly(p))
@@ -69,7 +76,8 @@ def run_item(item: WorkItem) -> dict:
 
 def record_head(item: WorkItem) -> dict:
     return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
-            "variant": item.variant or "default", "seed": item.seed}
+            "variant": item.variant or "default", "seed": item.seed,
+            "scenario_sha256": item.scenario_sha256, "code_version": item.code_version}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -78,64 +86,7 @@ def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# The record file
-def load_records(path: Path) -> list[dict]:
-    """The records of runs.jsonl, first occurrence of each key; a torn last line is ignored."""
-    if not path.exists():
-        return []
-    seen: dict[str, dict] = {}
-    for line in path.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut short by a crash: that run is not done
-        if isinstance(rec, dict) and "key" in rec:
-            seen.setdefault(rec["key"], rec)
-    return list(seen.values())
-
-
-class RecordFile:
-    """Append-only runs.jsonl: one write, flush and fsync per record."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.fh = path.open("a+b")
-        self.fh.seek(0, os.SEEK_END)
-        if self.fh.tell() > 0:  # a torn last line (crash mid-write) must not swallow the next record
-            self.fh.seek(-1, os.SEEK_END)
-            if self.fh.read(1) != b"\n":
-                self.fh.write(b"\n")
-
-    def append(self, rec: dict) -> None:
-        self.fh.write((json.dumps(rec, separators=(",", ":")) + "\n").encode())
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-# ---------------------------------------------------------------------------------------------
 # Planning the sweep
-def parse_seeds(text: str) -> list[int]:
-    """'0-29' or '0,3,7' or '0-4,9' -> sorted unique seeds."""
-    seeds: set[int] = set()
-    try:
-        for part in (p.strip() for p in text.split(",")):
-            if "-" in part:
-                lo, hi = (int(v) for v in part.split("-", 1))
-                if hi < lo:
-                    raise ValueError
-                seeds.update(range(lo, hi + 1))
-            elif part:
-                seeds.add(int(part))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seeds: expected ranges like 0-29 or 0,3,7, got {text!r}") from None
-    if not seeds or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"--seeds: expected whole numbers >= 0, got {text!r}")
-    return sorted(seeds)
-
-
 def _names(text: str) -> list[str]:
     return [v.strip() for v in text.split(",") if v.strip()]
 
@@ -162,25 +113,34 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
             for v in variants:
                 prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
                         **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s)
+    version = code_version()
+    shas = {str(ref): scenario_hash(str(ref)) for ref, _ in loaded}
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, shas[str(ref)], version)
             for s in seeds for ref, sc in loaded for v in variants for pl in planners]
 
 
 # ---------------------------------------------------------------------------------------------
 # Running it
 def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None = None,
-              progress: bool = True, after_record: Callable[[dict], None] | None = None) -> dict:
+              progress: bool = True, after_record: Callable[[dict], None] | None = None,
+              refly_stale: bool = False) -> dict:
     """Fly every item not yet in out/runs.jsonl; returns counts. KeyboardInterrupt propagates
-    after the finished runs are on disk and the summary is written.
+    after the finished runs are on disk and the summary is written. Records of another scenario file
+    or code version (swarm_mj/sweep_state.py) are refused (InputError, nothing written), or flown
+    again with `refly_stale`.
 
     after_record(record) is called in this process after each record is on disk (tests use it to
     act at a known point of a sweep)."""
     from swarm_mj import executors
     from swarm_mj.summary import write_summary
 
-    out.mkdir(parents=True, exist_ok=True)
     runs_path = out / "runs.jsonl"
-    done = {r["key"] for r in load_records(runs_path)}
+    old = load_records(runs_path)
+    bad = stale(old, items)
+    if bad and not refly_stale:
+        raise refuse_stale(out, bad)
+    out.mkdir(parents=True, exist_ok=True)
+    done = {r["key"] for r in old} - {r["key"] for r, _ in bad}
     todo = [it for it in items if it.key not in done]
     counts = {"planned": len(items), "skipped": len(items) - len(todo), "ran": 0, "errors": 0, "not_reached": 0}
     bar = _bar(len(todo), progress)
@@ -211,8 +171,9 @@ def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None
     finally:
         bar.close()
         records.close()
-        want = {it.key for it in items}
-        counts["rows"] = len(write_summary([r for r in load_records(runs_path) if r["key"] in want], out))
+        current = {it.key: (it.scenario_sha256, it.code_version) for it in items}
+        counts["rows"] = len(write_summary([r for r in load_records(runs_path) if current.get(r["key"]) == (
+            r.get("scenario_sha256"), r.get("code_version"))], out))
     return counts
 
 
@@ -250,21 +211,30 @@ def add_parser(sub) -> None:
     s.add_argument("--duration", type=float, default=None, help="simulated-time limit per run, s (default: each scenario's)")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (runs.jsonl, summary.csv, summary.md)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--refly-stale", action="store_true",
+                   help="fly again the runs in DIR flown from another scenario file or code version (default: refuse)")
 
 
 def main(args: argparse.Namespace) -> int:
     from swarm_mj import executors
 
+    from swarm_mj.rundir import check_output_dir
+
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
+    check_output_dir(args.out, "--out", staged=False)  # a file, /proc, a read-only mount: exit 2 now
     _check_config(args.out, args.duration)
+    old = load_records(args.out / "runs.jsonl")  # damage is refused before anything flies
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    bad = stale(old, items)
+    if bad and not args.refly_stale:
+        raise refuse_stale(args.out, bad)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet,
-                      after_record=_hold_hook(os.environ.get(HOLD_ENV)))
+                      after_record=_hold_hook(os.environ.get(HOLD_ENV)), refly_stale=args.refly_stale)
     except KeyboardInterrupt:
         print(f"swarm-mj: interrupted; finished runs are in {args.out / 'runs.jsonl'} (rerun to resume)", file=sys.stderr)
         return 130
@@ -295,9 +265,9 @@ def _hold_hook(value: str | None) -> Callable[[dict], None] | None:
 
 
 def _check_config(out: Path, duration: float | None) -> None:
-    cfg = out / "sweep.json"
-    if cfg.exists():
-        old = json.loads(cfg.read_text()).get("duration_s")
+    cfg = read_config(out)
+    if cfg is not None:
+        old = cfg.get("duration_s")
         if old != duration:
             raise InputError(f"--out {out} holds a sweep flown with --duration {old}; this one asks {duration} "
                              "(use another --out, or the same --duration to resume)")

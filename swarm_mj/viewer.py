@@ -42,7 +42,37 @@ def display_problem() -> str:
         return ""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return "DISPLAY is not set"
-    return ""
+    return _probe_window()
+
+
+#: Opens a hidden 32 x 32 GLFW window, as mujoco.viewer would, and closes it.
+_WINDOW_PROBE = ("import sys, glfw\n"
+                 "ok = glfw.init()\n"
+                 "if ok:\n"
+                 "    glfw.window_hint(glfw.VISIBLE, 0)\n"
+                 "    w = glfw.create_window(32, 32, 'probe', None, None)\n"
+                 "    ok = bool(w)\n"
+                 "    glfw.terminate()\n"
+                 "sys.exit(0 if ok else 1)\n")
+
+
+def _probe_window() -> str:
+    """'' if a GLFW window opens here, else why not. In a subprocess run in a scratch folder: GLFW's
+    warnings and MuJoCo's MUJOCO_LOG.TXT stay there, and nothing is bound in this process."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="swarm-mj-display-") as scratch:
+        try:
+            r = subprocess.run([sys.executable, "-c", _WINDOW_PROBE], cwd=scratch, capture_output=True, text=True,
+                               timeout=60)
+        except (OSError, subprocess.SubprocessError) as e:
+            return f"the window probe failed ({type(e).__name__})"
+    if r.returncode == 0:
+        return ""
+    glfw = [ln.split("GLFWError: ", 1)[1].strip() for ln in r.stderr.splitlines() if "GLFWError: " in ln]
+    where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    return f"no window opens on display {where!r}" + (f": GLFW says {glfw[0][:160]}" if glfw else "")
 
 
 def require_display(what: str, instead: str) -> None:
@@ -74,14 +104,22 @@ def load_run(run_dir: Path) -> tuple[RunLog, dict]:
         if not p.is_file():
             raise InputError(f"{p} is missing: RUN_DIR must be a folder written by `swarm-mj run`")
     try:
-        z = np.load(log_path)
         metrics = json.loads(metrics_path.read_text())
-        t = z["t"]
-        log = RunLog(n_uav=int(z["pos"].shape[1]), nq=int(z["qpos"].shape[1]), dt=float(z["dt"]), capacity=len(t))
-        for name in z.files:
-            if name != "dt" and isinstance(getattr(log, name, None), np.ndarray):
-                getattr(log, name)[:] = z[name]
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError) as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise InputError(f"{metrics_path} cannot be read as a run's metrics ({type(e).__name__}: {e})") from None
+    if not (isinstance(metrics, dict) and isinstance(metrics.get("scenario"), str)
+            and isinstance(metrics.get("seed", 0), int) and isinstance(metrics.get("planner", ""), str)):
+        raise InputError(f"{metrics_path} is not a run's metrics (expected a JSON object with its 'scenario', "
+                         "'planner' and 'seed', as `swarm-mj run` writes)")
+    try:
+        with np.load(log_path) as z:
+            t = z["t"]
+            log = RunLog(n_uav=int(z["pos"].shape[1]), nq=int(z["qpos"].shape[1]), dt=float(z["dt"]),
+                         capacity=len(t))
+            for name in z.files:
+                if name != "dt" and isinstance(getattr(log, name, None), np.ndarray):
+                    getattr(log, name)[:] = z[name]
+    except Exception as e:  # noqa: BLE001 - a damaged zip, a missing array, a wrong shape: all one answer
         raise InputError(f"{log_path} cannot be read as a run log ({type(e).__name__}: {e})") from None
     log.count = len(t)
     return log, metrics
@@ -139,12 +177,12 @@ def _draw(handle, overlay, draw) -> None:
 
 def replay(run_dir: Path, scenario: str | None = None, speed: float = 1.0, loop: bool = False) -> int:
     """Play RUN_DIR's log back in the viewer window; returns the exit status."""
-    require_display("swarm-mj replay", f"watch {Path(run_dir) / 'video.mp4'} (`swarm-mj run` writes it)")
     import mujoco
 
     from swarm_mj.overlays import add_overlays
 
-    model, log, goal = replay_model(run_dir, scenario)
+    model, log, goal = replay_model(run_dir, scenario)  # the input first, then the display
+    require_display("swarm-mj replay", f"watch {Path(run_dir) / 'video.mp4'} (`swarm-mj run` writes it)")
     data = mujoco.MjData(model)
     overlay = _overlay(goal)
     handle = _launch(model, data)
@@ -217,12 +255,12 @@ class LiveSource:
 def view(scenario: str, planner: str | None = None, seed: int | None = None, duration_s: float | None = None,
          speed: float = 1.0) -> int:
     """Fly SCENARIO live in the viewer window; returns the exit status (0 reached or window closed, 1 failed)."""
-    require_display("swarm-mj view", f"`swarm-mj run {scenario}` writes the same flight as video.mp4")
     from dataclasses import replace
 
     from swarm_mj import runner
 
-    prep = runner.prepare(scenario, planner=planner, seed=seed, duration_s=duration_s)
+    prep = runner.prepare(scenario, planner=planner, seed=seed, duration_s=duration_s)  # the input first
+    require_display("swarm-mj view", f"`swarm-mj run {scenario}` writes the same flight as video.mp4")
     handle = _launch(prep.model, prep.sim.data)
     live = LiveSource(prep.planner, handle, _overlay(prep.scenario.swarm.goal), prep.scenario.swarm.n_uav, speed,
                       prep.sim.rates.planner_dt)

@@ -119,3 +119,88 @@ def test_every_mutant_is_a_clean_run_or_a_clean_refusal(data):
         else:
             assert code in (0, 1), (code, err.getvalue())
             assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
+
+
+# -- [planner] keys and [randomize] draws, under a memory cap ----------------------------------------
+from dataclasses import fields as _fields  # noqa: E402
+
+import pytest  # noqa: E402
+
+from controllers.planning.planner_config import CHOICES, SWITCHES, PlannerConfig  # noqa: E402
+
+PLANNER_BASES = [tomllib.loads((SCENARIO_DIR / f"{n}.toml").read_text())
+                 for n in ("u_trap", "target_behind_obstacle", "long_wall")]
+NUMERIC_KEYS = sorted(f.name for f in _fields(PlannerConfig)
+                      if f.name not in SWITCHES and f.name not in CHOICES and f.name not in ("kind", "variant",
+                                                                                             "cruise_speed"))
+PLANNER_VALUES = [1e-9, 1e-6, 1e-3, 0.01, 0.1, 0.5, 1.0, 3.0, 10.0, 100.0, 1e3, 1e5, 1e6, -1.0, 0.0]
+#: Address space the process may grow by while a mutant runs: a buffer the budget missed is then a
+#: MemoryError (a failing test), not the machine's memory.
+MEMORY_CAP_BYTES = 3 * 2**30
+
+
+@contextlib.contextmanager
+def _address_space_cap(extra: int):
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    with open("/proc/self/statm") as f:
+        vsz = int(f.read().split()[0]) * resource.getpagesize()
+    cap = vsz + extra if hard == resource.RLIM_INFINITY else min(hard, vsz + extra)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+@st.composite
+def planner_mutants(draw):
+    data = json.loads(json.dumps(draw(st.sampled_from(PLANNER_BASES))))
+    table = data.setdefault("planner", {})
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["number", "number", "number", "switch", "choice"]))
+        if kind == "number":
+            key = draw(st.sampled_from(NUMERIC_KEYS))
+            default = getattr(PlannerConfig(), key) if key != "cruise_speed" else 6.0
+            table[key] = draw(st.one_of(st.sampled_from(PLANNER_VALUES),
+                                        st.sampled_from([0.01, 0.1, 2.0, 10.0, 1000.0]).map(lambda f: default * f)))
+        elif kind == "switch":
+            table[draw(st.sampled_from(SWITCHES))] = draw(st.booleans())
+        else:
+            key = draw(st.sampled_from(sorted(CHOICES)))
+            table[key] = draw(st.sampled_from(CHOICES[key]))
+    if "randomize" in data and draw(st.booleans()):  # wider per-seed draws of the map
+        r = data["randomize"]
+        for key in ("start_shift_m", "goal_shift_m"):
+            r[key] = draw(st.sampled_from([0.0, 0.5, 2.0, 5.0, 10.0]))
+        s = draw(st.sampled_from([0.5, 5.0, 30.0]))
+        r["obstacles"][0]["shift"] = [[-s, -s], [s, s]]
+    return data, draw(st.integers(0, 2000))
+
+
+@pytest.mark.slow  # 30 closed-loop runs, most of them flown (about a minute on a loaded machine)
+@settings(max_examples=30, deadline=30_000, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(planner_mutants())
+def test_every_planner_and_randomize_mutant_is_clean_within_a_memory_cap(case):
+    data, seed = case
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mutant.toml"
+        path.write_text(se.dumps(data))
+        out = Path(tmp) / "run"
+        err = io.StringIO()
+        t0 = time.perf_counter()
+        with _address_space_cap(MEMORY_CAP_BYTES), contextlib.redirect_stderr(err), \
+                contextlib.redirect_stdout(io.StringIO()):
+            code = main(["run", str(path), "--no-video", "--no-plots", "--quiet", "--duration", "0.3",
+                         "--seed", str(seed), "--out", str(out)])
+        event(f"exit {code}")
+        assert time.perf_counter() - t0 < 30.0
+        lines = err.getvalue().strip().splitlines()
+        if code == 2:
+            assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: "), err.getvalue()
+            assert not out.exists()
+        else:
+            assert code in (0, 1), (code, err.getvalue())
+            assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
