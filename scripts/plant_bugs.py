@@ -71,7 +71,7 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "placement-bound-off": (
         "swarm_mj/scenario.py", "if spec.count > fits:", "if False:", ("tests/test_robust_input.py",)),
     "tolerance-vs-distance-off": (
-        "swarm_mj/scenario.py", "if tol >= distance:", "if False:", ("tests/test_robust_input.py",)),
+        "swarm_mj/scenario.py", "if sw.goal_tolerance_m >= distance:", "if False:", ("tests/test_robust_input.py",)),
     "ceiling-check-off": (
         "swarm_mj/scenario.py", "if slot[2] > MAX_ALTITUDE_M - CEILING_MARGIN_M:", "if False:",
         ("tests/test_robust_input.py",)),
@@ -82,14 +82,47 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "dm-control-renderer-on": (
         "swarm_mj/gl.py", 'os.environ["MUJOCO_GL"] = "disabled"', "pass", ("tests/test_robust_gl.py",)),
     "enospc-uncaught": (
-        "swarm_mj/cli.py", "progress=not args.quiet))\n    except OSError as e:",
-        "progress=not args.quiet))\n    except ZeroDivisionError as e:",
+        "swarm_mj/cli.py", "command=getattr(args, \"argv\", None))\n    except OSError as e:",
+        "command=getattr(args, \"argv\", None))\n    except ZeroDivisionError as e:",
         ("tests/test_robust_output.py",)),
     "encoder-in-our-group": (
         "swarm_mj/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
     "encoder-outlives-parent": (
         "swarm_mj/encode.py", "preexec_fn=lambda: _die_with_parent(parent)", "preexec_fn=None",
         ("tests/test_robust_signals.py",)),
+    # issue 22: what the second pass of the adversarial user found
+    "se3-gyro-sign": (
+        "controllers/flight/se3.py", "M += cross(w, self._J * w, self._jw)", "M -= cross(w, self._J * w, self._jw)",
+        ("tests/test_se3_torque.py",)),
+    "resume-reflies": (
+        "swarm_mj/sweep.py", 'done = {r["key"] for r in old} - {r["key"] for r, _ in bad}', "done = set()",
+        ("tests/test_sweep_state.py",)),
+    "stale-records-mixed": (
+        "swarm_mj/sweep_state.py", "        it = by_key.get(r[\"key\"])\n        if it is None:",
+        "        it = None\n        if it is None:", ("tests/test_sweep_state.py",)),
+    "memory-budget-off": (
+        "controllers/planning/budget.py", "    if sum(b.bytes for b in buffers) <= budget:", "    if True:",
+        ("tests/test_robust_memory.py",)),
+    "route-grid-whole-field": (
+        "controllers/planning/route.py", "    margin = corridor_margin(start, goal, params.pad)\n",
+        "    margin = 1e9\n", ("tests/test_robust_memory.py",)),
+    "seed-map-unchecked": (
+        "swarm_mj/randomize.py", "        _Parser(scenario.path).geometry(drawn)", "        pass",
+        ("tests/test_robust_memory.py",)),
+    "setpoints-unchecked": (
+        "swarm_mj/checked.py", "            bad = _finite_array(getattr(sp, field), (self.n, width) if width else (self.n,))",
+        "            bad = ''", ("tests/test_robust_preflight.py",)),
+    "interval-below-zero": (
+        "swarm_mj/summary.py", "    lo = mean - half if lower is None else max(mean - half, lower)", "    lo = mean - half",
+        ("tests/test_robust_preflight.py",)),
+    "contacts-per-point": (
+        "swarm_mj/sim.py", "            if key in now:  # MuJoCo gives", "            if False:  # MuJoCo gives",
+        ("tests/test_contacts_once.py",)),
+    "contact-reason-last": (
+        "swarm_mj/engine.py", 'f"contact {contacts[0].a} / {contacts[0].b} at t', 'f"contact {contacts[-1].a} / {contacts[-1].b} at t',
+        ("tests/test_contacts_once.py",)),
+    "video-size-unchecked": (
+        "swarm_mj/annotate.py", "    if w % 2 or h % 2:", "    if False:", ("tests/test_robust_preflight.py",)),
 }
 
 

@@ -333,7 +333,7 @@ def run_compiled(sim, source, duration_s: float, *, reached=None, stop_on_contac
             status, reason = "diverged", bad
             break
         if sim._contacts(active, contacts) and stop_on_contact:
-            status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
+            status, reason = "collision", f"contact {contacts[0].a} / {contacts[0].b} at t = {d.time:.3f} s"
             sim._record(log, sp)
             break
         k = kr + 1

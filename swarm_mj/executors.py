@@ -7,6 +7,7 @@ Local pool (`concurrent.futures.ProcessPoolExecutor`, spawned interpreters): wor
 MUJOCO_GL before MuJoCo loads, ignore SIGINT (Ctrl-C is the parent's: it stops the pool and keeps
 what is done) and exit by themselves if the parent dies. If a worker dies (killed, out of memory)
 the pool is rebuilt and the unfinished items are submitted again, up to MAX_POOL_RESTARTS times.
+Items are submitted a few per worker at a time (WINDOW_PER_JOB), so a long sweep is never queued whole.
 
 Dask (`distributed`): `address` 'local' starts a LocalCluster of `jobs` single-threaded worker
 processes; anything else is a scheduler address. A worker lost mid-run has its tasks rescheduled by
@@ -29,6 +30,7 @@ from swarm_mj.errors import InputError
 from swarm_mj.sweep import WorkItem, error_record, run_item
 
 MAX_POOL_RESTARTS = 3
+WINDOW_PER_JOB = 4  # runs submitted to the local pool per worker at a time (a long sweep is not queued whole)
 Emit = Callable[[dict], None]
 
 
@@ -68,9 +70,13 @@ def run_local(items: list[WorkItem], jobs: int, emit: Emit) -> None:
                                  initializer=_worker_init, initargs=(os.getpid(),))
         broken = False
         try:
-            futs = {ex.submit(run_item, it): it for it in pending.values()}
-            waiting = set(futs)
-            while waiting and not broken:
+            queue = iter(list(pending.values()))  # streamed: at most WINDOW_PER_JOB x jobs submitted at a time
+            waiting: set = set()
+            while True:
+                while not broken and len(waiting) < WINDOW_PER_JOB * jobs and (it := next(queue, None)) is not None:
+                    waiting.add(ex.submit(run_item, it))
+                if not waiting or broken:
+                    break
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for f in finished:
                     try:

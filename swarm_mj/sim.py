@@ -278,7 +278,7 @@ class Simulation:
                     break
                 new = self._contacts(active, contacts)
                 if new and stop_on_contact:
-                    status, reason = "collision", f"contact {contacts[-1].a} / {contacts[-1].b} at t = {d.time:.3f} s"
+                    status, reason = "collision", f"contact {contacts[0].a} / {contacts[0].b} at t = {d.time:.3f} s"
                     self._record(log, sp)
                     break
             elif active:
@@ -312,6 +312,8 @@ class Simulation:
             if dist > 0.0 or (gu[g1] < 0 and gu[g2] < 0):
                 continue
             key = (g1, g2) if g1 < g2 else (g2, g1)
+            if key in now:  # MuJoCo gives a pair several contact points at once: one event per pair
+                continue
             now.add(key)
             if key not in active:
                 a, b = (g1, g2) if gu[g1] >= 0 else (g2, g1)

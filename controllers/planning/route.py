@@ -9,11 +9,11 @@ for the attractive field (the field still does the local avoidance and the forma
 Grid (2.5D): square cells of `cell` m over a corridor round the start-goal line (`corridors`: half
 the start-goal distance each side, at least `pad`, clipped to the obstacles' footprints padded), its
 width doubled while no route is found in it, up to the whole field or the memory budget's grid
-(budget.py; far obstacles never size the grid). Each cell's clearance is the exact surface distance (`ObstacleField.min_distance`, the same
-numbers as the planner's repulsion) at the cell centre, the least over a few altitudes spanning the
-flight band (start and goal altitude +- `band`): an obstacle entirely above or below the band does
-not block. A cell is free when its clearance is at least `inflation` (the obstacle safe distance
-plus the airframe margin).
+(budget.py; far obstacles never size the grid). Each cell's clearance is the exact surface distance
+(`ObstacleField.min_distance`, the same numbers as the planner's repulsion) at the cell centre, the
+least over a few altitudes spanning the flight band (start and goal altitude +- `band`): an obstacle
+entirely above or below the band does not block. A cell is free when its clearance is at least
+`inflation` (the obstacle safe distance plus the airframe margin).
 
 Search: Dijkstra (scipy.sparse.csgraph) over the 8-connected free cells. An edge costs its length
 times 1 + `weight` * max(0, prefer - c) / prefer, c the clearance of the cell it enters: the route
@@ -283,7 +283,7 @@ def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
                max_cells: int | None = None) -> Route:
     """The leader's route from start to goal (3,) m through `field`; see the module docstring.
     compiled: the exact distances from the obstacle grid's compiled query (the same values).
-    max_cells: the largest grid searched (`corridors`; None: `max_grid_cells()`, the memory budget's)."""
+    max_cells: the largest grid searched (`corridors`; None: the memory budget's, budget.py)."""
     start = np.asarray(start, dtype=float).reshape(3)
     goal = np.asarray(goal, dtype=float).reshape(3)
     straight = np.stack([start, goal])
