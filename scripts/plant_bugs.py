@@ -29,9 +29,9 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "contacts-zero": (
         "swarm_mj/metrics.py", '"contacts": len(contacts),', '"contacts": 0,', ("tests/test_metrics_exact.py",)),
     "speed-check-off": (
-        "swarm_mj/sim.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
+        "swarm_mj/health.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
     "altitude-check-off": (
-        "swarm_mj/sim.py", "if self.pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
+        "swarm_mj/health.py", "if pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
     "speed-check-off-compiled": (
         "swarm_mj/engine.py", "vel[i, 2] * vel[i, 2]) > max_speed:", "vel[i, 2] * vel[i, 2]) > 1e300:",
         ("tests/test_loop_rates.py",)),
@@ -116,10 +116,10 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "swarm_mj/summary.py", "    lo = mean - half if lower is None else max(mean - half, lower)", "    lo = mean - half",
         ("tests/test_robust_preflight.py",)),
     "contacts-per-point": (
-        "swarm_mj/sim.py", "            if key in now:  # MuJoCo gives", "            if False:  # MuJoCo gives",
+        "swarm_mj/health.py", "            if key in now:  # MuJoCo gives", "            if False:  # MuJoCo gives",
         ("tests/test_contacts_once.py",)),
     "contact-reason-last": (
-        "swarm_mj/engine.py", 'f"contact {contacts[0].a} / {contacts[0].b} at t', 'f"contact {contacts[-1].a} / {contacts[-1].b} at t',
+        "swarm_mj/sim.py", "c = ep.contacts[0]  # the first event", "c = ep.contacts[-1]  # the first event",
         ("tests/test_contacts_once.py",)),
     "video-size-unchecked": (
         "swarm_mj/annotate.py", "    if w % 2 or h % 2:", "    if False:", ("tests/test_robust_preflight.py",)),

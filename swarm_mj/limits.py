@@ -171,7 +171,8 @@ def check_memory(cfg, scenario, duration_s: float | None = None, numpy_queries: 
     sw = scenario.swarm
     duration = scenario.duration_s if duration_s is None else duration_s
     count = len(scenario.obstacles) + (scenario.random_obstacles.count if scenario.random_obstacles else 0)
-    rows = planner_buffers(cfg, sw.n_uav, RATES.planner_dt, sw.start, sw.goal, count, numpy_queries)
+    rows = planner_buffers(cfg, sw.n_uav, getattr(cfg, "planner_dt", RATES.planner_dt), sw.start, sw.goal, count,
+                           numpy_queries)
     rows.append(Buffer("duration_s", f"the run log ({duration:g} s of {sw.n_uav} UAVs at {RATES.log_hz} Hz)",
                        log_bytes(sw.n_uav, duration)))
     budget = memory_budget()

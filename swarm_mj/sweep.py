@@ -45,12 +45,14 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
     scenario_sha256: str = ""  # the content hash of the scenario file this item flies (`scenario_hash`)
     code_version: str = ""  # the simulator's version that plans it (`code_version`)
 
     @property
     def key(self) -> str:
-        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+        tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
 def run_item(item: WorkItem) -> dict:
@@ -65,7 +67,8 @@ def run_item(item: WorkItem) -> dict:
             raise InputError(f"{item.scenario} changed since the sweep was planned (its content hash differs); "
                              "not flown")
         kwargs = {"variant": item.variant} if item.variant is not None else {}
-        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
+        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
+                    dynamics=item.dynamics, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -76,7 +79,7 @@ def run_item(item: WorkItem) -> dict:
 
 def record_head(item: WorkItem) -> dict:
     return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
-            "variant": item.variant or "default", "seed": item.seed,
+            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics,
             "scenario_sha256": item.scenario_sha256, "code_version": item.code_version}
 
 
@@ -92,7 +95,7 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None) -> list[WorkItem]:
+         duration_s: float | None = None, dynamics: list[str] | None = None) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order."""
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
@@ -107,16 +110,18 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         from controllers.planning.planner_config import PlannerConfig
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
+    dynamics = dynamics or ["rigid"]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
             for v in variants:
-                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
-                        **({"variant": v} if v is not None else {}))
+                for dy in dynamics:
+                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                            **({"variant": v} if v is not None else {}))
     version = code_version()
     shas = {str(ref): scenario_hash(str(ref)) for ref, _ in loaded}
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, shas[str(ref)], version)
-            for s in seeds for ref, sc in loaded for v in variants for pl in planners]
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, dy, shas[str(ref)], version)
+            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -205,6 +210,8 @@ def add_parser(sub) -> None:
     s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--dynamics", type=_names, default=["rigid"],
+                   help="comma list: rigid (default), point (the paper's point masses), point-accel, point-lag")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
@@ -225,7 +232,7 @@ def main(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out", staged=False)  # a file, /proc, a read-only mount: exit 2 now
     _check_config(args.out, args.duration)
     old = load_records(args.out / "runs.jsonl")  # damage is refused before anything flies
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics)
     bad = stale(old, items)
     if bad and not args.refly_stale:
         raise refuse_stale(args.out, bad)

@@ -71,6 +71,7 @@ def test_a_resume_flies_each_run_once_and_a_changed_file_is_refused_or_reflown(t
     before = (out / "runs.jsonl").read_bytes(), (out / "summary.md").read_bytes()
     argv = ["sweep", str(scenario), "--seeds", "0-2", "--planners", "improved", "--duration", str(DURATION),
             "--jobs", "1", "--out", str(out), "--quiet"]
+    capsys.readouterr()  # what the flights said (a first run's compile notice): not this command's
     assert main(argv) == 2
     line = _one_line(capsys)
     assert "3 run(s)" in line and "another file" in line and "--refly-stale" in line, line
