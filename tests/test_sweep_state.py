@@ -150,3 +150,30 @@ def test_huge_or_malformed_seed_ranges_are_refused_at_once(tmp_path, capsys, see
         main(["sweep", "open_field", "--seeds", seeds, "--out", str(tmp_path / "s")])
     assert info.value.code == 2 and time.perf_counter() - t0 < 2.0
     assert "--seeds" in _one_line(capsys) and not (tmp_path / "s").exists()
+
+
+@pytest.mark.slow  # a Dask LocalCluster of two workers, in a subprocess
+def test_ctrl_c_under_dask_is_exit_130_and_one_line(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    pytest.importorskip("distributed")
+    from swarm_mj.sweep import HOLD_ENV
+
+    out = tmp_path / "sweep"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]), **{HOLD_ENV: "1"})
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_mj.cli", "sweep", "open_field", "--seeds", "0-3",
+                             "--planners", "improved", "--duration", "0.5", "--jobs", "2", "--scheduler", "local",
+                             "--out", str(out), "--quiet"], env=env, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    runs = out / "runs.jsonl"
+    deadline = time.monotonic() + 240
+    while not (runs.exists() and runs.read_text().strip()) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the whole process group
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [f"swarm-mj: interrupted; finished runs are in {runs} (rerun to resume)"], err
+    assert len(load_records(runs)) >= 1
