@@ -72,18 +72,19 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
     """
     if not str(out).strip():
         raise InputError(f"{what} is empty (expected a folder name)")
-    _check_names(Path(os.path.abspath(out)).parts, 255, what)  # before any stat: a name too long fails every call
+    shown = Path(os.path.abspath(out))  # what the messages name: the path as given
+    _check_names(shown.parts, 255, what)  # before any stat: a name too long fails every system call
     out = real_path(out)  # a symlink: the folder it names (maybe on another file system) is what gets written
     try:
         if out.exists() and not out.is_dir():
-            raise InputError(f"{what} {out} exists and is not a folder")
+            raise InputError(f"{what} {shown} exists and is not a folder")
         anchor = out
         while not anchor.exists():
             anchor = anchor.parent
     except OSError as e:
-        raise InputError(f"{what} {out}: {e.strerror or e}") from None
+        raise InputError(f"{what} {shown}: {e.strerror or e}") from None
     if not anchor.is_dir():
-        raise InputError(f"{what} {out}: {anchor} is a file, not a folder")
+        raise InputError(f"{what} {shown}: {anchor} is a file, not a folder")
     name_max = _name_max(anchor)
     _check_names(out.relative_to(anchor).parts, name_max, what)
     if staged and len(os.fsencode(out.name)) + _STAGE_EXTRA_CHARS > name_max:
@@ -93,9 +94,9 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
     if len(os.fsencode(str(out))) + _PATH_MAX_MARGIN > _path_max(anchor):
         raise InputError(f"{what}: the path has {len(os.fsencode(str(out)))} bytes (expected at most "
                          f"{_path_max(anchor) - _PATH_MAX_MARGIN})")
-    _probe(anchor, what, out)
+    _probe(anchor, what, shown)
     if out.is_dir() and anchor != out:
-        _probe(out, what, out)
+        _probe(out, what, shown)
 
 
 def real_path(out: Path) -> Path:

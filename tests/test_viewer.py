@@ -33,10 +33,12 @@ def _headless() -> dict:
 
 
 @pytest.mark.parametrize("args, points_to", [(("view", "dense_gap"), "swarm-mj run dense_gap"),
-                                             (("replay", "runs/whatever"), "video.mp4")])
-def test_without_a_display_exit_2_and_one_line_pointing_to_run(args, points_to) -> None:
+                                             (("replay", "RUN_DIR"), "video.mp4")])
+def test_without_a_display_exit_2_and_one_line_pointing_to_run(args, points_to, request) -> None:
     if sys.platform != "linux":
         pytest.skip("the display check is DISPLAY/WAYLAND_DISPLAY on Linux")
+    if "RUN_DIR" in args:  # the input is checked first (a missing folder is its own one line): a real run folder
+        args = tuple(str(request.getfixturevalue("run_dir")) if a == "RUN_DIR" else a for a in args)
     r = _cli(*args, env=_headless())
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
