@@ -35,7 +35,14 @@ def test_the_table_names_its_command_commit_and_tolerance_and_every_shipped_scen
     assert m and "python scripts/doc_tables.py" in head and "differs from the code by more than" in head
     r = subprocess.run(["git", "-C", str(ROOT), "merge-base", "--is-ancestor", m.group(1), "HEAD"])
     assert r.returncode == 0, f"the table's commit {m.group(1)} is not in this history"
-    assert sorted(_rows()) == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+    shipped = {p.stem for p in (ROOT / "scenarios").glob("*.toml")}
+    assert set(_rows()) <= shipped, f"the table has rows for scenarios no longer shipped: {set(_rows()) - shipped}"
+
+
+@pytest.mark.slow
+def test_the_table_holds_every_shipped_scenario():
+    missing = sorted({p.stem for p in (ROOT / "scenarios").glob("*.toml")} - set(_rows()))
+    assert not missing, f"docs/planner.md's table lacks {missing}: python scripts/doc_tables.py regenerates it"
 
 
 @pytest.mark.slow
