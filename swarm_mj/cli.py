@@ -26,6 +26,7 @@ EXAMPLES_RUN = """examples:
   swarm-mj run target_behind_obstacle --planner traditional --no-video
   swarm-mj run scenarios/dense_gap.toml --seed 3 --out /tmp/dense3 --camera chase
   swarm-mj run dense_gap --controller se3      the geometric SE(3) flight controller instead of the cascade
+  swarm-mj run open_field --controller examples.custom_controller:SmallAnglePD   a plug-in by name
 """
 
 EXAMPLES_MAIN = """examples:
@@ -109,11 +110,15 @@ def build_parser() -> argparse.ArgumentParser:
                                    "again) and provenance.json into --out.",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
-    r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
+    r.add_argument("--planner", metavar="NAME", help="override the scenario's [planner] kind: improved, traditional, "
+                   "an installed plug-in's name (swarm-mj list) or package.module:Name")
     r.add_argument("--variant", choices=VARIANTS, help="engineered (default: the paper plus every addition) or "
                    "paper (the paper's method as printed; docs/planner.md)")
-    r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
-                   help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
+    r.add_argument("--controller", metavar="NAME", default=None,
+                   help="flight controller: cascade (PX4-style; the default unless the scenario's [controller] says), "
+                        "se3 (geometric, Lee et al. 2010), an installed plug-in's name or package.module:Name")
+    r.add_argument("--airframe", metavar="MODEL", help="the quadrotor: x2 or crazyflie2 (models/), or a parameter "
+                   "file (.toml); default: the scenario's [airframe] model, x2")
     r.add_argument("--dynamics", choices=DYNAMICS, default="rigid",
                    help="rigid (the MuJoCo X2, default), point (the paper's first-order point masses), or the "
                         "bridge's point-accel / point-lag (docs/RESULTS.md)")
@@ -135,7 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar, no summary table and no first-run compile notice")
 
-    sub.add_parser("list", help="list the shipped scenarios", description="The shipped scenarios, one a line, with their descriptions.")
+    sub.add_parser("list", help="list the shipped scenarios, planners and controllers",
+                   description="The shipped scenarios, one a line, with their descriptions; then the planners and "
+                               "controllers by name (built in, and those installed packages add through the entry "
+                               "points swarm_mj.planners and swarm_mj.controllers).")
     sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
                    description="Fly every shipped scenario once with each built-in planner, writing nothing, so that "
                                "numba compiles every kernel these flights use into its on-disk cache (or finds it "
@@ -268,6 +276,10 @@ def _list() -> int:
     width = max((len(s.name) for s in scs), default=0)
     for s in scs:
         print(f"{s.name:<{width}}  {s.description}")
+    from swarm_mj.plugins import listing
+
+    for kind, text in listing():
+        print(f"{kind + ':':<{width}}  {text}")
     return 0
 
 
@@ -360,7 +372,8 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
-                          controller=args.controller, variant=args.variant, dynamics=args.dynamics)
+                          controller=args.controller, variant=args.variant, airframe=args.airframe,
+                          dynamics=args.dynamics)
     from swarm_mj.choices import check_replace, default_out_dir
 
     out = args.out or default_out_dir(prep)  # names every choice that is not the default
