@@ -1,4 +1,8 @@
-"""The X2-class quadrotor: its parameters (from `models/x2.toml`) and its MJCF model.
+"""Quadrotor airframes: their parameters (`models/x2.toml`, `models/crazyflie2.toml`, or a file of
+your own) and their MJCF model.
+
+`load_airframe(path)` reads a parameter file; `airframe_named(model)` takes the scenario's
+`[airframe] model` (a shipped model's name or a file's path). `shipped_airframes()` lists the names.
 
 `build_quadrotor()` is a pure function returning a fresh `mjcf.RootElement`; call it once per UAV
 (an MJCF model may be attached only once). Conventions, as MuJoCo Menagerie's:
@@ -31,7 +35,7 @@ if TYPE_CHECKING:
     from dm_control import mjcf
 
 MODELS_DIR = data_dir("models")  # the airframe files (package data when installed: swarm_mj.resources)
-AIRFRAME_FILE = MODELS_DIR / "x2.toml"
+AIRFRAME_FILE = MODELS_DIR / "x2.toml"  # the default airframe, and the reference of the gain scaling
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,8 @@ class Airframe:
     disk_half_height: float  # m
     air_density: float  # kg/m^3
     air_viscosity: float  # Pa s
+    name: str = "x2"
+    cruise_speed_max_mps: float | None = None  # the planner's cruise speed is capped to this (None: no cap)
 
     @property
     def radius(self) -> float:
@@ -72,12 +78,39 @@ class Airframe:
         return tuple(float(v) for v in total)  # type: ignore[return-value]
 
 
-@lru_cache(maxsize=4)
+def shipped_airframes() -> tuple[str, ...]:
+    """The names of the shipped airframes (models/*.toml), x2 first."""
+    names = sorted(p.stem for p in MODELS_DIR.glob("*.toml"))
+    return tuple(sorted(names, key=lambda n: n != "x2"))
+
+
+def airframe_named(model: str = "x2") -> Airframe:
+    """A shipped airframe by name (`x2`, `crazyflie2`) or a parameter file by path."""
+    if model in shipped_airframes():
+        return load_airframe(MODELS_DIR / f"{model}.toml")
+    return load_airframe(Path(model))
+
+
+@lru_cache(maxsize=8)
 def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
-    """Read an airframe parameter file (TOML, units in the key names)."""
-    with open(path, "rb") as f:
-        p = tomllib.load(f)
+    """Read an airframe parameter file (TOML, units in the key names).
+
+    [body] inertia_kg_m2 = [ixx, iyy, izz], when given, is the measured principal inertia; otherwise the
+    inertia is computed from the geometry (body box + four rotor disks)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            return _parse(tomllib.load(f), path)
+    except (OSError, ValueError, KeyError, TypeError, IndexError, np.linalg.LinAlgError) as e:
+        from swarm_mj.errors import InputError
+
+        what = f"missing key {e.args[0]!r}" if isinstance(e, KeyError) else f"{type(e).__name__}: {e}"
+        raise InputError(f"not a usable airframe parameter file ({what}; see models/x2.toml)", file=path) from None
+
+
+def _parse(p: dict, path: Path) -> Airframe:
     body, rotors, aero = p["body"], p["rotors"], p["aero"]
+    flight = p.get("flight", {})
     pos = np.array(rotors["positions_m"], dtype=float)
     rotor_mass = float(body["rotor_mass_kg"])
     mass = float(body["mass_kg"]) + 4 * rotor_mass
@@ -105,8 +138,11 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
         disk_half_height=float(rotors["disk_half_height_m"]),
         air_density=float(aero["air_density_kg_m3"]),
         air_viscosity=float(aero["air_viscosity_pa_s"]),
+        name=str(p.get("name", path.stem)),
+        cruise_speed_max_mps=None if "cruise_speed_max_mps" not in flight else float(flight["cruise_speed_max_mps"]),
     )
-    inertia = proto.inertia_about_com()
+    measured = body.get("inertia_kg_m2")
+    inertia = tuple(float(v) for v in measured) if measured is not None else proto.inertia_about_com()
     vehicle = VehicleParams(
         mass=mass,
         inertia=inertia,
@@ -117,6 +153,20 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
         motor_tau=proto.vehicle.motor_tau,
     )
     return Airframe(**{**proto.__dict__, "vehicle": vehicle})
+
+
+def controller_for(airframe: Airframe, controller):
+    """(controller, cascade gains) for `Simulation`: the gains derived from the airframe
+    (`controllers.flight.gains`, the X2 the reference), and "se3" as an SE3Controller with its derived gains."""
+    from controllers.flight.gains import cascade_gains, se3_gains
+
+    ref = load_airframe(AIRFRAME_FILE).vehicle
+    gains = cascade_gains(airframe.vehicle, ref)
+    if isinstance(controller, str) and controller == "se3":
+        from controllers.flight.se3 import SE3Controller
+
+        controller = SE3Controller(se3_gains(airframe.vehicle, ref))
+    return controller, gains
 
 
 def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float],
@@ -134,6 +184,7 @@ def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, flo
     body = model.worldbody.add("body", name="core")
     body.add("inertial", pos=(0, 0, 0), mass=v.mass, diaginertia=v.inertia)
     body_z = airframe.body_z
+    vs = airframe.disk_radius / 0.13  # visual detail (arms, hubs) drawn to the X2's proportions
     hx, hy, hz = airframe.body_half_size
     body.add("geom", name="body", dclass="collision", type="box", size=(hx, hy, hz), pos=(0, 0, body_z))
     body.add("geom", name="shell", dclass="visual", type="ellipsoid", size=(hx * 1.1, hy * 1.3, hz * 1.2),
@@ -141,16 +192,17 @@ def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, flo
     for (x, y), rname in zip(v.rotor_pos, airframe.rotor_names):
         z = airframe.rotor_z
         arm_len = float(np.hypot(x, y))
-        body.add("geom", name=f"arm_{rname}", dclass="visual", type="capsule", size=(0.012,),
-                 fromto=(0, 0, body_z, x * (1 - 0.02 / arm_len), y * (1 - 0.02 / arm_len), z), rgba=(0.15, 0.15, 0.15, 1))
+        body.add("geom", name=f"arm_{rname}", dclass="visual", type="capsule", size=(0.012 * vs,),
+                 fromto=(0, 0, body_z, x * (1 - 0.02 * vs / arm_len), y * (1 - 0.02 * vs / arm_len), z),
+                 rgba=(0.15, 0.15, 0.15, 1))
         body.add("geom", name=f"rotor_{rname}", dclass="collision", type="cylinder",
                  size=(airframe.disk_radius, airframe.disk_half_height), pos=(x, y, z))
         body.add("geom", name=f"disk_{rname}", dclass="visual", type="cylinder",
-                 size=(airframe.disk_radius, 0.004), pos=(x, y, z), rgba=(*rgba[:3], 0.35))
-        body.add("geom", name=f"hub_{rname}", dclass="visual", type="cylinder", size=(0.018, 0.015),
-                 pos=(x, y, z - 0.01), rgba=(0.1, 0.1, 0.1, 1))
-        body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01,), group=5)
-    body.add("site", name="imu", pos=(0, 0, 0), size=(0.01,), group=5)
+                 size=(airframe.disk_radius, 0.004 * vs), pos=(x, y, z), rgba=(*rgba[:3], 0.35))
+        body.add("geom", name=f"hub_{rname}", dclass="visual", type="cylinder", size=(0.018 * vs, 0.015 * vs),
+                 pos=(x, y, z - 0.01 * vs), rgba=(0.1, 0.1, 0.1, 1))
+        body.add("site", name=f"thrust_{rname}", pos=(x, y, z), size=(0.01 * vs,), group=5)
+    body.add("site", name="imu", pos=(0, 0, 0), size=(0.01 * vs,), group=5)
 
     for rname, s in zip(airframe.rotor_names, v.spin if actuators else ()):
         model.actuator.add(

@@ -1,4 +1,5 @@
-"""`swarm-mj sweep`: every scenario x planner x variant x seed, in parallel, resumable.
+"""`swarm-mj sweep`: every scenario x planner x variant x dynamics x controller x airframe x seed, in
+parallel, resumable.
 
     swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \
         --variants paper,engineered --jobs 2 --out runs/sweep
@@ -45,13 +46,17 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    controller: str | None = None  # None: the scenario's (cascade unless its [controller] says)
     dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
+    airframe: str | None = None  # None: the scenario's [airframe] model (x2 unless it says)
     scenario_sha256: str = ""  # the content hash of the scenario file this item flies (`scenario_hash`)
     code_version: str = ""  # the simulator's version that plans it (`code_version`)
 
     @property
     def key(self) -> str:
         tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        tail += "" if self.controller is None else f"|{self.controller}"  # so do sweeps without --controllers
+        tail += "" if self.airframe is None else f"|{self.airframe}"  # ... and without --airframes
         return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
@@ -68,7 +73,7 @@ def run_item(item: WorkItem) -> dict:
                              "not flown")
         kwargs = {"variant": item.variant} if item.variant is not None else {}
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
-                    dynamics=item.dynamics, **kwargs)
+                    controller=item.controller, dynamics=item.dynamics, airframe=item.airframe, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -78,9 +83,11 @@ def run_item(item: WorkItem) -> dict:
 
 
 def record_head(item: WorkItem) -> dict:
-    return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
+    head = {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
             "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics,
             "scenario_sha256": item.scenario_sha256, "code_version": item.code_version}
+    head |= {} if item.controller is None else {"controller": item.controller}
+    return head if item.airframe is None else head | {"airframe": item.airframe}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -95,14 +102,24 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None, dynamics: list[str] | None = None) -> list[WorkItem]:
-    """Every combination, validated (InputError before anything runs), seed-major order."""
+         duration_s: float | None = None, dynamics: list[str] | None = None,
+         controllers: list[str | None] | None = None, airframes: list[str | None] | None = None) -> list[WorkItem]:
+    """Every combination, validated (InputError before anything runs), seed-major order.
+
+    planners, controllers: built-in names, installed plug-ins' names or package.module:Name
+    (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says).
+    airframes: shipped airframes' names or parameter files; None: the scenario's [airframe] model."""
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
-    bad = [p for p in planners if p not in PLANNERS]
-    if bad or not planners:
-        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
+    if not planners:
+        raise InputError(f"--planners: empty (expected a list such as {','.join(PLANNERS)})")
+    controllers = controllers or [None]
+    if any(c is not None and not c for c in controllers) or len(set(controllers)) != len(controllers):
+        raise InputError(f"--controllers: expected distinct names such as cascade,se3, got {controllers}")
+    airframes = airframes or [None]
+    if any(a is not None and not a for a in airframes) or len(set(airframes)) != len(airframes):
+        raise InputError(f"--airframes: expected distinct names such as x2,crazyflie2, got {airframes}")
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
@@ -116,12 +133,21 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         for pl in planners:
             for v in variants:
                 for dy in dynamics:
-                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
-                            **({"variant": v} if v is not None else {}))
+                    for c in controllers:
+                        for af in airframes:
+                            try:
+                                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                                        controller=c, airframe=af, arg_names=("--planners", "--controllers"),
+                                        **({"variant": v} if v is not None else {}))
+                            except InputError as e:
+                                if af is not None and str(e).startswith("--airframe "):
+                                    raise InputError("--airframes " + str(e)[len("--airframe "):]) from None
+                                raise
     version = code_version()
     shas = {str(ref): scenario_hash(str(ref)) for ref, _ in loaded}
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, dy, shas[str(ref)], version)
-            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners]
+    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c, dy, af, shas[str(ref)], version)
+            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners
+            for c in controllers for af in airframes]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -196,6 +222,8 @@ EXAMPLES = """examples:
   swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \\
       --variants paper,engineered --jobs 2 --out runs/table2
   swarm-mj sweep random_forest --seeds 0-99 --scheduler tcp://10.0.0.5:8786 --out runs/rf
+  swarm-mj sweep dense_gap --seeds 0-9 --planners improved --controllers cascade,se3 --out runs/ctl
+  swarm-mj sweep dense_gap u_trap --seeds 0-4 --planners improved --airframes x2,crazyflie2 --out runs/af
 Rerun the same command to resume: runs already in DIR/runs.jsonl are skipped.
 """
 
@@ -207,7 +235,15 @@ def add_parser(sub) -> None:
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or shipped scenario names")
     s.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"), help="e.g. 0-29 or 0,3,7 (default 0-29)")
-    s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
+    s.add_argument("--planners", type=_names, default=list(PLANNERS),
+                   help="comma list of planner names: built in, installed plug-ins (swarm-mj list) or "
+                        "package.module:Name (default traditional,improved)")
+    s.add_argument("--controllers", type=_names, default=None,
+                   help="comma list of flight controllers to vary, e.g. cascade,se3 or package.module:Name "
+                        "(default: each scenario's, cascade unless its [controller] says)")
+    s.add_argument("--airframes", type=_names, default=None,
+                   help="comma list of airframes to vary: x2, crazyflie2 or parameter files (.toml) "
+                        "(default: each scenario's [airframe] model, x2 unless it says)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
     s.add_argument("--dynamics", type=_names, default=["rigid"],
@@ -232,7 +268,8 @@ def main(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out", staged=False)  # a file, /proc, a read-only mount: exit 2 now
     _check_config(args.out, args.duration)
     old = load_records(args.out / "runs.jsonl")  # damage is refused before anything flies
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
+                 args.controllers, args.airframes)
     bad = stale(old, items)
     if bad and not args.refly_stale:
         raise refuse_stale(args.out, bad)

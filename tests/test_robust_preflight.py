@@ -153,7 +153,7 @@ class _Controller:
     ({"planner": object()}, PlannerError, ["has no method reset()"]),
     ({"controller": _Controller()}, ControllerError, ["_Controller", "compute(t=", "expected shape (5, 4)"]),
     ({"controller": 5}, ControllerError, ["lacks rate_hz"]),
-    ({"planner": "improvd"}, InputError, ["unknown planner 'improvd'"]),
+    ({"planner": "improvd"}, InputError, ["--planner 'improvd'", "no built-in or installed name"]),
     ({"duration_s": "5"}, InputError, ["--duration must be a number"]),
     ({"engine": "gpu"}, InputError, ["engine must be"]),
     ({"progress": 3}, InputError, ["progress must be a function"]),
