@@ -61,6 +61,8 @@ class ContactTracker:
             if dist > 0.0 or (gu[g1] < 0 and gu[g2] < 0):
                 continue
             key = (g1, g2) if g1 < g2 else (g2, g1)
+            if key in now:  # MuJoCo gives a pair several contact points at once: one event per pair
+                continue
             now.add(key)
             if key not in self.active:
                 a, b = (g1, g2) if gu[g1] >= 0 else (g2, g1)

@@ -17,11 +17,13 @@ import numpy as np
 
 from controllers.flight.rates import RATES, LoopRates
 from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
+from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start, plugins
 from swarm_mj.airframe import Airframe, airframe_named, controller_for, shipped_airframes
+from swarm_mj.checked import CheckedController, CheckedPlanner
 from swarm_mj.errors import InputError
+from swarm_mj.limits import check_memory
 from swarm_mj.model_cache import world_model
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices, time_within
 from swarm_mj.point import DYNAMICS, PointSimulation
@@ -68,12 +70,10 @@ class Prepared:
         return RunIdentity(self.scenario.name, self.planner_name, self.seed, self.planner_config.variant)
 
     def use_planner(self, planner: Planner) -> None:
-        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one."""
-        if not (callable(getattr(planner, "reset", None)) and callable(getattr(planner, "step", None))):
-            raise InputError(f"the planner {type(planner).__name__} needs reset(pos) and step(t, pos, vel) "
-                             "(see controllers.protocols.Planner)")
-        self.planner = planner
-        planner.reset(self.sim.pos.copy())
+        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one, held to the
+        protocol at every call (swarm_mj/checked.py: PlannerError naming the object and the call)."""
+        self.planner = CheckedPlanner(planner, self.scenario.swarm.n_uav)
+        self.planner.reset(self.sim.pos.copy())
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
@@ -105,6 +105,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    _check_arguments(planner, duration_s, engine)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
@@ -141,6 +142,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
+    check_memory(None if plugin_planner else cfg, sc, duration_s, numpy_queries=engine == "numpy")  # this run's
     rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(sc, seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
@@ -150,6 +152,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     asked = controller  # a built-in name, or a controller object (plug-in names are objects by now)
     controller, gains = controller_for(airframe, controller)  # gains derived from the airframe
     n = sc.swarm.n_uav
+    if not isinstance(controller, str):
+        controller = CheckedController(controller, n)
     reusing = (reuse is not None and dynamics == reuse.dynamics == "rigid" and reuse.sim.rates == rates
                and same_world(reuse.layout, layout) and reuse.airframe_model == model_name
                and isinstance(asked, str) and reuse.sim.controller_name == asked)
@@ -216,6 +220,17 @@ def same_world(a: Layout, b: Layout) -> bool:
     sa, sb = a.scenario, b.scenario
     return (a.obstacles == b.obstacles and sa.swarm.goal == sb.swarm.goal and sa.wind_mps == sb.wind_mps
             and sa.sensor_noise == sb.sensor_noise and sa.swarm.n_uav == sb.swarm.n_uav)
+
+
+def _check_arguments(planner, duration_s, engine) -> None:
+    """The arguments' types and names, each blamed on the argument (not on the scenario file)."""
+    if planner is not None and not isinstance(planner, str):  # names (built-in or plug-in) are swarm_mj.plugins'
+        raise InputError(f"planner {planner!r}: a name ({', '.join(KINDS)} or package.module:Name); fly your own "
+                         "planner object with swarm_mj.fly(..., planner=obj)", key="planner")
+    if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float))):
+        raise InputError(f"--duration must be a number of seconds, got {duration_s!r}", key="duration_s")
+    if engine not in ("compiled", "numpy"):
+        raise InputError(f"engine must be 'compiled' or 'numpy', got {engine!r}", key="engine")
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:

@@ -279,7 +279,7 @@ class Simulation:
                 self._finish(ep, "diverged", bad)
                 break
             if self.contact_tracker.check(d, ep.contacts) and ep.stop_on_contact:
-                c = ep.contacts[-1]
+                c = ep.contacts[0]  # the first event, as the video names it (several may start in one step)
                 self._finish(ep, "collision", f"contact {c.a} / {c.b} at t = {d.time:.3f} s")
                 self._record_row(log)
                 break
