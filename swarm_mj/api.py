@@ -78,7 +78,8 @@ class Run:
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         controller: str | Controller = "cascade", *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
-        progress: Callable[[float], None] | None = None, engine: str = "compiled") -> Run:
+        progress: Callable[[float], None] | None = None, engine: str = "compiled", safety: str = "none",
+        disturbance: str | None = None) -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 
     planner: None (the scenario's [planner] kind), "improved", "traditional", or a Planner object.
@@ -89,6 +90,8 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     progress: called with the simulated time about once per simulated second.
     engine: "compiled" (default: numba inner loop and planner kernels) or "numpy" (the NumPy reference
     of both; same flight to rounding).
+    safety: "none" or "cbf" (the CBF safety filter around the planner, a user's included).
+    disturbance: None, "none", "light", "moderate" or "severe" (docs/baselines.md).
     """
     kwargs: dict = {}
     if variant is not None:
@@ -96,6 +99,10 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
             raise InputError(f"variant={variant!r}: this version has no planner variants")
         kwargs["variant"] = variant
     own_planner = planner is not None and not isinstance(planner, str)
+    if safety != "none":
+        kwargs["safety"] = safety
+    if disturbance is not None:
+        kwargs["disturbance"] = disturbance
     prep = runner.prepare(scenario, planner=None if own_planner else planner, seed=seed, duration_s=duration_s,
                           controller=controller, engine=engine, **kwargs)
     if own_planner:

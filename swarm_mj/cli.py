@@ -93,9 +93,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "into --out (default runs/<scenario>-<planner>-seed<N>/).",
                        epilog=EXAMPLES_RUN, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("scenario", help="a scenario file (.toml) or the name of a shipped one (see `swarm-mj list`)")
-    r.add_argument("--planner", choices=KINDS, help="override the scenario's [planner] kind")
+    r.add_argument("--planner", choices=KINDS + ("orca",), help="override the scenario's [planner] kind")
     r.add_argument("--variant", choices=VARIANTS, help="engineered (default: the paper plus every addition) or "
                    "paper (the paper's method as printed; docs/planner.md)")
+    r.add_argument("--safety", choices=("none", "cbf"), default="none",
+                   help="cbf: the control-barrier-function safety filter around the planner (docs/baselines.md)")
+    r.add_argument("--disturbance", choices=("none", "light", "moderate", "severe"), default=None,
+                   help="a disturbance level on top of the scenario (Dryden turbulence, model mismatch, comms; "
+                   "docs/baselines.md)")
     r.add_argument("--controller", choices=("cascade", "se3"), default="cascade",
                    help="flight controller: cascade (PX4-style, default) or se3 (geometric, Lee et al. 2010)")
     r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
@@ -331,14 +336,16 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     out = args.out or runner.default_out_dir(sc.name, args.planner or sc.planner_kind,
-                                             sc.seed if args.seed is None else args.seed, args.variant or "engineered")
+                                             sc.seed if args.seed is None else args.seed, args.variant or "engineered",
+                                             args.safety, args.disturbance)
     runner.check_output_dir(out, "--out")
     if not args.no_video:
         from swarm_mj import gl
 
         gl.check_rendering()  # fail now (exit 2), not after the flight
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
-                          controller=args.controller, variant=args.variant)
+                          controller=args.controller, variant=args.variant, safety=args.safety,
+                          disturbance=args.disturbance)
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:

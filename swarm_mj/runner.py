@@ -18,6 +18,7 @@ from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start
+from swarm_mj.baselines import BASELINES, baseline_planner, check_safety, extra_metrics, wrap_safety
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
@@ -37,6 +38,7 @@ class Prepared:
     sim: Simulation
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
+    safety: str = "none"  # "none" or "cbf" (swarm_mj.baselines.wrap_safety)
 
     @property
     def seed(self) -> int:
@@ -46,6 +48,9 @@ class Prepared:
     def planner_name(self) -> str:
         if isinstance(self.planner, SwarmPlanner):
             return self.planner_config.kind
+        inner = getattr(self.planner, "inner", None)  # a safety wrapper (swarm_mj.baselines)
+        if isinstance(inner, SwarmPlanner):
+            return f"{self.planner_config.kind}+{self.planner.extra_metrics()['safety']}"
         return str(getattr(self.planner, "name", type(self.planner).__name__))
 
     @property
@@ -57,14 +62,15 @@ class Prepared:
         if not (callable(getattr(planner, "reset", None)) and callable(getattr(planner, "step", None))):
             raise InputError(f"the planner {type(planner).__name__} needs reset(pos) and step(t, pos, vel) "
                              "(see controllers.protocols.Planner)")
-        self.planner = planner
-        planner.reset(self.sim.pos.copy())
+        self.planner = wrap_safety(planner, self)
+        self.planner.reset(self.sim.pos.copy())
 
 
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None, engine: str = "compiled") -> Prepared:
+            variant: str | None = None, engine: str = "compiled", safety: str | None = None,
+            disturbance: str | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
@@ -74,6 +80,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     the [planner] table's keys apply on top of the variant's defaults.
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
+    safety: "none" (default) or "cbf": the control-barrier-function filter around the planner
+    (controllers/planning/cbf_filter.py; `Prepared.use_planner` keeps it around a user's planner).
+    disturbance: None (the scenario's own tables) or a level of swarm_mj.disturbances.LEVELS.
     """
     jit_notice.watch()  # a first run compiles the numba kernels: `fly` says so once
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
@@ -83,6 +92,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
+    baseline = kind in BASELINES  # a planner that is not a SwarmPlanner kind (ORCA): its config is unused
+    if baseline:
+        kind = "improved"
     if variant is not None and variant not in VARIANTS:
         raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     try:
@@ -112,13 +124,17 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
     )
     try:
-        plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
+        plan = (baseline_planner(planner, layout, sim.rates.planner_dt, engine == "compiled") if baseline else
+                SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled"))
     except ValueError as e:
         if parents is not None:
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
+    prep.safety = check_safety(safety)
+    prep.use_planner(plan)
+    return prep
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -152,11 +168,16 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
         "controller": p.sim.controller_name,
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
-        "planner_switches": p.planner_config.switches() if isinstance(p.planner, SwarmPlanner) else None,
-    } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
+        "planner_switches": p.planner_config.switches() if isinstance(getattr(p.planner, "inner", p.planner),
+                                                                      SwarmPlanner) else None,
+    } | extra_metrics(p) | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
-def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered") -> Path:
-    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>."""
+def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered", safety: str = "none",
+                    disturbance: str | None = None) -> Path:
+    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>;
+    -cbf and -<disturbance level> before -seed when given."""
     tag = "" if variant == "engineered" else f"-{variant}"
+    tag += "" if safety in (None, "none") else f"-{safety}"
+    tag += "" if disturbance in (None, "none") else f"-{disturbance}"
     return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"

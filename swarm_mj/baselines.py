@@ -1,0 +1,49 @@
+"""The baselines and disturbances of issue 21, assembled for a run: ORCA by name, the CBF wrapper.
+
+`runner.prepare` calls these; each piece is flight software in controllers/planning (ORCA:
+orca.py, the CBF safety filter: cbf_filter.py) or a disturbance of the simulator (swarm_mj.disturbances).
+"""
+
+from __future__ import annotations
+
+BASELINES = ("orca",)  # --planner names that are not SwarmPlanner kinds
+
+
+def baseline_planner(name: str, layout, dt: float, compiled: bool):
+    """The planner object of a baseline name (see BASELINES)."""
+    if name == "orca":
+        from controllers.planning.orca import orca_for
+
+        return orca_for(layout, dt, compiled=compiled)
+    raise ValueError(f"unknown baseline planner {name!r} (one of {', '.join(BASELINES)})")
+
+
+def check_safety(safety: str | None) -> str:
+    """--safety's value, checked (None: "none")."""
+    from controllers.planning.cbf_filter import SAFETY_FILTERS
+    from swarm_mj.errors import InputError
+
+    safety = safety or "none"
+    if safety not in SAFETY_FILTERS:
+        raise InputError(f"--safety must be one of {', '.join(SAFETY_FILTERS)}, got {safety!r}")
+    return safety
+
+
+def wrap_safety(planner, prep):
+    """`planner` inside the run's safety filter (prep.safety), or unchanged; never wrapped twice."""
+    from controllers.planning.cbf_filter import CbfSafety
+
+    if getattr(prep, "safety", "none") != "cbf" or isinstance(planner, CbfSafety):
+        return planner
+    sim = prep.sim
+    return CbfSafety(planner, prep.layout.field, sim.n, sim.rates.planner_dt, prep.airframe.radius,
+                     compiled=sim.engine == "compiled")
+
+
+def extra_metrics(prep) -> dict:
+    """metrics.json keys of the baselines: the safety filter's diagnostics (docs/metrics.md)."""
+    planner = prep.planner
+    out = {"safety": "none"}
+    if callable(getattr(type(planner), "extra_metrics", None)):
+        out |= planner.extra_metrics()
+    return out

@@ -1,0 +1,168 @@
+"""ORCA (controllers/planning/orca_kernel.py) and the CBF safety filter (cbf_kernel.py, cbf_filter.py):
+their defining properties checked against independent geometry, and their closed-loop outcomes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from controllers.planning.cbf_kernel import cbf_filter, project_qp
+from controllers.planning.compiled_sdf import pack
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.orca_kernel import orca_velocities
+
+EMPTY = pack(ObstacleField.empty())
+# agent radius, obstacle radius, tau, tau_obstacle, dt, v_max, neighbour dist, obstacle reach
+PRM = np.array([0.5, 0.8, 2.0, 1.0, 0.02, 3.0, 20.0, 8.0])
+
+
+def orca2(pos, vel, v_pref, field=EMPTY, prm=PRM):
+    n = len(pos)
+    nb_pos = np.broadcast_to(pos, (n, n, 3)).copy()
+    nb_vel = np.broadcast_to(vel, (n, n, 3)).copy()
+    out, act = np.zeros((n, 2)), np.zeros(n, np.int64)
+    orca_velocities(pos, vel, nb_pos, nb_vel, ~np.eye(n, dtype=bool), v_pref, field[0], field[1], prm, out, act)
+    return out
+
+
+def closest_in(p_rel, v_rel, horizon):
+    """Least distance of p_rel + v_rel t over t in [0, horizon] (independent of the kernel's geometry)."""
+    vv = v_rel @ v_rel
+    t = 0.0 if vv < 1e-12 else min(max(-(p_rel @ v_rel) / vv, 0.0), horizon)
+    return float(np.linalg.norm(p_rel + v_rel * t))
+
+
+def test_orca_pair_new_velocities_leave_the_truncated_velocity_obstacle():
+    """ORCA's guarantee: when both agents take their new velocities, they do not come closer than the
+    combined radius within tau (each took half of the avoidance). 400 random feasible encounters."""
+    rng = np.random.default_rng(3)
+    worst, checked = math.inf, 0
+    for _ in range(400):
+        pos = np.zeros((2, 3))
+        pos[1, :2] = rng.uniform(-6, 6, 2)
+        if np.linalg.norm(pos[1, :2]) < 1.2:
+            continue
+        vel = np.zeros((2, 3))
+        vel[:, :2] = rng.uniform(-2, 2, (2, 2))
+        pref = rng.uniform(-2, 2, (2, 2))
+        new = orca2(pos, vel, pref)
+        if np.linalg.norm(new, axis=1).max() > PRM[5] - 1e-6:  # on the speed disc: the LP may have relaxed
+            continue
+        checked += 1
+        worst = min(worst, closest_in(pos[1, :2] - pos[0, :2], new[1] - new[0], PRM[2]))
+    assert checked > 200
+    assert worst >= 2 * PRM[0] - 1e-6, worst
+
+
+def test_orca_head_on_pair_passes_without_contact():
+    """Two agents swapping places head-on (a symmetric encounter), flown as single integrators at 50 Hz:
+    both arrive and never come within the combined radius 1.0 m."""
+    pos = np.array([[0.0, 0.0, 2.0], [10.0, 0.001, 2.0]])
+    goal = pos[::-1, :2].copy()
+    vel = np.zeros((2, 3))
+    dmin = math.inf
+    for _ in range(1500):
+        to = goal - pos[:, :2]
+        d = np.linalg.norm(to, axis=1, keepdims=True)
+        pref = to / np.maximum(d, 1e-9) * np.minimum(2.0, d)
+        vel[:, :2] = orca2(pos, vel, pref)
+        pos[:, :2] += vel[:, :2] * PRM[4]
+        dmin = min(dmin, float(np.linalg.norm(pos[0] - pos[1])))
+    assert dmin >= 1.0 - 1e-3, dmin
+    assert np.linalg.norm(pos[:, :2] - goal, axis=1).max() < 0.05
+
+
+def test_orca_obstacle_half_plane_stops_short_of_a_wall():
+    """An agent driven straight at a wall face keeps its surface distance >= obstacle radius 0.8 m."""
+    wall = ObstacleField(np.zeros((0, 4)), np.array([[5.0, 0.0, 3.0, 0.5, 5.0, 3.0, 0.0]]), np.zeros((0, 4)), ("w",))
+    f = pack(wall)
+    pos = np.array([[0.0, 0.0, 2.0]])
+    vel = np.zeros((1, 3))
+    for _ in range(1000):
+        vel[:, :2] = orca2(pos, vel, np.array([[3.0, 0.0]]), f)
+        pos[:, :2] += vel[:, :2] * PRM[4]
+    d = wall.min_distance(pos)[0]
+    assert 0.8 - 1e-6 <= d < 0.9, d
+
+
+def test_cbf_qp_is_the_exact_projection():
+    """project_qp against SciPy's SLSQP on 300 random feasible QPs: the same optimum to 1e-6."""
+    rng = np.random.default_rng(0)
+    worst, n_feasible = 0.0, 0
+    for _ in range(300):
+        m = int(rng.integers(1, 7))
+        A = rng.normal(size=(m, 3))
+        A /= np.linalg.norm(A, axis=1)[:, None]
+        b, v0, out = rng.normal(size=m), rng.normal(size=3) * 2, np.zeros(3)
+        viol = project_qp(A, b, m, v0, out)
+        ref = minimize(lambda v: ((v - v0) ** 2).sum(), v0, method="SLSQP", options={"ftol": 1e-12},
+                       constraints=[{"type": "ineq", "fun": lambda v: A @ v - b}])
+        if viol == 0.0 and ref.success:
+            n_feasible += 1
+            assert (A @ out - b).min() >= -1e-9
+            worst = max(worst, abs(((out - v0) ** 2).sum() - ref.fun))
+    assert n_feasible > 150 and worst < 1e-6, (n_feasible, worst)
+
+
+def test_cbf_keeps_barriers_nonnegative_on_scripted_approaches():
+    """A UAV commanded at 4 m/s straight at a column and at a hovering neighbour, integrated at 50 Hz:
+    h = distance - margin never goes negative (discrete CBF: h_k+1 >= (1 - alpha dt) h_k for a convex
+    obstacle); without the filter both would be hit."""
+    col = ObstacleField(np.array([[6.0, 0.0, 1.0, 6.0]]), np.zeros((0, 7)), np.zeros((0, 4)), ("c",))
+    kind, par = pack(col)
+    alpha, d_o, d_p, dt = 1.0, 0.5, 0.9, 0.02
+    prm = np.array([alpha, d_o, d_p, 8.0])
+    pos = np.array([[0.0, 0.0, 2.0], [0.0, 6.0, 2.0], [6.0, 6.0, 2.0]])  # UAV 3 hovers: UAV 2 flies at it
+    v_nom = np.array([[4.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    v, h, ch = np.zeros((3, 3)), np.zeros(3), np.zeros(3, dtype=bool)
+    h_obst, h_pair, changed = [], [], 0
+    for _ in range(400):
+        nb = np.broadcast_to(pos, (3, 3, 3)).copy()
+        cbf_filter(pos, v_nom, nb, ~np.eye(3, dtype=bool), np.zeros(3), kind, par, prm, v, h, ch)
+        pos += v * dt
+        changed += int(ch[0])
+        h_obst.append(col.min_distance(pos[:1])[0] - d_o)
+        h_pair.append(np.linalg.norm(pos[1] - pos[2]) - d_p)
+    assert min(h_obst) >= -1e-9 and min(h_pair) >= -1e-9, (min(h_obst), min(h_pair))
+    assert min(h_obst) < 0.05 and min(h_pair) < 0.15  # it did approach the barriers (the pair at rate alpha / 2)
+    assert changed > 50
+
+
+def test_cbf_leaves_a_safe_command_untouched():
+    """Far from everything the filter is the identity (so it changes nothing of a safe flight)."""
+    pos = np.array([[0.0, 0.0, 2.0], [0.0, 5.0, 2.0]])
+    v_nom = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
+    v, h, ch = np.zeros((2, 3)), np.zeros(2), np.zeros(2, dtype=bool)
+    cbf_filter(pos, v_nom, np.broadcast_to(pos, (2, 2, 3)).copy(), ~np.eye(2, dtype=bool), np.zeros(2),
+               *EMPTY, np.array([1.0, 0.5, 0.9, 8.0]), v, h, ch)
+    assert not ch.any() and np.array_equal(v, v_nom)
+
+
+@pytest.mark.slow
+def test_paper_variant_with_cbf_flies_without_contact():
+    """The paper's method as printed hits the wall of target_behind_obstacle; inside the CBF filter the
+    same planner touches nothing (it does not arrive: the filter keeps it safe, not clever)."""
+    from swarm_mj import runner
+
+    bare = runner.prepare("target_behind_obstacle", variant="paper", seed=0)
+    assert runner.fly(bare).status == "collision"
+    p = runner.prepare("target_behind_obstacle", variant="paper", seed=0, safety="cbf")
+    r = runner.fly(p)
+    m = runner.metrics_of(p, r)
+    assert r.contacts == [] and r.status != "collision", r.reason
+    assert m["safety"] == "cbf" and m["cbf_time_on_barrier_s"] > 1.0
+    assert m["min_obstacle_clearance_m"] > 0.4
+
+
+@pytest.mark.slow
+def test_orca_reaches_target_behind_obstacle_without_contact():
+    from swarm_mj import runner
+
+    p = runner.prepare("target_behind_obstacle", planner="orca", seed=0)
+    r = runner.fly(p)
+    m = runner.metrics_of(p, r)
+    assert r.status == "reached" and r.contacts == [], r.reason
+    assert m["planner"] == "orca" and m["min_inter_uav_distance_m"] > 0.9 and m["min_obstacle_clearance_m"] > 0.8
