@@ -30,20 +30,29 @@ def check_safety(safety: str | None) -> str:
 
 
 def wrap_safety(planner, prep):
-    """`planner` inside the run's safety filter (prep.safety), or unchanged; never wrapped twice."""
+    """`planner` inside the run's safety filter (prep.safety) and behind its [comms] board, or unchanged."""
     from controllers.planning.cbf_filter import CbfSafety
+    from swarm_mj.comms import CommsBoard, CommsLink
 
-    if getattr(prep, "safety", "none") != "cbf" or isinstance(planner, CbfSafety):
-        return planner
     sim = prep.sim
-    return CbfSafety(planner, prep.layout.field, sim.n, sim.rates.planner_dt, prep.airframe.radius,
-                     compiled=sim.engine == "compiled")
+    if getattr(prep, "safety", "none") == "cbf" and not isinstance(planner, (CbfSafety, CommsLink)):
+        planner = CbfSafety(planner, prep.layout.field, sim.n, sim.rates.planner_dt, prep.airframe.radius,
+                            compiled=sim.engine == "compiled")
+    comms = getattr(prep.scenario, "comms", None)
+    if comms is not None and not isinstance(planner, CommsLink):
+        board = CommsBoard(comms, sim.n, sim.rates.planner_dt, prep.seed)
+        planner = CommsLink(planner, board, prep.parents)
+    return planner
 
 
 def extra_metrics(prep) -> dict:
     """metrics.json keys of the baselines: the safety filter's diagnostics (docs/metrics.md)."""
     planner = prep.planner
-    out = {"safety": "none"}
+    out = {"safety": getattr(prep, "safety", "none"), "disturbance_level": getattr(prep, "disturbance", None),
+           "disturbances": dict(getattr(prep, "disturbance_record", {}))}
     if callable(getattr(type(planner), "extra_metrics", None)):
-        out |= planner.extra_metrics()
+        extra = planner.extra_metrics()
+        if "comms" in extra:
+            out["disturbances"]["comms"] = extra.pop("comms")
+        out |= extra
     return out

@@ -111,13 +111,14 @@ def _rotor_step(q2, ctrl, act, eff, body, arm, yaw, tau, fmax, xfrc, dt):
 
 @njit(cache=True)
 def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl, act, n,
-              pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R):
+              pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R, W):
     """Physics steps k0 <= k < k1 of the closed loop -> (code, k).
 
     DONE, k1: all steps ran. DIVERGED, k: the state at the log tick k (before its step) failed the
     divergence check. CONTACT, k: step k ran and left contacts (ncon > 0) for Python to classify.
     every = (plan_every, log_every, rate_every); L = the log's state columns; count[0] its row count;
     R = (efficiency, body, arm, yaw, (tau, thrust_max), xfrc_applied): the rotors (`swarm_mj.rotors`).
+    W = (gust (K, 3), steady wind (3,), mjOption.wind (3,) view): turbulence, wind = steady + gust[k] for k < K.
     """
     q2 = qpos.reshape(n, 7)
     v2 = qvel.reshape(n, 6)
@@ -127,6 +128,7 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
     plan_every, log_every, rate_every = every[0], every[1], every[2]
     eff, body, arm, yaw, motor, xfrc = R
     tau, fmax = motor[0], motor[1]
+    gust, steady, wind = W
     for k in range(k0, k1):
         if k % rate_every == 0:
             cascade_tick(k // rate_every, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp,
@@ -151,6 +153,9 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
             if _bad_state(qpos, qvel, vel, pos, warn, warn_idx, limits[0], limits[1]):
                 return DIVERGED, k
         _rotor_step(q2, ctrl, act, eff, body, arm, yaw, tau, fmax, xfrc, dt)
+        if k < gust.shape[0]:
+            for c in range(3):
+                wind[c] = steady[c] + gust[k, c]
         _mj_step(fn, m_addr, d_addr)
         if ncon[0] > 0:
             return CONTACT, k
@@ -248,7 +253,7 @@ class CompiledLoop:
             rotors = (sim.efficiency.reshape(-1), r.body, r.arm, r.yaw, np.array([r.tau, r.thrust_max]),
                       d.xfrc_applied)
             self._tail = (self.twin.params, self.twin.ints, self.twin.state, L, self.count, self.every,
-                          sim.rates.physics_dt, self.limits, rotors)
+                          sim.rates.physics_dt, self.limits, rotors, (sim.gust, sim.wind_steady, sim.model.opt.wind))
             self._src = None
         src = (sp.pos_sp, sp.vel_sp, sp.acc_sp, sp.yaw_sp)
         old = self._src

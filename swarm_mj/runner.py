@@ -15,9 +15,10 @@ import mujoco
 import numpy as np
 
 from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
+from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start
+from swarm_mj.disturbances import at_level, prepare_disturbances
 from swarm_mj.baselines import BASELINES, baseline_planner, check_safety, extra_metrics, wrap_safety
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
@@ -39,6 +40,9 @@ class Prepared:
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
     safety: str = "none"  # "none" or "cbf" (swarm_mj.baselines.wrap_safety)
+    disturbance: str | None = None  # a level of swarm_mj.disturbances.LEVELS, or the scenario's own tables
+    parents: object = None  # (n,) the information topology flown
+    disturbance_record: dict | None = None  # what was drawn (metrics.json "disturbances")
 
     @property
     def seed(self) -> int:
@@ -48,9 +52,11 @@ class Prepared:
     def planner_name(self) -> str:
         if isinstance(self.planner, SwarmPlanner):
             return self.planner_config.kind
-        inner = getattr(self.planner, "inner", None)  # a safety wrapper (swarm_mj.baselines)
+        inner = self.planner  # inside the safety filter and the comms link (swarm_mj.baselines)
+        while "inner" in getattr(inner, "__dict__", {}):
+            inner = inner.__dict__["inner"]
         if isinstance(inner, SwarmPlanner):
-            return f"{self.planner_config.kind}+{self.planner.extra_metrics()['safety']}"
+            return self.planner_config.kind + ("" if self.safety == "none" else f"+{self.safety}")
         return str(getattr(self.planner, "name", type(self.planner).__name__))
 
     @property
@@ -103,7 +109,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
-    layout = resolve(sc, seed)
+    layout = resolve(at_level(sc, disturbance), seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
@@ -133,6 +139,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     plan.reset(sim.pos.copy())
     prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
     prep.safety = check_safety(safety)
+    prep.disturbance = disturbance
+    prep.parents = formation.parents
+    prep.disturbance_record = prepare_disturbances(prep)  # turbulence, mismatch; comms: in use_planner
     prep.use_planner(plan)
     return prep
 
@@ -168,8 +177,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
         "controller": p.sim.controller_name,
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
-        "planner_switches": p.planner_config.switches() if isinstance(getattr(p.planner, "inner", p.planner),
-                                                                      SwarmPlanner) else None,
+        "planner_switches": p.planner_config.switches() if p.planner_name.split("+")[0] in KINDS else None,
     } | extra_metrics(p) | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 

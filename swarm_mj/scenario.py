@@ -144,6 +144,9 @@ class Scenario:
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
     randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
+    turbulence: Any = None  # [environment] turbulence (swarm_mj.disturbances.TurbulenceSpec)
+    mismatch: Any = None  # [mismatch] (swarm_mj.disturbances.MismatchSpec)
+    comms: Any = None  # [comms] (swarm_mj.disturbances.CommsSpec)
 
     @classmethod
     def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
@@ -319,9 +322,9 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment", "sensors", "faults", "randomize")
+             "environment", "sensors", "faults", "randomize", "mismatch", "comms")
 _FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
-_ENV_KEYS = ("wind_mps",)
+_ENV_KEYS = ("wind_mps", "turbulence", "turbulence_intensity")
 # [sensors] key -> (SensorNoise field, factor to SI); the accepted ranges are in swarm_mj.limits
 _SENSOR_KEYS = {
     "position_noise_m": ("position_m", 1.0),
@@ -509,7 +512,9 @@ class _Parser:
 
             spec = randomize.parse(self, data["randomize"], obstacles, wind, MAX_WIND_MPS)
             scenario = dataclasses.replace(scenario, randomize=spec)
-        return scenario
+        from swarm_mj import disturbances  # [environment] turbulence, [mismatch], [comms]
+
+        return dataclasses.replace(scenario, **disturbances.parse(self, data, env))
 
     def fault(self, t: Any, i: int, n: int) -> FaultSpec:
         key = f"faults[{i}]"

@@ -110,6 +110,9 @@ class Simulation:
         self.geom_uav = np.array([self._uav_of_body.get(int(r), -1) for r in root])
         self.geom_names = [model.geom(i).name or f"geom{i}" for i in range(model.ngeom)]
         self.faults: list[tuple[float, int, float]] = []  # (t, rotor index 4 uav + rotor, efficiency), time order
+        self.thrust_scale = np.ones((n, 4))  # [mismatch] the true rotors' thrust per command (swarm_mj.disturbances)
+        self.gust = np.zeros((0, 3))  # [environment] turbulence: (steps, 3) m/s added to the steady wind per step
+        self.wind_steady = model.opt.wind.copy()
         self.engine, self.engine_note = self._pick_engine(engine)
 
     def _pick_engine(self, engine: str) -> tuple[str, str]:
@@ -187,6 +190,15 @@ class Simulation:
         """(n, 3) m: the position the controller tracks now (the planner's setpoint, extrapolated)."""
         return self.controller.position.target if self.fast else self._sp_now.pos_sp
 
+    def set_thrust_scale(self, scale: np.ndarray) -> None:
+        """Each rotor's true thrust per commanded thrust (n, 4), from now and after every reset."""
+        self.thrust_scale[:] = scale
+        self.efficiency[:] = self.thrust_scale
+
+    def set_gusts(self, gust: np.ndarray) -> None:
+        """Turbulence: gust[k] (m/s, world) is added to the steady wind during physics step k."""
+        self.gust = np.ascontiguousarray(gust, dtype=float)
+
     def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
         """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
         self.faults = sorted((float(t), 4 * int(u) + int(r), float(e)) for t, u, r, e in faults)
@@ -203,6 +215,7 @@ class Simulation:
         """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        m.opt.wind[:] = self.wind_steady  # a turbulent run leaves its last gust in the model
         self.pos[:] = start_pos
         half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
         self.quat[:] = 0.0
@@ -210,7 +223,7 @@ class Simulation:
         self.quat[:, 3] = np.sin(half)
         self.act[:] = self.vehicle.hover_thrust
         self.ctrl[:] = self.vehicle.hover_thrust
-        self.efficiency[:] = 1.0  # healthy rotors again
+        self.efficiency[:] = self.thrust_scale  # healthy rotors again (1, or the [mismatch] scale)
         self.rotors.apply_wrench()
         self.reset_controller()
 
@@ -244,6 +257,7 @@ class Simulation:
         status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
         sp = source.step(d.time, pos, vel)
         faults = list(self.faults)  # pending, in time order; applied at the planner ticks they fall in
+        gust, n_gust = self.gust, self.gust.shape[0]
         t0 = time.perf_counter()
         for k in range(n_steps):
             if noisy:
@@ -270,6 +284,8 @@ class Simulation:
                     status, reason = "diverged", bad
                     break
             rotors.step()
+            if k < n_gust:  # turbulence: the steady wind plus this step's gust (swarm_mj.dryden)
+                np.add(self.wind_steady, gust[k], out=m.opt.wind)
             step(m, d)
             if d.ncon:
                 bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
@@ -289,7 +305,7 @@ class Simulation:
         """Apply (and pop) the pending faults that are due by now."""
         while faults and self.data.time >= faults[0][0] - 1e-9:
             _, rotor, eff = faults.pop(0)
-            self.efficiency.flat[rotor] = eff
+            self.efficiency.flat[rotor] = eff * self.thrust_scale.flat[rotor]
 
     def _result(self, status: str, reason: str, t_goal, contacts: list[ContactEvent], log: RunLog, sp,
                 wall: float) -> RunResult:

@@ -65,6 +65,7 @@ class CbfSafety:
                              2.0 * airframe_radius + params.pair_margin, params.reach])
         self._kernel = cbf_filter if compiled else cbf_filter.py_func
         self.comms = None  # a comms board: what each UAV knows of the others (else the true states)
+        self.inner_view = None  # (pos, vel) the wrapped planner is given instead of the own states, if set
         self.out = Setpoints.zeros(n)
         self._v_nom = np.zeros((n, 3))
         self._v = np.zeros((n, 3))
@@ -95,7 +96,7 @@ class CbfSafety:
         self.reset_stats()
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:
-        sp = self.inner.step(t, pos, vel)
+        sp = self.inner.step(t, *(self.inner_view if self.inner_view is not None else (pos, vel)))
         pos = np.ascontiguousarray(pos, dtype=float)
         p = self.params
         vel = np.asarray(vel, dtype=float)
