@@ -198,6 +198,7 @@ class Simulation:
     def set_gusts(self, gust: np.ndarray) -> None:
         """Turbulence: gust[k] (m/s, world) is added to the steady wind during physics step k."""
         self.gust = np.ascontiguousarray(gust, dtype=float)
+        self.wind_steady[:] = self.model.opt.wind  # the steady wind the gusts are added to
 
     def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
         """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
@@ -215,7 +216,8 @@ class Simulation:
         """Every UAV hovering at rest at start_pos (n, 3), heading yaw (rad), rotors at hover thrust."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        m.opt.wind[:] = self.wind_steady  # a turbulent run leaves its last gust in the model
+        if self.gust.shape[0]:
+            m.opt.wind[:] = self.wind_steady  # a turbulent run leaves its last gust in the model
         self.pos[:] = start_pos
         half = 0.5 * np.broadcast_to(np.asarray(yaw, float), (self.n,))
         self.quat[:] = 0.0
