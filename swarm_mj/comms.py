@@ -7,6 +7,8 @@ link j -> i a message arrives ``latency_s`` later (rounded to whole planner tick
 more than ``range_m`` apart when it was sent. The receiver keeps the last message that arrived
 (`CommsBoard.pos/vel/t_sent/ok`, (n, n, ...): row i = what UAV i knows); a UAV knows its own state
 exactly. Before a link's first message the receiver knows the start layout (the mission plan).
+`extrapolated(t)` dead-reckons each message to the receiver's present along the velocity it carried:
+ORCA and the CBF filter use it (a received state is known to be old by its time stamp).
 
 The planner sees neighbours only through the board (`CommsLink` wraps the run's planner):
 - a planner with a ``comms`` attribute (ORCA, the CBF filter) reads the board per receiver;
@@ -41,6 +43,7 @@ class CommsBoard:
         self.vel = np.zeros((n, n, 3))
         self.t_sent = np.zeros((n, n))
         self.ok = ~np.eye(n, dtype=bool)  # i has a message (or the plan) of j
+        self._ext = np.zeros((n, n, 3))
         self._eye = np.eye(n, dtype=bool)
         self.sent = self.delivered = 0
         self.tick = 0
@@ -89,6 +92,13 @@ class CommsBoard:
         if age.size:
             self.age_sum += float(age.mean())
             self.age_max = max(self.age_max, float(age.max()))
+
+    def extrapolated(self, t: float, extra: float = 0.0) -> np.ndarray:
+        """(n, n, 3): each last message dead-reckoned to t + extra along its own velocity (a receiver's
+        best estimate of where the sender is; its own row: exact, plus extra along its velocity)."""
+        np.multiply(self.vel, (t + extra - self.t_sent)[:, :, None], out=self._ext)
+        self._ext += self.pos
+        return self._ext
 
     def record(self) -> dict:
         return {"latency_s": self.spec.latency_s, "latency_effective_s": round(self.latency_effective_s, 4),

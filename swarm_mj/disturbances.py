@@ -28,8 +28,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from swarm_mj.dryden import INTENSITIES
-
 
 @dataclass(frozen=True)
 class TurbulenceSpec:
@@ -88,6 +86,8 @@ def parse(p, data: dict, env: dict) -> dict:
     out: dict = {"turbulence": None, "mismatch": None, "comms": None}
     kind = p.choice(env.get("turbulence", "none"), "environment.turbulence", ("none", "dryden"))
     if kind == "dryden":
+        from swarm_mj.dryden import INTENSITIES  # SciPy and numba: only when a scenario asks for turbulence
+
         out["turbulence"] = TurbulenceSpec(p.choice(env.get("turbulence_intensity", "light"),
                                                     "environment.turbulence_intensity", INTENSITIES))
     elif "turbulence_intensity" in env:

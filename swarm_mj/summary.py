@@ -41,8 +41,9 @@ INDICES: tuple[tuple[str, str, str, bool], ...] = (
 STAT_FIELDS = ("mean", "sd", "ci_lo", "ci_hi", "n")
 
 
-def group_key(r: dict) -> tuple[str, str, str]:
-    return (r["scenario"], r["planner"], r.get("variant") or "default")
+def group_key(r: dict) -> tuple[str, str, str, str]:
+    """(scenario, planner, variant, disturbance level); "scenario": the scenario's own tables."""
+    return (r["scenario"], r["planner"], r.get("variant") or "default", r.get("disturbance") or "scenario")
 
 
 def _leader_path(r: dict) -> float | None:
@@ -53,11 +54,11 @@ def _leader_path(r: dict) -> float | None:
 def with_relative_paths(records: list[dict]) -> list[dict]:
     """Copies of the successful records with `path_rel_improved` (None where no improved run)."""
     ok = [r for r in records if r.get("status") != "error"]
-    improved = {(r["scenario"], r.get("variant") or "default", r["seed"]): _leader_path(r)
+    improved = {(r["scenario"], r.get("variant") or "default", r.get("disturbance"), r["seed"]): _leader_path(r)
                 for r in ok if r["planner"] == "improved"}
     out = []
     for r in ok:
-        base = improved.get((r["scenario"], r.get("variant") or "default", r["seed"]))
+        base = improved.get((r["scenario"], r.get("variant") or "default", r.get("disturbance"), r["seed"]))
         own = _leader_path(r)
         rel = own / base if own is not None and base else None
         out.append(r | {"path_rel_improved": rel})
@@ -95,7 +96,8 @@ def summarise(records: list[dict]) -> list[dict]:
         mine = [r for r in runs if group_key(r) == key]
         errors = sum(1 for r in records if group_key(r) == key and r.get("status") == "error")
         reached = [r for r in mine if r["status"] == "reached"]
-        row: dict = {"scenario": key[0], "planner": key[1], "variant": key[2], "runs": len(mine), "errors": errors}
+        row: dict = {"scenario": key[0], "planner": key[1], "variant": key[2], "disturbance": key[3],
+                     "runs": len(mine), "errors": errors}
         att = proportion_interval(len(reached), len(mine))
         row |= {f"attainment_{k}": v for k, v in att.items() if k not in ("n",)}
         row["runs_with_contacts"] = sum(1 for r in mine if r.get("contacts"))
@@ -165,7 +167,8 @@ def to_markdown(rows: list[dict]) -> str:
     out = ["Cells: mean ± sd [95 % interval of the mean]; attainment k/n [95 % Clopper-Pearson].", ""]
     for sc in sorted({r["scenario"] for r in rows}):
         mine = [r for r in rows if r["scenario"] == sc]
-        heads = [f"{r['variant']}-{r['planner']}" for r in mine]
+        heads = [f"{r['variant']}-{r['planner']}" + ("" if r["disturbance"] == "scenario" else f" ({r['disturbance']})")
+                 for r in mine]
         out += [f"### {sc}", "", "| index | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
         out.append("| runs (errors) | " + " | ".join(f"{r['runs']} ({r['errors']})" for r in mine) + " |")
         out.append("| target attainment rate | " + " | ".join(attainment_cell(r) for r in mine) + " |")

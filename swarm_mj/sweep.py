@@ -43,10 +43,14 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    safety: str = "none"  # --safety: "none" or "cbf" (swarm_mj.baselines)
+    disturbance: str | None = None  # --disturbances: a level of swarm_mj.disturbances.LEVELS; None: the scenario's
 
     @property
     def key(self) -> str:
-        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}"
+        extra = ("" if self.safety == "none" else f"|{self.safety}") + \
+            ("" if self.disturbance is None else f"|{self.disturbance}")
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{extra}"
 
 
 def run_item(item: WorkItem) -> dict:
@@ -58,6 +62,10 @@ def run_item(item: WorkItem) -> dict:
         from swarm_mj.runner import fly, metrics_of, prepare
 
         kwargs = {"variant": item.variant} if item.variant is not None else {}
+        if item.safety != "none":
+            kwargs["safety"] = item.safety
+        if item.disturbance is not None:
+            kwargs["disturbance"] = item.disturbance
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
@@ -68,8 +76,10 @@ def run_item(item: WorkItem) -> dict:
 
 
 def record_head(item: WorkItem) -> dict:
-    return {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
-            "variant": item.variant or "default", "seed": item.seed}
+    return {"key": item.key, "scenario": item.scenario_name,
+            "planner": item.planner + ("" if item.safety == "none" else f"+{item.safety}"),
+            "variant": item.variant or "default", "seed": item.seed} | (
+        {} if item.disturbance is None else {"disturbance": item.disturbance})
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -141,14 +151,23 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None) -> list[WorkItem]:
-    """Every combination, validated (InputError before anything runs), seed-major order."""
+         duration_s: float | None = None, safeties: list[str] = ("none",),
+         disturbances: list[str | None] = (None,)) -> list[WorkItem]:
+    """Every combination, validated (InputError before anything runs), seed-major order. A baseline
+    planner (ORCA) has no variants: it is flown once per combination of the other axes."""
+    from swarm_mj.baselines import BASELINES, check_safety
+    from swarm_mj.disturbances import LEVEL_NAMES
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
-    bad = [p for p in planners if p not in PLANNERS]
+    bad = [p for p in planners if p not in PLANNERS + BASELINES]
     if bad or not planners:
-        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS)})")
+        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS + BASELINES)})")
+    for sf in safeties:
+        check_safety(sf)
+    bad = [d for d in disturbances if d is not None and d not in LEVEL_NAMES]
+    if bad:
+        raise InputError(f"--disturbances: unknown {bad} (expected a list of {', '.join(LEVEL_NAMES)})")
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
@@ -159,11 +178,12 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
-            for v in variants:
+            for v in variants[:1] if pl in BASELINES else variants:
                 prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
                         **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s)
-            for s in seeds for ref, sc in loaded for v in variants for pl in planners]
+    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, sf, d)
+            for s in seeds for ref, sc in loaded for d in disturbances for sf in safeties
+            for v in variants for pl in planners if not (pl in BASELINES and v != variants[0])]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -244,6 +264,11 @@ def add_parser(sub) -> None:
     s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--safety", type=_names, default=["none"],
+                   help="comma list of safety filters, e.g. none,cbf (default none; docs/baselines.md)")
+    s.add_argument("--disturbances", type=_names, default=None,
+                   help="comma list of disturbance levels none,light,moderate,severe (default: each scenario's own "
+                   "tables); writes DIR/robustness.md and robustness.png as well")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
@@ -258,7 +283,8 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration)
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration,
+                 args.safety, args.disturbances or [None])
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
@@ -271,6 +297,10 @@ def main(args: argparse.Namespace) -> int:
     except executors.SweepAborted as e:
         print(f"swarm-mj: {e}", file=sys.stderr)
         return 1
+    if args.disturbances:
+        from swarm_mj.robustness import write_robustness
+
+        write_robustness(load_records(args.out / "runs.jsonl"), args.out)
     if not args.quiet:
         print(f"{c['ran']} runs flown, {c['skipped']} already done, {c['not_reached']} not reached, "
               f"{c['errors']} errors; wrote {args.out / 'summary.md'} and summary.csv")

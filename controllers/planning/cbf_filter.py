@@ -109,7 +109,7 @@ class CbfSafety:
         vel = np.asarray(vel, dtype=float)
         ahead = pos + p.lookahead_s * vel
         if self.comms is not None:
-            nb_pos, nb_ok = self.comms.pos + p.lookahead_s * self.comms.vel, self.comms.ok
+            nb_pos, nb_ok = self.comms.extrapolated(t, p.lookahead_s), self.comms.ok  # dead-reckoned messages
         else:
             nb_pos, nb_ok = self._nb_pos, self._nb_ok
             nb_pos[:] = ahead[None, :, :]

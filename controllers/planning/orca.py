@@ -112,7 +112,7 @@ class OrcaPlanner:
         pos = np.ascontiguousarray(pos, dtype=float)
         vel = np.ascontiguousarray(vel, dtype=float)
         if self.comms is not None:
-            nb_pos, nb_vel, nb_ok = self.comms.pos, self.comms.vel, self.comms.ok
+            nb_pos, nb_vel, nb_ok = self.comms.extrapolated(t), self.comms.vel, self.comms.ok  # dead-reckoned
         else:
             nb_pos, nb_vel, nb_ok = self._nb_pos, self._nb_vel, self._nb_ok
             nb_pos[:] = pos[None, :, :]
