@@ -37,7 +37,7 @@ def wrap_safety(planner, prep):
     sim = prep.sim
     if getattr(prep, "safety", "none") == "cbf" and not isinstance(planner, (CbfSafety, CommsLink)):
         planner = CbfSafety(planner, prep.layout.field, sim.n, sim.rates.planner_dt, prep.airframe.radius,
-                            compiled=sim.engine == "compiled")
+                            compiled=getattr(sim, "engine", "compiled") == "compiled")
     comms = getattr(prep.scenario, "comms", None)
     if comms is not None and not isinstance(planner, CommsLink):
         board = CommsBoard(comms, sim.n, sim.rates.planner_dt, prep.seed)

@@ -7,13 +7,15 @@ Scripts and tests call these directly; the command line is a thin layer over the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
 
 import mujoco
 import numpy as np
 
+from controllers.flight.rates import RATES, LoopRates
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
@@ -23,8 +25,10 @@ from swarm_mj.baselines import BASELINES, baseline_planner, check_safety, extra_
 from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.errors import InputError
 from swarm_mj.model_cache import world_model
-from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices
-from swarm_mj.rundir import RUN_ARTEFACTS, check_output_dir, save_log, staged_output, write_json_atomic  # noqa: F401
+from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices, time_within
+from swarm_mj.point import DYNAMICS, PointSimulation
+from swarm_mj.rundir import (RUN_ARTEFACTS, check_output_dir, save_log, staged_output,  # noqa: F401
+                            write_json_atomic, write_text_atomic)
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
 from swarm_mj.sim import RunResult, Simulation
 
@@ -36,13 +40,16 @@ class Prepared:
     planner_config: PlannerConfig
     airframe: Airframe
     model: mujoco.MjModel
-    sim: Simulation
+    sim: Simulation | PointSimulation
     planner: Planner  # the built-in SwarmPlanner, or a user's object
     duration_s: float
+    parents: tuple[int, ...] = ()  # the information topology flown (1-based parents, 0 the leader)
+    planner_params: dict = field(default_factory=dict)  # the [planner] keys flown: the file's and the overrides
+    started_utc: str = field(default_factory=lambda: datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    dynamics: str = "rigid"  # "rigid" (the MuJoCo X2) or a point model (swarm_mj.point)
     safety: str = "none"  # "none" or "cbf" (swarm_mj.baselines.wrap_safety)
     disturbance: str | None = None  # a level of swarm_mj.disturbances.LEVELS, or the scenario's own tables
-    parents: object = None  # (n,) the information topology flown
-    disturbance_record: dict | None = None  # what was drawn (metrics.json "disturbances")
+    disturbance_record: dict = field(default_factory=dict)  # what was drawn (metrics.json "disturbances")
 
     @property
     def seed(self) -> int:
@@ -75,7 +82,7 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller = "cascade",
-            variant: str | None = None, engine: str = "compiled", safety: str | None = None,
+            variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid", safety: str | None = None,
             disturbance: str | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
@@ -86,6 +93,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     the [planner] table's keys apply on top of the variant's defaults.
     engine: "compiled" (numba: the inner loop and the planner's stage kernels) or "numpy" (the NumPy
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
+    dynamics: "rigid" (the MuJoCo X2, default) or "point" (the paper's first-order point masses),
+    "point-accel", "point-lag" (the bridge's point models: `swarm_mj.point`).
     safety: "none" (default) or "cbf": the control-barrier-function filter around the planner
     (controllers/planning/cbf_filter.py; `Prepared.use_planner` keeps it around a user's planner).
     disturbance: None (the scenario's own tables) or a level of swarm_mj.disturbances.LEVELS.
@@ -98,6 +107,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
+    if dynamics not in DYNAMICS:
+        raise InputError(f"--dynamics must be one of {', '.join(DYNAMICS)}, got {dynamics!r}")
     baseline = kind in BASELINES  # a planner that is not a SwarmPlanner kind (ORCA): its config is unused
     if baseline:
         kind = "improved"
@@ -109,17 +120,25 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
+    rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(at_level(sc, disturbance), seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     airframe = load_airframe()
     # dm_control's MJCF (from the model cache when built before), the rotors without MuJoCo actuators: swarm_mj.rotors
     model = world_model(layout, airframe, actuators=False)
     n = sc.swarm.n_uav
-    try:
-        sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed, controller=controller,
-                         engine=engine)
-    except ValueError as e:
-        raise InputError(f"--controller: {e}") from None
+    if dynamics == "rigid":
+        try:
+            sim = Simulation(model, n, airframe.vehicle, noise=sc.sensor_noise, seed=layout.seed,
+                             controller=controller, engine=engine, rates=rates)
+        except ValueError as e:
+            raise InputError(f"--controller: {e}") from None
+    else:
+        if sc.faults or sc.sensor_noise.enabled or sc.turbulence or sc.mismatch:
+            raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults, sensor noise, turbulence and "
+                             "model mismatch need the rigid "
+                             "X2 (use --dynamics rigid)", file=sc.path)
+        sim = PointSimulation(dynamics, n, airframe.vehicle, layout.field, model.nq, rates, float(layout.heading))
     sim.reset(layout.start_positions, layout.heading)
     sim.schedule_faults([(f.t_s, f.uav - 1, airframe.rotor_names.index(f.rotor), f.efficiency) for f in sc.faults])
     formation = FormationSpec(
@@ -137,13 +156,28 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
         raise InputError(str(e), file=sc.path, key="swarm.parents") from None
     plan.reset(sim.pos.copy())
-    prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s or sc.duration_s)
-    prep.safety = check_safety(safety)
-    prep.disturbance = disturbance
-    prep.parents = formation.parents
-    prep.disturbance_record = prepare_disturbances(prep)  # turbulence, mismatch; comms: in use_planner
+    duration_s = duration_s or sc.duration_s
+    if dynamics == "rigid":  # the flight that `sim.reset` + `sim.step` fly
+        sim.configure(duration_s, reached=goal_check(layout.goal_slots, sc.swarm.goal_tolerance_m))
+    prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s,
+                    tuple(int(v) for v in formation.parents), dict(sc.planner_params) | dict(planner_params or {}),
+                    dynamics=dynamics, safety=check_safety(safety), disturbance=disturbance)
+    if dynamics == "rigid":
+        prep.disturbance_record = prepare_disturbances(prep)  # turbulence, mismatch; comms: in use_planner
     prep.use_planner(plan)
     return prep
+
+
+def planner_rates(planner_dt: float, path=None) -> LoopRates:
+    """The loop rates with the planner ticking every `planner_dt` s: a whole number of physics steps
+    that divides the physics rate (the rigid loop decimates one step; the point loop steps the same)."""
+    hz = RATES.physics_hz
+    steps = planner_dt * hz
+    if abs(steps - round(steps)) > 1e-6 or round(steps) < 1 or hz % round(steps):
+        ok = ", ".join(f"{k / hz:g}" for k in range(1, hz // 10 + 1) if hz % k == 0)
+        raise InputError(f"planner.planner_dt = {planner_dt:g} s is not a whole number of {1 / hz:g} s physics steps "
+                         f"dividing {hz} Hz; use one of {ok}", file=path, key="planner.planner_dt")
+    return LoopRates(planner_hz=hz // round(steps))
 
 
 def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
@@ -161,7 +195,8 @@ def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray
 
 
 def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
-    """Run the closed loop until the goal, a contact, divergence or the time limit."""
+    """Run the closed loop until the goal, a contact, divergence or the time limit: `Simulation.run`
+    with the engine chosen at `prepare`, or the point-mass loop of `swarm_mj.point` (`dynamics`)."""
     reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
     try:
         return p.sim.run(p.planner, p.duration_s, reached=reached, progress=progress, stop_on_contact=stop_on_contact)
@@ -175,17 +210,18 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "controller": p.sim.controller_name,
+        "dynamics": p.dynamics,
+        # the centre nearer a surface than the X2's rotor tips: a real airframe would have touched it
+        "time_within_rotor_radius_s": time_within(r.log, p.layout.field, p.airframe.radius),
+        "rotor_radius_m": round(p.airframe.radius, 4),
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
         "planner_switches": p.planner_config.switches() if p.planner_name.split("+")[0] in KINDS else None,
     } | extra_metrics(p) | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
-def default_out_dir(scenario: str, planner: str, seed: int, variant: str = "engineered", safety: str = "none",
-                    disturbance: str | None = None) -> Path:
-    """runs/<scenario>-<planner>-seed<N> (the engineered variant) or runs/<scenario>-<planner>-paper-seed<N>;
-    -cbf and -<disturbance level> before -seed when given."""
-    tag = "" if variant == "engineered" else f"-{variant}"
-    tag += "" if safety in (None, "none") else f"-{safety}"
-    tag += "" if disturbance in (None, "none") else f"-{disturbance}"
-    return Path("runs") / f"{scenario}-{planner}{tag}-seed{seed}"
+def default_out_dir(prep: Prepared) -> Path:
+    """runs/<scenario>-<planner>-<each non-default choice>-seed<N> (swarm_mj.choices)."""
+    from swarm_mj.choices import default_out_dir as named
+
+    return named(prep)

@@ -43,14 +43,16 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
     safety: str = "none"  # --safety: "none" or "cbf" (swarm_mj.baselines)
     disturbance: str | None = None  # --disturbances: a level of swarm_mj.disturbances.LEVELS; None: the scenario's
 
     @property
     def key(self) -> str:
-        extra = ("" if self.safety == "none" else f"|{self.safety}") + \
+        tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        tail += ("" if self.safety == "none" else f"|{self.safety}") + \
             ("" if self.disturbance is None else f"|{self.disturbance}")
-        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{extra}"
+        return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
 def run_item(item: WorkItem) -> dict:
@@ -66,7 +68,8 @@ def run_item(item: WorkItem) -> dict:
             kwargs["safety"] = item.safety
         if item.disturbance is not None:
             kwargs["disturbance"] = item.disturbance
-        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s, **kwargs)
+        p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
+                    dynamics=item.dynamics, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -78,7 +81,7 @@ def run_item(item: WorkItem) -> dict:
 def record_head(item: WorkItem) -> dict:
     return {"key": item.key, "scenario": item.scenario_name,
             "planner": item.planner + ("" if item.safety == "none" else f"+{item.safety}"),
-            "variant": item.variant or "default", "seed": item.seed} | (
+            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics} | (
         {} if item.disturbance is None else {"disturbance": item.disturbance})
 
 
@@ -151,7 +154,7 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None, safeties: list[str] = ("none",),
+         duration_s: float | None = None, dynamics: list[str] | None = None, safeties: list[str] = ("none",),
          disturbances: list[str | None] = (None,)) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order. A baseline
     planner (ORCA) has no variants: it is flown once per combination of the other axes."""
@@ -175,14 +178,16 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         from controllers.planning.planner_config import PlannerConfig
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
+    dynamics = dynamics or ["rigid"]
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
             for v in variants[:1] if pl in BASELINES else variants:
-                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s,
-                        **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, sf, d)
-            for s in seeds for ref, sc in loaded for d in disturbances for sf in safeties
+                for dy in dynamics:
+                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                            **({"variant": v} if v is not None else {}))
+    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, dy, sf, d)
+            for s in seeds for ref, sc in loaded for dy in dynamics for d in disturbances for sf in safeties
             for v in variants for pl in planners if not (pl in BASELINES and v != variants[0])]
 
 
@@ -264,6 +269,8 @@ def add_parser(sub) -> None:
     s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
+    s.add_argument("--dynamics", type=_names, default=["rigid"],
+                   help="comma list: rigid (default), point (the paper's point masses), point-accel, point-lag")
     s.add_argument("--safety", type=_names, default=["none"],
                    help="comma list of safety filters, e.g. none,cbf (default none; docs/baselines.md)")
     s.add_argument("--disturbances", type=_names, default=None,
@@ -283,11 +290,15 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
-    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration,
+    items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
                  args.safety, args.disturbances or [None])
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)
+    from swarm_mj.provenance import write_sweep_recipe
+
+    write_sweep_recipe(args.out, args.scenarios, getattr(args, "argv", None),
+                       {"seeds": args.seeds, "planners": args.planners, "variants": args.variants, "duration_s": args.duration})
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet,
                       after_record=_hold_hook(os.environ.get(HOLD_ENV)))
