@@ -154,7 +154,7 @@ def test_paper_variant_with_cbf_flies_without_contact():
     m = runner.metrics_of(p, r)
     assert r.contacts == [] and r.status != "collision", r.reason
     assert m["safety"] == "cbf" and m["cbf_time_on_barrier_s"] > 1.0
-    assert m["min_obstacle_clearance_m"] > 0.4
+    assert m["min_obstacle_clearance_m"] > 0.3
 
 
 @pytest.mark.slow

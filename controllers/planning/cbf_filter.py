@@ -1,14 +1,16 @@
 """`CbfSafety` (``--safety cbf``): a control-barrier-function safety filter around ANY `Planner`.
 
 The wrapped planner (built-in, ORCA or a user's object) plans as it likes; every tick its command
-is read as the velocity the flight controller will fly, v_nom = vel_sp + k_p (pos_sp - pos) (the
-cascade's position loop, k_p its P gain), and minimally changed so that the barriers of
+is read as the velocity the flight controller will fly, v_nom = vel_sp + clip(k_p (pos_sp - pos))
+(the cascade's position loop: its P gains per axis and its 4 m/s correction limit), and minimally changed so that the barriers of
 controllers/planning/cbf_kernel.py stay non-negative: distance to every obstacle surface and to
 every neighbour, less the airframe's radius and each UAV's measured tracking error as margins.
 The ground is a barrier too. Where the QP changes nothing, the planner's setpoints pass through
-untouched; where it does, only that UAV's position setpoint moves, to pos + (v_safe - vel_sp) / k_p,
-so that the controller's commanded velocity is the filtered one; along every direction the filter
-left alone the setpoint stays the planner's.
+untouched. Where it changes a UAV's velocity by D = v_safe - v_nom, only the component along
+u = D / |D| is replaced: the position correction and the velocity and acceleration feed-forward
+lose their parts along u, and the feed-forward gets v_safe . u along u, so the commanded velocity
+is v_safe exactly while every direction the filter left alone keeps the planner's setpoint (its
+position anchor included).
 
 The measured tracking error of UAV i is its velocity error against the velocity the controller was
 last asked to fly, |v_i - v_cmd_i|, times the velocity loop's response time ``response_s`` (the
@@ -31,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.flight.position import PositionGains
 from controllers.planning.cbf_kernel import cbf_filter
 from controllers.planning.compiled_sdf import pack
 from controllers.planning.obstacles import ObstacleField
@@ -45,7 +48,8 @@ class CbfParams:
     obstacle_margin: float = 0.15  # m beyond the airframe radius, to an obstacle surface
     pair_margin: float = 0.1  # m beyond two airframe radii, between UAV centres
     reach: float = 8.0  # m: barriers farther than this are not constraints this tick
-    position_gain: float = 1.8  # 1/s: the cascade's position P gain (controllers.flight.position)
+    position_gain: tuple[float, float, float] = PositionGains().kp  # 1/s: the cascade's position P gains
+    correction_max: float = PositionGains().v_corr_max  # m/s per axis: the cascade's position-correction limit
     error_hold_s: float = 1.0  # s: decay time of the held tracking-error peak
     response_s: float = 0.28  # s: the cascade's velocity loop time constant, 1 / (velocity P 3.6 /s)
     margin_cap: float = 0.25  # m: the tracking-error margin's bound
@@ -103,9 +107,9 @@ class CbfSafety:
         if self._v_cmd is not None:  # the measured tracking error, held as a decaying peak
             err = np.minimum(np.linalg.norm(vel - self._v_cmd, axis=1) * p.response_s, p.margin_cap)
             np.maximum(err, self._margin * self._decay, out=self._margin)
-        np.subtract(sp.pos_sp, pos, out=self._v_nom)
-        self._v_nom *= p.position_gain
-        self._v_nom += sp.vel_sp
+        kp = np.asarray(p.position_gain, dtype=float)
+        corr = np.clip((sp.pos_sp - pos) * kp, -p.correction_max, p.correction_max)
+        np.add(sp.vel_sp, corr, out=self._v_nom)
         vel = np.asarray(vel, dtype=float)
         ahead = pos + p.lookahead_s * vel
         if self.comms is not None:
@@ -122,8 +126,16 @@ class CbfSafety:
             v = getattr(sp, name, None)
             if v is not None:
                 getattr(out, name)[:] = v
-        if ch.any():  # pos_sp' = pos + (v_safe - vel_sp) / k_p: the commanded velocity becomes v_safe
-            out.pos_sp[ch] = pos[ch] + (self._v[ch] - out.vel_sp[ch]) / p.position_gain
+        if ch.any():  # replace the command's component along the change u by v_safe . u
+            d = self._v[ch] - self._v_nom[ch]
+            u = d / np.linalg.norm(d, axis=1, keepdims=True)
+            c = corr[ch]
+            c -= np.einsum("ij,ij->i", c, u)[:, None] * u
+            out.pos_sp[ch] = pos[ch] + c / kp
+            vf = out.vel_sp[ch]
+            out.vel_sp[ch] = vf + (np.einsum("ij,ij->i", self._v[ch] - vf, u))[:, None] * u
+            af = out.acc_sp[ch]
+            out.acc_sp[ch] = af - np.einsum("ij,ij->i", af, u)[:, None] * u
         self._v_cmd = self._v.copy()
         self.ticks += 1
         self.active_ticks += bool(ch.any())
