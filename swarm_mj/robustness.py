@@ -2,7 +2,8 @@
 
 `write_robustness(records, out_dir)` writes DIR/robustness.md (per scenario: planner x level rows
 with attainment and its 95 % Clopper-Pearson interval, runs with contacts, least obstacle clearance,
-least inter-UAV separation in flight and completion time, means with 95 % t intervals) and
+least inter-UAV separation in flight, completion time and, with the CBF filter, the time its command
+was changed, means with 95 % t intervals) and
 DIR/robustness.png (attainment against disturbance level, one panel per scenario). The statistics
 are swarm_mj.summary's.
 """
@@ -39,6 +40,7 @@ def rows(records: list[dict]) -> list[dict]:
             for name in ("min_obstacle_clearance_m", "min_inter_uav_distance_flight_m"):
                 row[name] = mean_interval([r.get(name) for r in mine])
             row["time_to_goal_s"] = mean_interval([r.get("time_to_goal_s") for r in reached])
+            row["cbf_time_on_barrier_s"] = mean_interval([r.get("cbf_time_on_barrier_s") for r in mine])
             out.append(row)
     return out
 
@@ -56,47 +58,54 @@ def to_markdown(table: list[dict]) -> str:
            "time over reached runs; clearance and separation are each run's least value in flight.", ""]
     for sc in sorted({r["scenario"] for r in table}):
         out += [f"### {sc}", "", "| planner | disturbance | attainment | runs with contacts | min clearance (m) | "
-                "min separation (m) | completion time (s) |", "|---|---|---|---|---|---|---|"]
+                "min separation (m) | completion time (s) | time on the barrier (s) |", "|---|---|---|---|---|---|---|---|"]
         for r in (r for r in table if r["scenario"] == sc):
             a = r["attainment"]
             att = f"{a['k']}/{r['runs']} = {100 * a['rate']:.0f} % [{100 * a['ci_lo']:.0f}, {100 * a['ci_hi']:.0f}]"
             err = f" ({r['errors']} errors)" if r["errors"] else ""
             out.append(f"| {r['planner']} | {r['level']} | {att}{err} | {r['contact_runs']}/{r['runs']} | "
                        f"{_stat(r['min_obstacle_clearance_m'])} | {_stat(r['min_inter_uav_distance_flight_m'])} | "
-                       f"{_stat(r['time_to_goal_s'], 1)} |")
+                       f"{_stat(r['time_to_goal_s'], 1)} | {_stat(r['cbf_time_on_barrier_s'], 1)} |")
         out.append("")
     return "\n".join(out)
 
 
 def plot(table: list[dict], path: Path) -> None:
+    """Attainment against disturbance level: one column per scenario, one row per safety filter."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     scenarios = sorted({r["scenario"] for r in table})
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.6 * len(scenarios), 4.2), squeeze=False, sharey=True)
-    labels = sorted({r["planner"] for r in table})
-    styles = ["-o", "--s", "-.^", ":v", "-D", "--x", "-.P", ":*", "-h", "--d", "-.<", ":>"]
-    for ax, sc in zip(axes[0], scenarios):
-        for k, lab in enumerate(labels):
-            mine = [r for r in table if r["scenario"] == sc and r["planner"] == lab]
-            if not mine:
-                continue
-            x = [LEVEL_NAMES.index(r["level"]) + (k - len(labels) / 2) * 0.025 for r in mine]
-            y = [100 * r["attainment"]["rate"] for r in mine]
-            lo = [y_ - 100 * r["attainment"]["ci_lo"] for y_, r in zip(y, mine)]
-            hi = [100 * r["attainment"]["ci_hi"] - y_ for y_, r in zip(y, mine)]
-            ax.errorbar(x, y, yerr=[lo, hi], fmt=styles[k % len(styles)], capsize=2, lw=1.2, ms=4, label=lab)
-        ax.set_xticks(range(len(LEVEL_NAMES)), LEVEL_NAMES)
-        ax.set_title(sc, fontsize=10)
+    filters = sorted({r["planner"].partition("+")[2] or "none" for r in table}, key=lambda f: f != "none")
+    bases = sorted({r["planner"].partition("+")[0] for r in table})
+    fig, axes = plt.subplots(len(filters), len(scenarios), figsize=(4.4 * len(scenarios), 3.4 * len(filters)),
+                             squeeze=False, sharex=True, sharey=True)
+    styles = ["-o", "--s", "-.^", ":v", "-D", "--x", "-.P", ":*", "-h", "--d"]
+    for row, flt in enumerate(filters):
+        for ax, sc in zip(axes[row], scenarios):
+            for k, base in enumerate(bases):
+                name = base if flt == "none" else f"{base}+{flt}"
+                mine = [r for r in table if r["scenario"] == sc and r["planner"] == name]
+                if not mine:
+                    continue
+                x = [LEVEL_NAMES.index(r["level"]) + (k - (len(bases) - 1) / 2) * 0.06 for r in mine]
+                y = [100 * r["attainment"]["rate"] for r in mine]
+                err = [[y_ - 100 * r["attainment"]["ci_lo"] for y_, r in zip(y, mine)],
+                       [100 * r["attainment"]["ci_hi"] - y_ for y_, r in zip(y, mine)]]
+                ax.errorbar(x, y, yerr=err, fmt=styles[k % len(styles)], color=f"C{k}", capsize=2, lw=1.2, ms=4,
+                            elinewidth=0.6, label=base)
+            ax.set_xticks(range(len(LEVEL_NAMES)), LEVEL_NAMES)
+            ax.set_title(f"{sc}" + ("" if flt == "none" else f", with {flt}"), fontsize=10)
+            ax.set_ylim(-5, 105)
+            ax.grid(alpha=0.3)
+        axes[row][0].set_ylabel("attainment (%), 95 % CI")
+    for ax in axes[-1]:
         ax.set_xlabel("disturbance level")
-        ax.set_ylim(-5, 105)
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("target attainment (%), 95 % interval")
     axes[0][-1].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -106,3 +115,18 @@ def write_robustness(records: list[dict], out_dir: Path) -> list[dict]:
     if table:
         plot(table, out_dir / "robustness.png")
     return table
+
+
+def main(argv: list[str] | None = None) -> int:
+    """python -m swarm_mj.robustness DIR: rewrite DIR/robustness.md and .png from DIR/runs.jsonl."""
+    import sys
+
+    from swarm_mj.sweep import load_records
+
+    out = Path((argv if argv is not None else sys.argv[1:])[0])
+    write_robustness(load_records(out / "runs.jsonl"), out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

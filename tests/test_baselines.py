@@ -166,3 +166,16 @@ def test_orca_reaches_target_behind_obstacle_without_contact():
     m = runner.metrics_of(p, r)
     assert r.status == "reached" and r.contacts == [], r.reason
     assert m["planner"] == "orca" and m["min_inter_uav_distance_m"] > 0.9 and m["min_obstacle_clearance_m"] > 0.8
+
+
+def test_sweep_crosses_safety_and_disturbance_axes():
+    """--safety and --disturbances are sweep axes; ORCA has no variants (flown once per combination)."""
+    from swarm_mj.sweep import plan, record_head
+
+    items = plan(["open_field"], [0], ["improved", "orca"], ["engineered", "paper"], 5.0, None,
+                 ["none", "cbf"], ["none", "severe"])
+    assert len(items) == (2 + 1) * 2 * 2 and len({i.key for i in items}) == len(items)
+    assert {i.variant for i in items if i.planner == "orca"} == {None}
+    heads = [record_head(i) for i in items]
+    assert {h["planner"] for h in heads} == {"improved", "improved+cbf", "orca", "orca+cbf"}
+    assert {h["disturbance"] for h in heads} == {"none", "severe"}
