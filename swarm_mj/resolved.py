@@ -29,7 +29,7 @@ def obstacle_table(o: ObstacleSpec) -> dict:
 
 
 def resolved_tables(layout, *, duration_s: float, planner_kind: str, planner_params: dict,
-                    parents: tuple[int, ...] = ()) -> dict:
+                    parents: tuple[int, ...] = (), airframe: str = "x2") -> dict:
     """The scenario tables of `layout` (a `scenario.Layout`: one seed's map) flown with these options."""
     sc = layout.scenario  # this seed's map
     data = copy.deepcopy(sc.source) if isinstance(sc.source, dict) else {"name": sc.name}
@@ -47,13 +47,15 @@ def resolved_tables(layout, *, duration_s: float, planner_kind: str, planner_par
     if any(sc.wind_mps) or "environment" in data:
         data.setdefault("environment", {})["wind_mps"] = list(sc.wind_mps)
     data["planner"] = {"kind": planner_kind} | {k: v for k, v in planner_params.items() if k != "kind"}
+    if airframe != "x2" or "airframe" in data:  # [airframe] model as flown (--airframe included)
+        data["airframe"] = {"model": airframe}
     return data
 
 
 def tables_of(prep) -> dict:
     """`resolved_tables` of a prepared run (`runner.Prepared`)."""
-    return resolved_tables(prep.layout, duration_s=prep.duration_s, planner_kind=prep.planner_config.kind,
-                           planner_params=prep.planner_params, parents=prep.parents)
+    return resolved_tables(prep.layout, duration_s=prep.duration_s, planner_kind=prep.planner_kind,
+                           planner_params=prep.planner_params, parents=prep.parents, airframe=prep.airframe_model)
 
 
 def scenario_text(prep, refly: list[str]) -> str:

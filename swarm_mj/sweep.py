@@ -1,4 +1,5 @@
-"""`swarm-mj sweep`: every scenario x planner x variant x seed, in parallel, resumable.
+"""`swarm-mj sweep`: every scenario x planner x variant x dynamics x controller x airframe x seed, in
+parallel, resumable.
 
     swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \
         --variants paper,engineered --jobs 2 --out runs/sweep
@@ -43,13 +44,17 @@ class WorkItem:
     variant: str | None  # None: the planner's default (prepare() is called without it)
     seed: int
     duration_s: float | None = None
+    controller: str | None = None  # None: the scenario's (cascade unless its [controller] says)
     dynamics: str = "rigid"  # "rigid" or a point model (swarm_mj.point)
+    airframe: str | None = None  # None: the scenario's [airframe] model (x2 unless it says)
     safety: str = "none"  # --safety: "none" or "cbf" (swarm_mj.baselines)
     disturbance: str | None = None  # --disturbances: a level of swarm_mj.disturbances.LEVELS; None: the scenario's
 
     @property
     def key(self) -> str:
         tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
+        tail += "" if self.controller is None else f"|{self.controller}"  # so do sweeps without --controllers
+        tail += "" if self.airframe is None else f"|{self.airframe}"  # ... and without --airframes
         tail += ("" if self.safety == "none" else f"|{self.safety}") + \
             ("" if self.disturbance is None else f"|{self.disturbance}")
         return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
@@ -69,7 +74,7 @@ def run_item(item: WorkItem) -> dict:
         if item.disturbance is not None:
             kwargs["disturbance"] = item.disturbance
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
-                    dynamics=item.dynamics, **kwargs)
+                    controller=item.controller, dynamics=item.dynamics, airframe=item.airframe, **kwargs)
         m = metrics_of(p, fly(p))
         # CPU seconds of this run in its worker: the work, whatever else loads the machine
         return m | head | {"error": None, "cpu_time_s": round(time.process_time() - cpu0, 3)}
@@ -79,10 +84,12 @@ def run_item(item: WorkItem) -> dict:
 
 
 def record_head(item: WorkItem) -> dict:
-    return {"key": item.key, "scenario": item.scenario_name,
+    head = {"key": item.key, "scenario": item.scenario_name,
             "planner": item.planner + ("" if item.safety == "none" else f"+{item.safety}"),
-            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics} | (
-        {} if item.disturbance is None else {"disturbance": item.disturbance})
+            "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics}
+    head |= {} if item.controller is None else {"controller": item.controller}
+    head |= {} if item.disturbance is None else {"disturbance": item.disturbance}
+    return head if item.airframe is None else head | {"airframe": item.airframe}
 
 
 def error_record(item: WorkItem, e: BaseException, tb: str = "") -> dict:
@@ -154,18 +161,29 @@ def _names(text: str) -> list[str]:
 
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
-         duration_s: float | None = None, dynamics: list[str] | None = None, safeties: list[str] = ("none",),
-         disturbances: list[str | None] = (None,)) -> list[WorkItem]:
-    """Every combination, validated (InputError before anything runs), seed-major order. A baseline
-    planner (ORCA) has no variants: it is flown once per combination of the other axes."""
+         duration_s: float | None = None, dynamics: list[str] | None = None,
+         controllers: list[str | None] | None = None, airframes: list[str | None] | None = None,
+         safeties: list[str] = ("none",), disturbances: list[str | None] = (None,)) -> list[WorkItem]:
+    """Every combination, validated (InputError before anything runs), seed-major order.
+
+    planners, controllers: built-in names, installed plug-ins' names or package.module:Name
+    (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says).
+    airframes: shipped airframes' names or parameter files; None: the scenario's [airframe] model.
+    safeties: "none", "cbf"; disturbances: levels of swarm_mj.disturbances (None: the scenario's own
+    tables). A baseline planner (ORCA) has no variants: it is flown once per combination of the others."""
     from swarm_mj.baselines import BASELINES, check_safety
     from swarm_mj.disturbances import LEVEL_NAMES
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
-    bad = [p for p in planners if p not in PLANNERS + BASELINES]
-    if bad or not planners:
-        raise InputError(f"--planners: unknown {bad or planners} (expected a list of {', '.join(PLANNERS + BASELINES)})")
+    if not planners:
+        raise InputError(f"--planners: empty (expected a list such as {','.join(PLANNERS)})")
+    controllers = controllers or [None]
+    if any(c is not None and not c for c in controllers) or len(set(controllers)) != len(controllers):
+        raise InputError(f"--controllers: expected distinct names such as cascade,se3, got {controllers}")
+    airframes = airframes or [None]
+    if any(a is not None and not a for a in airframes) or len(set(airframes)) != len(airframes):
+        raise InputError(f"--airframes: expected distinct names such as x2,crazyflie2, got {airframes}")
     for sf in safeties:
         check_safety(sf)
     bad = [d for d in disturbances if d is not None and d not in LEVEL_NAMES]
@@ -184,11 +202,20 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
         for pl in planners:
             for v in variants[:1] if pl in BASELINES else variants:
                 for dy in dynamics:
-                    prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
-                            **({"variant": v} if v is not None else {}))
-    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, dy, sf, d)
+                    for c in controllers:
+                        for af in airframes:
+                            try:
+                                prepare(sc, planner=pl, seed=seeds[0], duration_s=duration_s, dynamics=dy,
+                                        controller=c, airframe=af, arg_names=("--planners", "--controllers"),
+                                        **({"variant": v} if v is not None else {}))
+                            except InputError as e:
+                                if af is not None and str(e).startswith("--airframe "):
+                                    raise InputError("--airframes " + str(e)[len("--airframe "):]) from None
+                                raise
+    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, c, dy, af, sf, d)
             for s in seeds for ref, sc in loaded for dy in dynamics for d in disturbances for sf in safeties
-            for v in variants for pl in planners if not (pl in BASELINES and v != variants[0])]
+            for v in variants for pl in planners for c in controllers for af in airframes
+            if not (pl in BASELINES and v != variants[0])]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -255,6 +282,8 @@ EXAMPLES = """examples:
   swarm-mj sweep target_behind_obstacle dense_gap --seeds 0-29 --planners traditional,improved \\
       --variants paper,engineered --jobs 2 --out runs/table2
   swarm-mj sweep random_forest --seeds 0-99 --scheduler tcp://10.0.0.5:8786 --out runs/rf
+  swarm-mj sweep dense_gap --seeds 0-9 --planners improved --controllers cascade,se3 --out runs/ctl
+  swarm-mj sweep dense_gap u_trap --seeds 0-4 --planners improved --airframes x2,crazyflie2 --out runs/af
 Rerun the same command to resume: runs already in DIR/runs.jsonl are skipped.
 """
 
@@ -266,7 +295,15 @@ def add_parser(sub) -> None:
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario files or shipped scenario names")
     s.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"), help="e.g. 0-29 or 0,3,7 (default 0-29)")
-    s.add_argument("--planners", type=_names, default=list(PLANNERS), help="comma list (default traditional,improved)")
+    s.add_argument("--planners", type=_names, default=list(PLANNERS),
+                   help="comma list of planner names: built in, installed plug-ins (swarm-mj list) or "
+                        "package.module:Name (default traditional,improved)")
+    s.add_argument("--controllers", type=_names, default=None,
+                   help="comma list of flight controllers to vary, e.g. cascade,se3 or package.module:Name "
+                        "(default: each scenario's, cascade unless its [controller] says)")
+    s.add_argument("--airframes", type=_names, default=None,
+                   help="comma list of airframes to vary: x2, crazyflie2 or parameter files (.toml) "
+                        "(default: each scenario's [airframe] model, x2 unless it says)")
     s.add_argument("--variants", type=_names, default=None,
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
     s.add_argument("--dynamics", type=_names, default=["rigid"],
@@ -291,7 +328,7 @@ def main(args: argparse.Namespace) -> int:
         raise InputError(f"--jobs must be >= 1, got {args.jobs}")
     _check_config(args.out, args.duration)
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
-                 args.safety, args.disturbances or [None])
+                 args.controllers, args.airframes, args.safety, args.disturbances or [None])
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
     _write_config(args.out, args.duration)

@@ -136,7 +136,7 @@ def test_user_planner_and_controller_fly_and_get_metrics_plots_video(tmp_path, o
 def test_builtin_controllers_by_name_and_bad_controllers_refused():
     m = swarm_mj.fly("open_field", controller="se3", seed=0, duration_s=0.5, variant="paper").metrics
     assert (m["controller"], m["variant"]) == ("se3", "paper")
-    with pytest.raises(swarm_mj.InputError, match="unknown controller 'pid'"):
+    with pytest.raises(swarm_mj.InputError, match="--controller 'pid': no built-in or installed name"):
         swarm_mj.fly("open_field", controller="pid", duration_s=0.5)
 
     class NoCompute:
@@ -189,4 +189,4 @@ def test_cli_controller_flag(tmp_path):
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["controller"] == "se3"
     r = subprocess.run([sys.executable, "-m", "swarm_mj.cli", "run", "open_field", "--controller", "lqr"],
                        capture_output=True, text=True, env=env, timeout=300)
-    assert r.returncode == 2 and "invalid choice: 'lqr'" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "--controller 'lqr': no built-in or installed name" in r.stderr and "Traceback" not in r.stderr
