@@ -172,8 +172,8 @@ def test_sweep_crosses_safety_and_disturbance_axes():
     """--safety and --disturbances are sweep axes; ORCA has no variants (flown once per combination)."""
     from swarm_mj.sweep import plan, record_head
 
-    items = plan(["open_field"], [0], ["improved", "orca"], ["engineered", "paper"], 5.0, None,
-                 ["none", "cbf"], ["none", "severe"])
+    items = plan(["open_field"], [0], ["improved", "orca"], ["engineered", "paper"], 5.0,
+                 safeties=["none", "cbf"], disturbances=["none", "severe"])
     assert len(items) == (2 + 1) * 2 * 2 and len({i.key for i in items}) == len(items)
     assert {i.variant for i in items if i.planner == "orca"} == {None}
     heads = [record_head(i) for i in items]
