@@ -7,6 +7,7 @@ Local pool (`concurrent.futures.ProcessPoolExecutor`, spawned interpreters): wor
 MUJOCO_GL before MuJoCo loads, ignore SIGINT (Ctrl-C is the parent's: it stops the pool and keeps
 what is done) and exit by themselves if the parent dies. If a worker dies (killed, out of memory)
 the pool is rebuilt and the unfinished items are submitted again, up to MAX_POOL_RESTARTS times.
+Items are submitted a few per worker at a time (WINDOW_PER_JOB), so a long sweep is never queued whole.
 
 Dask (`distributed`): `address` 'local' starts a LocalCluster of `jobs` single-threaded worker
 processes; anything else is a scheduler address. A worker lost mid-run has its tasks rescheduled by
@@ -29,6 +30,7 @@ from swarm_mj.errors import InputError
 from swarm_mj.sweep import WorkItem, error_record, run_item
 
 MAX_POOL_RESTARTS = 3
+WINDOW_PER_JOB = 4  # runs submitted to the local pool per worker at a time (a long sweep is not queued whole)
 Emit = Callable[[dict], None]
 
 
@@ -68,9 +70,13 @@ def run_local(items: list[WorkItem], jobs: int, emit: Emit) -> None:
                                  initializer=_worker_init, initargs=(os.getpid(),))
         broken = False
         try:
-            futs = {ex.submit(run_item, it): it for it in pending.values()}
-            waiting = set(futs)
-            while waiting and not broken:
+            queue = iter(list(pending.values()))  # streamed: at most WINDOW_PER_JOB x jobs submitted at a time
+            waiting: set = set()
+            while True:
+                while not broken and len(waiting) < WINDOW_PER_JOB * jobs and (it := next(queue, None)) is not None:
+                    waiting.add(ex.submit(run_item, it))
+                if not waiting or broken:
+                    break
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for f in finished:
                     try:
@@ -104,7 +110,15 @@ def _client(address: str, jobs: int):
     Client, LocalCluster = _client_classes()
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would bury the progress bar
     if address == "local":
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
+        # the cluster's processes start with SIGINT ignored (inherited through exec), so a Ctrl-C at the
+        # terminal reaches this process only: it closes the cluster, and the workers print nothing
+        # and log errors only (a task cancelled by a Ctrl-C is not news)
+        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
+        finally:
+            signal.signal(signal.SIGINT, old)
         return Client(cluster), cluster
     try:
         return Client(address, timeout="10s"), None
@@ -134,6 +148,7 @@ def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit) -> None
             else:  # the task itself failed (e.g. KilledWorker: it took down workers repeatedly)
                 emit(error_record(by_key[fut.key], res))
     finally:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its shutdown notes: not the user's news
         if futs:
             client.cancel(futs)
         client.close()
