@@ -139,7 +139,8 @@ def _check_output_spec(fps, size, camera) -> None:
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         controller: str | Controller | None = None, *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
-        progress: Callable[[float], None] | None = None, engine: str = "compiled", dynamics: str = "rigid") -> Run:
+        progress: Callable[[float], None] | None = None, engine: str = "compiled", dynamics: str = "rigid",
+        safety: str = "none", disturbance: str | None = None) -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 
     planner: None (the scenario's [planner] kind), "improved", "traditional", a plug-in's name
@@ -154,6 +155,8 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     of both; same flight to rounding).
     dynamics: "rigid" (default: the MuJoCo X2) or "point" (the paper's first-order point masses at the
     planner's step; "point-accel" and "point-lag" are the bridge's second-order points, `swarm_mj.point`).
+    safety: "none" or "cbf" (the CBF safety filter around the planner, a user's included).
+    disturbance: None, "none", "light", "moderate" or "severe" (docs/baselines.md).
     """
     kwargs: dict = {}
     if not isinstance(scenario, (str, Path, Scenario)):
@@ -169,6 +172,10 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
             raise InputError(f"variant={variant!r}: this version has no planner variants")
         kwargs["variant"] = variant
     own_planner = planner is not None and not isinstance(planner, str)
+    if safety != "none":
+        kwargs["safety"] = safety
+    if disturbance is not None:
+        kwargs["disturbance"] = disturbance
     prep = runner.prepare(scenario, planner=None if own_planner else planner, seed=seed, duration_s=duration_s,
                           controller=controller, engine=engine, dynamics=dynamics, **kwargs)
     if own_planner:

@@ -119,6 +119,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "se3 (geometric, Lee et al. 2010), an installed plug-in's name or package.module:Name")
     r.add_argument("--airframe", metavar="MODEL", help="the quadrotor: x2 or crazyflie2 (models/), or a parameter "
                    "file (.toml); default: the scenario's [airframe] model, x2")
+    r.add_argument("--safety", choices=("none", "cbf"), default="none",
+                   help="cbf: the control-barrier-function safety filter around the planner (docs/baselines.md)")
+    r.add_argument("--disturbance", choices=("none", "light", "moderate", "severe"), default=None,
+                   help="a disturbance level on top of the scenario (Dryden turbulence, model mismatch, comms; "
+                   "docs/baselines.md)")
     r.add_argument("--dynamics", choices=DYNAMICS, default="rigid",
                    help="rigid (the MuJoCo X2, default), point (the paper's first-order point masses), or the "
                         "bridge's point-accel / point-lag (docs/RESULTS.md)")
@@ -377,7 +382,8 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
         gl.check_rendering()
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant, airframe=args.airframe,
-                          dynamics=args.dynamics)
+                          dynamics=args.dynamics,
+                          safety=args.safety, disturbance=args.disturbance)
     from swarm_mj.choices import check_replace, default_out_dir
 
     out = args.out or default_out_dir(prep)  # names every choice that is not the default

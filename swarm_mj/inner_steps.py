@@ -21,6 +21,7 @@ runs the same steps in one numba call (engine "compiled", the default).
 from __future__ import annotations
 
 import mujoco
+import numpy as np
 
 from swarm_mj.health import diverged_reason
 
@@ -42,6 +43,7 @@ class InterpretedSteps:
         noisy, step = est.enabled, mujoco.mj_step
         ctl_every, plan_every, log_every, dt = s.ctl_every, s.plan_every, s.log_every, s.rates.physics_dt
         pos, vel, quat, omega, ctrl, act, target = s.pos, s.vel, s.quat, s.omega, s.ctrl, s.act, drive.target
+        gust, n_gust, wind = s.gust, s.gust.shape[0], m.opt.wind
         if noisy and k0 == 0:  # the flight's first estimate of its own (the planner's first call saw reset's)
             est.update()
         for k in range(k0, k1):
@@ -52,6 +54,8 @@ class InterpretedSteps:
                 if diverged_reason(d, pos, vel):
                     return DIVERGED, k
             rotors.step()
+            if k < n_gust:  # turbulence: the steady wind plus this step's gust (swarm_mj.dryden)
+                np.add(s.wind_steady, gust[k], out=wind)
             step(m, d)
             if noisy:  # the estimate of the state after the step: the planner's at a tick, the controller's next
                 est.update()

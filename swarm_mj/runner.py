@@ -20,6 +20,8 @@ from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
 from controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start, plugins
+from swarm_mj.disturbances import at_level, prepare_disturbances
+from swarm_mj.baselines import BASELINES, baseline_planner, check_safety, extra_metrics, wrap_safety
 from swarm_mj.airframe import Airframe, airframe_named, controller_for, shipped_airframes
 from swarm_mj.checked import CheckedController, CheckedPlanner
 from swarm_mj.errors import InputError
@@ -49,6 +51,9 @@ class Prepared:
     plugin_name: str | None = None  # the name a plug-in planner was given (`package.module:Name`, an entry point)
     airframe_model: str = "x2"  # the [airframe] model flown: a shipped name or a parameter file's path
     dynamics: str = "rigid"  # "rigid" (the MuJoCo X2) or a point model (swarm_mj.point)
+    safety: str = "none"  # "none" or "cbf" (swarm_mj.baselines.wrap_safety)
+    disturbance: str | None = None  # a level of swarm_mj.disturbances.LEVELS, or the scenario's own tables
+    disturbance_record: dict = field(default_factory=dict)  # what was drawn (metrics.json "disturbances")
 
     @property
     def planner_kind(self) -> str:
@@ -63,6 +68,11 @@ class Prepared:
     def planner_name(self) -> str:
         if isinstance(self.planner, SwarmPlanner):
             return self.planner_config.kind
+        inner = self.planner  # inside the safety filter and the comms link (swarm_mj.baselines)
+        while "inner" in getattr(inner, "__dict__", {}):
+            inner = inner.__dict__["inner"]
+        if isinstance(inner, SwarmPlanner):
+            return self.planner_config.kind + ("" if self.safety == "none" else f"+{self.safety}")
         return str(getattr(self.planner, "name", type(self.planner).__name__))
 
     @property
@@ -72,7 +82,7 @@ class Prepared:
     def use_planner(self, planner: Planner) -> None:
         """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one, held to the
         protocol at every call (swarm_mj/checked.py: PlannerError naming the object and the call)."""
-        self.planner = CheckedPlanner(planner, self.scenario.swarm.n_uav)
+        self.planner = wrap_safety(CheckedPlanner(planner, self.scenario.swarm.n_uav), self)  # swarm_mj.baselines
         self.planner.reset(self.sim.pos.copy())
 
 
@@ -81,7 +91,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
             planner_params: dict[str, object] | None = None, controller: str | Controller | None = None,
             variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid",
             reuse: Prepared | None = None, *, airframe: str | None = None,
-            arg_names: tuple[str, str] = ("--planner", "--controller")) -> Prepared:
+            arg_names: tuple[str, str] = ("--planner", "--controller"), safety: str | None = None,
+            disturbance: str | None = None) -> Prepared:
     """Load, validate and assemble a run. Raises InputError naming the file, key and problem.
 
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
@@ -99,6 +110,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     reference of both: `swarm_mj.sim.Simulation`, ``SwarmPlanner(compiled=False)``).
     dynamics: "rigid" (the MuJoCo X2, default) or "point" (the paper's first-order point masses),
     "point-accel", "point-lag" (the bridge's point models: `swarm_mj.point`).
+    safety: "none" (default) or "cbf": the control-barrier-function filter around the planner
+    (controllers/planning/cbf_filter.py; `Prepared.use_planner` keeps it around a user's planner).
+    disturbance: None (the scenario's own tables) or a level of swarm_mj.disturbances.LEVELS.
     reuse: a rigid Prepared of the same scenario whose model and simulation fly this seed too when its
     world is the same (`same_world`: no model is built; the flight is the same as a fresh one's).
     """
@@ -113,6 +127,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     kind = planner or sc.planner_kind
     if dynamics not in DYNAMICS:
         raise InputError(f"--dynamics must be one of {', '.join(DYNAMICS)}, got {dynamics!r}")
+    baseline = kind in BASELINES  # a planner that is not a SwarmPlanner kind (ORCA): its config is unused
+    if baseline:
+        kind = "improved"
     if variant is not None and variant not in VARIANTS:
         raise InputError(f"--variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     plugin_planner = kind not in plugins.BUILT_IN_PLANNERS
@@ -144,7 +161,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         raise InputError(str(msg), file=sc.path, key="planner") from None
     check_memory(None if plugin_planner else cfg, sc, duration_s, numpy_queries=engine == "numpy")  # this run's
     rates = planner_rates(cfg.planner_dt, sc.path)
-    layout = resolve(sc, seed)
+    layout = resolve(at_level(sc, disturbance), seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
     if plugin_planner:  # built (and checked) before the world: a bad plug-in fails fast
         plan = plugins.make_planner(kind, planner_what, scenario=sc, params=plugin_params)
@@ -168,8 +185,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         except ValueError as e:
             raise InputError(f"{arg_names[1]}: {e}") from None
     else:
-        if sc.faults or sc.sensor_noise.enabled:
-            raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults and sensor noise need the rigid "
+        if sc.faults or sc.sensor_noise.enabled or sc.turbulence or sc.mismatch:
+            raise InputError(f"--dynamics {dynamics}: the scenario's rotor faults, sensor noise, turbulence and "
+                             "model mismatch need the rigid "
                              "X2 (use --dynamics rigid)", file=sc.path)
         sim = PointSimulation(dynamics, n, airframe.vehicle, layout.field, model.nq, rates, float(layout.heading))
     if dynamics == "rigid":
@@ -185,7 +203,9 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_tolerance=sc.swarm.goal_tolerance_m,
         goal_slots=layout.goal_slots,
     )
-    if not plugin_planner:
+    if baseline:
+        plan = baseline_planner(planner, layout, sim.rates.planner_dt, engine == "compiled")
+    elif not plugin_planner:
         try:
             plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
         except ValueError as e:
@@ -197,9 +217,16 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     if dynamics == "rigid":  # the flight that `sim.reset` + `sim.step` fly
         sim.configure(duration_s, reached=goal_check(layout.goal_slots, sc.swarm.goal_tolerance_m))
     flown_params = plugin_params if plugin_planner else dict(sc.planner_params) | dict(planner_params or {})
-    return Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s, tuple(int(v) for v in formation.parents),
+    prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s, tuple(int(v) for v in formation.parents),
                     flown_params, plugin_name=kind if plugin_planner else None, airframe_model=model_name,
-                    dynamics=dynamics)
+                    dynamics=dynamics, safety=check_safety(safety), disturbance=disturbance)
+    if dynamics == "rigid":
+        prep.disturbance_record = prepare_disturbances(prep)  # turbulence, mismatch
+    wrapped = wrap_safety(plan, prep)  # the CBF filter, the [comms] link (swarm_mj.baselines)
+    if wrapped is not plan:
+        prep.planner = wrapped
+        wrapped.reset(sim.pos.copy())
+    return prep
 
 
 def planner_rates(planner_dt: float, path=None) -> LoopRates:
@@ -216,10 +243,12 @@ def planner_rates(planner_dt: float, path=None) -> LoopRates:
 
 def same_world(a: Layout, b: Layout) -> bool:
     """Two layouts fly in the same model and simulation: the same obstacles, goal, wind, sensors and
-    swarm size (the UAVs' start positions and heading are state, set by `Simulation.reset`)."""
+    swarm size (the UAVs' start positions and heading are state, set by `Simulation.reset`); never with
+    [mismatch] or turbulence, whose draws change the model and the simulation per seed."""
     sa, sb = a.scenario, b.scenario
     return (a.obstacles == b.obstacles and sa.swarm.goal == sb.swarm.goal and sa.wind_mps == sb.wind_mps
-            and sa.sensor_noise == sb.sensor_noise and sa.swarm.n_uav == sb.swarm.n_uav)
+            and sa.sensor_noise == sb.sensor_noise and sa.swarm.n_uav == sb.swarm.n_uav
+            and not (sa.mismatch or sb.mismatch or sa.turbulence or sb.turbulence))  # per-seed model draws
 
 
 def _check_arguments(planner, duration_s, engine) -> None:
@@ -270,8 +299,8 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
         "rotor_radius_m": round(p.airframe.radius, 4),
         "end_reason": r.reason,
         "virtual_target_events": len(getattr(p.planner, "vt_events", [])),
-        "planner_switches": p.planner_config.switches() if isinstance(p.planner, SwarmPlanner) else None,
-    } | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
+        "planner_switches": p.planner_config.switches() if p.planner_name.split("+")[0] in KINDS else None,
+    } | extra_metrics(p) | flight_indices(r.log, p.layout.field, L_SAFE_M, OBSTACLE_SAFE_M, p.airframe.disk_radius, p.sim.rates.planner_dt)
 
 
 def default_out_dir(prep: Prepared) -> Path:

@@ -135,6 +135,9 @@ class Simulation:
         self._set_controller(controller, gains)
         self.contact_tracker = ContactTracker(model, n)
         self.faults: list[tuple[float, int, float]] = []  # (t, rotor index 4 uav + rotor, efficiency), time order
+        self.thrust_scale = np.ones((n, 4))  # [mismatch] the true rotors' thrust per command (swarm_mj.disturbances)
+        self.gust = np.zeros((0, 3))  # [environment] turbulence: (steps, 3) m/s added to the steady wind per step
+        self.wind_steady = model.opt.wind.copy()
         self.engine, self.engine_note = self._pick_engine(engine)
         self.flight = {"duration_s": 60.0, "reached": None, "stop_on_contact": True}  # `configure`
         self.episode: Episode | None = None
@@ -181,6 +184,16 @@ class Simulation:
         """(n, 3) m: the position the controller tracks now (the planner's setpoint, extrapolated)."""
         return self.drive.target
 
+    def set_thrust_scale(self, scale: np.ndarray) -> None:
+        """Each rotor's true thrust per commanded thrust (n, 4), from now and after every reset."""
+        self.thrust_scale[:] = scale
+        self.efficiency[:] = self.thrust_scale
+
+    def set_gusts(self, gust: np.ndarray) -> None:
+        """Turbulence: gust[k] (m/s, world) is added to the steady wind during physics step k."""
+        self.gust = np.ascontiguousarray(gust, dtype=float)
+        self.wind_steady[:] = self.model.opt.wind  # the steady wind the gusts are added to
+
     def schedule_faults(self, faults: list[tuple[float, int, int, float]]) -> None:
         """Motor faults for the next runs: (t_s, uav index 0-based, rotor index 0..3, efficiency 0..1)."""
         self.faults = sorted((float(t), 4 * int(u) + int(r), float(e)) for t, u, r, e in faults)
@@ -207,6 +220,8 @@ class Simulation:
         self._start = (np.array(start_pos, float), np.array(np.broadcast_to(np.asarray(yaw, float), (self.n,))))
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        if self.gust.shape[0]:
+            m.opt.wind[:] = self.wind_steady  # a turbulent run leaves its last gust in the model
         self.pos[:] = self._start[0]
         half = 0.5 * self._start[1]
         self.quat[:] = 0.0
@@ -214,7 +229,7 @@ class Simulation:
         self.quat[:, 3] = np.sin(half)
         self.act[:] = self.vehicle.hover_thrust
         self.ctrl[:] = self.vehicle.hover_thrust
-        self.efficiency[:] = 1.0  # healthy rotors again
+        self.efficiency[:] = self.thrust_scale  # healthy rotors again (1, or the [mismatch] scale)
         self.rotors.apply_wrench()
         if seed is not None:
             self.estimator.reseed(seed)
@@ -344,7 +359,7 @@ class Simulation:
         """Apply (and pop) the pending faults that are due by now."""
         while faults and self.data.time >= faults[0][0] - 1e-9:
             _, rotor, eff = faults.pop(0)
-            self.efficiency.flat[rotor] = eff
+            self.efficiency.flat[rotor] = eff * self.thrust_scale.flat[rotor]
 
     def _record_row(self, log: RunLog) -> None:
         log.record(self.data.time, self.data.qpos, self.pos, self.vel, self.quat, self.omega, self.ctrl, self.act,

@@ -51,12 +51,16 @@ class WorkItem:
     airframe: str | None = None  # None: the scenario's [airframe] model (x2 unless it says)
     scenario_sha256: str = ""  # the content hash of the scenario file this item flies (`scenario_hash`)
     code_version: str = ""  # the simulator's version that plans it (`code_version`)
+    safety: str = "none"  # --safety: "none" or "cbf" (swarm_mj.baselines)
+    disturbance: str | None = None  # --disturbances: a level of swarm_mj.disturbances.LEVELS; None: the scenario's
 
     @property
     def key(self) -> str:
         tail = "" if self.dynamics == "rigid" else f"|{self.dynamics}"  # rigid keys as before: old sweeps resume
         tail += "" if self.controller is None else f"|{self.controller}"  # so do sweeps without --controllers
         tail += "" if self.airframe is None else f"|{self.airframe}"  # ... and without --airframes
+        tail += ("" if self.safety == "none" else f"|{self.safety}") + \
+            ("" if self.disturbance is None else f"|{self.disturbance}")
         return f"{self.scenario_name}|{self.planner}|{self.variant or 'default'}|{self.seed}{tail}"
 
 
@@ -72,6 +76,10 @@ def run_item(item: WorkItem) -> dict:
             raise InputError(f"{item.scenario} changed since the sweep was planned (its content hash differs); "
                              "not flown")
         kwargs = {"variant": item.variant} if item.variant is not None else {}
+        if item.safety != "none":
+            kwargs["safety"] = item.safety
+        if item.disturbance is not None:
+            kwargs["disturbance"] = item.disturbance
         p = prepare(item.scenario, planner=item.planner, seed=item.seed, duration_s=item.duration_s,
                     controller=item.controller, dynamics=item.dynamics, airframe=item.airframe, **kwargs)
         m = metrics_of(p, fly(p))
@@ -83,10 +91,12 @@ def run_item(item: WorkItem) -> dict:
 
 
 def record_head(item: WorkItem) -> dict:
-    head = {"key": item.key, "scenario": item.scenario_name, "planner": item.planner,
+    head = {"key": item.key, "scenario": item.scenario_name,
+            "planner": item.planner + ("" if item.safety == "none" else f"+{item.safety}"),
             "variant": item.variant or "default", "seed": item.seed, "dynamics": item.dynamics,
             "scenario_sha256": item.scenario_sha256, "code_version": item.code_version}
     head |= {} if item.controller is None else {"controller": item.controller}
+    head |= {} if item.disturbance is None else {"disturbance": item.disturbance}
     return head if item.airframe is None else head | {"airframe": item.airframe}
 
 
@@ -103,12 +113,17 @@ def _names(text: str) -> list[str]:
 
 def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: list[str | None],
          duration_s: float | None = None, dynamics: list[str] | None = None,
-         controllers: list[str | None] | None = None, airframes: list[str | None] | None = None) -> list[WorkItem]:
+         controllers: list[str | None] | None = None, airframes: list[str | None] | None = None,
+         safeties: list[str] = ("none",), disturbances: list[str | None] = (None,)) -> list[WorkItem]:
     """Every combination, validated (InputError before anything runs), seed-major order.
 
     planners, controllers: built-in names, installed plug-ins' names or package.module:Name
     (`swarm_mj.plugins`); controllers None: the scenario's (cascade unless its [controller] says).
-    airframes: shipped airframes' names or parameter files; None: the scenario's [airframe] model."""
+    airframes: shipped airframes' names or parameter files; None: the scenario's [airframe] model.
+    safeties: "none", "cbf"; disturbances: levels of swarm_mj.disturbances (None: the scenario's own
+    tables). A baseline planner (ORCA) has no variants: it is flown once per combination of the others."""
+    from swarm_mj.baselines import BASELINES, check_safety
+    from swarm_mj.disturbances import LEVEL_NAMES
     from swarm_mj.runner import prepare
     from swarm_mj.scenario import load_scenario
 
@@ -120,6 +135,11 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     airframes = airframes or [None]
     if any(a is not None and not a for a in airframes) or len(set(airframes)) != len(airframes):
         raise InputError(f"--airframes: expected distinct names such as x2,crazyflie2, got {airframes}")
+    for sf in safeties:
+        check_safety(sf)
+    bad = [d for d in disturbances if d is not None and d not in LEVEL_NAMES]
+    if bad:
+        raise InputError(f"--disturbances: unknown {bad} (expected a list of {', '.join(LEVEL_NAMES)})")
     param = inspect.signature(prepare).parameters.get("variant")
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
@@ -131,7 +151,7 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
-            for v in variants:
+            for v in variants[:1] if pl in BASELINES else variants:
                 for dy in dynamics:
                     for c in controllers:
                         for af in airframes:
@@ -145,9 +165,11 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
                                 raise
     version = code_version()
     shas = {str(ref): scenario_hash(str(ref)) for ref, _ in loaded}
-    return [WorkItem(str(ref), sc.name, pl, v, s, duration_s, c, dy, af, shas[str(ref)], version)
-            for s in seeds for ref, sc in loaded for dy in dynamics for v in variants for pl in planners
-            for c in controllers for af in airframes]
+    return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, c, dy, af, shas[str(ref)],
+                     version, sf, d)
+            for s in seeds for ref, sc in loaded for dy in dynamics for d in disturbances for sf in safeties
+            for v in variants for pl in planners for c in controllers for af in airframes
+            if not (pl in BASELINES and v != variants[0])]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -248,6 +270,11 @@ def add_parser(sub) -> None:
                    help="comma list of planner variants, e.g. paper,engineered (default: the planner's default)")
     s.add_argument("--dynamics", type=_names, default=["rigid"],
                    help="comma list: rigid (default), point (the paper's point masses), point-accel, point-lag")
+    s.add_argument("--safety", type=_names, default=["none"],
+                   help="comma list of safety filters, e.g. none,cbf (default none; docs/baselines.md)")
+    s.add_argument("--disturbances", type=_names, default=None,
+                   help="comma list of disturbance levels none,light,moderate,severe (default: each scenario's own "
+                   "tables); writes DIR/robustness.md and robustness.png as well")
     s.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
@@ -269,7 +296,7 @@ def main(args: argparse.Namespace) -> int:
     _check_config(args.out, args.duration)
     old = load_records(args.out / "runs.jsonl")  # damage is refused before anything flies
     items = plan(args.scenarios, args.seeds, args.planners, args.variants or [None], args.duration, args.dynamics,
-                 args.controllers, args.airframes)
+                 args.controllers, args.airframes, args.safety, args.disturbances or [None])
     bad = stale(old, items)
     if bad and not args.refly_stale:
         raise refuse_stale(args.out, bad)
@@ -289,6 +316,10 @@ def main(args: argparse.Namespace) -> int:
     except executors.SweepAborted as e:
         print(f"swarm-mj: {e}", file=sys.stderr)
         return 1
+    if args.disturbances:
+        from swarm_mj.robustness import write_robustness
+
+        write_robustness(load_records(args.out / "runs.jsonl"), args.out)
     if not args.quiet:
         print(f"{c['ran']} runs flown, {c['skipped']} already done, {c['not_reached']} not reached, "
               f"{c['errors']} errors; wrote {args.out / 'summary.md'} and summary.csv")
