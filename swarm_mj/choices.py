@@ -36,6 +36,7 @@ def run_choices(prep) -> list[tuple[str, str, str]]:
         ("topology", topology_name(prep.parents, prep.scenario.swarm.parents), "file"),
         ("dynamics", dynamics, "rigid"),
         ("airframe", str(getattr(prep.airframe, "name", "x2")), "x2"),
+        ("disturbance", str(getattr(prep, "disturbance", None) or "scenario"), "scenario"),
     ]
 
 
@@ -47,7 +48,8 @@ def identity(prep) -> dict:
 
 def _tag(name: str, value: str) -> str:
     word = re.sub(r"[^A-Za-z0-9_]+", "_", value).strip("_")
-    return word if name in ("variant", "controller", "dynamics", "airframe") or word == value else f"{name}_{word}"
+    return word if name in ("variant", "controller", "dynamics", "airframe", "disturbance") or word == value \
+        else f"{name}_{word}"
 
 
 def default_out_dir(prep) -> Path:

@@ -151,6 +151,9 @@ class Scenario:
     # the tables and keys as read (the file's TOML, or from_dict's dict): swarm_mj.resolved writes the
     # scenario as flown from it into the run folder
     source: Any = dataclasses.field(default=None, compare=False, repr=False)
+    turbulence: Any = None  # [environment] turbulence (swarm_mj.disturbances.TurbulenceSpec)
+    mismatch: Any = None  # [mismatch] (swarm_mj.disturbances.MismatchSpec)
+    comms: Any = None  # [comms] (swarm_mj.disturbances.CommsSpec)
 
     @classmethod
     def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":
@@ -327,11 +330,11 @@ def _locate(ref: str | Path) -> Path:
 
 _MISSING = object()
 _TOP_KEYS = ("name", "description", "duration_s", "seed", "swarm", "obstacles", "random_obstacles", "planner",
-             "environment", "sensors", "faults", "randomize", "controller", "airframe")
+             "environment", "sensors", "faults", "randomize", "controller", "airframe", "mismatch", "comms")
 _CONTROLLER_KEYS = ("kind",)
 _AIRFRAME_KEYS = ("model",)
 _FAULT_KEYS = ("uav", "rotor", "t_s", "efficiency")
-_ENV_KEYS = ("wind_mps",)
+_ENV_KEYS = ("wind_mps", "turbulence", "turbulence_intensity")
 # [sensors] key -> (SensorNoise field, factor to SI); the accepted ranges are in swarm_mj.limits
 _SENSOR_KEYS = {
     "position_noise_m": ("position_m", 1.0),
@@ -567,7 +570,9 @@ class _Parser:
 
             spec = randomize.parse(self, data["randomize"], obstacles, wind, MAX_WIND_MPS)
             scenario = dataclasses.replace(scenario, randomize=spec)
-        return scenario
+        from swarm_mj import disturbances  # [environment] turbulence, [mismatch], [comms]
+
+        return dataclasses.replace(scenario, **disturbances.parse(self, data, env))
 
     def fault(self, t: Any, i: int, n: int) -> FaultSpec:
         key = f"faults[{i}]"
