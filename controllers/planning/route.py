@@ -313,6 +313,17 @@ def plan_route(field: ObstacleField, start: np.ndarray, goal: np.ndarray,
     return route
 
 
+def open_ends(usable: np.ndarray, c: np.ndarray, ends, params: RouteParams) -> None:
+    """Make the start and goal cells reachable in `usable` (in place): they may stand nearer a surface than
+    `inflation`, so the route may leave and reach them through nearby cells that still keep `hard`."""
+    r = int(math.ceil(params.inflation / params.cell)) + 1
+    for ij in ends:
+        near = np.zeros_like(usable)
+        near[max(0, ij[0] - r):ij[0] + r + 1, max(0, ij[1] - r):ij[1] + r + 1] = True
+        usable |= near & (c >= params.hard)
+        usable[ij[0], ij[1]] = True
+
+
 def _route_in(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params: RouteParams, compiled: bool,
               query, direct_c: float, zs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Route:
     """The route searched on the grid over the rectangle [lo, hi] (xy, m; lo has the start on a cell centre)."""
@@ -321,14 +332,7 @@ def _route_in(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params:
     c = grid.c
     ij_s, ij_g = grid.index(start[None])[0], grid.index(goal[None])[0]
     usable = c >= params.inflation
-    # start and goal may stand nearer a surface than `inflation`: let the route leave and reach them
-    # through cells that still keep `hard`
-    for ij in (ij_s, ij_g):
-        r = int(math.ceil(params.inflation / params.cell)) + 1
-        near = np.zeros_like(usable)
-        near[max(0, ij[0] - r):ij[0] + r + 1, max(0, ij[1] - r):ij[1] + r + 1] = True
-        usable |= near & (c >= params.hard)
-        usable[ij[0], ij[1]] = True
+    open_ends(usable, c, (ij_s, ij_g), params)
     factor = 1.0 + params.weight * np.clip((params.prefer - c) / params.prefer, 0.0, None)
     graph = _grid_graph(factor, usable, params.cell)
     ny = c.shape[1]

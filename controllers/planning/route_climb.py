@@ -26,7 +26,7 @@ import numpy as np
 
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.route import (Route, RouteParams, _bounds, _grid_graph, _shortcut, clearance_grid,
-                                        clearance_grid_points, exact_query, polyline_clearance)
+                                        clearance_grid_points, exact_query, open_ends, polyline_clearance)
 
 Z_STEP_M = 0.25  # m, altitude steps of the height map
 PROFILE_STEP_M = 0.25  # m, resampling of the climbing route before its altitude profile
@@ -72,12 +72,7 @@ def plan_climbing_route(field: ObstacleField, start: np.ndarray, goal: np.ndarra
     z_need.ravel()[blocked[over]] = need[over]
     usable.ravel()[blocked[over]] = True
     ij_s, ij_g = grid.index(start[None])[0], grid.index(goal[None])[0]
-    for ij in (ij_s, ij_g):  # as route.py: start and goal reachable through cells keeping `hard`
-        r = int(math.ceil(params.inflation / params.cell)) + 1
-        near = np.zeros_like(usable)
-        near[max(0, ij[0] - r):ij[0] + r + 1, max(0, ij[1] - r):ij[1] + r + 1] = True
-        usable |= near & (c >= params.hard)
-        usable[ij[0], ij[1]] = True
+    open_ends(usable, c, (ij_s, ij_g), params)
     factor = 1.0 + params.weight * np.clip((params.prefer - c) / params.prefer, 0.0, None)
     factor[z_need > z_band] = 1.0 + params.weight
     graph = _grid_graph(factor, usable, params.cell, z_need, cruise / climb_rate, cruise / descent_rate)
