@@ -169,7 +169,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     asked = controller  # a built-in name, or a controller object (plug-in names are objects by now)
     controller, gains = controller_for(airframe, controller)  # gains derived from the airframe
     n = sc.swarm.n_uav
-    if not isinstance(controller, str):
+    if not isinstance(asked, str):  # a user's object; the built-ins (names, or their airframe-derived objects) are ours
         controller = CheckedController(controller, n)
     reusing = (reuse is not None and dynamics == reuse.dynamics == "rigid" and reuse.sim.rates == rates
                and same_world(reuse.layout, layout) and reuse.airframe_model == model_name
