@@ -77,7 +77,9 @@ def test_the_wheel_installs_and_flies_outside_the_repository(tmp_path):
     assert where.startswith(str(venv)), where
     r = run("list")
     assert r.returncode == 0, r.stderr
-    assert [line.split()[0] for line in r.stdout.splitlines()] == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+    names = [line.split()[0] for line in r.stdout.splitlines() if line.strip()]
+    assert names[-2:] == ["planners:", "controllers:"], r.stdout  # the plug-in names close the list
+    assert names[:-2] == sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
     for scenario, out in (("open_field", "of"), ("maps/gate.toml", "gate")):
         r = run("run", scenario, "--duration", "1", "--no-video", "--no-plots", "--quiet", "--out", out)
         assert r.returncode in (0, 1) and r.stderr == "", r.stderr  # 1: the goal is not reached in 1 s
