@@ -112,13 +112,7 @@ def test_every_mutant_is_a_clean_run_or_a_clean_refusal(data):
         elapsed = time.perf_counter() - t0
         event(f"exit {code}")
         assert elapsed < 30.0, elapsed
-        lines = err.getvalue().strip().splitlines()
-        if code == 2:
-            assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: "), err.getvalue()
-            assert not out.exists()
-        else:
-            assert code in (0, 1), (code, err.getvalue())
-            assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
+        _assert_contract(code, err.getvalue(), out)
 
 
 # -- [planner] keys and [randomize] draws, under a memory cap ----------------------------------------
@@ -197,10 +191,15 @@ def test_every_planner_and_randomize_mutant_is_clean_within_a_memory_cap(case):
                          "--seed", str(seed), "--out", str(out)])
         event(f"exit {code}")
         assert time.perf_counter() - t0 < 30.0
-        lines = err.getvalue().strip().splitlines()
-        if code == 2:
-            assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: "), err.getvalue()
-            assert not out.exists()
-        else:
-            assert code in (0, 1), (code, err.getvalue())
-            assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
+        _assert_contract(code, err.getvalue(), out)
+
+
+def _assert_contract(code: int, stderr: str, out) -> None:
+    """The README's exit contract: 2 with one error line and nothing written, or 0/1 with a run's metrics."""
+    lines = stderr.strip().splitlines()
+    if code == 2:
+        assert len(lines) == 1 and lines[0].startswith("swarm-mj: error: "), stderr
+        assert not out.exists()
+    else:
+        assert code in (0, 1), (code, stderr)
+        assert json.loads((out / "metrics.json").read_text())["status"] in STATUSES
