@@ -111,9 +111,11 @@ def _client(address: str, jobs: int):
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would bury the progress bar
     if address == "local":
         # the cluster's processes start with SIGINT ignored (inherited through exec), so a Ctrl-C at the
-        # terminal reaches this process only: it closes the cluster, and the workers print nothing
-        # and log errors only (a task cancelled by a Ctrl-C is not news)
-        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+        # terminal reaches this process only: it closes the cluster, and the workers print nothing.
+        # Their log is held to CRITICAL: a worker whose heartbeat outlives the scheduler at shutdown
+        # logs an ERROR with a traceback, which is not the user's news; a task's own failure comes
+        # back to this process as its result (an error record), not through the worker's log
+        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0")
