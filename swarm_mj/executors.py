@@ -109,6 +109,11 @@ def _client_classes():
 def _client(address: str, jobs: int):
     Client, LocalCluster = _client_classes()
     logging.getLogger("distributed").setLevel(logging.WARNING)  # its INFO lines would bury the progress bar
+    # the event loop under the client logs, through tornado/asyncio, a callback whose connection was cut
+    # (a gather, an as_completed tracker) with a traceback; on a Ctrl-C this races the cluster's
+    # shutdown. Such a cut reaches the sweep as an exception or a failed task (an error record) anyway.
+    for name in ("tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     if address == "local":
         # the cluster's processes start with SIGINT ignored (inherited through exec), so a Ctrl-C at the
         # terminal reaches this process only: it closes the cluster, and the workers print nothing.
