@@ -21,8 +21,12 @@ path X -> C never nearer a surface than the UAV is now (or vt_clearance), and C 
 C -> target keeps vt_clearance). The VT is the feasible candidate with the least detour d + 2b; a tie
 (symmetric obstacle) goes to the side with more free lateral space, then to the left. If nothing is
 feasible: the free lateral point farthest out on the freer side. With `vt_placement = "escape"` the
-side is chosen the same way and the VT goes `vt_distance` out along it (X + s vt_distance p): the
-reading in which the virtual target is a far point of the escape direction, not the nearest gap.
+least-detour candidate C is found the same way and the VT goes `vt_distance` out along the way to it,
+X + vt_distance (C - X) / |C - X|: the reading in which the virtual target is a far point of the
+escape direction, not the nearest gap. On a flat wall C is beside the UAV (b = 0) and the direction is
+lateral; in a concave trap (local_minimum's arc) C lies behind a set-back and the pull leads out of
+the concavity instead of along the obstacle (a purely lateral pull held the leader against a column).
+With nothing feasible the VT goes `vt_distance` out laterally on the freer side.
 """
 
 from __future__ import annotations
@@ -156,9 +160,10 @@ class VirtualTargets:
                 k = 0 if free[0] >= free[1] else 1  # symmetric: more free space, then left
             else:
                 k = int(np.argmin(best))
-            if self.escape:  # the escape side found, the VT placed vt_distance out along it
-                return x + sides[k] * cfg.vt_distance * p
             ib, idd = np.unravel_index(np.argmin(cost[:, k, :]), cost[:, k, :].shape)
+            if self.escape:  # the VT vt_distance out along the way to the least-detour free point
+                e = cand[ib, k, idd] - x
+                return x + cfg.vt_distance * e / max(float(np.linalg.norm(e)), 1e-9)
             return cand[ib, k, idd].copy()
         k = 0 if free[0] >= free[1] else 1
         return x + sides[k] * (cfg.vt_distance if self.escape else max(free[k], cfg.vt_step)) * p
