@@ -5,7 +5,9 @@
 
 Configurations: the paper's traditional and improved planners as printed (`--variant paper`), the
 engineered improved planner (the default), and the engineered improved planner minus each addition
-in turn (that one switch set back to the paper's choice, everything else engineered). Every run is
+in turn (that one switch set back to the paper's choice, everything else engineered); `--no-route`
+flies every engineered configuration with the global route stage off (the local additions alone, as
+they were measured before the route existed). Every run is
 one closed-loop flight without video (a process pool of --jobs workers); runs end at the goal, at
 the first contact, or at --duration. Results go to OUT/runs.jsonl (one line per run; the script
 resumes from it) and OUT/ablation.md (the tables docs/planner.md quotes).
@@ -58,12 +60,14 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def run_one(job: tuple[str, str, int, float]) -> dict:
+def run_one(job: tuple[str, str, int, float, bool]) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from swarm_mj import runner
 
-    scenario, config, seed, duration = job
+    scenario, config, seed, duration, no_route = job
     planner, variant, params = CONFIGS[config]
+    if no_route and variant == "engineered":  # the local additions as the fall-back: no global route
+        params = params | {"route": False}
     p = runner.prepare(scenario, planner=planner, variant=variant, seed=seed, duration_s=duration,
                        planner_params=params)
     r = runner.fly(p)
@@ -124,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/ablation"))
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--configs", default=",".join(CONFIGS), help="comma list of configuration names")
+    ap.add_argument("--no-route", action="store_true",
+                    help="fly every engineered configuration with route = false (the local additions alone)")
     args = ap.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     scenarios = args.scenarios.split(",")
@@ -136,7 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     log = args.out / "runs.jsonl"
     rows = [json.loads(x) for x in log.read_text().splitlines() if x.strip()] if log.exists() else []
     done = {(r["scenario"], r["config"], r["seed"]) for r in rows}
-    jobs = [(sc, c, s, args.duration) for c in configs for sc in scenarios for s in seeds if (sc, c, s) not in done]
+    jobs = [(sc, c, s, args.duration, args.no_route) for c in configs for sc in scenarios for s in seeds
+            if (sc, c, s) not in done]
     print(f"{len(jobs)} runs to do ({len(done)} already in {log})", flush=True)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool, log.open("a") as f:
         futures = [pool.submit(run_one, j) for j in jobs]

@@ -30,3 +30,28 @@ def test_paper_traditional_still_fails_where_adapted_arrives() -> None:
     m = metrics_of(p, fly(p))
     assert m["status"] != "reached" and m["contacts"] == 0  # stalled in front of the wall, no contact
     assert m["min_obstacle_clearance_m"] > OBSTACLE_SAFE_M * 0.6
+
+
+@pytest.mark.slow
+def test_adapted_leaves_the_concave_arc_of_local_minimum_without_contact_seeds_0_to_2() -> None:
+    """local_minimum on the rigid X2: with the lateral escape placement seeds 0 and 1 ended in a rotor contact
+    (the reference held between two columns chattered and the cascade lost altitude); measured now on seeds
+    0-4: reached in 18.0-18.3 s, 2 VT events each, least clearance 0.477-0.487 m (docs/planner.md 10.4)."""
+    for seed in range(3):
+        p = prepare("local_minimum", planner="improved", variant="adapted", seed=seed, duration_s=30.0)
+        m = metrics_of(p, fly(p))
+        assert m["status"] == "reached" and m["contacts"] == 0, (seed, m["end_reason"])
+        assert m["virtual_target_events"] > 0, seed
+        assert m["min_obstacle_clearance_m"] > 0.42, seed
+        assert m["time_within_rotor_radius_s"] == 0.0
+
+
+@pytest.mark.slow
+def test_adapted_stays_in_the_u_trap_without_contact() -> None:
+    """u_trap, the classic failure of a reactive APF: the paper's detector fires, no straight escape exists,
+    the swarm waits in the U's inner corner (measured: timeout, 2 VT events, clearance 0.43 m) - no contact."""
+    p = prepare("u_trap", planner="improved", variant="adapted", seed=0, duration_s=30.0)
+    m = metrics_of(p, fly(p))
+    assert m["status"] == "timeout" and m["contacts"] == 0, m["end_reason"]
+    assert m["virtual_target_events"] > 0
+    assert m["min_obstacle_clearance_m"] > 0.36  # the rotor tips stay off the walls

@@ -135,3 +135,16 @@ def test_sweep_records_dynamics():
     rec = run_item(items[0])  # what a sweep's worker returns and runs.jsonl holds
     assert rec["dynamics"] == "point" and rec["status"] == "reached" and rec["variant"] == "paper"
     assert summarise([rec])[0]["variant"] == "paper@point"  # its own row in summary.md
+
+
+def test_escape_target_leads_out_of_a_concave_arc_on_point_masses():
+    """local_minimum's arc on point masses, the adapted variant: the `escape` virtual target points along the
+    way to the least-detour free point (set-back included). Purely lateral, it pulled the leader against a
+    column of the arc for the whole 60 s (7 VT events, timeout); now every seed of 0-1 leaves and arrives."""
+    for s in (0, 1):
+        p = prepare("local_minimum", planner="improved", variant="adapted", seed=s, dynamics="point",
+                    duration_s=30.0)
+        m = metrics_of(p, fly(p))
+        assert m["status"] == "reached" and m["contacts"] == 0, (s, m["end_reason"])  # measured 17.9, 18.1 s
+        assert m["virtual_target_events"] > 0, s  # the paper's mechanism did it (2 events)
+        assert m["min_obstacle_clearance_m"] > 0.45, s  # measured 0.526 m

@@ -24,7 +24,7 @@ UAV_LAWS = ("khatib", "paper")  # inter-UAV repulsion law
 VT_MODES = ("replace", "add")  # the virtual target replaces the attraction, or adds to the field
 TRAP_DETECTORS = ("window", "force")  # windowed progress test, or the paper's |F_total| < trap_force
 VT_LAWS = ("potential", "force")  # F_vir = phi d (gradient of 1/2 phi d^2), or the printed force 1/2 phi d^2
-VT_PLACEMENTS = ("nearest", "escape")  # least-detour feasible point, or vt_distance out along the escape side
+VT_PLACEMENTS = ("nearest", "escape")  # least-detour feasible point, or vt_distance out along the way to it
 REP_CAP_MODES = ("speed", "fixed")  # obstacle-repulsion cap: rep_cap_ratio x the cruise force, or rep_cap_force
 
 # The paper variant: the engineered defaults with every addition switched off (docs/planner.md, section 7).
@@ -90,7 +90,7 @@ class PlannerConfig:
     trap_detector: str = "window"  # "window" (progress test) or "force" (the paper's |F| < trap_force)
     # --- readings of the printed text (docs/planner.md, section 10: each reading's measured effect) ---
     vt_law: str = "potential"  # F_vir: "potential" phi (X_v - X), or "force" 1/2 phi |X_v - X|^2 toward X_v
-    vt_placement: str = "nearest"  # "nearest" (least detour) or "escape" (vt_distance out on the escape side)
+    vt_placement: str = "nearest"  # "nearest" (least detour) or "escape" (vt_distance out toward it)
     rep_cap_mode: str = "speed"  # improved repulsion cap: "speed" (rep_cap_ratio x cruise force) or "fixed"
     reference_slew: bool = True  # v_ref slews at accel_max (false: v_ref = v_des, the paper's point mass)
     planner_dt: float = 0.02  # s, the planner's step (the paper's Table 1: 0.01 s); a whole number of physics steps
