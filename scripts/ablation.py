@@ -82,6 +82,11 @@ def _fmt(v, nd=2) -> str:
     return "-" if v is None else f"{v:.{nd}f}"
 
 
+def _cell(name: str) -> str:
+    """A configuration name as a Markdown table cell (its | escaped)."""
+    return name.replace("|", "\\|")
+
+
 def summarize(rows: list[dict], configs: list[str], scenarios: list[str], seeds: list[int], command: str) -> str:
     def stats(sel: list[dict]) -> list[str]:
         n = len(sel)
@@ -103,7 +108,7 @@ def summarize(rows: list[dict], configs: list[str], scenarios: list[str], seeds:
         if not sel:
             continue
         s = stats(sel)
-        lines.append(f"| {c} | {s[0]} | {s[1]} | {s[2]} / {s[3]} | {s[4]} / {s[5]} | {s[6]} |")
+        lines.append(f"| {_cell(c)} | {s[0]} | {s[1]} | {s[2]} / {s[3]} | {s[4]} / {s[5]} | {s[6]} |")
     lines += ["", "Per scenario: reached, runs with contact, worst clearance (m), worst flight separation (m), mean time (s).", "",
               "| configuration | " + " | ".join(scenarios) + " |", "|---|" + "---|" * len(scenarios)]
     for c in configs:
@@ -116,7 +121,7 @@ def summarize(rows: list[dict], configs: list[str], scenarios: list[str], seeds:
             s = stats(sel)
             cells.append(f"{s[0]}, {s[1]}, {s[2]}, {s[4]}, {s[6]}")
         if any(cells):
-            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+            lines.append(f"| {_cell(c)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -14,16 +14,16 @@ from controllers.planning.stopping_governor import governed_speed
 A, TR, HOLD, PAIR_HOLD = 2.0, 0.25, 0.45, 0.8
 
 
-def _limit(v_des, dist, normal, pos=None, v_ref=None):
+def _limit(v_des, dist, normal, pos=None, v_ref=None, p_ref=None):
     n = len(v_des)
     pos = np.zeros((n, 3)) if pos is None else pos
+    p_ref = pos if p_ref is None else p_ref
     diff = pos[:, None, :] - pos[None, :, :]
-    d2 = np.einsum("ijc,ijc->ij", diff, diff) + np.eye(n) * 1e9
     lim = np.full(n, 6.0)
     v_ref = np.zeros((n, 3)) if v_ref is None else v_ref
     for kernel in (governed_speed, governed_speed.py_func):  # the compiled body and its interpreted path
         out = lim.copy()
-        kernel(np.asarray(v_des, float), v_ref, np.asarray(dist, float), np.asarray(normal, float), diff, d2,
+        kernel(np.asarray(v_des, float), v_ref, p_ref, np.asarray(dist, float), np.asarray(normal, float), diff,
                HOLD, PAIR_HOLD, A, TR, out)
         yield out
 
@@ -62,3 +62,18 @@ def test_two_uavs_closing_each_brake_half() -> None:
     # the neighbour flying away at 3 m/s lets the follower close 3 m/s faster
     for lim in _limit(v, np.zeros((2, 0)), np.zeros((2, 0, 3)), pos, np.array([[0.0, 0, 0], [3.0, 0, 0]])):
         assert lim[0] == pytest.approx(want + 3.0, rel=1e-9)
+
+
+def test_the_pair_term_also_holds_for_the_references() -> None:
+    """Measured 3 m apart (one vehicle far off its reference), the references 1.2 m apart and closing: the
+    references' distance governs (random_forest seed 10: references converged under a vehicle 1.8 m above
+    its own, and the pair collided when it came back down)."""
+    pos = np.array([[0.0, 0.0, 2.0], [1.2, 0.0, 5.0]])
+    p_ref = np.array([[0.0, 0.0, 2.0], [1.2, 0.0, 2.0]])
+    v = [[6.0, 0.0, 0.0], [-6.0, 0.0, 0.0]]
+    room = 1.2 - PAIR_HOLD
+    want = math.sqrt(A * room + (A * TR) ** 2) - A * TR
+    for lim in _limit(v, np.zeros((2, 0)), np.zeros((2, 0, 3)), pos, p_ref=p_ref):
+        assert lim == pytest.approx([want, want], rel=1e-9)
+    far = next(_limit(v, np.zeros((2, 0)), np.zeros((2, 0, 3)), pos))  # references where the vehicles are
+    assert far[0] > want + 0.5

@@ -41,17 +41,32 @@ class StoppingGovernor:
 
     def limit_speed(self, t: float, st: PlanState, lim) -> None:
         dist, normal = (st.dist, st.normal) if st.dist is not None else (_NO_DIST, _NO_NORMAL)
-        self.kernel(st.v_des, st.v_ref, dist, normal, st.pair_diff, st.pair_dist2, self.hold, self.pair_hold,
-                    self.a, self.t_r, lim)
+        self.kernel(st.v_des, st.v_ref, st.p_ref, dist, normal, st.pair_diff, self.hold,
+                    self.pair_hold, self.a, self.t_r, lim)
 
 
 _NO_DIST, _NO_NORMAL = np.zeros((1, 0)), np.zeros((1, 0, 3))
 
 
 @njit(cache=True)
-def governed_speed(v_des, v_ref, dist, normal, pair_diff, pair_dist2, hold, pair_hold, a, t_r, lim):
+def _pair_limit(vx, vy, vz, sp, dx, dy, dz, v_ref_j, pair_hold, a, at):
+    """The speed limit toward one other UAV at d = x_i - x_j (module docstring; inf if not closing)."""
+    l = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-9)
+    ex, ey, ez = -dx / l, -dy / l, -dz / l  # toward j
+    c = (ex * vx + ey * vy + ez * vz) / sp
+    if c <= 1e-6:
+        return math.inf
+    room = max(l - pair_hold, 0.0)
+    v_stop = math.sqrt(a * room + at * at) - at  # each brakes half of the closing: 2 (a / 2) room
+    away = v_ref_j[0] * ex + v_ref_j[1] * ey + v_ref_j[2] * ez  # j's own speed away from i
+    return max(v_stop + away, 0.0) / c
+
+
+@njit(cache=True)
+def governed_speed(v_des, v_ref, p_ref, dist, normal, pair_diff, hold, pair_hold, a, t_r, lim):
     """lim[i] = min(lim[i], min_k v_stop(rho_ik) / c_ik, min_j (v_stop(l_ij) + v_j . e_ij) / c_ij) (module docstring);
-    v_des (n, 3), dist (n, k) (k = 0: no obstacle in reach), pair_diff (n, n, 3) = x_i - x_j."""
+    v_des (n, 3), dist (n, k) (k = 0: no obstacle in reach), pair_diff (n, n, 3) = x_i - x_j of the measured
+    positions; the pair term holds for the measured and for the reference positions p_ref (n, 3) alike."""
     at = a * t_r
     n = v_des.shape[0]
     for i in range(n):
@@ -69,12 +84,7 @@ def governed_speed(v_des, v_ref, dist, normal, pair_diff, pair_dist2, hold, pair
         for j in range(n):
             if j == i:
                 continue
-            l = max(math.sqrt(pair_dist2[i, j]), 1e-9)
-            ex, ey, ez = -pair_diff[i, j, 0] / l, -pair_diff[i, j, 1] / l, -pair_diff[i, j, 2] / l  # toward j
-            c = (ex * vx + ey * vy + ez * vz) / sp
-            if c <= 1e-6:
-                continue
-            room = max(l - pair_hold, 0.0)
-            v_stop = math.sqrt(a * room + at * at) - at  # each brakes half of the closing: 2 (a / 2) room
-            away = v_ref[j, 0] * ex + v_ref[j, 1] * ey + v_ref[j, 2] * ez  # j's own speed away from i
-            lim[i] = min(lim[i], max(v_stop + away, 0.0) / c)
+            lim[i] = min(lim[i], _pair_limit(vx, vy, vz, sp, pair_diff[i, j, 0], pair_diff[i, j, 1], pair_diff[i, j, 2],
+                                             v_ref[j], pair_hold, a, at))
+            lim[i] = min(lim[i], _pair_limit(vx, vy, vz, sp, p_ref[i, 0] - p_ref[j, 0], p_ref[i, 1] - p_ref[j, 1],
+                                             p_ref[i, 2] - p_ref[j, 2], v_ref[j], pair_hold, a, at))
