@@ -95,7 +95,7 @@ class PlannerConfig:
     reference_slew: bool = True  # v_ref slews at accel_max (false: v_ref = v_des, the paper's point mass)
     planner_dt: float = 0.02  # s, the planner's step (the paper's Table 1: 0.01 s); a whole number of physics steps
     governor: bool = False  # stopping-distance speed governor (stopping_governor.py; the adapted variant)
-    governor_pair_hold: float = 0.8  # m, the centre distance to another UAV the governor can always stop at
+    governor_pair_hold: float = L_SAFE_M  # m, the centre distance to another UAV the governor can always stop at (Table 1)
     governor_hold: float = 0.45  # m, surface distance the governor can always stop at (< the field's own 0.57 m stall)
 
     # --- the paper's Table 1 -------------------------------------------------------------------

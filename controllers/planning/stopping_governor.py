@@ -13,7 +13,9 @@ so |v| <= min_k v_stop(rho_k) / c_k. The same holds for every other UAV j at cen
 closing speed |v| u . e_ij - v_j . e_ij (v_j: j's reference velocity of the last tick), hold
 `governor_pair_hold`, half the braking each (both brake): the
 paper's inter-UAV law (eta_uav cos l, at most 10 force units) cannot hold two UAVs apart that the
-obstacle field (up to its 1500 cap) pushes together. Nothing else of the paper's method changes: the UAV creeps
+obstacle field (up to its 1500 cap) pushes together. The pair term holds for the measured positions and
+for the reference positions alike: a vehicle far off its reference (a follower whose cascade climbed 1.8 m
+at rotor saturation, random_forest seed 10) must not let the references converge. Nothing else of the paper's method changes: the UAV creeps
 into the field's own equilibrium, where the resultant vanishes and the paper's |F_total| < 0.1
 detector places the virtual target. Hook ``limit_speed`` (before the saturation of v_des); one
 numba kernel (`governed_speed`), its ``.py_func`` the NumPy engine's path.
