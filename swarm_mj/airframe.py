@@ -158,15 +158,25 @@ def _parse(p: dict, path: Path) -> Airframe:
 def controller_for(airframe: Airframe, controller):
     """(controller, cascade gains) for `Simulation`: the gains derived from the airframe
     (`controllers.flight.gains`, the X2 the reference), and "se3" as an SE3Controller with its derived gains."""
-    from controllers.flight.gains import cascade_gains, se3_gains
-
-    ref = load_airframe(AIRFRAME_FILE).vehicle
-    gains = cascade_gains(airframe.vehicle, ref)
+    gains = derived_gains(airframe.vehicle)
     if isinstance(controller, str) and controller == "se3":
-        from controllers.flight.se3 import SE3Controller
-
-        controller = SE3Controller(se3_gains(airframe.vehicle, ref))
+        controller = derived_se3(airframe.vehicle)
     return controller, gains
+
+
+def derived_gains(vehicle: VehicleParams):
+    """The cascade's gains for `vehicle`, scaled from the X2's design (`controllers.flight.gains`)."""
+    from controllers.flight.gains import cascade_gains
+
+    return cascade_gains(vehicle, load_airframe(AIRFRAME_FILE).vehicle)
+
+
+def derived_se3(vehicle: VehicleParams):
+    """An SE3Controller with its gains for `vehicle`, scaled from the X2's design."""
+    from controllers.flight.gains import se3_gains
+    from controllers.flight.se3 import SE3Controller
+
+    return SE3Controller(se3_gains(vehicle, load_airframe(AIRFRAME_FILE).vehicle))
 
 
 def build_quadrotor(name: str, airframe: Airframe, rgba: tuple[float, float, float, float],

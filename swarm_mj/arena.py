@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.flight.cascade import ControllerGains
-from swarm_mj.airframe import Airframe, controller_for, load_airframe
+from swarm_mj.airframe import Airframe, load_airframe
 from swarm_mj.compile import compile_model
 from swarm_mj.sim import Simulation
 from swarm_mj.world import build_arena
@@ -15,10 +15,9 @@ def arena_simulation(start_positions: np.ndarray, heading: float = 0.0, obstacle
                      airframe: Airframe | None = None, gains: ControllerGains | None = None,
                      name: str = "arena", controller="cascade", engine: str = "compiled") -> Simulation:
     """A ready-to-run simulation of UAVs hovering at start_positions (n, 3), for tests and scripts.
-    gains None: the cascade's gains derived from the airframe; "se3" flies with its derived gains too."""
+    gains None: the cascade's gains derived from the airframe; "se3" flies with its derived gains too
+    (both derived by `Simulation` from the airframe's vehicle)."""
     airframe = airframe or load_airframe()
-    controller, derived = controller_for(airframe, controller)
-    gains = derived if gains is None else gains
     starts = np.atleast_2d(np.asarray(start_positions, float))
     goal = starts[0] + (10.0, 0.0, 0.0) if goal is None else np.asarray(goal, float)
     model = compile_model(build_arena(name, starts, heading, tuple(obstacles), goal, airframe, actuators=False))

@@ -32,7 +32,6 @@ import numpy as np
 
 from controllers.flight.cascade import CascadedController, ControllerGains
 from controllers.flight.rates import RATES, LoopRates
-from controllers.flight.se3 import SE3Controller
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import Controller, Setpoints, StateEstimate
 from swarm_mj.drives import check_controller, drive_for
@@ -98,10 +97,13 @@ class Simulation:
     rotors `ctrl[i]`, `act[i]`, `efficiency[i]` (the airframe's rotor order)."""
 
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
-                 gains: ControllerGains = ControllerGains(), noise: SensorNoise = SensorNoise(),
+                 gains: ControllerGains | None = None, noise: SensorNoise = SensorNoise(),
                  seed: int = 0, rates: LoopRates = RATES, controller: str | Controller = "cascade",
                  engine: str = "compiled") -> None:
-        """controller: "cascade" (with `gains` and `rates`), "se3", or any `Controller` object.
+        """controller: "cascade" (with `gains` and `rates`), "se3", or any `Controller` object. The
+        built-ins' gains default to those derived from `vehicle` (`swarm_mj.airframe.derived_gains`,
+        `derived_se3`: the X2's design scaled by time-scale similarity), so a Crazyflie's `vehicle`
+        flies a Crazyflie's gains; pass `gains` to fly others.
         engine: "compiled" (the physics steps between two planner ticks in one numba call,
         `swarm_mj.engine`; where it cannot run, the interpreted steps run and `engine_note` says why)
         or "numpy" (`swarm_mj.inner_steps.InterpretedSteps`)."""
@@ -144,13 +146,18 @@ class Simulation:
         self._start: tuple[np.ndarray, np.ndarray] | None = None
 
     # -- set-up -----------------------------------------------------------------------------------
-    def _set_controller(self, controller: str | Controller, gains: ControllerGains) -> None:
+    def _set_controller(self, controller: str | Controller, gains: ControllerGains | None) -> None:
         if isinstance(controller, str):
             if controller not in BUILT_IN_CONTROLLERS:
                 raise ValueError(f"unknown controller {controller!r}: one of {', '.join(BUILT_IN_CONTROLLERS)} "
                                  "or an object with rate_hz, output, reset() and compute()")
-            controller = (CascadedController(self.vehicle, self.n, gains, rates=self.rates)
-                          if controller == "cascade" else SE3Controller())
+            from swarm_mj.airframe import derived_gains, derived_se3
+
+            if controller == "cascade":
+                gains = derived_gains(self.vehicle) if gains is None else gains
+                controller = CascadedController(self.vehicle, self.n, gains, rates=self.rates)
+            else:
+                controller = derived_se3(self.vehicle)
         self.ctl_every = check_controller(controller, self.rates.physics_hz)
         self.controller = controller
         self.controller_name = getattr(controller, "name", type(controller).__name__)

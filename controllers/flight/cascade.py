@@ -55,6 +55,7 @@ class CascadedController:
         rates: the loop rates; `tick` is called at rates.rate_hz."""
         self.vehicle = vehicle
         self.n = n
+        self.gains = gains  # the design flown (read-only: the loops below hold their own parts of it)
         self.rates = rates
         self.dt = rates.rate_dt
         self.att_every = rates.rate_hz // rates.attitude_hz
