@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_mj.overlays import GOAL_COLOR, SHADOW_RGBA, SLOT_ALPHA, UAV_COLORS, VT_COLOR, OverlayData
+from swarm_mj.overlays import GOAL_COLOR, HALO_ALPHA, SHADOW_RGBA, SLOT_ALPHA, UAV_COLORS, VT_COLOR, OverlayData
 
 NEUTRAL, GOOD, BAD = "neutral", "good", "bad"
 _TINT = {NEUTRAL: (0, 0, 0), GOOD: (0, 90, 20), BAD: (150, 0, 0)}  # box colour mixed in behind the text
@@ -151,6 +151,8 @@ def legend_items(overlay: OverlayData | None, n_uav: int = 5) -> list[tuple[str,
     items = []
     if overlay.goal is not None:
         items.append(("circle", "goal", (rgba(GOAL_COLOR),)))
+    if overlay.uav_halo_radius > 0.0:
+        items.append(("circle", "UAV (halo)", tuple(rgba(c, 0.35 + HALO_ALPHA) for c in uavs[:MAX_SWATCHES])))
     if overlay.show_slots and n_uav > 1:
         items.append(("circle", "formation slot", tuple(rgba(c, 0.35 + SLOT_ALPHA) for c in uavs[1:1 + MAX_SWATCHES])))
     if overlay.show_virtual_targets:

@@ -98,13 +98,14 @@ def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list
 def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: OutputSpec, times=None) -> Path:
     """`out`/video.mp4; `times` (a `render.FrameTimes`) gets where the time went (the bench's row)."""
     from swarm_mj.annotate import RunEvents
-    from swarm_mj.overlays import OverlayData
+    from swarm_mj.overlays import OverlayData, halo_for
     from swarm_mj.render import VideoSpec, render_video
 
     w, h = spec.size
     path = out / "video.mp4"
+    overlay = OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float), uav_halo_radius=halo_for(prep.airframe.radius))
     render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
-                 overlay=OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float)),
+                 overlay=overlay,
                  text=label_of(prep), events=RunEvents.from_result(result),
                  progress=spec.progress, times=times)
     return path

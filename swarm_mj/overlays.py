@@ -48,6 +48,19 @@ class OverlayData:
     ground_shadows: bool = True  # a soft dark disc on the ground under each UAV: a cheap height cue
     slot_radius: float = 0.12  # m
     goal_radius: float = 0.35  # m
+    # m; > 0: a translucent sphere in each UAV's colour round it, for an airframe too small to see at
+    # the swarm's scale (`halo_for`: a Crazyflie is a few pixels where the camera holds the whole swarm)
+    uav_halo_radius: float = 0.0
+
+
+HALO_BELOW_RADIUS_M = 0.15  # airframes with a rotor-tip radius below this get a halo in the video
+HALO_RADIUS_M = 0.25
+HALO_ALPHA = 0.45
+
+
+def halo_for(airframe_radius_m: float) -> float:
+    """`OverlayData.uav_halo_radius` for an airframe of this rotor-tip radius: 0 for the X2 (0.31 m)."""
+    return HALO_RADIUS_M if airframe_radius_m < HALO_BELOW_RADIUS_M else 0.0
 
 
 def _n_samples(log: RunLog) -> int:
@@ -222,6 +235,10 @@ def add_markers(scene: "mujoco.MjvScene", overlay: OverlayData, pos: np.ndarray,
             if z > 0.05:
                 alpha = SHADOW_RGBA[3] / (1.0 + 0.08 * z)
                 add.disc(np.array([x, y, 0.004]), 0.3 + 0.02 * z, np.array([*SHADOW_RGBA[:3], alpha], np.float32))
+
+    if overlay.uav_halo_radius > 0.0:
+        for i in range(n):
+            add.sphere(pos[i], overlay.uav_halo_radius, uav_color(i, HALO_ALPHA), emission=0.4)
 
     if overlay.show_slots and slots is not None:
         for i in range(1, n):  # the leader's slot is the leader itself

@@ -150,3 +150,31 @@ def test_a_long_title_stays_inside_the_figure(tmp_path):
         assert 0 <= box.x0 and box.x1 <= f.bbox.width, (path.name, box)
         with Image.open(path) as im:
             assert im.size == (800, 600)
+
+
+def test_an_airframe_too_small_to_see_gets_a_halo_in_each_uavs_colour():
+    """A Crazyflie (rotor tips 0.07 m) is a few pixels where the camera holds the whole swarm: each UAV
+    gets a translucent sphere in its colour, named in the legend; the X2 (0.31 m) gets none."""
+    import mujoco
+
+    from swarm_mj.airframe import airframe_named
+    from swarm_mj.annotate import legend_items
+    from swarm_mj.overlays import HALO_RADIUS_M, OverlayData, add_markers, halo_for
+
+    assert halo_for(airframe_named("x2").radius) == 0.0
+    assert halo_for(airframe_named("crazyflie2").radius) == HALO_RADIUS_M
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    pos = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 2.0], [1.0, -1.0, 2.0]])
+    counts = {}
+    for halo in (0.0, HALO_RADIUS_M):
+        scene = mujoco.MjvScene(model, maxgeom=50)
+        add_markers(scene, OverlayData(trails=False, ground_shadows=False, uav_halo_radius=halo), pos, None, None, None)
+        spheres = [scene.geoms[i] for i in range(scene.ngeom) if scene.geoms[i].type == mujoco.mjtGeom.mjGEOM_SPHERE]
+        counts[halo] = len(spheres)
+    assert counts == {0.0: 0, HALO_RADIUS_M: 3}
+    assert [tuple(np.round(s.pos, 6)) for s in spheres] == [tuple(p) for p in pos]
+    assert all(s.size[0] == HALO_RADIUS_M and s.transparent for s in spheres)
+    rgb = [tuple(int(round(255 * v)) for v in c) for c in UAV_COLORS[:3]]
+    items = {label: c for _, label, c in legend_items(OverlayData(uav_halo_radius=HALO_RADIUS_M), n_uav=3)}
+    assert [c[:3] for c in items["UAV (halo)"]] == rgb
+    assert "UAV (halo)" not in {label for _, label, _ in legend_items(OverlayData(), n_uav=3)}
