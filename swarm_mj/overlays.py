@@ -59,7 +59,7 @@ HALO_ALPHA = 0.45
 
 
 def halo_for(airframe_radius_m: float) -> float:
-    """`OverlayData.uav_halo_radius` for an airframe of this rotor-tip radius: 0 for the X2 (0.31 m)."""
+    """`OverlayData.uav_halo_radius` for an airframe of this rotor-tip radius: 0 for the X2 (0.36 m)."""
     return HALO_RADIUS_M if airframe_radius_m < HALO_BELOW_RADIUS_M else 0.0
 
 

@@ -154,7 +154,7 @@ def test_a_long_title_stays_inside_the_figure(tmp_path):
 
 def test_an_airframe_too_small_to_see_gets_a_halo_in_each_uavs_colour():
     """A Crazyflie (rotor tips 0.07 m) is a few pixels where the camera holds the whole swarm: each UAV
-    gets a translucent sphere in its colour, named in the legend; the X2 (0.31 m) gets none."""
+    gets a translucent sphere in its colour, named in the legend; the X2 (0.36 m) gets none."""
     import mujoco
 
     from swarm_mj.airframe import airframe_named
