@@ -3,7 +3,7 @@
 `CompiledSteps` is the default engine of `swarm_mj.inner_steps` (the seam between the loop's policy,
 `swarm_mj.sim.Simulation.step`, and its engine): `run_steps` runs, for each physics step k of one
 planner period, what `InterpretedSteps` does in Python: the controller's compiled fused tick (the
-built-in cascade: `controllers.flight.compiled.cascade_tick`, on the controller's own arrays), the
+built-in cascade: `controllers.flight.cascade.cascade_tick`, on the controller's own arrays), the
 100 Hz log row and divergence test, the rotor wrenches and motor lag (`_rotor_step`, the formulas of
 `swarm_mj.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C library
 from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python per
@@ -33,7 +33,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from controllers.flight.compiled import cascade_tick
+from controllers.flight.cascade import S_TARGET, cascade_tick
 from swarm_mj.health import INSTABILITY
 from swarm_mj.inner_steps import CONTACT, DIVERGED, DONE
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
@@ -126,7 +126,7 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
     v2 = qvel.reshape(n, 6)
     pos, quat, vel, omega = q2[:, 0:3], q2[:, 3:7], v2[:, 0:3], v2[:, 3:6]
     lt, lqpos, lpos, lvel, lquat, lomega, lcmd, lthrust, lpsp = L
-    target = S[12]
+    target = S[S_TARGET]
     plan_every, log_every, rate_every = every[0], every[1], every[2]
     eff, body, arm, yaw, motor, xfrc = R
     tau, fmax = motor[0], motor[1]

@@ -1,6 +1,8 @@
-"""The compiled cascade (controllers.flight.compiled) against the NumPy reference: the same rotor
-commands to 1e-9 N on inputs recorded in flight (hover, steps, a saturating manoeuvre, a swarm run)
-and on random states far from hover (every limit and the mixer's priorities)."""
+"""The cascade's one body (`controllers.flight.cascade.cascade_tick` and its loops' kernels) against its
+independent NumPy derivation (tests/oracles/cascade_numpy.py): the same rotor commands to 1e-9 N on
+inputs recorded in flight (hover, steps, a saturating manoeuvre, a swarm run) and on random states far
+from hover (every limit and the mixer's priorities); then the compiled closed loop against the
+interpreted one."""
 
 from __future__ import annotations
 
@@ -8,11 +10,11 @@ import numpy as np
 import pytest
 
 from controllers.flight.cascade import CascadedController
-from controllers.flight.compiled import CompiledCascade
 from controllers.protocols import ROTOR_THRUSTS, StateEstimate
 from swarm_mj import flight_tests as ft
 from swarm_mj.airframe import load_airframe
 from swarm_mj.arena import arena_simulation
+from oracles.cascade_numpy import NumpyCascade
 
 TOL_N = 1e-9
 
@@ -57,15 +59,15 @@ def _recorded_flight(fly) -> tuple[list, np.ndarray | None, int]:
 
 def _replay(rows, omega0, n):
     vehicle = load_airframe().vehicle
-    ref, twin = CascadedController(vehicle, n), CompiledCascade(CascadedController(vehicle, n))
-    ref.reset(state=_omega_state(omega0))
-    twin.ctl.reset(state=_omega_state(omega0))
+    ref, ctl = NumpyCascade(vehicle, n), CascadedController(vehicle, n)
+    ref.reset(omega0)
+    ctl.reset(state=_omega_state(omega0))
     worst, worst_rec, saturated = 0.0, 0.0, 0
     for k, args, age, f_rec in rows:
-        f_np = ref.tick(k, *args, age).copy()
-        f_c = twin.tick(k, *args, age)
+        f_np = ref.tick(k, *args, age)
+        f_c = ctl.tick(k, *args, age)
         worst = max(worst, float(np.abs(f_c - f_np).max()))
-        worst_rec = max(worst_rec, float(np.abs(f_np - f_rec).max()))
+        worst_rec = max(worst_rec, float(np.abs(f_c - f_rec).max()))
         saturated += int(f_np.min() <= 0.0 or f_np.max() >= vehicle.thrust_max)
     return worst, worst_rec, saturated
 
@@ -78,8 +80,8 @@ def test_same_rotor_commands_on_recorded_flights(name):
     rows, omega0, n = _recorded_flight(flights[name])
     assert len(rows) > 1000
     worst, worst_rec, saturated = _replay(rows, omega0, n)
-    assert worst_rec == 0.0  # the NumPy replay is the recording itself
-    assert worst <= TOL_N, f"compiled vs NumPy rotor commands differ by {worst:.3g} N"
+    assert worst_rec == 0.0  # the replay is the recording itself
+    assert worst <= TOL_N, f"the cascade and its NumPy derivation differ by {worst:.3g} N"
     if name == "saturation":
         assert saturated > 50  # the mixer's priority path was exercised
 
@@ -89,8 +91,8 @@ def test_same_rotor_commands_on_random_states_far_from_hover():
     rng = np.random.default_rng(7)
     vehicle = load_airframe().vehicle
     n = 20
-    ref, twin = CascadedController(vehicle, n), CompiledCascade(CascadedController(vehicle, n))
-    ref.reset(), twin.ctl.reset()
+    ref, ctl = NumpyCascade(vehicle, n), CascadedController(vehicle, n)
+    ref.reset(), ctl.reset()
     worst, sat = 0.0, 0
     for k in range(400):
         pos, vel = rng.normal(0, 3, (n, 3)), rng.normal(0, 4, (n, 3))
@@ -100,13 +102,13 @@ def test_same_rotor_commands_on_random_states_far_from_hover():
         pos_sp, vel_sp, acc_sp = rng.normal(0, 5, (n, 3)), rng.normal(0, 3, (n, 3)), rng.normal(0, 3, (n, 3))
         yaw = rng.uniform(-np.pi, np.pi, n)
         age = float(rng.choice([0.0, 0.004, 0.018]))
-        f_np = ref.tick(k, pos, vel, q, omega, pos_sp, vel_sp, acc_sp, yaw, age).copy()
-        f_c = twin.tick(k, pos, vel, q, omega, pos_sp, vel_sp, acc_sp, yaw, age)
+        f_np = ref.tick(k, pos, vel, q, omega, pos_sp, vel_sp, acc_sp, yaw, age)
+        f_c = ctl.tick(k, pos, vel, q, omega, pos_sp, vel_sp, acc_sp, yaw, age)
         worst = max(worst, float(np.abs(f_c - f_np).max()))
-        sat += int(ref.mixer.saturated.any())
+        sat += int(ref.saturated.any())
     assert sat > 100
     assert worst <= TOL_N, worst
-    for a, b in ((ref.rate.X, twin.ctl.rate.X), (ref.position.integral, twin.ctl.position.integral)):
+    for a, b in ((ref.rate_i, ctl.rate.integral), (ref.prev, ctl.rate.prev), (ref.integral, ctl.position.integral)):
         assert np.abs(a - b).max() <= 1e-9
 
 

@@ -3,8 +3,11 @@
 Rates (docs: README, controllers/flight/cascade.py, swarm_mj/sim.py): physics and the rate loop at
 500 Hz (every step), attitude at 250 Hz (every 2nd step), position at 100 Hz (every 5th), the planner
 at 50 Hz (every 10th). A loop run at the wrong rate flies almost as well, so only counting finds it.
-The calls are counted in the NumPy loop (the compiled loop calls no Python; it takes its decimations
-from the same CascadedController and is checked against the NumPy loop in tests/test_compiled.py).
+The cascade is one compiled tick (`cascade_tick`), so its loops are counted by their outputs: after
+every rate-loop tick of the NumPy loop, a loop ran where its output changed (the position loop's thrust
+vector, the attitude loop's rate setpoint, the rate loop's rotor commands), flying a step that keeps
+every output moving. The compiled loop takes its decimations from the same CascadedController and is
+checked against the NumPy loop in tests/test_compiled.py.
 The divergence checks are tripped in both loops: each has its own.
 """
 
@@ -33,18 +36,35 @@ class _Counted:
 
 @pytest.fixture(scope="module")
 def counted():
-    sim = arena_simulation([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]], engine="numpy")
-    ctl = sim.controller
-    calls = {}
-    for name, owner, attr in (("position", ctl.position, "compute"), ("attitude", ctl.attitude, "compute"),
-                              ("rate", ctl.rate, "measure")):
-        calls[name] = _Counted(sim, getattr(owner, attr))
-        setattr(owner, attr, calls[name])
-    ref = StepReference([[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]], [[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]])
+    starts = [[0.0, 0.0, 2.0], [0.0, 3.0, 2.0]]
+    sim = arena_simulation(starts, engine="numpy")
+    sim.omega[:] = (0.4, -0.3, 0.2)  # rad/s: the body rates move from the first step (the motors lag)
+    ctl, drive = sim.controller, sim.drive
+    outputs = {"position": ctl.position.force, "attitude": ctl.attitude.rate_sp, "rate": ctl.mixer.thrust}
+    assert ctl.mixer.thrust is sim.ctrl  # bound: the rotor commands
+    last = {name: a.copy() for name, a in outputs.items()}
+    calls = {name: [] for name in outputs}
+    tick = drive.tick
+
+    def recorded_tick(i, t, sp, age):
+        step = int(round(sim.data.time * 500))
+        tick(i, t, sp, age)
+        for name, a in outputs.items():
+            if not np.array_equal(a, last[name]):
+                calls[name].append(step)
+                last[name][:] = a
+
+    drive.tick = recorded_tick
+    ref = StepReference(starts, [[0.3, -0.2, 2.2], [0.3, 2.8, 2.2]], yaw1=0.1)  # every output moves; no rotor saturates
     calls["planner"] = _Counted(sim, ref.step)
     ref.step = calls["planner"]
     result = sim.run(ref, STEPS / 500)
-    return result, calls
+    return result, {name: c if name == "planner" else _Steps(c) for name, c in calls.items()}
+
+
+class _Steps:
+    def __init__(self, steps) -> None:
+        self.steps = steps
 
 
 def test_the_run_takes_the_steps_asked_for(counted):

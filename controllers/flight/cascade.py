@@ -3,7 +3,13 @@
 A `controllers.protocols.Controller` (``rate_hz``, ``output``, ``reset``, ``compute``) that also
 offers the fused tick of `controllers.protocols.FusedController`: the simulator calls `tick` with
 the planner's own setpoints and their age, the rotor thrusts go straight into its rotor commands
-(`bind`), and `compiled()` hands the same arrays to the compiled tick (`controllers.flight.compiled`).
+(`bind`), and `compiled()` hands the same arrays to the simulator's compiled loop.
+
+One body: `cascade_tick` (numba) composes the loops' kernels (`position_compute`, `attitude_target`,
+`attitude_compute`, `rate_step` with the mixer's `combine`), each in its loop's own module, on the
+loops' own arrays and public parameter records; `tick` calls it, and so does `swarm_mj.engine` from
+inside its compiled physics loop. The independent derivation the tests check it against (vectorised
+NumPy, matrix products) is tests/oracles/cascade_numpy.py.
 
 Loop rates come from `controllers.flight.rates` (`RATES` unless a `LoopRates` is handed in) and are
 set by decimation of the rate loop, which runs every physics step by default:
@@ -26,14 +32,36 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
-from controllers.flight.attitude import AttitudeController, AttitudeGains
+from controllers.flight.attitude import AttitudeController, AttitudeGains, attitude_compute, attitude_target
 from controllers.flight.mixer import Mixer
-from controllers.flight.position import PositionController, PositionGains
-from controllers.flight.rate import RateController, RateGains
+from controllers.flight.position import PositionController, PositionGains, position_compute
+from controllers.flight.rate import RateController, RateGains, rate_step
 from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import ROTOR_THRUSTS, Setpoints, StateEstimate
+
+
+# the cascade's own parameter record (`CompiledCascade.params[2]`): indices of its float slots
+C_POS_DT, C_FMAX, C_SHARE, C_IMAX = 0, 1, 2, 3
+S_TARGET = 12  # the position loop's target in `CompiledCascade.state`
+
+
+@njit(cache=True)
+def cascade_tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, age, P, I, S):
+    """Rate-loop step k of the cascade, in place on the arrays of S (`CompiledCascade.state`):
+    P = (position params, attitude params, cascade params), I = (att_every, pos_every)."""
+    (X, w_f, w_rp, w_y, w_i, f_rp, f_y, mix_sat, out, p_int, p_force, p_sat, p_target, p_free, p_ev,
+     q_sp, thrust_norm) = S
+    pos_p, att_p, c = P
+    if k % I[1] == 0:
+        position_compute(pos, vel, pos_sp, vel_sp, acc_sp, age, c[C_POS_DT], pos_p, p_int, p_force, p_sat,
+                         p_target, p_free, p_ev)
+        attitude_target(p_force, yaw_sp, q_sp, thrust_norm)
+    if k % I[0] == 0:
+        attitude_compute(quat, q_sp, thrust_norm, att_p, X[:, 0:3], X[:, 12])
+    rate_step(omega, X, w_f, w_rp, w_y, w_i, f_rp, f_y, c[C_FMAX], c[C_SHARE], c[C_IMAX], mix_sat, out)
 
 
 @dataclass(frozen=True)
@@ -67,13 +95,15 @@ class CascadedController:
         # the attitude stage writes straight into the rate PID's feature buffer
         self.attitude.rate_sp = self.rate.rate_sp
         self.attitude.collective = self.rate.collective
-        self._w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (13, 4)
-        self._w_rp[12, :] = self.mixer.share  # collective thrust, shared evenly
-        self._w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (13, 4)
-        self._w_f = self._w_rp + self._w_y  # (13, 4): X -> rotor thrusts when nothing saturates
-        self._f_rp = np.zeros((n, 4))
-        self._f_y = np.zeros((n, 4))
-        self._pos_dt = self.pos_every * self.dt
+        w_rp = self.rate.K[:, 0:2] @ self.mixer.rp  # (13, 4)
+        w_rp[12, :] = self.mixer.share  # collective thrust, shared evenly
+        w_y = self.rate.K[:, 2:3] @ self.mixer.yaw  # (13, 4)
+        self.thrust_maps = (w_rp + w_y, w_rp, w_y)  # X -> rotor thrusts; its roll/pitch + collective and yaw parts
+        self.pos_dt = self.pos_every * self.dt
+        c = np.zeros(4)  # the cascade's parameter record
+        c[C_POS_DT], c[C_FMAX], c[C_SHARE], c[C_IMAX] = self.pos_dt, self.mixer.f_max, self.mixer.share, self.rate.i_max
+        self.params = c
+        self._fused = None
         self._k = 0  # `compute`'s own tick count
 
     @property
@@ -88,12 +118,14 @@ class CascadedController:
     def bind(self, out: np.ndarray) -> None:
         """Write the rotor thrusts into `out` (n, 4) from now on (the simulation's rotor commands)."""
         self.mixer.thrust = out
+        self._fused = None
 
-    def compiled(self):
-        """The compiled tick on this controller's own arrays (`controllers.flight.compiled`; loads numba)."""
-        from controllers.flight.compiled import CompiledCascade
-
-        return CompiledCascade(self)
+    def compiled(self) -> "CompiledCascade":
+        """The arguments of `cascade_tick` on this controller's own arrays (the simulator's compiled loop
+        calls `cascade_tick` with them)."""
+        if self._fused is None:
+            self._fused = CompiledCascade(self)
+        return self._fused
 
     def reset(self, vehicle: VehicleParams | None = None, state: StateEstimate | None = None) -> None:
         """Start a flight from `state` (its body rates seed the rate loop's derivative); the
@@ -119,18 +151,29 @@ class CascadedController:
         setpoint_age: s since the planner produced the setpoints; the position loop extrapolates the
         position setpoint along the planner's velocity and acceleration by that much.
         """
-        if k % self.pos_every == 0:
-            f = self.position.compute(pos, vel, pos_sp, vel_sp, acc_sp, self._pos_dt, setpoint_age)
-            self.attitude.set_target(f, yaw_sp)
-        if k % self.att_every == 0:
-            self.attitude.compute(quat)
-        x = self.rate.measure(omega)
-        f = np.matmul(x, self._w_f, out=self.mixer.thrust)
-        if f.min() < 0.0 or f.max() > self.mixer.f_max:  # a rotor limit: shares, then the priorities
-            np.matmul(x, self._w_rp, out=self._f_rp)
-            np.matmul(x, self._w_y, out=self._f_y)
-            self.mixer.combine(self.attitude.collective, self._f_rp, self._f_y)
-            self.rate.advance(hold=self.mixer.saturated)
-        else:
-            self.rate.advance()
-        return f
+        fused = self.compiled()
+        cascade_tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, float(setpoint_age),
+                     fused.params, fused.ints, fused.state)
+        return self.mixer.thrust
+
+
+class CompiledCascade:
+    """`cascade_tick`'s parameter records (each loop's own `params`), decimation and state arrays (the
+    loops' own), for a `CascadedController`; `state[S_TARGET]` is the position loop's target."""
+
+    def __init__(self, ctl: CascadedController) -> None:
+        self.ctl = ctl
+        pc, ac, rc, mx = ctl.position, ctl.attitude, ctl.rate, ctl.mixer
+        self.params = (pc.params, ac.params, ctl.params)
+        self.ints = np.array([ctl.att_every, ctl.pos_every], np.int64)
+        # The attitude stage's outputs are views of the rate PID's X (columns 0:3 and 12): X carries them.
+        assert ac.rate_sp.base is rc.X and ac.collective.base is rc.X
+        w_f, w_rp, w_y = ctl.thrust_maps
+        self.state = (rc.X, w_f, w_rp, w_y, rc.W_I, mx.f_rp, mx.f_y, mx.saturated, mx.thrust,
+                      pc.integral, pc.force, pc.saturated, pc.target, pc.free, pc.vel_error, ac.q_sp, ac.thrust_norm)
+        assert self.state[S_TARGET] is pc.target
+
+    def tick(self, k: int, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, setpoint_age: float = 0.0):
+        cascade_tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, float(setpoint_age),
+                     self.params, self.ints, self.state)
+        return self.ctl.mixer.thrust

@@ -7,7 +7,9 @@ to another airframe of the same agility. As in PX4, no gyroscopic feed-forward.
 The PID is linear in its feature vector X = [rate_sp, omega, integral, omega_prev, collective]
 (n, 13), so `torque = X @ K` with a constant (13, 3) matrix K. The cascade folds K and the
 collective thrust into the mixer's matrices and computes rotor thrusts with two small matrix
-products a step (see `controllers.flight.cascade`).
+products a step: `rate_step` (numba, in place) is the one body of that step, the mixer's priorities
+(`controllers.flight.mixer.combine`) and the integrator update included. Its independent derivation,
+vectorised NumPy, is in tests/oracles/cascade_numpy.py.
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from controllers.flight.mixer import combine, mn, mx
 from controllers.flight.vehicle import VehicleParams
 
 
@@ -27,11 +31,58 @@ class RateGains:
     i_max: float = 6.0  # rad/s^2, integrator clamp
 
 
+@njit(cache=True)
+def rate_step(omega, X, w_f, w_rp, w_y, w_i, f_rp, f_y, fmax, share, imax, saturated, out):
+    """One rate-loop step for n UAVs, in place: omega into X, rotor thrusts `out` (n, 4) = X @ w_f; if a
+    rotor leaves [0, fmax], the roll/pitch + collective and yaw shares (X @ w_rp, X @ w_y) go through the
+    mixer's priorities (`saturated` set); then the integrator I += X @ w_i (held for the saturated
+    UAVs, clamped to imax) and omega kept as the previous rate."""
+    n = X.shape[0]
+    lo, hi = np.inf, -np.inf
+    nan = False
+    for i in range(n):
+        for j in range(3):
+            X[i, 3 + j] = omega[i, j]
+        for c in range(4):
+            a = 0.0
+            for r in range(13):
+                a += X[i, r] * w_f[r, c]
+            out[i, c] = a
+            if a != a:
+                nan = True
+            lo = min(lo, a)
+            hi = max(hi, a)
+    hold = False
+    if not nan and (lo < 0.0 or hi > fmax):  # a rotor limit (False with a NaN, as f.min() < 0 in NumPy)
+        hold = True
+        for i in range(n):
+            for c in range(4):
+                a = 0.0
+                b = 0.0
+                for r in range(13):
+                    a += X[i, r] * w_rp[r, c]
+                    b += X[i, r] * w_y[r, c]
+                f_rp[i, c] = a
+                f_y[i, c] = b
+        combine(X[:, 12], f_rp, f_y, share, fmax, saturated, out)
+    inew = np.empty(3)
+    for i in range(n):
+        for c in range(3):
+            a = 0.0
+            for r in range(13):
+                a += X[i, r] * w_i[r, c]
+            inew[c] = X[i, 6 + c] if hold and saturated[i] else a
+        for c in range(3):
+            X[i, 6 + c] = mx(mn(inew[c], imax), -imax)
+        for c in range(3):
+            X[i, 9 + c] = X[i, 3 + c]
+
+
 class RateController:
     """Vectorised over n UAVs; state: integrator and previous rate, both inside the feature buffer X.
 
-    A step is: `measure(omega)`; use X (torque = X @ K, or the cascade's fused thrust map); then
-    `advance()`, which integrates (I += ki dt (sp - omega), clamped) and stores omega as the previous
+    A step (`rate_step`, with the cascade's fused thrust maps) takes omega into X, forms the rotor
+    thrusts from X, then integrates (I += ki dt (sp - omega), clamped) and stores omega as the previous
     rate. The torque of a step thus uses the integral up to the previous step (one 2 ms step of lag
     on the I term, the price of a single matrix product per step).
     """
@@ -60,28 +111,9 @@ class RateController:
         w_i[3:6] = np.diag(-kidt)
         w_i[6:9] = np.eye(3)
         self.W_I = w_i
-        self._inew = np.zeros((n, 3))
-        self._imax = gains.i_max
+        self.i_max = gains.i_max
 
     def reset(self, omega: np.ndarray | None = None) -> None:
         self.X[:] = 0.0
         if omega is not None:
             self.prev[:] = omega
-
-    def measure(self, omega: np.ndarray) -> np.ndarray:
-        """Take the measured rate (n, 3) rad/s into X; returns X (n, 13)."""
-        self.omega[:] = omega
-        return self.X
-
-    def advance(self, hold: np.ndarray | None = None) -> None:
-        """Integrate the rate error (clamped) and keep omega as the previous rate.
-
-        hold: optional (n,) bool, UAVs whose rotors saturated this step: their integrators do not
-        wind up against a torque the mixer could not give.
-        """
-        np.matmul(self.X, self.W_I, out=self._inew)
-        if hold is not None:
-            self._inew[hold] = self.integral[hold]
-        np.minimum(self._inew, self._imax, out=self._inew)
-        np.maximum(self._inew, -self._imax, out=self.integral)
-        self.prev[:] = self.omega
