@@ -148,10 +148,16 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
     dynamics = dynamics or ["rigid"]
+    pinned = _pinned_variants(planners, param is not None)
+    planners = list(pinned)
+
+    def variants_of(pl: str) -> list[str | None]:
+        return variants[:1] if pl in BASELINES else ([pinned[pl]] if pinned[pl] else variants)
+
     loaded = [(ref, load_scenario(ref)) for ref in scenarios]
     for ref, sc in loaded:  # one cheap prepare per combination: bad input fails here, exit 2
         for pl in planners:
-            for v in variants[:1] if pl in BASELINES else variants:
+            for v in variants_of(pl):
                 for dy in dynamics:
                     for c in controllers:
                         for af in airframes:
@@ -168,8 +174,26 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     return [WorkItem(str(ref), sc.name, pl, None if pl in BASELINES else v, s, duration_s, c, dy, af, shas[str(ref)],
                      version, sf, d)
             for s in seeds for ref, sc in loaded for dy in dynamics for d in disturbances for sf in safeties
-            for v in variants for pl in planners for c in controllers for af in airframes
-            if not (pl in BASELINES and v != variants[0])]
+            for pl in planners for v in variants_of(pl) for c in controllers for af in airframes]
+
+
+def _pinned_variants(planners: list[str], has_variants: bool) -> dict[str, str | None]:
+    """--planners entries NAME or NAME@VARIANT (that planner flown in that variant only, whatever
+    --variants says): {name: variant or None}, in the given order."""
+    from controllers.planning.planner_config import VARIANTS
+    from swarm_mj.baselines import BASELINES
+
+    out: dict[str, str | None] = {}
+    for entry in planners:
+        name, at, var = entry.partition("@")
+        if at and (not has_variants or var not in VARIANTS or name in BASELINES):
+            why = ("this planner has no variants" if name in BASELINES or not has_variants
+                   else f"expected one of {', '.join(VARIANTS)}")
+            raise InputError(f"--planners: {entry!r}: {why} (NAME or NAME@VARIANT, e.g. traditional@paper)")
+        if name in out:
+            raise InputError(f"--planners: {name!r} given twice")
+        out[name] = var or None
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,7 +283,8 @@ def add_parser(sub) -> None:
     s.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-29"), help="e.g. 0-29 or 0,3,7 (default 0-29)")
     s.add_argument("--planners", type=_names, default=list(PLANNERS),
                    help="comma list of planner names: built in, installed plug-ins (swarm-mj list) or "
-                        "package.module:Name (default traditional,improved)")
+                        "package.module:Name (default traditional,improved); NAME@VARIANT flies that planner "
+                        "in that variant only (e.g. traditional@paper beside --variants paper,adapted,engineered)")
     s.add_argument("--controllers", type=_names, default=None,
                    help="comma list of flight controllers to vary, e.g. cascade,se3 or package.module:Name "
                         "(default: each scenario's, cascade unless its [controller] says)")

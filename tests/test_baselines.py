@@ -179,3 +179,18 @@ def test_sweep_crosses_safety_and_disturbance_axes():
     heads = [record_head(i) for i in items]
     assert {h["planner"] for h in heads} == {"improved", "improved+cbf", "orca", "orca+cbf"}
     assert {h["disturbance"] for h in heads} == {"none", "severe"}
+
+
+def test_sweep_pins_a_planners_variant_with_at():
+    """--planners traditional@paper flies the traditional planner in the paper variant only, beside
+    the other planners' --variants; a bad pin is one clear InputError."""
+    from swarm_mj.errors import InputError
+    from swarm_mj.sweep import plan
+
+    items = plan(["open_field"], [0], ["traditional@paper", "improved", "orca"], ["engineered", "adapted"], 5.0)
+    assert sorted((i.planner, i.variant) for i in items) == [
+        ("improved", "adapted"), ("improved", "engineered"), ("orca", None), ("traditional", "paper")]
+    assert "open_field|traditional|paper|0" in {i.key for i in items}
+    for bad in (["traditional@papr"], ["orca@paper"], ["improved", "improved@paper"]):
+        with pytest.raises(InputError, match="--planners"):
+            plan(["open_field"], [0], bad, ["engineered"], 5.0)
