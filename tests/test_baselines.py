@@ -121,7 +121,7 @@ def test_cbf_keeps_barriers_nonnegative_on_scripted_approaches():
     h_obst, h_pair, changed = [], [], 0
     for _ in range(400):
         nb = np.broadcast_to(pos, (3, 3, 3)).copy()
-        cbf_filter(pos, v_nom, nb, ~np.eye(3, dtype=bool), np.zeros(3), kind, par, prm, v, h, ch)
+        cbf_filter(pos, pos, v_nom, nb, nb, ~np.eye(3, dtype=bool), np.zeros(3), kind, par, prm, v, h, ch)
         pos += v * dt
         changed += int(ch[0])
         h_obst.append(col.min_distance(pos[:1])[0] - d_o)
@@ -136,9 +136,31 @@ def test_cbf_leaves_a_safe_command_untouched():
     pos = np.array([[0.0, 0.0, 2.0], [0.0, 5.0, 2.0]])
     v_nom = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 0.0]])
     v, h, ch = np.zeros((2, 3)), np.zeros(2), np.zeros(2, dtype=bool)
-    cbf_filter(pos, v_nom, np.broadcast_to(pos, (2, 2, 3)).copy(), ~np.eye(2, dtype=bool), np.zeros(2),
+    nb = np.broadcast_to(pos, (2, 2, 3)).copy()
+    cbf_filter(pos, pos + 0.5 * v_nom, v_nom, nb, nb + 0.5 * v_nom[None], ~np.eye(2, dtype=bool), np.zeros(2),
                *EMPTY, np.array([1.0, 0.5, 0.9, 8.0]), v, h, ch)
     assert not ch.any() and np.array_equal(v, v_nom)
+
+
+def test_cbf_constrains_by_the_present_face_when_the_prediction_rounds_a_corner():
+    """A UAV 0.43 m in front of a block's face (normal -x), carried sideways so that its predicted point
+    has rounded the corner (nearest face there: -y), commanded at 10 m/s into the first face (the
+    dense_gap contact under moderate turbulence): the filtered velocity must not approach that face
+    faster than the barrier allows, v . n >= -alpha h with h the smaller of the two points' values."""
+    box = ObstacleField(np.zeros((0, 4)), np.array([[14.0, 4.2, 3.0, 1.5, 1.5, 3.0, 0.0]]), np.zeros((0, 4)), ("b",))
+    kind, par = pack(box)
+    alpha, d_o = 1.0, 0.5
+    prm = np.array([alpha, d_o, 0.9, 8.0])
+    pos = np.array([[12.07, 2.9, 2.0]])  # 0.43 m before the x = 12.5 face, 0.2 m inside its y-extent
+    ahead = np.array([[12.4, 2.6, 2.0]])  # round the corner: 0.1 m below the y = 2.7 face
+    v_nom = np.array([[9.9, -1.2, 0.1]])
+    v, h, ch = np.zeros((1, 3)), np.zeros(1), np.zeros(1, dtype=bool)
+    cbf_filter(pos, ahead, v_nom, pos[None].copy(), ahead[None].copy(), np.zeros((1, 1), dtype=bool), np.zeros(1),
+               kind, par, prm, v, h, ch)
+    h_min = min(box.min_distance(pos)[0], box.min_distance(ahead)[0]) - d_o
+    assert ch[0] and h[0] == pytest.approx(h_min, abs=1e-9)
+    assert -v[0, 0] >= -alpha * h_min - 1e-9, v  # along the present face's normal (-1, 0, 0)
+    assert v[0, 0] < 0.0  # h < 0 there: it backs away from the face it was sliding along
 
 
 @pytest.mark.slow

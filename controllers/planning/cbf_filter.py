@@ -16,9 +16,10 @@ The measured tracking error of UAV i is its velocity error against the velocity 
 last asked to fly, |v_i - v_cmd_i|, times the velocity loop's response time ``response_s`` (the
 distance it runs on before the loop has corrected it), held as a decaying peak (time constant
 ``error_hold_s``) and capped at ``margin_cap``: the barrier grows by what the vehicle has recently
-failed to follow. The barriers are evaluated at each UAV's position predicted ``lookahead_s`` ahead
-along its measured velocity, p + v lookahead_s: the vehicle is not the single integrator the
-barrier condition assumes (its velocity lags the command), and a barrier kept non-negative at the
+failed to follow. The barriers are evaluated at each UAV's present position and at its position
+predicted ``lookahead_s`` ahead along its measured velocity, p + v lookahead_s, the smaller value
+with the present gradient (cbf_kernel.py): the vehicle is not the single integrator the barrier
+condition assumes (its velocity lags the command), and a barrier kept non-negative at the
 predicted point keeps the real one positive while the velocity turns (a delay-compensated CBF). This is not the engineered planner's internal SafetyFilter stage (safety_filter.py, which
 limits its own reference): this wrapper knows nothing of the planner it wraps.
 
@@ -78,6 +79,7 @@ class CbfSafety:
         self._margin = np.zeros(n)
         self._v_cmd = None  # (n, 3): the velocity the controller was last asked to fly
         self._nb_pos = np.zeros((n, n, 3))
+        self._nb_ahead = np.zeros((n, n, 3))
         self._nb_ok = ~np.eye(n, dtype=bool)
         self._decay = math.exp(-self.dt / params.error_hold_s)
         self.reset_stats()
@@ -112,13 +114,17 @@ class CbfSafety:
         np.add(sp.vel_sp, corr, out=self._v_nom)
         vel = np.asarray(vel, dtype=float)
         ahead = pos + p.lookahead_s * vel
-        if self.comms is not None:
-            nb_pos, nb_ok = self.comms.extrapolated(t, p.lookahead_s), self.comms.ok  # dead-reckoned messages
+        nb_pos, nb_ahead = self._nb_pos, self._nb_ahead
+        if self.comms is not None:  # dead-reckoned messages, to the present and to the prediction's time
+            nb_pos[:] = self.comms.extrapolated(t)
+            nb_ahead[:] = self.comms.extrapolated(t, p.lookahead_s)
+            nb_ok = self.comms.ok
         else:
-            nb_pos, nb_ok = self._nb_pos, self._nb_ok
-            nb_pos[:] = ahead[None, :, :]
-        self._kernel(ahead, self._v_nom, nb_pos, nb_ok, self._margin, self.kind, self.par, self.prm, self._v,
-                     self._h, self._changed)
+            nb_ok = self._nb_ok
+            nb_pos[:] = pos[None, :, :]
+            nb_ahead[:] = ahead[None, :, :]
+        self._kernel(pos, ahead, self._v_nom, nb_pos, nb_ahead, nb_ok, self._margin, self.kind, self.par, self.prm,
+                     self._v, self._h, self._changed)
         out, ch = self.out, self._changed
         for name in ("pos_sp", "vel_sp", "acc_sp", "yaw_sp"):
             getattr(out, name)[:] = getattr(sp, name)

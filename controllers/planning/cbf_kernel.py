@@ -10,6 +10,13 @@ level (its flight controller tracks the velocity). Barriers, for UAV i:
 - neighbour j:  h = |p_i - p_j| - D_p - (m_i + m_j) / 2, grad_i h = e_ij = (p_i - p_j) / |p_i - p_j|;
 - the ground:   h = z_i - D_o - m_i,       grad h = e_z.
 
+Each barrier is evaluated twice, at the present positions p and at the predicted ones p^ (the
+delay compensation of cbf_filter.py): its value h is the smaller of the two, its gradient the one at
+the present position. A gradient taken at p^ is wrong once p^ has passed a surface or a corner: a
+UAV sliding along a block's face, carried by a gust, had p^ round the corner, whose face normal
+left its velocity into the first face unconstrained (docs/baselines.md). With the present
+gradient, each condition is the plain CBF condition of h(p) with its bound tightened (h <= h(p)).
+
 The condition h' >= -alpha h becomes one half-space per barrier, a . v >= b:
 n_ic . v >= -alpha h (the UAV alone), and e_ij . v >= -alpha h / 2 for a pair: each UAV takes half,
 so the two together satisfy e_ij . (v_i - v_j) >= -alpha h (Wang et al.'s decentralised split).
@@ -133,14 +140,14 @@ def _solve(G, r, size, lam):
 
 
 @njit(cache=True)
-def cbf_filter(pos, v_nom, nb_pos, nb_ok, margin, kind, par, prm, v_out, h_min, changed):
+def cbf_filter(pos, ahead, v_nom, nb_pos, nb_ahead, nb_ok, margin, kind, par, prm, v_out, h_min, changed):
     """Filtered velocities v_out (n, 3) from the nominal ones v_nom (n, 3).
 
-    pos (n, 3): own positions; nb_pos (n, n, 3), nb_ok (n, n): what UAV i knows of UAV j; margin (n,):
-    each UAV's measured tracking error, m; kind, par: the packed obstacle field; prm = [alpha (1/s),
-    obstacle (and ground) distance D_o = airframe radius + obstacle_margin (m), pair distance 2 airframe
-    radius + pair_margin (m), reach (m)]. Out: h_min (n,) the least barrier value of each UAV, changed (n,)
-    True where the command was modified.
+    pos, ahead (n, 3): own positions, present and predicted; nb_pos, nb_ahead (n, n, 3), nb_ok (n, n):
+    what UAV i knows of UAV j, present and predicted; margin (n,): each UAV's measured tracking error, m;
+    kind, par: the packed obstacle field; prm = [alpha (1/s), obstacle (and ground) distance D_o =
+    airframe radius + obstacle_margin (m), pair distance 2 airframe radius + pair_margin (m), reach (m)].
+    Out: h_min (n,) the least barrier value of each UAV, changed (n,) True where the command was modified.
     """
     n = pos.shape[0]
     alpha, d_obst, d_pair, reach = prm[0], prm[1], prm[2], prm[3]
@@ -151,12 +158,14 @@ def cbf_filter(pos, v_nom, nb_pos, nb_ok, margin, kind, par, prm, v_out, h_min, 
     res = np.empty(3)
     for i in range(n):
         px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-        hmin = pz - d_obst - margin[i]  # the ground
+        ax, ay, az = ahead[i, 0], ahead[i, 1], ahead[i, 2]
+        hmin = min(pz, az) - d_obst - margin[i]  # the ground
         A[0, 0], A[0, 1], A[0, 2] = 0.0, 0.0, 1.0
         b[0] = -alpha * hmin
         m = 1
         for c in range(k):
             d, nx, ny, nz = sdf_one(px, py, pz, kind[c], par[c])
+            d = min(d, sdf_one(ax, ay, az, kind[c], par[c])[0])
             h = d - d_obst - margin[i]
             hmin = min(hmin, h)
             if d > reach:
@@ -169,7 +178,8 @@ def cbf_filter(pos, v_nom, nb_pos, nb_ok, margin, kind, par, prm, v_out, h_min, 
                 continue
             ex, ey, ez = px - nb_pos[i, j, 0], py - nb_pos[i, j, 1], pz - nb_pos[i, j, 2]
             dist = math.sqrt(ex * ex + ey * ey + ez * ez)
-            h = dist - d_pair - 0.5 * (margin[i] + margin[j])
+            fx, fy, fz = ax - nb_ahead[i, j, 0], ay - nb_ahead[i, j, 1], az - nb_ahead[i, j, 2]
+            h = min(dist, math.sqrt(fx * fx + fy * fy + fz * fz)) - d_pair - 0.5 * (margin[i] + margin[j])
             hmin = min(hmin, h)
             if dist > reach or dist < 1e-9:
                 continue
