@@ -95,11 +95,11 @@ def mean_interval(values: list[float], lower: float | None = None) -> dict:
     return {"mean": mean, "sd": sd, "ci_lo": lo, "ci_hi": mean + half, "n": n}
 
 
-def proportion_interval(k: int, n: int) -> dict:
-    """k of n with its 95 % Clopper-Pearson interval."""
+def proportion_interval(k: int, n: int, method: str = "exact") -> dict:
+    """k of n with its 95 % interval: Clopper-Pearson ("exact", the default) or Wilson's score ("wilson")."""
     if n == 0:
         return {"k": 0, "n": 0, "rate": None, "ci_lo": None, "ci_hi": None}
-    ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method=method)
     return {"k": k, "n": n, "rate": k / n, "ci_lo": float(ci.low), "ci_hi": float(ci.high)}
 
 
