@@ -190,6 +190,20 @@ def test_orca_reaches_target_behind_obstacle_without_contact():
     assert m["planner"] == "orca" and m["min_inter_uav_distance_m"] > 0.9 and m["min_obstacle_clearance_m"] > 0.8
 
 
+@pytest.mark.slow
+def test_cbf_keeps_the_traditional_planner_off_a_column_it_passes_fast():
+    """random_forest, seed 0, undisturbed: the paper's traditional APF touches a column; inside the filter
+    with the barrier's gradient at the predicted point (0.5 s ahead, already past the column at 2.2 m/s)
+    it still did. With the present gradient it touches nothing (docs/baselines.md)."""
+    from swarm_mj import runner
+
+    p = runner.prepare("random_forest", planner="traditional", variant="paper", seed=0, safety="cbf")
+    r = runner.fly(p)
+    m = runner.metrics_of(p, r)
+    assert r.contacts == [] and r.status != "collision", r.reason
+    assert m["min_obstacle_clearance_m"] > 0.5 and m["cbf_time_on_barrier_s"] > 1.0
+
+
 def test_sweep_crosses_safety_and_disturbance_axes():
     """--safety and --disturbances are sweep axes; ORCA has no variants (flown once per combination)."""
     from swarm_mj.sweep import plan, record_head
