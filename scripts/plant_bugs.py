@@ -38,20 +38,20 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "altitude-check-off-compiled": (
         "swarm_mj/engine.py", "if pos[i, 2] > max_alt:", "if pos[i, 2] > 1e300:", ("tests/test_loop_rates.py",)),
     "sphere-radius-unchecked": (
-        "swarm_mj/scenario.py",
-        'radius = self.number(self.get(t, prefix, "radius", _MISSING), f"{prefix}.radius", positive=True)\n'
-        "        return SphereSpec",
-        'radius = float(self.get(t, prefix, "radius", _MISSING))\n        return SphereSpec',
+        "swarm_mj/scenario/parse_obstacles.py",
+        'radius = r.number(r.get(t, prefix, "radius", MISSING), f"{prefix}.radius", positive=True)\n'
+        "    return SphereSpec",
+        'radius = float(r.get(t, prefix, "radius", MISSING))\n    return SphereSpec',
         ("tests/test_robust_input.py",)),
     "box-size-unchecked": (
-        "swarm_mj/scenario.py",
-        'size = self.vector(self.get(t, prefix, "size", _MISSING), f"{prefix}.size", 3, positive=True)',
-        'size = tuple(float(v) for v in self.get(t, prefix, "size", _MISSING))',
+        "swarm_mj/scenario/parse_obstacles.py",
+        'size = r.vector(r.get(t, prefix, "size", MISSING), f"{prefix}.size", 3, positive=True)',
+        'size = tuple(float(v) for v in r.get(t, prefix, "size", MISSING))',
         ("tests/test_robust_input.py",)),
     "cylinder-height-unchecked": (
-        "swarm_mj/scenario.py",
-        'height = self.number(self.get(t, prefix, "height", _MISSING), f"{prefix}.height", positive=True)',
-        'height = float(self.get(t, prefix, "height", _MISSING))',
+        "swarm_mj/scenario/parse_obstacles.py",
+        'height = r.number(r.get(t, prefix, "height", MISSING), f"{prefix}.height", positive=True)',
+        'height = float(r.get(t, prefix, "height", MISSING))',
         ("tests/test_robust_input.py",)),
     "attitude-every-step": (
         "controllers/flight/cascade.py", "self.att_every = rates.rate_hz // rates.attitude_hz", "self.att_every = 1",
@@ -66,14 +66,14 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "swarm_mj/limits.py", '    "swarm.cruise_speed_mps": Range(', '    "swarm.cruise_speed_mps_": Range(',
         ("tests/test_robust_input.py",)),
     "nesting-uncaught": (
-        "swarm_mj/scenario.py", "    except RecursionError:\n        raise _too_deep(path) from None\n    except UnicodeDecodeError",
+        "swarm_mj/scenario/load.py", "    except RecursionError:\n        raise too_deep(path) from None\n    except UnicodeDecodeError",
         "    except UnicodeDecodeError", ("tests/test_robust_input.py",)),
     "placement-bound-off": (
-        "swarm_mj/scenario.py", "if spec.count > fits:", "if False:", ("tests/test_robust_input.py",)),
+        "swarm_mj/scenario/placement.py", "if spec.count > fits:", "if False:", ("tests/test_robust_input.py",)),
     "tolerance-vs-distance-off": (
-        "swarm_mj/scenario.py", "if sw.goal_tolerance_m >= distance:", "if False:", ("tests/test_robust_input.py",)),
+        "swarm_mj/scenario/geometry.py", "if sw.goal_tolerance_m >= distance:", "if False:", ("tests/test_robust_input.py",)),
     "ceiling-check-off": (
-        "swarm_mj/scenario.py", "if slot[2] > MAX_ALTITUDE_M - CEILING_MARGIN_M:", "if False:",
+        "swarm_mj/scenario/geometry.py", "if slot[2] > MAX_ALTITUDE_M - CEILING_MARGIN_M:", "if False:",
         ("tests/test_robust_input.py",)),
     "output-checked-late": (
         "swarm_mj/cli.py", '    runner.check_output_dir(out, "--out")\n', "", ("tests/test_robust_output.py",)),
@@ -107,7 +107,7 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "controllers/planning/route.py", "    margin = corridor_margin(start, goal, params.pad)\n",
         "    margin = 1e9\n", ("tests/test_robust_memory.py",)),
     "seed-map-unchecked": (
-        "swarm_mj/randomize.py", "        _Parser(scenario.path).geometry(drawn)", "        pass",
+        "swarm_mj/scenario/randomize.py", "        check_geometry(Reader(scenario.path), drawn)", "        pass",
         ("tests/test_robust_memory.py",)),
     "setpoints-unchecked": (
         "swarm_mj/checked.py", "            bad = _finite_array(getattr(sp, field), (self.n, width) if width else (self.n,))",

@@ -1,6 +1,6 @@
 """The physical range of every numeric scenario key, in one table, and the simulator's hard bounds.
 
-`scenario.py` checks every number it reads against `RANGES` (`check_range`), so a value outside its
+The scenario's readers (`swarm_mj.scenario.readers.Reader.in_range`) check every number read against `RANGES`, so a value outside its
 range is refused on load with the key, the value and the range; nothing downstream (the planner, the
 random placement, the plots) ever sees 1e300. docs/ROBUSTNESS.md prints this table
 (`ranges_markdown()`; a test keeps the two equal).

@@ -37,9 +37,9 @@ _CODE_DIRS = ("swarm_mj", "controllers", "models")
 
 def scenario_hash(ref: str) -> str:
     """SHA-256 of the scenario file `ref` (a path or a shipped name) names; InputError if unreadable."""
-    from swarm_mj.scenario import _locate
+    from swarm_mj.scenario import locate
 
-    path = _locate(ref)
+    path = locate(ref)
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError as e:

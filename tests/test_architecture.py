@@ -34,11 +34,13 @@ def test_importing_every_controller_module_loads_no_simulator():
 
 
 def test_input_and_model_building_know_nothing_of_the_loop():
-    """scenario.py (input) and compile.py / world.py (model building) never import the closed loop."""
+    """The scenario package (input) and compile.py / world.py (model building) never import the closed loop."""
     loop = {"swarm_mj.sim", "swarm_mj.estimator", "swarm_mj.runner"}
     root = CONTROLLERS.parent / "swarm_mj"
-    for name in ("scenario.py", "compile.py", "world.py"):
-        path = root / name
+    files = sorted((root / "scenario").glob("*.py")) + [root / "compile.py", root / "world.py"]
+    assert len(files) > 5, files
+    for path in files:
+        name = path.relative_to(root)
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.ImportFrom) and node.module:
                 assert node.module not in loop, f"{name} imports {node.module}"
@@ -57,3 +59,43 @@ def test_the_loop_has_no_circle():
                 [a.name for a in node.names] if isinstance(node, ast.Import) else [])
             assert "swarm_mj.sim" not in mods, f"{name} imports swarm_mj.sim"
         assert "sim._" not in path.read_text(), f"{name} reads a private attribute of the simulation"
+
+
+def _package_imports(package: Path, prefix: str) -> dict[str, set[str]]:
+    """module -> the modules of the package it imports (at the top or inside a function)."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted(package.glob("*.py")):
+        mod = prefix if path.stem == "__init__" else f"{prefix}.{path.stem}"
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith(prefix):
+                deps |= {f"{node.module}.{a.name}" if node.module == prefix else node.module for a in node.names}
+                private = [a.name for a in node.names if a.name.startswith("_")]
+                assert not private, f"{mod} imports the private {private} of {node.module}"
+            elif isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name.startswith(prefix)}
+        graph[mod] = deps - {mod}
+    return graph
+
+
+def test_the_scenario_package_has_no_circle():
+    """Its rooms import each other one way (specs <- readers <- table parsers <- geometry <- randomize <-
+    parse, placement <- layout <- load <- the package), and none imports another's private name.
+    The one call upwards is Scenario.from_dict, the API's constructor, which calls the loader when called."""
+    prefix = "swarm_mj.scenario"
+    graph = _package_imports(CONTROLLERS.parent / "swarm_mj" / "scenario", prefix)
+    graph[f"{prefix}.specs"].discard(f"{prefix}.load")  # Scenario.from_dict
+    assert len(graph) >= 8, graph
+    done: set[str] = set()
+
+    def visit(mod: str, path: tuple[str, ...]) -> None:
+        assert mod not in path, "import circle: " + " -> ".join(path + (mod,))
+        if mod in done or mod not in graph:
+            return
+        for dep in graph[mod]:
+            visit(dep, path + (mod,))
+        done.add(mod)
+
+    for mod in graph:
+        if mod != prefix:  # the package's __init__ re-exports every room
+            visit(mod, ())

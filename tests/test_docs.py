@@ -8,7 +8,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from controllers.planning.planner_config import PlannerConfig
-from swarm_mj import randomize, scenario
+from swarm_mj.scenario import parse_obstacles, parse_swarm, parse_tables, randomize, readers
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS_MD = (ROOT / "docs" / "scenarios.md").read_text()
@@ -20,10 +20,10 @@ def _documented(text: str, key: str) -> bool:
 
 
 def test_every_scenario_key_is_in_docs_scenarios() -> None:
-    keys = set(scenario._TOP_KEYS) | set(scenario._SWARM_KEYS) | set(scenario._ENV_KEYS) | set(scenario._FAULT_KEYS)
-    keys |= set(scenario._SENSOR_KEYS) | set(scenario._RANDOM_KEYS)
-    keys |= {k for ks in scenario._SHAPE_KEYS.values() for k in ks}
-    keys |= set(randomize._KEYS) | set(randomize._OBSTACLE_KEYS)
+    keys = set(readers.TOP_KEYS) | set(parse_swarm.SWARM_KEYS) | set(parse_tables.ENV_KEYS)
+    keys |= set(parse_tables.FAULT_KEYS) | set(parse_tables.SENSOR_KEYS) | set(parse_obstacles.RANDOM_KEYS)
+    keys |= {k for ks in parse_obstacles.SHAPE_KEYS.values() for k in ks}
+    keys |= set(randomize.KEYS) | set(randomize.OBSTACLE_KEYS)
     missing = sorted(k for k in keys if not _documented(SCENARIOS_MD, k))
     assert not missing, f"docs/scenarios.md does not document {missing}"
 

@@ -31,10 +31,12 @@ from typing import Any
 import numpy as np
 
 from swarm_mj.errors import InputError
+from swarm_mj.scenario.geometry import check_geometry
+from swarm_mj.scenario.readers import Reader
 
 Range = tuple[tuple[float, ...], tuple[float, ...]]  # (low corner, high corner)
-_KEYS = ("nominal_seed", "start_shift_m", "goal_shift_m", "wind_mps", "obstacles")
-_OBSTACLE_KEYS = ("index", "shift", "size", "radius", "height", "yaw_deg")
+KEYS = ("nominal_seed", "start_shift_m", "goal_shift_m", "wind_mps", "obstacles")
+OBSTACLE_KEYS = ("index", "shift", "size", "radius", "height", "yaw_deg")
 # which per-obstacle ranges each kind accepts, and the spec field each draws
 _KIND_FIELDS = {"BoxSpec": ("size", "yaw_deg"), "CylinderSpec": ("radius", "height"), "SphereSpec": ("radius",)}
 
@@ -61,11 +63,11 @@ class RandomizeSpec:
 
 
 # ---------------------------------------------------------------------------------------------
-# Parsing (uses the scenario parser's readers, so messages look like every other key's)
-def parse(p: Any, raw: Any, obstacles: tuple, wind: tuple[float, float, float], max_wind: float) -> RandomizeSpec:
-    """`p` is the scenario file's parser (swarm_mj.scenario._Parser)."""
+# Parsing (with the scenario's readers, so messages look like every other key's)
+def parse(p: Reader, raw: Any, obstacles: tuple, wind: tuple[float, float, float], max_wind: float) -> RandomizeSpec:
+    """[randomize] of a file whose [[obstacles]] are `obstacles` and whose wind is `wind`, read by `p`."""
     t = p.table(raw, "randomize")
-    p.check_keys(t, "randomize", _KEYS, "[randomize]")
+    p.check_keys(t, "randomize", KEYS, "[randomize]")
     nominal = p.integer(t["nominal_seed"], "randomize.nominal_seed", minimum=0) if "nominal_seed" in t else None
     start = p.number(t.get("start_shift_m", 0.0), "randomize.start_shift_m", nonneg=True)
     goal = p.number(t.get("goal_shift_m", 0.0), "randomize.goal_shift_m", nonneg=True)
@@ -82,7 +84,7 @@ def parse(p: Any, raw: Any, obstacles: tuple, wind: tuple[float, float, float], 
     return RandomizeSpec(draws, start, goal, wind_range, nominal)
 
 
-def _range(p: Any, raw: Any, key: str, width: int, nominal: tuple[float, ...] | None,
+def _range(p: Reader, raw: Any, key: str, width: int, nominal: tuple[float, ...] | None,
            positive: bool = False) -> Range:
     """[[min...], [max...]] (width 1: [min, max]); ordered, and holding `nominal` if given."""
     if width == 1:
@@ -101,10 +103,10 @@ def _range(p: Any, raw: Any, key: str, width: int, nominal: tuple[float, ...] | 
     return lo, hi
 
 
-def _obstacle_draw(p: Any, raw: Any, i: int, obstacles: tuple) -> ObstacleDraw:
+def _obstacle_draw(p: Reader, raw: Any, i: int, obstacles: tuple) -> ObstacleDraw:
     key = f"randomize.obstacles[{i}]"
     t = p.table(raw, key)
-    p.check_keys(t, key, _OBSTACLE_KEYS, "[[randomize.obstacles]]")
+    p.check_keys(t, key, OBSTACLE_KEYS, "[[randomize.obstacles]]")
     raw_idx = t.get("index")
     if raw_idx is None:
         raise p.fail(f"{key}.index", "required key 'index' is missing (the [[obstacles]] entry or entries to vary)")
@@ -182,10 +184,8 @@ def apply(scenario: Any, seed: int) -> Any:
     swarm = dataclasses.replace(sw, start=tuple(float(v) for v in start), goal=tuple(float(v) for v in goal))
     # the drawn map is a fixed map: resolving it again (any seed) must not draw a second time
     drawn = dataclasses.replace(scenario, obstacles=tuple(obs), swarm=swarm, wind_mps=wind, randomize=None)
-    from swarm_mj.scenario import _Parser
-
     try:
-        _Parser(scenario.path).geometry(drawn)
+        check_geometry(Reader(scenario.path), drawn)
     except InputError as e:
         raise InputError(f"seed {seed}: the map [randomize] drew fails: {e.problem} (narrow the ranges)",
                          file=e.file, key="randomize") from None
