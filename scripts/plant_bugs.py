@@ -38,20 +38,19 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "altitude-check-off-compiled": (
         "swarm_mj/engine.py", "if pos[i, 2] > max_alt:", "if pos[i, 2] > 1e300:", ("tests/test_loop_rates.py",)),
     "sphere-radius-unchecked": (
-        "swarm_mj/scenario/parse_obstacles.py",
-        'radius = r.number(r.get(t, prefix, "radius", MISSING), f"{prefix}.radius", positive=True)\n'
-        "    return SphereSpec",
-        'radius = float(r.get(t, prefix, "radius", MISSING))\n    return SphereSpec',
+        "swarm_mj/shapes/sphere.py",
+        'radius = r.number(r.get(t, prefix, "radius", missing), f"{prefix}.radius", positive=True)',
+        'radius = float(r.get(t, prefix, "radius", missing))',
         ("tests/test_robust_input.py",)),
     "box-size-unchecked": (
-        "swarm_mj/scenario/parse_obstacles.py",
-        'size = r.vector(r.get(t, prefix, "size", MISSING), f"{prefix}.size", 3, positive=True)',
-        'size = tuple(float(v) for v in r.get(t, prefix, "size", MISSING))',
+        "swarm_mj/shapes/box.py",
+        'size = r.vector(r.get(t, prefix, "size", missing), f"{prefix}.size", 3, positive=True)',
+        'size = tuple(float(v) for v in r.get(t, prefix, "size", missing))',
         ("tests/test_robust_input.py",)),
     "cylinder-height-unchecked": (
-        "swarm_mj/scenario/parse_obstacles.py",
-        'height = r.number(r.get(t, prefix, "height", MISSING), f"{prefix}.height", positive=True)',
-        'height = float(r.get(t, prefix, "height", MISSING))',
+        "swarm_mj/shapes/cylinder.py",
+        'height = r.number(r.get(t, prefix, "height", missing), f"{prefix}.height", positive=True)',
+        'height = float(r.get(t, prefix, "height", missing))',
         ("tests/test_robust_input.py",)),
     "attitude-every-step": (
         "controllers/flight/cascade.py", "self.att_every = rates.rate_hz // rates.attitude_hz", "self.att_every = 1",

@@ -1,9 +1,10 @@
 """The physical range of every numeric scenario key, in one table, and the simulator's hard bounds.
 
-The scenario's readers (`swarm_mj.scenario.readers.Reader.in_range`) check every number read against `RANGES`, so a value outside its
-range is refused on load with the key, the value and the range; nothing downstream (the planner, the
-random placement, the plots) ever sees 1e300. docs/ROBUSTNESS.md prints this table
-(`ranges_markdown()`; a test keeps the two equal).
+The scenario's readers (`swarm_mj.scenario.readers.Reader.in_range`) check every number read against
+`RANGES`, so a value outside its range is refused on load with the key, the value and the range;
+nothing downstream (the planner, the random placement, the plots) ever sees 1e300. The rows of an
+obstacle's own keys (`obstacles[].radius`, ...) come from the shapes' modules (swarm_mj.shapes).
+docs/ROBUSTNESS.md prints this table (`ranges_markdown()`; a test keeps the two equal).
 
 Keys are the dotted keys of the messages with array indices written `[]`; a vector component may
 have its own entry (`swarm.start[2]` is the altitude), else the vector's `[]` entry applies.
@@ -12,9 +13,10 @@ have its own entry (`swarm.start[2]` is the altitude), else the vector's `[]` en
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
 
 from swarm_mj.errors import InputError
+from swarm_mj.ranges import Range
+from swarm_mj.shapes import obstacle_ranges
 
 #: The simulator's ceiling: a UAV above it has diverged (sim.py ends the run).
 MAX_ALTITUDE_M = 200.0
@@ -32,24 +34,28 @@ MAX_NAME_CHARS = 100
 MAX_SPEED_MPS = 40.0
 #: The most a [planner] number may be in magnitude (the planner checks its own lower bounds).
 PLANNER_VALUE_MAX = 1.0e6
+#: The steadiest wind (magnitude) a scenario may ask: beyond it an X2-class quadrotor cannot hold
+#: station (tilt limit 40 deg; open_field: reached in a 12 m/s crosswind, fails at 15).
+MAX_WIND_MPS = 20.0
+#: The video's frame size in pixels: at least 16 a side, at most 4K UHD (3840 x 2160), as
+#: `swarm-mj run --size` and `Run.write(size=...)` check it before the flight; the MP4 encoder
+#: also needs even sides (swarm_mj.annotate.check_video_size).
+VIDEO_MIN_PX = 16
+VIDEO_MAX_WIDTH_PX = 3840
+VIDEO_MAX_HEIGHT_PX = 2160
+#: The video's frame rate, frames per second (--fps, Run.write(fps=...)).
+VIDEO_FPS_MIN = 1
+VIDEO_FPS_MAX = 240
 
 
-@dataclass(frozen=True)
-class Range:
-    lo: float
-    hi: float
-    unit: str
-    why: str
-    lo_open: bool = False  # True: lo itself is refused (the value must be > lo)
+def video_size_ok(w: int, h: int) -> bool:
+    """A frame size inside the video limits (the sides' parity is the encoder's check)."""
+    return VIDEO_MIN_PX <= w <= VIDEO_MAX_WIDTH_PX and VIDEO_MIN_PX <= h <= VIDEO_MAX_HEIGHT_PX
 
-    def contains(self, x: float) -> bool:
-        return (x > self.lo if self.lo_open else x >= self.lo) and x <= self.hi
 
-    def text(self) -> str:
-        def f(v: float) -> str:
-            return str(v) if isinstance(v, int) else f"{v:g}"
-
-        return f"{'>' if self.lo_open else '>='} {f(self.lo)} and <= {f(self.hi)}{' ' + self.unit if self.unit else ''}"
+def video_size_text() -> str:
+    """The video limits as the messages give them: width 16..3840 and height 16..2160 pixels."""
+    return (f"width {VIDEO_MIN_PX}..{VIDEO_MAX_WIDTH_PX} and height {VIDEO_MIN_PX}..{VIDEO_MAX_HEIGHT_PX} pixels")
 
 
 _Z_TOP = MAX_ALTITUDE_M - CEILING_MARGIN_M
@@ -73,19 +79,16 @@ RANGES: dict[str, Range] = {
                                     f"an X2-class quadrotor's (the simulator stops at {MAX_SPEED_MPS:g} m/s)",
                                     lo_open=True),
     "obstacles[].center[]": Range(-WORLD_HALF_M, WORLD_HALF_M, "m", "inside the world"),
-    "obstacles[].radius": Range(0.0, 500.0, "m", "cylinder and sphere radius", lo_open=True),
-    "obstacles[].height": Range(0.0, 1000.0, "m", "cylinder height", lo_open=True),
-    "obstacles[].size[]": Range(0.0, 500.0, "m", "box half-extents", lo_open=True),
-    "obstacles[].yaw_deg": Range(-360.0, 360.0, "deg", "one turn either way"),
+    **obstacle_ranges(),  # each shape's own keys (swarm_mj.shapes)
     "random_obstacles.count": Range(0, MAX_OBSTACLES, "", "obstacles the planner checks every tick"),
     "random_obstacles.region[][]": _XY,
     "random_obstacles.radius[]": Range(0.0, 100.0, "m", "footprint radius (boxes: half-extent)", lo_open=True),
     "random_obstacles.height": Range(0.0, 1000.0, "m", "obstacle height", lo_open=True),
     "random_obstacles.min_gap_m": Range(0.0, 100.0, "m", "gap between footprints"),
     "random_obstacles.keep_clear_m": Range(0.0, 100.0, "m", "clearance around the start and goal slots"),
-    "environment.wind_mps[]": Range(-20.0, 20.0, "m/s",
-                                    "a gale; also a magnitude <= 20 (open_field: reached in 12 m/s crosswind, "
-                                    "fails at 15)"),
+    "environment.wind_mps[]": Range(-MAX_WIND_MPS, MAX_WIND_MPS, "m/s",
+                                    f"a gale; also a magnitude <= {MAX_WIND_MPS:g} (open_field: reached in 12 m/s "
+                                    "crosswind, fails at 15)"),
     "sensors.position_noise_m": Range(0.0, 1.0, "m", "noise a flight controller can use"),
     "sensors.velocity_noise_mps": Range(0.0, 2.0, "m/s", "noise a flight controller can use"),
     "sensors.attitude_noise_deg": Range(0.0, 10.0, "deg", "noise a flight controller can use"),
@@ -96,7 +99,7 @@ RANGES: dict[str, Range] = {
     "randomize.nominal_seed": Range(0, 2**63 - 1, "", "a TOML integer"),
     "randomize.start_shift_m": Range(0.0, 10.0, "m", "a scatter of the start, not a new start"),
     "randomize.goal_shift_m": Range(0.0, 10.0, "m", "a scatter of the goal, not a new goal"),
-    "randomize.wind_mps[][]": Range(-20.0, 20.0, "m/s", "as environment.wind_mps"),
+    "randomize.wind_mps[][]": Range(-MAX_WIND_MPS, MAX_WIND_MPS, "m/s", "as environment.wind_mps"),
     "randomize.obstacles[].index": Range(0, MAX_OBSTACLES, "", "an [[obstacles]] entry"),
     "randomize.obstacles[].shift[][]": Range(-100.0, 100.0, "m", "a move of the obstacle, not a new map"),
     "randomize.obstacles[].size[][]": Range(0.0, 500.0, "m", "as obstacles[].size", lo_open=True),

@@ -120,13 +120,15 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
 def as_field(obstacles: Any):
     """An ObstacleField for `obstacles` (one already, or anything with cylinders/boxes/spheres arrays)."""
     from controllers.planning.obstacles import ObstacleField
+    from swarm_mj.shapes import SHAPES
 
     if obstacles is None:
         return ObstacleField.empty()
     if isinstance(obstacles, ObstacleField):
         return obstacles
     arrays = {}
-    for name, width in (("cylinders", 4), ("boxes", 7), ("spheres", 4)):
+    for shape in SHAPES.values():
+        name, width = shape.FIELD_TABLE, shape.FIELD_WIDTH
         a = getattr(obstacles, name, None)
         arrays[name] = np.zeros((0, width)) if a is None else np.asarray(a, float).reshape(-1, width)
     k = sum(len(a) for a in arrays.values())

@@ -19,12 +19,12 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
-from matplotlib.patches import Circle, Polygon
 
 from swarm_mj.log import RunLog
 from swarm_mj.palette import GOAL_COLOR, UAV_COLORS
 from swarm_mj.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, sample_of
 from swarm_mj.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
+from swarm_mj.shapes import SHAPES
 from swarm_mj.plot_style import DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, thin, times
 
 PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
@@ -63,20 +63,11 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
     n = n_samples(log)
     fig, ax = new_axes()
     first = True
-    for x, y, r, _h in _rows(obstacles, "cylinders", 4):
-        ax.add_patch(Circle((x, y), r, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8, zorder=1,
-                            label="obstacle" if first else None))
-        first = False
-    for cx, cy, _cz, r in _rows(obstacles, "spheres", 4):
-        ax.add_patch(Circle((cx, cy), r, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8, hatch="..", zorder=1,
-                            label="obstacle" if first else None))
-        first = False
-    for cx, cy, _cz, hx, hy, _hz, yaw in _rows(obstacles, "boxes", 7):
-        c, s = np.cos(yaw), np.sin(yaw)
-        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]) @ np.array([[c, s], [-s, c]])
-        ax.add_patch(Polygon(corners + [cx, cy], closed=True, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8,
-                             zorder=1, label="obstacle" if first else None))
-        first = False
+    for shape in SHAPES.values():  # each shape's own top view (swarm_mj.shapes)
+        for row in _rows(obstacles, shape.FIELD_TABLE, shape.FIELD_WIDTH):
+            ax.add_patch(shape.patch(row, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, lw=0.8, zorder=1,
+                                     label="obstacle" if first else None))
+            first = False
     p = log.pos[:n]
     _uav_lines(ax, p[:, :, 0], p[:, :, 1], lw=1.6)
     if n:

@@ -17,15 +17,12 @@ import json
 import math
 import re
 
-from swarm_mj.scenario import BoxSpec, CylinderSpec, ObstacleSpec
+from swarm_mj.shapes import ObstacleSpec, shape_of
 
 
 def obstacle_table(o: ObstacleSpec) -> dict:
-    if isinstance(o, CylinderSpec):
-        return {"shape": "cylinder", "center": list(o.center), "radius": o.radius, "height": o.height}
-    if isinstance(o, BoxSpec):
-        return {"shape": "box", "center": list(o.center), "size": list(o.size), "yaw_deg": o.yaw_deg}
-    return {"shape": "sphere", "center": list(o.center), "radius": o.radius}
+    """The [[obstacles]] table of one spec (its shape's, swarm_mj.shapes)."""
+    return shape_of(o).table(o)
 
 
 def resolved_tables(layout, *, duration_s: float, planner_kind: str, planner_params: dict,

@@ -16,7 +16,8 @@ import numpy as np
 from controllers.flight.rates import RATES
 from swarm_mj.airframe import Airframe, build_quadrotor, load_airframe
 from swarm_mj.palette import UAV_COLORS
-from swarm_mj.scenario import BoxSpec, CylinderSpec, Layout, SphereSpec
+from swarm_mj.scenario import Layout, ObstacleSpec
+from swarm_mj.shapes import shape_of
 from swarm_mj.gl import import_mjcf
 
 if TYPE_CHECKING:
@@ -41,7 +42,7 @@ def build_world(layout: Layout, airframe: Airframe | None = None, actuators: boo
 
 
 def build_arena(name: str, start_positions: np.ndarray, heading: float,
-                obstacles: tuple[CylinderSpec | BoxSpec | SphereSpec, ...], goal: np.ndarray,
+                obstacles: tuple[ObstacleSpec, ...], goal: np.ndarray,
                 airframe: Airframe | None = None, wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
                 actuators: bool = True) -> mjcf.RootElement:
     """The world from its parts: UAV start positions (n, 3) m, heading (rad), obstacle specs, goal (3,) m,
@@ -89,8 +90,8 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
     world.worldbody.add("camera", name="overview", mode="targetbody", target="overview_target", pos=cam_pos, fovy=50)
     world.worldbody.add("body", name="overview_target", pos=mid)
 
-    for spec in obstacles:
-        _add_obstacle(world, spec)
+    for spec in obstacles:  # each shape's own geom (swarm_mj.shapes)
+        shape_of(spec).add_geom(world.worldbody, spec, OBSTACLE_RGBA)
 
     for i, p in enumerate(start_positions):
         uav = build_quadrotor(f"uav{i + 1}", airframe, uav_rgba(i), actuators)
@@ -102,21 +103,6 @@ def build_arena(name: str, start_positions: np.ndarray, heading: float,
         frame.pos = tuple(float(v) for v in p)
         frame.quat = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))
     return world
-
-
-def _add_obstacle(world: mjcf.RootElement, spec: CylinderSpec | BoxSpec | SphereSpec) -> None:
-    if isinstance(spec, CylinderSpec):
-        world.worldbody.add("geom", name=spec.name, type="cylinder", size=(spec.radius, spec.height / 2),
-                            pos=(spec.center[0], spec.center[1], spec.height / 2), rgba=OBSTACLE_RGBA)
-    elif isinstance(spec, BoxSpec):
-        yaw = math.radians(spec.yaw_deg)
-        world.worldbody.add("geom", name=spec.name, type="box", size=spec.size, pos=spec.center,
-                            quat=(math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)), rgba=OBSTACLE_RGBA)
-    elif isinstance(spec, SphereSpec):
-        world.worldbody.add("geom", name=spec.name, type="sphere", size=(spec.radius,), pos=spec.center,
-                            rgba=OBSTACLE_RGBA)
-    else:  # pragma: no cover - the scenario loader admits only these
-        raise TypeError(f"unknown obstacle spec {spec!r}")
 
 
 def _map_extent(starts: np.ndarray, goal: np.ndarray, obstacles) -> tuple[float, float, float, float]:

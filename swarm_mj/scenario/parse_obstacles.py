@@ -5,14 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 from swarm_mj.scenario.readers import MISSING, Reader, describe
-from swarm_mj.scenario.specs import (RANDOM_SHAPES, UAV_RADIUS_M, BoxSpec, CylinderSpec, ObstacleSpec,
-                                     RandomObstaclesSpec, SphereSpec, SwarmSpec)
+from swarm_mj.scenario.specs import RANDOM_SHAPES, UAV_RADIUS_M, ObstacleSpec, RandomObstaclesSpec, SwarmSpec
+from swarm_mj.shapes import SHAPES
 
-SHAPE_KEYS = {
-    "cylinder": ("shape", "center", "radius", "height"),
-    "box": ("shape", "center", "size", "yaw_deg"),
-    "sphere": ("shape", "center", "radius"),
-}
+SHAPE_KEYS = {name: m.KEYS for name, m in SHAPES.items()}  # each shape's table keys (swarm_mj.shapes)
 RANDOM_KEYS = ("count", "shape", "region", "radius", "height", "min_gap_m", "keep_clear_m")
 
 
@@ -21,19 +17,7 @@ def parse_obstacle(r: Reader, raw: Any, i: int) -> ObstacleSpec:
     t = r.table(raw, prefix)
     shape = r.choice(r.get(t, prefix, "shape", MISSING), f"{prefix}.shape", tuple(SHAPE_KEYS))
     r.check_keys(t, prefix, SHAPE_KEYS[shape], f"a {shape} obstacle")
-    name = f"obstacle_{i:02d}"
-    center_len = 2 if shape == "cylinder" else 3
-    center = r.vector(r.get(t, prefix, "center", MISSING), f"{prefix}.center", center_len)
-    if shape == "cylinder":
-        radius = r.number(r.get(t, prefix, "radius", MISSING), f"{prefix}.radius", positive=True)
-        height = r.number(r.get(t, prefix, "height", MISSING), f"{prefix}.height", positive=True)
-        return CylinderSpec(name, center, radius, height)  # type: ignore[arg-type]
-    if shape == "box":
-        size = r.vector(r.get(t, prefix, "size", MISSING), f"{prefix}.size", 3, positive=True)
-        yaw = r.number(t.get("yaw_deg", 0.0), f"{prefix}.yaw_deg")
-        return BoxSpec(name, center, size, yaw)  # type: ignore[arg-type]
-    radius = r.number(r.get(t, prefix, "radius", MISSING), f"{prefix}.radius", positive=True)
-    return SphereSpec(name, center, radius)  # type: ignore[arg-type]
+    return SHAPES[shape].parse(r, t, prefix, f"obstacle_{i:02d}", MISSING)
 
 
 def parse_random_obstacles(r: Reader, t: dict, swarm: SwarmSpec) -> RandomObstaclesSpec:

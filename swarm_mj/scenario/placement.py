@@ -13,18 +13,12 @@ import numpy as np
 
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.errors import InputError
-from swarm_mj.scenario.specs import BoxSpec, CylinderSpec, ObstacleSpec, RandomObstaclesSpec, Scenario
+from swarm_mj.scenario.specs import ObstacleSpec, RandomObstaclesSpec, Scenario
+from swarm_mj.shapes import SHAPES, shape_of
 
 _MAX_CANDIDATES_PER_OBSTACLE = 100  # rejection-sampling budget: tries per random obstacle
 _MIN_CANDIDATES = 2000
 _BATCH = 256  # candidates drawn at a time (deterministic: always whole batches)
-
-
-def _footprint_radius(o: ObstacleSpec) -> float:
-    """Radius of a circle in the xy plane that contains the obstacle's footprint."""
-    if isinstance(o, BoxSpec):
-        return math.hypot(o.size[0], o.size[1])
-    return o.radius
 
 
 def most_that_fit(spec: RandomObstaclesSpec) -> int:
@@ -35,7 +29,7 @@ def most_that_fit(spec: RandomObstaclesSpec) -> int:
     grown by rho, and no packing of equal discs in the plane is denser than pi / (2 sqrt 3).
     """
     (xmin, ymin), (xmax, ymax) = spec.region
-    foot = spec.radius[0] * (math.sqrt(2.0) if spec.shape == "box" else 1.0)
+    foot = SHAPES[spec.shape].least_footprint(spec.radius[0])
     rho = foot + spec.min_gap_m / 2
     area = (xmax - xmin + 2 * rho) * (ymax - ymin + 2 * rho)
     return int(math.pi / (2 * math.sqrt(3.0)) * area / (math.pi * rho * rho)) + 1
@@ -55,7 +49,7 @@ def place_random(
     spec = scenario.random_obstacles
     assert spec is not None
     (xmin, ymin), (xmax, ymax) = spec.region
-    rmin, rmax = spec.radius
+    rmin = spec.radius[0]
     fits = most_that_fit(spec)
     if spec.count > fits:
         raise InputError(
@@ -71,25 +65,17 @@ def place_random(
     placed_r = np.empty(cap)
     for i, o in enumerate(scenario.obstacles):
         placed_xy[i] = o.center[:2]
-        placed_r[i] = _footprint_radius(o)
+        placed_r[i] = shape_of(o).footprint_radius(o)
     k = k0
     out: list[ObstacleSpec] = []
     budget = max(_MIN_CANDIDATES, _MAX_CANDIDATES_PER_OBSTACLE * spec.count)
     tried = 0
-    half_h = spec.height / 2
+    shape = SHAPES[spec.shape]
+    empty = {m.FIELD_TABLE: np.zeros((0, m.FIELD_WIDTH)) for m in SHAPES.values()}
     while len(out) < spec.count and tried < budget:
         xy = rng.uniform((xmin, ymin), (xmax, ymax), size=(_BATCH, 2))
-        if spec.shape == "cylinder":
-            r = rng.uniform(rmin, rmax, size=_BATCH)
-            cands = np.column_stack([xy, r, np.full(_BATCH, spec.height)])
-            field = ObstacleField(cands, np.zeros((0, 7)), np.zeros((0, 4)), ("",) * _BATCH)
-            foot = r
-        else:
-            half = rng.uniform(rmin, rmax, size=(_BATCH, 2))
-            yaw = rng.uniform(0.0, math.pi, size=_BATCH)
-            cands = np.column_stack([xy, np.full(_BATCH, half_h), half, np.full(_BATCH, half_h), yaw])
-            field = ObstacleField(np.zeros((0, 4)), cands, np.zeros((0, 4)), ("",) * _BATCH)
-            foot = np.hypot(half[:, 0], half[:, 1])
+        cands, foot = shape.draw(rng, xy, spec.radius, spec.height)
+        field = ObstacleField(**(empty | {shape.FIELD_TABLE: cands}), names=("",) * _BATCH)
         clear_ok = field.surface_distance(slots)[0].min(axis=0) >= spec.keep_clear_m
         for i in range(_BATCH):
             if len(out) == spec.count or tried >= budget:
@@ -103,18 +89,7 @@ def place_random(
                 if gaps.min() < spec.min_gap_m:
                     continue
             name = f"obstacle_{first + len(out):02d}"
-            c = cands[i]
-            if spec.shape == "cylinder":
-                out.append(CylinderSpec(name, (float(c[0]), float(c[1])), float(c[2]), spec.height))
-            else:
-                out.append(
-                    BoxSpec(
-                        name,
-                        (float(c[0]), float(c[1]), half_h),
-                        (float(c[3]), float(c[4]), half_h),
-                        math.degrees(float(c[6])),
-                    )
-                )
+            out.append(shape.from_row(name, cands[i], spec.height))
             placed_xy[k] = xy[i]
             placed_r[k] = foot[i]
             k += 1

@@ -33,12 +33,11 @@ import numpy as np
 from swarm_mj.errors import InputError
 from swarm_mj.scenario.geometry import check_geometry
 from swarm_mj.scenario.readers import Reader
+from swarm_mj.shapes import shape_of
 
 Range = tuple[tuple[float, ...], tuple[float, ...]]  # (low corner, high corner)
 KEYS = ("nominal_seed", "start_shift_m", "goal_shift_m", "wind_mps", "obstacles")
 OBSTACLE_KEYS = ("index", "shift", "size", "radius", "height", "yaw_deg")
-# which per-obstacle ranges each kind accepts, and the spec field each draws
-_KIND_FIELDS = {"BoxSpec": ("size", "yaw_deg"), "CylinderSpec": ("radius", "height"), "SphereSpec": ("radius",)}
 
 
 @dataclass(frozen=True)
@@ -125,9 +124,10 @@ def _obstacle_draw(p: Reader, raw: Any, i: int, obstacles: tuple) -> ObstacleDra
             continue
         for j in indices:
             o = obstacles[j]
-            if name not in _KIND_FIELDS[type(o).__name__]:
-                raise p.fail(f"{key}.{name}", f"obstacles[{j}] is a {type(o).__name__[:-4].lower()}: it has no "
-                             f"'{name}' (expected one of: {', '.join(_KIND_FIELDS[type(o).__name__])})")
+            shape = shape_of(o)  # which per-obstacle ranges each shape accepts: the spec fields it draws
+            if name not in shape.DRAWN:
+                raise p.fail(f"{key}.{name}", f"obstacles[{j}] is a {shape.NAME}: it has no "
+                             f"'{name}' (expected one of: {', '.join(shape.DRAWN)})")
             value = getattr(o, name)
             out[name] = _range(p, t[name], f"{key}.{name}", width,
                                tuple(value) if width > 1 else (value,), positive=name != "yaw_deg")
@@ -143,14 +143,6 @@ def _uniform(rng: np.random.Generator, r: Range) -> np.ndarray:
 def _disk(rng: np.random.Generator, radius: float) -> np.ndarray:
     r, th = radius * math.sqrt(rng.uniform()), rng.uniform(0.0, 2.0 * math.pi)
     return np.array([r * math.cos(th), r * math.sin(th), 0.0])
-
-
-def _drawn(o: Any, field: str, value: np.ndarray) -> Any:
-    if field == "size":  # a box standing on the ground keeps its base there
-        size = tuple(float(v) for v in value)
-        cz = o.center[2] - o.size[2] + size[2] if abs(o.center[2] - o.size[2]) < 1e-9 else o.center[2]
-        return dataclasses.replace(o, size=size, center=(o.center[0], o.center[1], cz))
-    return dataclasses.replace(o, **{field: float(value[0])})
 
 
 def _shifted(o: Any, d: np.ndarray) -> Any:
@@ -176,7 +168,7 @@ def apply(scenario: Any, seed: int) -> Any:
             for field in ("size", "radius", "height", "yaw_deg"):
                 r = getattr(draw, field)
                 if r is not None:
-                    obs[j] = _drawn(obs[j], field, _uniform(rng, r))
+                    obs[j] = shape_of(obs[j]).redrawn(obs[j], field, _uniform(rng, r))
     sw = scenario.swarm
     start = np.asarray(sw.start) + _disk(rng, spec.start_shift_m)
     goal = np.asarray(sw.goal) + _disk(rng, spec.goal_shift_m)

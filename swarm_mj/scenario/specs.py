@@ -19,6 +19,9 @@ from controllers.planning.formation import PAPER_TREE
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.limits import RANGES
 from swarm_mj.sensor_noise import SensorNoise
+# the obstacle specs are the shapes' own (swarm_mj.shapes: one module per shape)
+from swarm_mj.shapes import (RANDOM_SHAPES, SHAPES, BoxSpec, CylinderSpec, ObstacleSpec,  # noqa: F401
+                             SphereSpec, field_rows, order_by_kind)
 
 MIN_DURATION_S = RANGES["duration_s"].lo  # a run is at least a few planner ticks
 MAX_DURATION_S = RANGES["duration_s"].hi  # a run's log is allocated up front: about 40 MB an hour for five UAVs
@@ -31,41 +34,10 @@ DEFAULT_FORMATION: tuple[tuple[float, float, float], ...] = (
     (-2.0, -2.0, 0.0),
 )
 DEFAULT_PARENTS: tuple[int, ...] = PAPER_TREE  # the paper's tree for the default V
-RANDOM_SHAPES = ("cylinder", "box")
 
 
 # ---------------------------------------------------------------------------------------------
 # Dataclasses
-@dataclass(frozen=True)
-class CylinderSpec:
-    """A vertical column standing on the ground (base at z = 0, top at `height`)."""
-
-    name: str
-    center: tuple[float, float]  # [x, y] m
-    radius: float  # m
-    height: float  # m
-
-
-@dataclass(frozen=True)
-class BoxSpec:
-    """A box; `size` are half-extents (as MuJoCo's box), yawed about +z."""
-
-    name: str
-    center: tuple[float, float, float]  # m
-    size: tuple[float, float, float]  # half-extents, m
-    yaw_deg: float = 0.0
-
-
-@dataclass(frozen=True)
-class SphereSpec:
-    name: str
-    center: tuple[float, float, float]  # m
-    radius: float  # m
-
-
-ObstacleSpec = CylinderSpec | BoxSpec | SphereSpec
-
-
 @dataclass(frozen=True)
 class RandomObstaclesSpec:
     """A random field drawn from the run's seed (see `resolve`)."""
@@ -168,19 +140,7 @@ def obstacle_field(obstacles: tuple[ObstacleSpec, ...] | list[ObstacleSpec]) -> 
     `order_by_kind` first if column j must be obstacles[j] (`resolve` does).
     """
     ordered = order_by_kind(obstacles)
-    cyl = [(o.center[0], o.center[1], o.radius, o.height) for o in ordered if isinstance(o, CylinderSpec)]
-    box = [(*o.center, *o.size, math.radians(o.yaw_deg)) for o in ordered if isinstance(o, BoxSpec)]
-    sph = [(*o.center, o.radius) for o in ordered if isinstance(o, SphereSpec)]
-    return ObstacleField(
-        np.array(cyl, dtype=np.float64).reshape(-1, 4),
-        np.array(box, dtype=np.float64).reshape(-1, 7),
-        np.array(sph, dtype=np.float64).reshape(-1, 4),
-        tuple(o.name for o in ordered),
-    )
-
-
-def order_by_kind(obstacles: tuple[ObstacleSpec, ...] | list[ObstacleSpec]) -> tuple[ObstacleSpec, ...]:
-    """Stable order cylinders, boxes, spheres: the column order of `ObstacleField`."""
-    return tuple(o for kind in (CylinderSpec, BoxSpec, SphereSpec) for o in obstacles if isinstance(o, kind))
-
-
+    rows = field_rows(ordered)
+    tables = {m.FIELD_TABLE: np.array(rows[m.FIELD_TABLE], dtype=np.float64).reshape(-1, m.FIELD_WIDTH)
+              for m in SHAPES.values()}
+    return ObstacleField(**tables, names=tuple(o.name for o in ordered))
