@@ -22,6 +22,9 @@ from typing import Callable
 
 from swarm_mj import gl
 from swarm_mj.errors import InputError
+from swarm_mj.limits import (VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX, VIDEO_MIN_PX,
+                             video_size_ok)
+from swarm_mj.names import Camera, run_ok, values
 
 if "mujoco" not in sys.modules:  # MuJoCo binds its GL backend at import: choose it first (EGL by default)
     try:
@@ -55,7 +58,7 @@ class Run:
     @property
     def ok(self) -> bool:
         """The goal was reached with no contact (the command line's exit status 0)."""
-        return self.status == "reached" and not self.result.contacts
+        return run_ok(self.status, len(self.result.contacts))
 
     @property
     def log(self) -> RunLog:
@@ -121,17 +124,17 @@ class Run:
         return show_plots(self._written(), names, return_html=return_html, **kwargs)
 
 
-CAMERAS = ("overview", "chase", "top")
+CAMERAS = values(Camera)
 
 
 def _check_output_spec(fps, size, camera) -> None:
     """Run.write's arguments, with the command line's ranges (InputError naming the argument)."""
-    if isinstance(fps, bool) or not isinstance(fps, int) or not 1 <= fps <= 240:
-        raise InputError(f"fps must be a whole number 1..240, got {fps!r}", key="fps")
+    if isinstance(fps, bool) or not isinstance(fps, int) or not VIDEO_FPS_MIN <= fps <= VIDEO_FPS_MAX:
+        raise InputError(f"fps must be a whole number {VIDEO_FPS_MIN}..{VIDEO_FPS_MAX}, got {fps!r}", key="fps")
     if not (isinstance(size, (tuple, list)) and len(size) == 2
-            and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
-            and 16 <= size[0] <= 3840 and 16 <= size[1] <= 2160):
-        raise InputError(f"size must be (width, height) in pixels, 16..3840 x 16..2160, got {size!r}", key="size")
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in size) and video_size_ok(*size)):
+        raise InputError(f"size must be (width, height) in pixels, {VIDEO_MIN_PX}..{VIDEO_MAX_WIDTH_PX} x "
+                         f"{VIDEO_MIN_PX}..{VIDEO_MAX_HEIGHT_PX}, got {size!r}", key="size")
     if camera not in CAMERAS:
         raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}", key="camera")
 

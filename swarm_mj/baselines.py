@@ -6,7 +6,9 @@ orca.py, the CBF safety filter: cbf_filter.py) or a disturbance of the simulator
 
 from __future__ import annotations
 
-BASELINES = ("orca",)  # --planner names that are not SwarmPlanner kinds
+from swarm_mj.names import Baseline, values
+
+BASELINES = values(Baseline)  # --planner names that are not SwarmPlanner kinds
 
 
 def baseline_planner(name: str, layout, dt: float, compiled: bool):

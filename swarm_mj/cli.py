@@ -13,13 +13,17 @@ import neither MuJoCo nor dm_control nor matplotlib (tests/test_startup.py holds
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import signal
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
-DYNAMICS = ("rigid", "point", "point-accel", "point-lag")  # = swarm_mj.point.DYNAMICS (kept free of numba here)
+from swarm_mj.cli_args import Parser, Version, fps, out_path, topology, positive_int, video_size
+from swarm_mj.names import Camera, Dynamics, exit_status, values
 
 EXAMPLES_RUN = """examples:
   swarm-mj run open_field                      fly a shipped scenario: video, plots, metrics in runs/
@@ -37,73 +41,17 @@ EXAMPLES_MAIN = """examples:
 """
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own errors: one line, exit 2
-        print(f"swarm-mj: error: {message} (see '{self.prog} --help')", file=sys.stderr)
-        raise SystemExit(2)
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--size must look like 640x480, got {text!r}") from None
-    if not (16 <= w <= 3840 and 16 <= h <= 2160):
-        raise argparse.ArgumentTypeError(f"--size {text}: width 16..3840 and height 16..2160 pixels")
-    return w, h
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {v}")
-    return v
-
-
-def _out_path(text: str) -> Path:
-    if not text.strip():
-        raise argparse.ArgumentTypeError("--out is empty (expected a folder name; '.' for the current folder)")
-    return Path(text)
-
-
-def _fps(text: str) -> int:
-    v = _positive_int(text)
-    if not 1 <= v <= 240:
-        raise argparse.ArgumentTypeError(f"--fps must be 1..240, got {v}")
-    return v
-
-
-def _parents(text: str) -> tuple[int, ...] | str:
-    if text in ("tree", "leader"):
-        return text
-    try:
-        return tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--topology: 'tree', 'leader' or a list like 0,1,1,2,3, got {text!r}") from None
-
-
-class _Version(argparse.Action):
-    """--version: the version is read only when asked (swarm_mj.provenance.package_version)."""
-
-    def __init__(self, option_strings, dest, **kwargs) -> None:
-        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
-
-    def __call__(self, parser, namespace, values, option_string=None) -> None:
-        from swarm_mj.provenance import package_version
-
-        print(f"swarm-mj {package_version()}")
-        parser.exit()
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="swarm-mj", description="MuJoCo simulation of quadrotor swarms flying APF planners.",
+    p = Parser(prog="swarm-mj", description="MuJoCo simulation of quadrotor swarms flying APF planners.",
                 epilog=EXAMPLES_MAIN, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--version", action=_Version)
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p.add_argument("--version", action=Version)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for c in COMMANDS:
+        c.add(sub)
+    return p
 
+
+def _add_run(sub) -> None:
     r = sub.add_parser("run", help="fly a scenario and write metrics, plots and a video",
                        description="Fly one scenario. Writes metrics.json, log.npz, plots (PNG), video.mp4, "
                                    "scenario.toml (the scenario as flown: `swarm-mj run OUT/scenario.toml` flies it "
@@ -124,55 +72,78 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--disturbance", choices=("none", "light", "moderate", "severe"), default=None,
                    help="a disturbance level on top of the scenario (Dryden turbulence, model mismatch, comms; "
                    "docs/baselines.md)")
-    r.add_argument("--dynamics", choices=DYNAMICS, default="rigid",
+    r.add_argument("--dynamics", choices=values(Dynamics), default=Dynamics.RIGID.value,
                    help="rigid (the MuJoCo X2, default), point (the paper's first-order point masses), or the "
                         "bridge's point-accel / point-lag (docs/RESULTS.md)")
-    r.add_argument("--seed", type=_positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
-    r.add_argument("--out", type=_out_path, help="output folder (default runs/<scenario>-<planner>-<every non-default "
+    r.add_argument("--seed", type=positive_int, help="random seed (random obstacles, start jitter); default: the scenario's")
+    r.add_argument("--out", type=out_path, help="output folder (default runs/<scenario>-<planner>-<every non-default "
                    "choice>-seed<N>, e.g. runs/dense_gap-improved-paper-se3-seed0)")
     r.add_argument("--overwrite", action="store_true",
                    help="replace the output folder even when it holds a run of another configuration")
     r.add_argument("--duration", type=float, help="simulated-time limit in s (default: the scenario's duration_s)")
-    r.add_argument("--topology", type=_parents, default=None,
+    r.add_argument("--topology", type=topology, default=None,
                    help="information topology: 'tree' (the paper's: UAV4<-UAV2, UAV5<-UAV3), 'leader' (all follow UAV1), or parents like 0,1,1,2,3")
     r.add_argument("--no-video", action="store_true", help="skip rendering (no OpenGL needed)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    r.add_argument("--fps", type=_fps, default=30, help="video frame rate (default 30)")
-    r.add_argument("--size", type=_size, default=(640, 480), help="video size WxH (default 640x480)")
-    r.add_argument("--camera", choices=("overview", "chase", "top"), default="overview", help="video camera (default overview)")
+    r.add_argument("--fps", type=fps, default=30, help="video frame rate (default 30)")
+    r.add_argument("--size", type=video_size, default=(640, 480), help="video size WxH (default 640x480)")
+    r.add_argument("--camera", choices=values(Camera), default=Camera.OVERVIEW.value, help="video camera (default overview)")
     r.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="OpenGL backend (default: MUJOCO_GL, else egl)")
     r.add_argument("--keep-going", action="store_true", help="do not stop at the first contact")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar, no summary table and no first-run compile notice")
 
+
+def _add_list(sub) -> None:
     sub.add_parser("list", help="list the shipped scenarios, planners and controllers",
                    description="The shipped scenarios, one a line, with their descriptions; then the planners and "
                                "controllers by name (built in, and those installed packages add through the entry "
                                "points swarm_mj.planners and swarm_mj.controllers).")
+
+
+def _add_warm(sub) -> None:
     sub.add_parser("warm", help="compile the numba kernels now, not in the first run",
                    description="Fly every shipped scenario once with each built-in planner, writing nothing, so that "
                                "numba compiles every kernel these flights use into its on-disk cache (or finds it "
                                "there). Once after an install or an update; the first `swarm-mj run` does the same "
                                "for what it flies, and says so.")
 
+
+def _add_export(sub) -> None:
     e = sub.add_parser("export", help="write the generated MJCF model with its assets",
                        description="Write the generated MJCF (and its assets, beside it) for inspection.",
                        epilog="example:\n  swarm-mj export dense_gap /tmp/dense/world.xml --seed 2",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("scenario", help="a scenario file or the name of a shipped one")
-    e.add_argument("out", type=_out_path, help="the .xml file to write")
-    e.add_argument("--seed", type=_positive_int, help="random seed (default: the scenario's)")
+    e.add_argument("out", type=out_path, help="the .xml file to write")
+    e.add_argument("--seed", type=positive_int, help="random seed (default: the scenario's)")
 
-    from swarm_mj import sweep  # `swarm-mj sweep` (its options and help live in swarm_mj/sweep.py)
 
-    sweep.add_parser(sub)
-    from swarm_mj import viewer  # `swarm-mj view` and `swarm-mj replay` (swarm_mj/viewer.py)
+@dataclass(frozen=True)
+class Command:
+    """A sub-command: the names it answers to, what adds its parser(s) and what runs it (exit status)."""
 
-    viewer.add_parsers(sub)
-    from swarm_mj import bench  # `swarm-mj bench` (options and help in swarm_mj/bench.py)
+    names: tuple[str, ...]
+    add: Callable[[argparse._SubParsersAction], None]
+    main: Callable[[argparse.Namespace], int]
 
-    bench.add_parser(sub)
-    return p
+
+def _in(module: str, add: str = "add_parser") -> dict:
+    """A command whose options, help and code live in `module` (its add_parser(sub) and main(args))."""
+    return {"add": lambda sub: getattr(importlib.import_module(module), add)(sub),
+            "main": lambda args: importlib.import_module(module).main(args)}
+
+
+#: The sub-commands, in the order `swarm-mj --help` lists them.
+COMMANDS: list[Command] = [
+    Command(("run",), _add_run, lambda args: _run(args)),
+    Command(("list",), _add_list, lambda args: _list()),
+    Command(("warm",), _add_warm, lambda args: _warm()),
+    Command(("export",), _add_export, lambda args: _export(args)),
+    Command(("sweep",), **_in("swarm_mj.sweep")),
+    Command(("view", "replay"), **_in("swarm_mj.viewer", "add_parsers")),
+    Command(("bench",), **_in("swarm_mj.bench")),
+]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -237,25 +208,7 @@ def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
         os.environ["MUJOCO_GL"] = "disabled"
 
     try:
-        if args.command == "list":
-            return _list()
-        if args.command == "warm":
-            return _warm()
-        if args.command == "export":
-            return _export(args)
-        if args.command in ("view", "replay"):
-            from swarm_mj import viewer
-
-            return viewer.main(args)
-        if args.command == "sweep":
-            from swarm_mj import sweep
-
-            return sweep.main(args)
-        if args.command == "bench":
-            from swarm_mj import bench
-
-            return bench.main(args)
-        return _run(args)
+        return next(c for c in COMMANDS if args.command in c.names).main(args)
     except InputError as e:
         return _fail(e)
     except KeyboardInterrupt as e:
@@ -419,9 +372,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
                          f"'{metrics['status']}' but nothing was written ({out} is as it was before)") from None
     if not args.quiet:
         _summary(metrics, out)
-    return 0 if metrics["status"] == "reached" and metrics["contacts"] == 0 else 1
-
-
+    return exit_status(metrics["status"], metrics["contacts"])
 
 
 def _summary(m: dict, out: Path) -> None:

@@ -12,6 +12,7 @@ import numpy as np
 
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.log import RunLog
+from swarm_mj.names import RunStatus
 
 
 def nearest_surface(field: ObstacleField, pts: np.ndarray) -> np.ndarray:
@@ -85,7 +86,7 @@ def compute_metrics(ident: RunIdentity, status: str, time_to_goal: float | None,
         "planner": ident.planner,
         "seed": ident.seed,
         "status": status,
-        "reached_goal": status == "reached",
+        "reached_goal": status == RunStatus.REACHED,
         "time_to_goal_s": _num(time_to_goal, 3),
         "contacts": len(contacts),
         "contact_events": [c.to_json() for c in contacts],

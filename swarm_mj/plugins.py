@@ -31,11 +31,12 @@ from pathlib import Path
 from typing import Any
 
 from swarm_mj.errors import InputError
+from swarm_mj.names import Controller, Planner, values
 
 PLANNER_GROUP = "swarm_mj.planners"
 CONTROLLER_GROUP = "swarm_mj.controllers"
-BUILT_IN_PLANNERS = ("traditional", "improved")
-BUILT_IN_CONTROLLERS = ("cascade", "se3")
+BUILT_IN_PLANNERS = (Planner.TRADITIONAL.value, Planner.IMPROVED.value)  # in the order `swarm-mj list` names them
+BUILT_IN_CONTROLLERS = values(Controller)
 PLANNER_NEEDS = ("reset", "step")
 CONTROLLER_NEEDS = ("rate_hz", "output", "reset", "compute")
 

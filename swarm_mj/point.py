@@ -30,10 +30,11 @@ from controllers.flight.rates import LoopRates
 from controllers.flight.vehicle import GRAVITY, VehicleParams
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.log import ContactEvent, RunLog
+from swarm_mj.names import Dynamics, values
 from swarm_mj.sim import RunResult
 
-POINT_MODELS = ("point", "point-accel", "point-lag")  # first order; second order, limited; + motor lag
-DYNAMICS = ("rigid",) + POINT_MODELS
+DYNAMICS = values(Dynamics)  # rigid, then the points: first order; second order, limited; + motor lag
+POINT_MODELS = DYNAMICS[1:]
 
 
 class PointSimulation:

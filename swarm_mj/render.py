@@ -40,11 +40,14 @@ from swarm_mj.annotate import Legend, RunEvents, TextDrawer  # noqa: E402
 from swarm_mj.camera import CameraPath  # noqa: E402
 from swarm_mj.encode import Mp4Writer, write_mp4  # noqa: E402, F401 - the encoder (also for scripts: render.write_mp4)
 from swarm_mj.errors import InputError  # noqa: E402
+from swarm_mj.limits import (VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX,  # noqa: E402
+                             VIDEO_MIN_PX)
+from swarm_mj.names import Camera, values  # noqa: E402
 from swarm_mj.frame_pipe import FramePipe  # noqa: E402
 from swarm_mj.log import RunLog  # noqa: E402
 from swarm_mj.overlays import OverlayData, add_overlays  # noqa: E402
 
-CAMERAS = ("overview", "chase", "top")
+CAMERAS = values(Camera)
 #: `render_video`'s default: render in this thread while another annotates and encodes (`stream_frames`).
 PIPELINED = True
 
@@ -103,12 +106,14 @@ class VideoSpec:
             raise InputError(f"camera {self.camera!r} is not one of {', '.join(CAMERAS)}", key="camera")
         if not 0.0 <= self.hold_s <= 10.0:
             raise InputError(f"hold_s must be in 0..10 s, got {self.hold_s}", key="hold_s")
-        if not 1 <= self.fps <= 240:
-            raise InputError(f"fps must be in 1..240, got {self.fps}", key="fps")
+        if not VIDEO_FPS_MIN <= self.fps <= VIDEO_FPS_MAX:
+            raise InputError(f"fps must be in {VIDEO_FPS_MIN}..{VIDEO_FPS_MAX}, got {self.fps}", key="fps")
         for name in ("width", "height"):
             v = getattr(self, name)
-            if v < 16 or v > 4096 or v % 2:
-                raise InputError(f"video {name} must be an even number of pixels in 16..4096, got {v}", key=name)
+            hi = VIDEO_MAX_WIDTH_PX if name == "width" else VIDEO_MAX_HEIGHT_PX
+            if v < VIDEO_MIN_PX or v > hi or v % 2:
+                raise InputError(f"video {name} must be an even number of pixels in {VIDEO_MIN_PX}..{hi}, got {v}",
+                                 key=name)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from swarm_mj.checked import CheckedController, CheckedPlanner
 from swarm_mj.errors import InputError
 from swarm_mj.limits import check_memory
 from swarm_mj.model_cache import world_model
+from swarm_mj.names import Engine, values
 from swarm_mj.metrics import RunIdentity, compute_metrics, flight_indices, time_within
 from swarm_mj.point import DYNAMICS, PointSimulation
 from swarm_mj.rundir import (RUN_ARTEFACTS, check_output_dir, save_log, staged_output,  # noqa: F401
@@ -258,7 +259,7 @@ def _check_arguments(planner, duration_s, engine) -> None:
                          "planner object with swarm_mj.fly(..., planner=obj)", key="planner")
     if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(duration_s, (int, float))):
         raise InputError(f"--duration must be a number of seconds, got {duration_s!r}", key="duration_s")
-    if engine not in ("compiled", "numpy"):
+    if engine not in values(Engine):
         raise InputError(f"engine must be 'compiled' or 'numpy', got {engine!r}", key="engine")
 
 

@@ -39,14 +39,13 @@ from swarm_mj.estimator import Estimator
 from swarm_mj.health import ContactTracker, diverged_reason
 from swarm_mj.inner_steps import CONTACT, DIVERGED, DONE
 from swarm_mj.log import ContactEvent, RunLog
+from swarm_mj.plugins import BUILT_IN_CONTROLLERS  # the built-in controllers' names (swarm_mj.names)
 from swarm_mj.rotors import RotorLoop, RotorSet
 from swarm_mj.sensor_noise import SensorNoise
 
 PHYSICS_HZ = RATES.physics_hz  # the default rates, for scripts; a Simulation uses its own `rates`
 PLANNER_HZ = RATES.planner_hz
 LOG_HZ = RATES.log_hz
-
-BUILT_IN_CONTROLLERS = ("cascade", "se3")
 
 # engine name -> "module:class" of its inner steps (imported when a run asks for it: numba loads only then)
 INNER_STEPS = {"compiled": "swarm_mj.engine:CompiledSteps", "numpy": "swarm_mj.inner_steps:InterpretedSteps"}

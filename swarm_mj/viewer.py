@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm_mj.errors import InputError
+from swarm_mj.names import exit_status
 from swarm_mj.log import RunLog
 
 NO_DISPLAY = "{what} needs a display (a desktop session: {why}); without one, {instead}"
@@ -273,7 +274,7 @@ def view(scenario: str, planner: str | None = None, seed: int | None = None, dur
         print(f"swarm-mj view: {result.status} at t = {result.sim_time_s:.2f} s ({result.reason})")
         while handle.is_running():  # keep the final state on screen until the window is closed
             time.sleep(0.05)
-        return 0 if result.status == "reached" and not result.contacts else 1
+        return exit_status(result.status, len(result.contacts))
     finally:
         handle.close()
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 from controllers.planning.formation import formation_slots
 from swarm_mj.scenario.layout import resolve
 from swarm_mj.scenario.load import SCENARIO_DIR, list_scenarios, load_scenario, locate, scenario_from_dict
-from swarm_mj.scenario.parse_tables import MAX_WIND_MPS
+from swarm_mj.limits import MAX_WIND_MPS
 from swarm_mj.scenario.specs import (DEFAULT_FORMATION, DEFAULT_PARENTS, MAX_DURATION_S, MIN_DURATION_S,
                                      RANDOM_SHAPES, ROTOR_NAMES, UAV_RADIUS_M, BoxSpec, CylinderSpec, FaultSpec,
                                      Layout, ObstacleSpec, RandomObstaclesSpec, Scenario, SphereSpec, SwarmSpec,

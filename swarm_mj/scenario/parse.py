@@ -12,12 +12,12 @@ import re
 from pathlib import Path
 
 from swarm_mj import disturbances
-from swarm_mj.limits import MAX_NAME_CHARS, MAX_OBSTACLES, check_memory
+from swarm_mj.limits import MAX_NAME_CHARS, MAX_OBSTACLES, MAX_WIND_MPS, check_memory
 from swarm_mj.scenario import randomize
 from swarm_mj.scenario.geometry import check_geometry
 from swarm_mj.scenario.parse_obstacles import parse_obstacle, parse_random_obstacles
 from swarm_mj.scenario.parse_swarm import parse_swarm
-from swarm_mj.scenario.parse_tables import (MAX_WIND_MPS, parse_airframe, parse_controller, parse_environment,
+from swarm_mj.scenario.parse_tables import (parse_airframe, parse_controller, parse_environment,
                                             parse_faults, parse_planner, parse_sensors)
 from swarm_mj.scenario.readers import MISSING, TOP_KEYS, Reader, describe
 from swarm_mj.scenario.specs import Scenario

@@ -7,6 +7,8 @@ from typing import Any
 
 from controllers.planning.planner_config import KINDS as PLANNER_KINDS
 from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.limits import MAX_WIND_MPS
+from swarm_mj.names import Controller, values
 from swarm_mj.scenario.readers import MISSING, Reader, describe
 from swarm_mj.scenario.specs import ROTOR_NAMES, FaultSpec
 from swarm_mj.sensor_noise import SensorNoise
@@ -22,7 +24,6 @@ SENSOR_KEYS = {
     "attitude_noise_deg": ("attitude_rad", math.pi / 180.0),
     "gyro_noise_dps": ("gyro_rads", math.pi / 180.0),
 }
-MAX_WIND_MPS = 20.0  # beyond this an X2-class quadrotor cannot hold station (tilt limit 40 deg)
 
 
 def parse_planner(r: Reader, planner: dict, cruise_speed_mps: float) -> tuple[str, tuple, PlannerConfig | None]:
@@ -45,7 +46,7 @@ def parse_controller(r: Reader, ctl: dict) -> str | None:
     r.check_keys(ctl, "controller", CONTROLLER_KEYS, "[controller]")
     if "kind" not in ctl:
         return None
-    return r.plugin_name(ctl["kind"], "controller.kind", ("cascade", "se3"), "swarm_mj.controllers")
+    return r.plugin_name(ctl["kind"], "controller.kind", values(Controller), "swarm_mj.controllers")
 
 
 def parse_airframe(r: Reader, af: dict) -> str:
