@@ -99,7 +99,7 @@ class Scenario:
     wind_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [environment] steady wind, world frame, m/s
     sensor_noise: SensorNoise = SensorNoise()  # [sensors] estimate errors seen by the flight software
     faults: tuple[FaultSpec, ...] = ()  # [[faults]] motor faults, in time order
-    randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.randomize.RandomizeSpec)
+    randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.scenario.randomize.RandomizeSpec)
     controller: str | None = None  # [controller] kind: a built-in or plug-in name (None: cascade)
     airframe: str = "x2"  # [airframe] model: a shipped model's name, or the resolved path of a parameter file
     # the tables and keys as read (the file's TOML, or from_dict's dict): swarm_mj.resolved writes the
