@@ -40,8 +40,7 @@ from swarm_mj.annotate import Legend, RunEvents, TextDrawer  # noqa: E402
 from swarm_mj.camera import CameraPath  # noqa: E402
 from swarm_mj.encode import Mp4Writer, write_mp4  # noqa: E402, F401 - the encoder (also for scripts: render.write_mp4)
 from swarm_mj.errors import InputError  # noqa: E402
-from swarm_mj.limits import (VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX,  # noqa: E402
-                             VIDEO_MIN_PX)
+from swarm_mj.limits import VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX, VIDEO_MIN_PX  # noqa
 from swarm_mj.names import Camera, values  # noqa: E402
 from swarm_mj.frame_pipe import FramePipe  # noqa: E402
 from swarm_mj.log import RunLog  # noqa: E402
@@ -108,12 +107,10 @@ class VideoSpec:
             raise InputError(f"hold_s must be in 0..10 s, got {self.hold_s}", key="hold_s")
         if not VIDEO_FPS_MIN <= self.fps <= VIDEO_FPS_MAX:
             raise InputError(f"fps must be in {VIDEO_FPS_MIN}..{VIDEO_FPS_MAX}, got {self.fps}", key="fps")
-        for name in ("width", "height"):
+        for name, hi in (("width", VIDEO_MAX_WIDTH_PX), ("height", VIDEO_MAX_HEIGHT_PX)):
             v = getattr(self, name)
-            hi = VIDEO_MAX_WIDTH_PX if name == "width" else VIDEO_MAX_HEIGHT_PX
             if v < VIDEO_MIN_PX or v > hi or v % 2:
-                raise InputError(f"video {name} must be an even number of pixels in {VIDEO_MIN_PX}..{hi}, got {v}",
-                                 key=name)
+                raise InputError(f"video {name} must be an even number of pixels in {VIDEO_MIN_PX}..{hi}, got {v}", key=name)
 
 
 # ----------------------------------------------------------------------------------------------
