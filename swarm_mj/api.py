@@ -24,7 +24,7 @@ from swarm_mj import gl
 from swarm_mj.errors import InputError
 from swarm_mj.limits import (VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX, VIDEO_MIN_PX,
                              video_size_ok)
-from swarm_mj.names import Camera, run_ok, values
+from swarm_mj.names import Camera, Engine, run_ok, values
 
 if "mujoco" not in sys.modules:  # MuJoCo binds its GL backend at import: choose it first (EGL by default)
     try:
@@ -142,7 +142,7 @@ def _check_output_spec(fps, size, camera) -> None:
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         controller: str | Controller | None = None, *, seed: int | None = None, duration_s: float | None = None,
         variant: str | None = None, stop_on_contact: bool = True,
-        progress: Callable[[float], None] | None = None, engine: str = "compiled", dynamics: str = "rigid",
+        progress: Callable[[float], None] | None = None, engine: str = Engine.COMPILED, dynamics: str = "rigid",
         safety: str = "none", disturbance: str | None = None) -> Run:
     """Fly one scenario (a shipped name, a .toml path or a `Scenario`) and return the `Run`.
 

@@ -90,7 +90,7 @@ class Prepared:
 def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: int | None = None,
             duration_s: float | None = None, parents: tuple[int, ...] | None = None,
             planner_params: dict[str, object] | None = None, controller: str | Controller | None = None,
-            variant: str | None = None, engine: str = "compiled", dynamics: str = "rigid",
+            variant: str | None = None, engine: str = Engine.COMPILED, dynamics: str = "rigid",
             reuse: Prepared | None = None, *, airframe: str | None = None,
             arg_names: tuple[str, str] = ("--planner", "--controller"), safety: str | None = None,
             disturbance: str | None = None) -> Prepared:
@@ -160,7 +160,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
-    check_memory(None if plugin_planner else cfg, sc, duration_s, numpy_queries=engine == "numpy")  # this run's
+    check_memory(None if plugin_planner else cfg, sc, duration_s, numpy_queries=engine == Engine.NUMPY)  # this run's
     rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(at_level(sc, disturbance), seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
@@ -205,10 +205,10 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         goal_slots=layout.goal_slots,
     )
     if baseline:
-        plan = baseline_planner(planner, layout, sim.rates.planner_dt, engine == "compiled")
+        plan = baseline_planner(planner, layout, sim.rates.planner_dt, engine == Engine.COMPILED)
     elif not plugin_planner:
         try:
-            plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == "compiled")
+            plan = SwarmPlanner(cfg, formation, layout.field, sim.rates.planner_dt, compiled=engine == Engine.COMPILED)
         except ValueError as e:
             if parents is not None:
                 raise InputError(f"--topology {','.join(map(str, parents))}: {e}") from None
