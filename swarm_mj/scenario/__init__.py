@@ -5,7 +5,8 @@ an `InputError` naming the file, the dotted key (`obstacles[2].radius`) and what
 `resolve` turns a scenario and a seed into a `Layout`: the random obstacles drawn, the jittered start
 positions, the goal slots and the `ObstacleField` the planner and metrics query.
 
-The rooms of the package, each importing only those listed before it:
+The rooms of the package, each importing only those listed before it (tests/test_architecture.py;
+`Scenario.from_dict` calls the loader when it is called):
 
 - `specs`: the frozen dataclasses (`Scenario`, `SwarmSpec`, the obstacle specs, `Layout`, ...);
 - `readers`: `Reader`, the checked readers every table's parser uses (type, range, file and key);
