@@ -230,3 +230,32 @@ def test_sweep_pins_a_planners_variant_with_at():
     for bad in (["traditional@papr"], ["orca@paper"], ["improved", "improved@paper"]):
         with pytest.raises(InputError, match="--planners"):
             plan(["open_field"], [0], bad, ["engineered"], 5.0)
+
+
+def test_cbf_commands_v_safe_without_the_planners_acceleration_feed_forward():
+    """A UAV the filter changes flies v_safe: its acceleration feed-forward is dropped, also the part
+    orthogonal to the change (here 8 m/s^2 down beside a column the QP slows it for: the filter once
+    kept that part, and such parts drove UAVs into columns); an unchanged UAV keeps the planner's setpoints."""
+    from controllers.planning.cbf_filter import CbfSafety
+    from controllers.protocols import Setpoints
+
+    class Straight:  # a planner that flies both UAVs at 3 m/s along +x, accelerating down
+        def reset(self, pos):
+            pass
+
+        def step(self, t, pos, vel):
+            sp = Setpoints.zeros(2)
+            sp.pos_sp[:] = pos
+            sp.vel_sp[:] = (3.0, 0.0, 0.0)
+            sp.acc_sp[:] = (0.0, 0.0, -8.0)
+            return sp
+
+    col = ObstacleField(np.array([[6.0, 0.0, 0.5, 6.0]]), np.zeros((0, 7)), np.zeros((0, 4)), ("c",))
+    f = CbfSafety(Straight(), col, 2, 0.02, 0.358)
+    pos = np.array([[4.8, 0.0, 2.0], [0.0, 20.0, 2.0]])  # UAV 1 0.7 m from the column's surface
+    f.reset(pos)
+    out = f.step(0.0, pos, np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 0.0]]))
+    v1 = out.vel_sp[0] + np.asarray(f.params.position_gain) * (out.pos_sp[0] - pos[0])
+    assert f._changed[0] and not f._changed[1]
+    assert v1[0] < 0.5 and np.allclose(v1, f._v[0])  # the commanded velocity is v_safe
+    assert np.array_equal(out.acc_sp[0], np.zeros(3)) and np.array_equal(out.acc_sp[1], [0.0, 0.0, -8.0])

@@ -7,10 +7,13 @@ controllers/planning/cbf_kernel.py stay non-negative: distance to every obstacle
 every neighbour, less the airframe's radius and each UAV's measured tracking error as margins.
 The ground is a barrier too. Where the QP changes nothing, the planner's setpoints pass through
 untouched. Where it changes a UAV's velocity by D = v_safe - v_nom, only the component along
-u = D / |D| is replaced: the position correction and the velocity and acceleration feed-forward
-lose their parts along u, and the feed-forward gets v_safe . u along u, so the commanded velocity
-is v_safe exactly while every direction the filter left alone keeps the planner's setpoint (its
-position anchor included).
+u = D / |D| is replaced: the position correction and the velocity feed-forward lose their parts
+along u, and the feed-forward gets v_safe . u along u, so the commanded velocity is v_safe exactly
+while every direction the filter left alone keeps the planner's setpoint (its position anchor
+included). The acceleration feed-forward of a changed UAV is dropped: it belongs to the planner's
+velocity profile, not to v_safe, and passed on it drove UAVs into the surface the filter steered
+them from (random_forest, moderate, paper variant, seed 4: 6-12 m/s^2 into a column, one tick of
+117 m/s^2, while v_safe pointed 0.3-1 m/s away; docs/baselines.md).
 
 The measured tracking error of UAV i is its velocity error against the velocity the controller was
 last asked to fly, |v_i - v_cmd_i|, times the velocity loop's response time ``response_s`` (the
@@ -140,8 +143,7 @@ class CbfSafety:
             out.pos_sp[ch] = pos[ch] + c / kp
             vf = out.vel_sp[ch]
             out.vel_sp[ch] = vf + (np.einsum("ij,ij->i", self._v[ch] - vf, u))[:, None] * u
-            af = out.acc_sp[ch]
-            out.acc_sp[ch] = af - np.einsum("ij,ij->i", af, u)[:, None] * u
+            out.acc_sp[ch] = 0.0  # the planner's feed-forward belongs to its profile, not to v_safe
         self._v_cmd = self._v.copy()
         self.ticks += 1
         self.active_ticks += bool(ch.any())
