@@ -35,6 +35,18 @@ class LeaderFollower:
 
     def reset(self, st: PlanState) -> None:
         self.leader_limit = self.cfg.cruise_speed  # m/s, the leader's rate-limited formation speed
+        self.d_fit = np.zeros(st.n)
+
+    def _errors(self, st: PlanState) -> np.ndarray:
+        """The followers' distances to their targets as the leader's slow-down sees them: none near a fitted
+        goal formation (GoalFit engaged, the leader within its reach of the goal). There each follower flies
+        to its own goal slot, up to 10 m ahead of it; slowing the leader for that distance let the followers
+        overtake it and close the way to its goal (the Crazyflie on goal_near_obstacles: the leader held at
+        0.9 m/s, then 2 m short behind UAV2 and UAV3 with a virtual target for 14 s)."""
+        if getattr(st, "goal_fit_w", 0.0) <= 0.0:
+            return st.d_target
+        self.d_fit.fill(0.0)
+        return self.d_fit
 
     def targets(self, t: float, st: PlanState) -> None:
         """V slots from the parents' measured positions; targets = the V slots; the feed-forward."""
@@ -53,7 +65,7 @@ class LeaderFollower:
 
     def _limit_speed_compiled(self, t: float, st: PlanState, lim: np.ndarray) -> None:
         cfg = self.cfg
-        self.leader_limit = K.leader_speed(st.d_target, cfg.formation_slow_start, cfg.formation_slow_span,
+        self.leader_limit = K.leader_speed(self._errors(st), cfg.formation_slow_start, cfg.formation_slow_span,
                                            cfg.leader_min_speed_frac, cfg.cruise_speed, cfg.brake_accel * st.dt,
                                            self.leader_limit, lim)
 
@@ -62,7 +74,8 @@ class LeaderFollower:
         if st.n < 2:
             return
         cfg = self.cfg
-        e_max = small_max(st.d_target[1:]) if st.small else float(st.d_target[1:].max())
+        d = self._errors(st)
+        e_max = small_max(d[1:]) if st.small else float(d[1:].max())
         frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
         want = cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac))
         # rate limited (brake_accel): a column behind the leader must not be asked to stop faster

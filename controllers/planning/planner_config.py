@@ -50,6 +50,7 @@ PAPER_VARIANT: dict[str, object] = {
     "rep_cap_mode": "fixed",
     "reference_slew": False,
     "planner_dt": 0.01,
+    "accel_ff_tau": 0.0,  # the slew's raw acceleration as the feed-forward (reference.py)
 }
 # The adapted variant: the paper's reading (PAPER_VARIANT) plus the smallest declared set of changes a rigid
 # quadrotor needs, no route and no single file, so that the paper's own virtual targets do the work
@@ -136,6 +137,7 @@ class PlannerConfig:
     limit_override: bool = False  # the stop limits also cut v_ref after the slew (may exceed accel_max)
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
+    accel_ff_tau: float = 0.1  # s, low-pass of the acceleration feed-forward (the reference's own; 0: the slew's raw)
     track_gain: float = 1.8  # 1/s, the position loop's position gain (controllers.flight.position kp) the limits assume
     position_filter_tau: float = 0.1  # s, complementary filter of the measured positions (0: raw measurements)
     position_noise_floor: float = 0.003  # m, the filter engages while the estimated position noise exceeds this
@@ -299,6 +301,7 @@ _RANGES: dict[str, tuple[float, bool]] = {
     "obstacle_margin": (0.0, True),
     "kappa": (0.0, True),
     "position_filter_tau": (0.0, True),
+    "accel_ff_tau": (0.0, True),
     "z_min": (-math.inf, True),
     "formation_slow_start": (0.0, True),
     "leader_min_speed_frac": (0.0, False),

@@ -18,7 +18,10 @@ calling each ``limits(t, st, v)`` on its velocity before integrating it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from controllers.planning import apf
 from controllers.planning import compiled_stages as K
@@ -40,19 +43,27 @@ class AccelLimitedReference:
         self.v_old = np.zeros((n, 3))
         self.v_pre = np.zeros((n, 3))  # v_ref before the limits (jerk-limited shaping)
         self.a_ff = np.zeros((n, 3))  # the feed-forward's acceleration (jerk-limited shaping)
+        self.v_slew = np.zeros((n, 3))  # v_ref as the slew left it, before the limits and the ground
+        self.accel = reference_accel if st.compiled else reference_accel.py_func
+        tau = cfg.accel_ff_tau  # s, the feed-forward's low-pass (0: the slew's raw acceleration)
+        self.ff_alpha = st.dt / (tau + st.dt) if tau > 0.0 else 0.0
+        self.acc_f = np.zeros((n, 3))  # m/s^2, the low-passed acceleration feed-forward
         if st.compiled and shaper is None:
             self.advance = self._advance_compiled
 
     def _advance_compiled(self, t: float, st: PlanState, limits) -> None:
         cfg, V, da = self.cfg, st.v_ref, st.tmp
         K.reference_slew(V, st.v_des, self.v_old, self.dv_lim, da)
+        self.v_slew[:] = V
         for limit in limits:
             limit(t, st, V)
         out = st.out
         K.reference_integrate(st.p_ref, V, self.v_old, st.pos, st.dt, -1.0 if self.leash is None else self.leash,
                               cfg.z_min, self.z_reach, cfg.brake_accel, da, out.pos_sp, out.vel_sp, out.acc_sp)
+        self.accel(V, self.v_slew, self.v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp)
 
     def reset(self, st: PlanState) -> None:
+        self.acc_f.fill(0.0)
         if self.shaper is not None:
             self.shaper.reset()
 
@@ -79,14 +90,15 @@ class AccelLimitedReference:
             np.subtract(st.v_des, V, out=da)
             apf.saturate_inplace(da, self.dv_lim, nrm)
             V += da
+            self.v_slew[:] = V
             for limit in limits:
                 limit(t, st, V)
-            # acceleration feed-forward: the slew's own (the limits above are not fed forward: a
-            # jumpy acc_sp goes straight to the attitude setpoint)
+            # acceleration feed-forward: the slew's own (set again below if a limit or the ground cut v_ref)
             np.multiply(da, self.inv_dt, out=out.acc_sp)
-        v_old += V
-        v_old *= 0.5 * dt
-        X += v_old
+        trap = self.v_pre if self.shaper is None else tmp  # scratch (v_pre serves the shaper only)
+        np.add(v_old, V, out=trap)
+        trap *= 0.5 * dt
+        X += trap
         if self.leash is not None:
             np.subtract(X, pos, out=tmp)
             apf.saturate_inplace(tmp, self.leash, nrm)
@@ -98,5 +110,41 @@ class AccelLimitedReference:
             np.sqrt(vz, out=vz)
             np.maximum(V[:, 2], -vz, out=V[:, 2])
             np.maximum(X[:, 2], cfg.z_min, out=X[:, 2])
+        if self.shaper is None:
+            self.accel(V, self.v_slew, v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp)
         out.pos_sp[:] = X
         out.vel_sp[:] = V
+
+
+@njit(cache=True)
+def reference_accel(V, v_slew, v_old, dv_lim, inv_dt, alpha, acc_f, acc_sp):
+    """The acceleration feed-forward: the reference's own acceleration, low-passed (`accel_ff_tau`).
+
+    acc_sp holds the slew's acceleration. With alpha = 0 (`accel_ff_tau` = 0, the paper variants) it
+    is left as it is. Otherwise, two changes, each for a contact it caused (docs/planner.md, section 5):
+
+    - where a later limit (the safety filter's backstop, the ground's descent limit) changed v_ref
+      after the slew, the slew's value is not what the reference does: at the altitude floor the
+      slew asked for -4.3 m/s^2 every tick while the ground held v_ref at 0, the feed-forward held
+      the vehicle 0.27 m below its reference with the velocity integrator wound up against it, and
+      when the floor released it the vehicle climbed at 1.5 m/s into the UAV above (forest_denser
+      seed 26). Those rows take (V - v_old) / dt, scaled to the slew's bound (dv_lim / dt);
+    - the result is low-passed, acc_f += alpha (a - acc_f), alpha = dt / (tau + dt). The slew's
+      acceleration jumps by up to +-4.4 m/s^2 from one 20 ms tick to the next wherever v_des moves
+      (a limit engaging, a neighbour's noise), far faster than the attitude loop follows; fed
+      straight to the attitude setpoint it drove the rotors between 0 and 13 N and the mixer's
+      roll/pitch priority raised the collective thrust: the vehicle climbed at 2 m/s with its
+      reference level, and the safety filter's assumption (it follows v + lag) no longer held
+      (forest_denser seed 61, slalom_channel seed 8).
+    """
+    if alpha <= 0.0:
+        return
+    for i in range(V.shape[0]):
+        if V[i, 0] != v_slew[i, 0] or V[i, 1] != v_slew[i, 1] or V[i, 2] != v_slew[i, 2]:
+            ax, ay, az = V[i, 0] - v_old[i, 0], V[i, 1] - v_old[i, 1], V[i, 2] - v_old[i, 2]
+            nrm = math.sqrt(ax * ax + ay * ay + az * az)
+            s = inv_dt if nrm <= dv_lim[i] else inv_dt * dv_lim[i] / nrm
+            acc_sp[i, 0], acc_sp[i, 1], acc_sp[i, 2] = ax * s, ay * s, az * s
+        for c in range(3):
+            acc_f[i, c] += alpha * (acc_sp[i, c] - acc_f[i, c])
+            acc_sp[i, c] = acc_f[i, c]
