@@ -51,6 +51,7 @@ PAPER_VARIANT: dict[str, object] = {
     "reference_slew": False,
     "planner_dt": 0.01,
     "accel_ff_tau": 0.0,  # the slew's raw acceleration as the feed-forward (reference.py)
+    "brake_first": False,  # the slew scales every change alike (reference.py)
 }
 # The adapted variant: the paper's reading (PAPER_VARIANT) plus the smallest declared set of changes a rigid
 # quadrotor needs, no route and no single file, so that the paper's own virtual targets do the work
@@ -61,7 +62,7 @@ ADAPTED_VARIANT: dict[str, object] = PAPER_VARIANT | {
 }
 SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "safety_guard", "single_file", "position_filter",
             "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
-            "route", "reform_guard", "jerk_limit", "reference_slew", "governor")
+            "route", "reform_guard", "jerk_limit", "reference_slew", "governor", "brake_first")
 CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
                                        "trap_detector": TRAP_DETECTORS, "vt_law": VT_LAWS,
                                        "vt_placement": VT_PLACEMENTS, "rep_cap_mode": REP_CAP_MODES}
@@ -94,6 +95,7 @@ class PlannerConfig:
     vt_placement: str = "nearest"  # "nearest" (least detour) or "escape" (vt_distance out on the escape side)
     rep_cap_mode: str = "speed"  # improved repulsion cap: "speed" (rep_cap_ratio x cruise force) or "fixed"
     reference_slew: bool = True  # v_ref slews at accel_max (false: v_ref = v_des, the paper's point mass)
+    brake_first: bool = True  # the slew gives slowing down priority over turning (reference.py)
     planner_dt: float = 0.02  # s, the planner's step (the paper's Table 1: 0.01 s); a whole number of physics steps
     governor: bool = False  # stopping-distance speed governor (stopping_governor.py; the adapted variant)
     governor_pair_hold: float = 0.8  # m, the centre distance to another UAV the governor can always stop at

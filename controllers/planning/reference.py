@@ -45,6 +45,9 @@ class AccelLimitedReference:
         self.a_ff = np.zeros((n, 3))  # the feed-forward's acceleration (jerk-limited shaping)
         self.v_slew = np.zeros((n, 3))  # v_ref as the slew left it, before the limits and the ground
         self.accel = reference_accel if st.compiled else reference_accel.py_func
+        self.slew = reference_slew if st.compiled else reference_slew.py_func
+        if not cfg.brake_first:  # every change scaled alike (the paper variants)
+            self.slew = K.reference_slew if st.compiled else _uniform_slew
         tau = cfg.accel_ff_tau  # s, the feed-forward's low-pass (0: the slew's raw acceleration)
         self.ff_alpha = st.dt / (tau + st.dt) if tau > 0.0 else 0.0
         self.acc_f = np.zeros((n, 3))  # m/s^2, the low-passed acceleration feed-forward
@@ -53,14 +56,14 @@ class AccelLimitedReference:
 
     def _advance_compiled(self, t: float, st: PlanState, limits) -> None:
         cfg, V, da = self.cfg, st.v_ref, st.tmp
-        K.reference_slew(V, st.v_des, self.v_old, self.dv_lim, da)
+        self.slew(V, st.v_des, self.v_old, self.dv_lim, da)
         self.v_slew[:] = V
         for limit in limits:
             limit(t, st, V)
         out = st.out
         K.reference_integrate(st.p_ref, V, self.v_old, st.pos, st.dt, -1.0 if self.leash is None else self.leash,
                               cfg.z_min, self.z_reach, cfg.brake_accel, da, out.pos_sp, out.vel_sp, out.acc_sp)
-        self.accel(V, self.v_slew, self.v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp)
+        self.accel(V, self.v_slew, self.v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp, st.a_ref)
 
     def reset(self, st: PlanState) -> None:
         self.acc_f.fill(0.0)
@@ -87,9 +90,7 @@ class AccelLimitedReference:
             out.acc_sp[:] = self.shaper.acc
         else:
             da = tmp  # accel-limited: v_ref moves toward v_des by at most accel_max dt per tick
-            np.subtract(st.v_des, V, out=da)
-            apf.saturate_inplace(da, self.dv_lim, nrm)
-            V += da
+            self.slew(V, st.v_des, v_old, self.dv_lim, da)
             self.v_slew[:] = V
             for limit in limits:
                 limit(t, st, V)
@@ -111,13 +112,58 @@ class AccelLimitedReference:
             np.maximum(V[:, 2], -vz, out=V[:, 2])
             np.maximum(X[:, 2], cfg.z_min, out=X[:, 2])
         if self.shaper is None:
-            self.accel(V, self.v_slew, v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp)
+            self.accel(V, self.v_slew, v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp, st.a_ref)
         out.pos_sp[:] = X
         out.vel_sp[:] = V
 
 
+def _uniform_slew(V, v_des, v_old, dv_lim, da):
+    """The slew without braking priority (NumPy path): da = v_des - V scaled to dv_lim, V += da."""
+    v_old[:] = V
+    np.subtract(v_des, V, out=da)
+    apf.saturate_inplace(da, dv_lim, np.zeros(V.shape[0]))
+    V += da
+
+
 @njit(cache=True)
-def reference_accel(V, v_slew, v_old, dv_lim, inv_dt, alpha, acc_f, acc_sp):
+def reference_slew(V, v_des, v_old, dv_lim, da):
+    """The slew, braking first: v_old = V; da = v_des - V within dv_lim (m/s per tick); V += da.
+
+    Where the change is within dv_lim it is taken whole. Otherwise, if it slows the reference (its
+    component along V is negative), that component is taken first (up to dv_lim) and the turn gets
+    what is left of dv_lim; any other change is scaled to dv_lim. A uniform scaling spent the budget
+    on the turn: on forest_denser seed 4 UAV5 at 5.3 m/s behind a braking UAV4 was commanded 2.6 m/s
+    slower, but its reference, turning at the same time, braked at 1-2 m/s^2 of its 4.4 and its
+    rotors touched UAV4's (the safety filter's limits assume the reference follows v_des).
+    """
+    for i in range(V.shape[0]):
+        dx, dy, dz = v_des[i, 0] - V[i, 0], v_des[i, 1] - V[i, 1], v_des[i, 2] - V[i, 2]
+        lim = dv_lim[i]
+        n2 = dx * dx + dy * dy + dz * dz
+        if n2 > lim * lim:
+            sp = math.sqrt(V[i, 0] * V[i, 0] + V[i, 1] * V[i, 1] + V[i, 2] * V[i, 2])
+            b = (dx * V[i, 0] + dy * V[i, 1] + dz * V[i, 2]) / sp if sp > 1e-9 else 0.0
+            if b < 0.0:  # slowing down: that first
+                ux, uy, uz = V[i, 0] / sp, V[i, 1] / sp, V[i, 2] / sp
+                bp = max(b, -lim)
+                px, py, pz = dx - b * ux, dy - b * uy, dz - b * uz
+                pn = math.sqrt(px * px + py * py + pz * pz)
+                room = math.sqrt(max(lim * lim - bp * bp, 0.0))
+                k = min(room / pn, 1.0) if pn > 1e-12 else 0.0
+                dx, dy, dz = bp * ux + k * px, bp * uy + k * py, bp * uz + k * pz
+            else:
+                k = lim / math.sqrt(n2)
+                dx, dy, dz = dx * k, dy * k, dz * k
+        for c in range(3):
+            v_old[i, c] = V[i, c]
+        da[i, 0], da[i, 1], da[i, 2] = dx, dy, dz
+        V[i, 0] += dx
+        V[i, 1] += dy
+        V[i, 2] += dz
+
+
+@njit(cache=True)
+def reference_accel(V, v_slew, v_old, dv_lim, inv_dt, alpha, acc_f, acc_sp, a_ref):
     """The acceleration feed-forward: the reference's own acceleration, low-passed (`accel_ff_tau`).
 
     acc_sp holds the slew's acceleration. With alpha = 0 (`accel_ff_tau` = 0, the paper variants) it
@@ -136,8 +182,11 @@ def reference_accel(V, v_slew, v_old, dv_lim, inv_dt, alpha, acc_f, acc_sp):
       roll/pitch priority raised the collective thrust: the vehicle climbed at 2 m/s with its
       reference level, and the safety filter's assumption (it follows v + lag) no longer held
       (forest_denser seed 61, slalom_channel seed 8).
+
+    a_ref (n, 3) gets the unfiltered value (the safety filter's guard reads it: SafetyFilter).
     """
     if alpha <= 0.0:
+        a_ref[:] = acc_sp
         return
     for i in range(V.shape[0]):
         if V[i, 0] != v_slew[i, 0] or V[i, 1] != v_slew[i, 1] or V[i, 2] != v_slew[i, 2]:
@@ -146,5 +195,6 @@ def reference_accel(V, v_slew, v_old, dv_lim, inv_dt, alpha, acc_f, acc_sp):
             s = inv_dt if nrm <= dv_lim[i] else inv_dt * dv_lim[i] / nrm
             acc_sp[i, 0], acc_sp[i, 1], acc_sp[i, 2] = ax * s, ay * s, az * s
         for c in range(3):
+            a_ref[i, c] = acc_sp[i, c]
             acc_f[i, c] += alpha * (acc_sp[i, c] - acc_f[i, c])
             acc_sp[i, c] = acc_f[i, c]

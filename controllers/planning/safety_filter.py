@@ -113,7 +113,7 @@ class SafetyFilter:
             dist, normal = _NO_DIST, _NO_NORMAL
         if self.guard(v, st.pos, st.p_ref, dist, normal, self.obs_stop, self.body_stop, 2.0 * self.a,
                       self.obs_rt, self.obs_rt2, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
-                      self.pair_rt, self.pair_rt2, self.track_gain, self.lag, self.guard_buf, self.pair_vmax):
+                      self.pair_rt, self.pair_rt2, self.track_gain, self.lag, self.guard_buf, self.pair_vmax, st.a_ref):
             self.guard_count += 1
 
     def limit_reference(self, t: float, st: PlanState, v: np.ndarray) -> None:
@@ -197,10 +197,14 @@ def _stoppable(d, two_a, rt, rt2):
 
 @njit(cache=True)
 def guard(V, pos, p_ref, dist, normal, obs_stop, body_stop, two_a, rt, rt2, D, L2, pair_stop, four_a,
-          prt, prt2, track_gain, lag, cob, cpair):
+          prt, prt2, track_gain, lag, cob, cpair, a_ref):
     """SafetyFilter's guard: every obstacle and pair limit at once on V (n, 3); True if V changed.
 
-    cob (n, k) and cpair (n, n) are scratch: the obstacle and pair bounds on V.
+    cob (n, k) and cpair (n, n) are scratch: the obstacle and pair bounds on V. a_ref (n, 3): the
+    references' own accelerations last tick. A pair's stoppable closing speed assumes the two can
+    cut it at 2a (four_a / 2); a pair whose references are already closing at kappa m/s^2 (a front
+    UAV braking harder than the one behind it) has only 2a - kappa left, at least a / 2: so the
+    bound is that of the deceleration left (module docstring, "the closing acceleration").
     """
     n = V.shape[0]
     k = dist.shape[1] if dist.shape[0] == n else 0
@@ -223,7 +227,14 @@ def guard(V, pos, p_ref, dist, normal, obs_stop, body_stop, two_a, rt, rt2, D, L
         for j in range(i + 1, n):
             l = max(math.sqrt(L2[i, j]), 1e-9)
             ux, uy, uz = D[i, j, 0] / l, D[i, j, 1] / l, D[i, j, 2] / l
-            b = _stoppable(l - pair_stop, four_a, prt, prt2)
+            kappa = -(ux * (a_ref[i, 0] - a_ref[j, 0]) + uy * (a_ref[i, 1] - a_ref[j, 1])
+                      + uz * (a_ref[i, 2] - a_ref[j, 2]))
+            if kappa > 0.0:
+                a_rel = max(0.5 * four_a - kappa, 0.125 * four_a)  # the pair's deceleration left, m/s^2
+                b = _stoppable(l - pair_stop, 2.0 * a_rel, a_rel * prt / (0.5 * four_a),
+                               (a_rel * prt / (0.5 * four_a)) ** 2)
+            else:
+                b = _stoppable(l - pair_stop, four_a, prt, prt2)
             b += ux * (lag[i, 0] - lag[j, 0]) + uy * (lag[i, 1] - lag[j, 1]) + uz * (lag[i, 2] - lag[j, 2])
             cpair[i, j] = b
             a = -(ux * (V[i, 0] - V[j, 0]) + uy * (V[i, 1] - V[j, 1]) + uz * (V[i, 2] - V[j, 2]))

@@ -101,6 +101,7 @@ class PlanState:
         self.out.yaw_sp[:] = self.yaw
         self.p_ref = np.zeros((n, 3))
         self.v_ref = np.zeros((n, 3))
+        self.a_ref = np.zeros((n, 3))  # m/s^2, the reference's own acceleration last tick (before the feed-forward's low-pass)
         self.pos = np.zeros((n, 3))  # replaced by the filtered positions every tick
         self.force = np.zeros((n, 3))
         self.feed_forward = np.zeros((n, 3))
@@ -143,6 +144,7 @@ class PlanState:
         self.out.pos_sp[:] = pos
         self.out.vel_sp[:] = 0.0
         self.out.acc_sp[:] = 0.0
+        self.a_ref[:] = 0.0
         self.dist = self.normal = None
         self.dmin = math.inf
         self.column_blend = 0.0
