@@ -189,13 +189,15 @@ class SingleFile:
         """Break the V into a column when a follower's slot, or the way ahead of it, is narrow."""
         cfg = self.cfg
         blocked = False
+        # near a fitted goal formation (GoalFit) each follower flies to its own goal slot: only the way
+        # toward it is looked along, not the leader's velocity (a zero direction: the slot itself)
+        v0, hu = (st.v_ref[0], st.heading_u) if getattr(st, "goal_fit_w", 0.0) <= 0.0 else (_ZERO3, _ZERO3)
         if st.obstacles.count and self.queries.compiled:
-            blocked = K.narrow_ahead(st.v_ref[0], st.heading_u, st.slot_v, st.goal_slots, self.look,
-                                     cfg.break_clearance, *self.queries.packed)
+            blocked = K.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, cfg.break_clearance,
+                                     *self.queries.packed)
         elif st.obstacles.count:
-            v0 = st.v_ref[0]
             sp = math.hypot(v0[0], v0[1])
-            u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else st.heading_u
+            u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else hu
             fol = st.slot_v[1:]
             to_goal = st.goal_slots[1:] - fol  # (n-1, 3)
             to_goal[:, 2] = 0.0
@@ -225,6 +227,7 @@ class SingleFile:
         st.column_blend = min(1.0, st.column_blend + step) if want else max(0.0, st.column_blend - step)
 
 
+_ZERO3 = np.zeros(3)
 TRAIL_SEARCH_BACK = 1.0  # m of arc behind a follower's progress searched for its projection
 TRAIL_SEARCH_AHEAD = 4.0  # m ahead (a follower flies at most ~0.12 m per tick)
 TRAIL_FIRST_BACK = 10.0  # m behind its column slot searched at the first column tick
