@@ -119,15 +119,11 @@ def test_the_compiled_cascade_flies_the_crazyflie_as_the_numpy_one():
     assert np.ptp(runs["numpy"][:, 0, 0]) > 0.3  # it flew
 
 
-# A known regression, kept visible: since the single-file goal stage (GoalFit) and the safety guard
-# landed, the Crazyflie's leader stops 1.5 m short of the goal on goal_near_obstacles seed 0 (timeout,
-# 0 contacts; with single_file = false it arrives in 14.4 s). strict: the test fails once it is fixed.
-_CF_KNOWN = {"goal_near_obstacles": "the leader stops 1.5 m short behind its followers' goal slots (timeout)"}
-
-
+# goal_near_obstacles timed out with the Crazyflie (0 contacts) from the single-file goal stage (GoalFit) until
+# the leader's slow-down ignored the followers settling into their fitted goal slots (leader_follower.py):
+# at 3 m/s the slowed leader was overtaken and shut out of its goal. Now it arrives as the others do.
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", [pytest.param(s.name, marks=pytest.mark.xfail(
-    reason=_CF_KNOWN[s.name], strict=True)) if s.name in _CF_KNOWN else s.name for s in list_scenarios()])
+@pytest.mark.parametrize("scenario", [s.name for s in list_scenarios()])
 def test_the_crazyflie_flies_every_shipped_scenario(scenario):
     p = runner.prepare(scenario, seed=0, airframe="crazyflie2")
     m = runner.metrics_of(p, runner.fly(p))
