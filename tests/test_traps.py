@@ -68,9 +68,11 @@ def test_target_behind_obstacle_is_faster_than_the_paper() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["u_trap", "target_behind_obstacle"])
 def test_jerk_limited_reference_cuts_rotor_saturation(scenario: str) -> None:
-    """jerk_limit + reform_guard: the same escape with the rotors saturated <= 4 % of UAV-samples."""
-    slew = _flight(scenario, 0)
-    f = _flight(scenario, 0, jerk_limit=True, reform_guard=True)
-    assert f["status"] == "reached" and f["contacts"] == 0
-    assert f["clearance"] >= 0.5 and f["separation"] >= 1.0
-    assert f["saturation"] <= 0.04 < slew["saturation"]
+    """jerk_limit + reform_guard, and the default slew with its low-passed feed-forward (docs/planner.md,
+    section 5): the same escape with the rotors saturated <= 4 % of UAV-samples; the slew's raw
+    feed-forward and uniform slew (the default before them) saturates them more (measured 19.7 % and 9.7 %)."""
+    raw = _flight(scenario, 0, accel_ff_tau=0.0, brake_first=False)
+    for f in (_flight(scenario, 0, jerk_limit=True, reform_guard=True), _flight(scenario, 0)):
+        assert f["status"] == "reached" and f["contacts"] == 0
+        assert f["clearance"] >= 0.5 and f["separation"] >= 1.0
+        assert f["saturation"] <= 0.04 < raw["saturation"]

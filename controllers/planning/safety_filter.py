@@ -76,6 +76,10 @@ class SafetyFilter:
         self.guard_count = 0  # ticks on which the guard changed the command (diagnostics)
         self.guard = guard if st.compiled else guard.py_func
         self.guard_on = cfg.safety_guard
+        # the closing-acceleration term reads the references' accelerations only with the low-passed
+        # feed-forward: with the slew's raw one (accel_ff_tau = 0) they jump by +-4.4 m/s^2 from tick to
+        # tick and the bound with them (target_behind_obstacle seed 0 then ended in a contact)
+        self.a_closing = None if cfg.accel_ff_tau > 0.0 else np.zeros((n, 3))
         self.in_reach = False
         if st.compiled:
             self.limit_obstacles = self._limit_obstacles_compiled
@@ -113,7 +117,8 @@ class SafetyFilter:
             dist, normal = _NO_DIST, _NO_NORMAL
         if self.guard(v, st.pos, st.p_ref, dist, normal, self.obs_stop, self.body_stop, 2.0 * self.a,
                       self.obs_rt, self.obs_rt2, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
-                      self.pair_rt, self.pair_rt2, self.track_gain, self.lag, self.guard_buf, self.pair_vmax, st.a_ref):
+                      self.pair_rt, self.pair_rt2, self.track_gain, self.lag, self.guard_buf, self.pair_vmax,
+                      self.a_closing if self.a_closing is not None else st.a_ref):
             self.guard_count += 1
 
     def limit_reference(self, t: float, st: PlanState, v: np.ndarray) -> None:
