@@ -4,6 +4,7 @@ and the formation helper scales to any swarm size with the promised spacing."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -35,7 +36,8 @@ def test_formation_refuses_bad_input():
 def _positive_numbers(obj, path=""):
     """Every number in obj (bools, exit statuses, error counts and load aside) must be > 0."""
     skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s",
-            "b_per_ln_n", "exponent_p")  # the planner fit's slope and exponent may be <= 0
+            "b_per_ln_n", "exponent_p",  # the planner fit's slope and exponent may be <= 0
+            "_us_over_")  # a difference of two timings (env step minus hovering tick): <= 0 on a quiet machine
     if isinstance(obj, dict):
         for k, v in obj.items():
             if not any(s in k for s in skip):
@@ -76,4 +78,5 @@ def test_bench_quick_writes_every_section(tmp_path):
         assert r["video"]["pipelined"]["split_s"]["render"] > 0
     bad = list(_positive_numbers(r))
     assert not bad, bad
+    assert all(math.isfinite(row["env_step_us_over_hover_tick"]) for row in r.get("envs", []))
     assert "raw mj_step" in p.stdout and "scaling_uavs" in p.stdout
