@@ -151,10 +151,7 @@ class CascadedController:
         setpoint_age: s since the planner produced the setpoints; the position loop extrapolates the
         position setpoint along the planner's velocity and acceleration by that much.
         """
-        fused = self.compiled()
-        cascade_tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, float(setpoint_age),
-                     fused.params, fused.ints, fused.state)
-        return self.mixer.thrust
+        return self.compiled().tick(k, pos, vel, quat, omega, pos_sp, vel_sp, acc_sp, yaw_sp, setpoint_age)
 
 
 class CompiledCascade:
