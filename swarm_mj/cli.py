@@ -155,11 +155,23 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+_received: list[int] = []  # the signals this process was sent, oldest first
+
+
 def _raise_interrupted(signum: int, frame) -> None:
+    _received.append(signum)
     raise Interrupted(signum)
 
 
 def _handle_signals() -> None:
+    """Ctrl-C, SIGTERM and SIGHUP raise `Interrupted` and are remembered.
+
+    Remembered because Python raises a signal's exception wherever the interpreter is: inside a
+    ctypes call's argument conversion (EGL's make_current while a frame renders) it reaches us as
+    `ctypes.ArgumentError`, a different exception that has lost the first; whatever ends the
+    command after a signal arrived is that signal's interrupt."""
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _raise_interrupted)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         if signal.getsignal(sig) in (signal.SIG_DFL, None):
             signal.signal(sig, _raise_interrupted)
@@ -211,8 +223,15 @@ def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
         return next(c for c in COMMANDS if args.command in c.names).main(args)
     except InputError as e:
         return _fail(e)
-    except KeyboardInterrupt as e:
-        signum = e.signum if isinstance(e, Interrupted) else signal.SIGINT
+    except BaseException as e:
+        if isinstance(e, Interrupted):
+            signum = e.signum
+        elif isinstance(e, KeyboardInterrupt):
+            signum = signal.SIGINT
+        elif _received and not isinstance(e, SystemExit):
+            signum = _received[0]  # the signal's exception, changed on its way (see _handle_signals)
+        else:
+            raise
         print(f"swarm-mj: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
         return 128 + signum
 

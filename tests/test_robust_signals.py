@@ -175,3 +175,35 @@ def test_the_encoder_dies_with_its_parent_even_on_kill_9(tmp_path):
         for pid in (encoder,):
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
+
+
+def test_a_signal_changed_on_its_way_is_still_the_interrupt(monkeypatch, capsys):
+    """Python raises a signal's exception wherever the interpreter is; inside a ctypes call's argument
+    conversion (EGL's make_current while a frame renders) it arrives as ctypes.ArgumentError. The
+    command then ends as the signal's interrupt (CI saw exit 1 and a traceback instead of 130)."""
+    import argparse
+    import ctypes
+
+    from swarm_mj import cli
+
+    def fly(args):
+        cli._raise_interrupted(signal.SIGINT, None)
+
+    def changed(args):
+        try:
+            fly(args)
+        except KeyboardInterrupt:
+            raise ctypes.ArgumentError("argument 1: KeyboardInterrupt: ") from None
+
+    monkeypatch.setattr(cli, "_received", [])
+    monkeypatch.setattr(cli, "COMMANDS", [cli.Command(("list",), lambda sub: None, changed)])
+    assert cli._dispatch(argparse.Namespace(command="list")) == 128 + signal.SIGINT
+    assert capsys.readouterr().err.strip() == "swarm-mj: interrupted (SIGINT)"
+    # without a signal, the same error is a bug and keeps its traceback
+    monkeypatch.setattr(cli, "_received", [])
+    def bug(args):
+        raise ctypes.ArgumentError("argument 1: TypeError: wrong type")
+
+    monkeypatch.setattr(cli, "COMMANDS", [cli.Command(("list",), lambda sub: None, bug)])
+    with pytest.raises(ctypes.ArgumentError):
+        cli._dispatch(argparse.Namespace(command="list"))
