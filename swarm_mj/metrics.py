@@ -1,4 +1,4 @@
-"""metrics.json (contracts.md section 3) from a run's log, plus the formation metrics.
+"""metrics.json (its fields in docs/metrics.md) from a run's log, plus the formation metrics.
 
 Everything here is computed from the logged arrays (100 Hz), after the run, so the loop stays lean.
 """

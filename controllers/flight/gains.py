@@ -22,7 +22,7 @@ loop's damping and the separation between loops:
 Limits that are speeds, angles or fractions (v_corr_max, v_max, tilt_max, thrust fractions, i_zone)
 and the integrators' clamps in acceleration units (disturbance budgets) are not time scales: they
 stay. For the reference airframe every alpha is exactly 1.0 and the gains are the defaults, bit for
-bit. NumPy only.
+bit.
 """
 
 from __future__ import annotations

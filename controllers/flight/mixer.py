@@ -5,8 +5,8 @@ roll/pitch first (scaled down only when their spread alone exceeds the rotor ran
 thrust (shifted into the range that keeps roll/pitch), yaw last (scaled into the headroom left).
 The result is always finite and within [0, thrust_max].
 
-`combine` is the one body of the priority rule (numba, in place); the cascade's fused rate step
-(`controllers.flight.cascade.rate_and_mixer`) calls it too. Its independent derivation, vectorised
+`combine` is the one body of the priority rule (numba, in place); the cascade's fused tick
+(`controllers.flight.cascade.cascade_tick`, through `controllers.flight.rate.rate_step`) calls it too. Its independent derivation, vectorised
 NumPy, is in tests/oracles/cascade_numpy.py.
 """
 

@@ -17,7 +17,7 @@ Pull-back: the carrot halves its lead (lookahead, 1/2, 1/4, ...) until the strai
 min(`need`, the leader's own clearance); at worst it stays `MIN_AHEAD_M` ahead along the route, so
 the leader is never given its own position as a target.
 
-NumPy only: flight software, never imports MuJoCo or the simulator.
+Flight software: never imports MuJoCo or the simulator.
 """
 
 from __future__ import annotations

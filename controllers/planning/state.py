@@ -12,8 +12,6 @@ read and write its arrays in place. Everything is allocated here, once, and reus
 - ``to_target``, ``to_goal_slot`` (n, 3) and their norms ``d_target``, ``d_goal_slot`` (n,);
 - obstacle geometry ``dist`` (n, k), ``normal`` (n, k, 3) at ``p_ref`` (None without obstacles in reach);
 - pair geometry ``pair_diff`` (n, n, 3) = x_i - x_j and ``pair_dist2`` (n, n) from ``pos``.
-
-NumPy only.
 """
 
 from __future__ import annotations
