@@ -62,7 +62,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def run_one(job: tuple[str, str, int, float, bool]) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     scenario, config, seed, duration, no_route = job
     planner, variant, params = CONFIGS[config]

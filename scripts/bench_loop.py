@@ -18,8 +18,8 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from swarm_mj.bench import print_tables  # noqa: E402
-from swarm_mj.bench_cases import loop_rows  # noqa: E402
+from swarm_mj.benchmark.bench import print_tables  # noqa: E402
+from swarm_mj.benchmark.bench_cases import loop_rows  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Benchmark the run plots (`swarm_mj.plots.write_plots`) against the swarm size.
+"""Benchmark the run plots (`swarm_mj.plot.plots.write_plots`) against the swarm size.
 
 A synthetic flight (a grid of N UAVs crossing a field of 20 columns at 4 m/s, logged at 100 Hz) is
 plotted for each N; the table gives the seconds per PNG and in total, and the JSON keeps them.
@@ -19,8 +19,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from swarm_mj import plots
-from swarm_mj.log import RunLog
+from swarm_mj.plot import plots
+from swarm_mj.loop.log import RunLog
 
 
 def synthetic_log(n_uav: int, duration_s: float, rate_hz: float = 100.0, seed: int = 0) -> RunLog:

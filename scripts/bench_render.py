@@ -21,16 +21,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from swarm_mj import gl
+from swarm_mj.video import gl
 
 gl.select_backend(os.environ.get("MUJOCO_GL") or None)
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from swarm_mj import render  # noqa: E402
-from swarm_mj.log import RunLog  # noqa: E402
-from swarm_mj.overlays import UAV_COLORS, OverlayData  # noqa: E402
+from swarm_mj.video import render  # noqa: E402
+from swarm_mj.loop.log import RunLog  # noqa: E402
+from swarm_mj.video.overlays import UAV_COLORS, OverlayData  # noqa: E402
 
 FORMATION = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)  # the paper's V
 

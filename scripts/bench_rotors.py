@@ -1,9 +1,9 @@
 """Raw physics cost of the scaled worlds with MuJoCo's rotor actuators and without them (the rotor
-wrench through xfrc_applied, `swarm_mj.rotors`), interleaved in one process, best of --repeat rounds.
+wrench through xfrc_applied, `swarm_mj.loop.rotors`), interleaved in one process, best of --repeat rounds.
 
     python scripts/bench_rotors.py [--uavs 5,20,50,100] [--repeat 5]
 
-The worlds are `swarm_mj.bench_cases.scaled_scenario(n, 20, 2.0)` (a grid among 20 columns); rotors at
+The worlds are `swarm_mj.benchmark.bench_cases.scaled_scenario(n, 20, 2.0)` (a grid among 20 columns); rotors at
 hover. Prints us per `mj_step` for both models and MuJoCo's `mj_transmission` of the actuated one.
 """
 
@@ -19,10 +19,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mujoco  # noqa: E402
 
-from swarm_mj.bench_cases import raw_steps_per_s, scaled_scenario, transmission_us  # noqa: E402
-from swarm_mj.compile import compile_model  # noqa: E402
-from swarm_mj.runner import prepare  # noqa: E402
-from swarm_mj.world import build_world  # noqa: E402
+from swarm_mj.benchmark.bench_cases import raw_steps_per_s, scaled_scenario, transmission_us  # noqa: E402
+from swarm_mj.model.compile import compile_model  # noqa: E402
+from swarm_mj.run.runner import prepare  # noqa: E402
+from swarm_mj.model.world import build_world  # noqa: E402
 
 
 def main() -> int:

@@ -5,8 +5,8 @@
 
 is `swarm-mj sweep target_behind_obstacle --planners improved,traditional --seeds 0-29 --jobs 2
 --out runs/campaign` (an --out ending in .json becomes the folder of that name without it), then
-prints the folder's summary.md. `swarm-mj sweep --help` has every option; swarm_mj/sweep.py and
-swarm_mj/summary.py are the code.
+prints the folder's summary.md. `swarm-mj sweep --help` has every option; swarm_mj/campaign/sweep.py and
+swarm_mj/campaign/summary.py are the code.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from swarm_mj.sweep import parse_seeds  # noqa: E402,F401  (re-exported: scripts import it from here)
+from swarm_mj.campaign.sweep import parse_seeds  # noqa: E402,F401  (re-exported: scripts import it from here)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,16 +21,18 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from swarm_mj import gl  # noqa: E402
+from swarm_mj.video import gl  # noqa: E402
 
 gl.select_backend()
 
-from swarm_mj import camera, runner  # noqa: E402
-from swarm_mj.annotate import RunEvents  # noqa: E402
-from swarm_mj.outputs import title_of  # noqa: E402
-from swarm_mj.overlays import OverlayData  # noqa: E402
-from swarm_mj.plots import write_plots  # noqa: E402
-from swarm_mj.render import VideoSpec, _frame_samples, _interp_rows, iter_frames, write_mp4  # noqa: E402
+from swarm_mj.video import camera  # noqa: E402
+
+from swarm_mj.run import runner
+from swarm_mj.video.annotate import RunEvents  # noqa: E402
+from swarm_mj.run.outputs import title_of  # noqa: E402
+from swarm_mj.video.overlays import OverlayData  # noqa: E402
+from swarm_mj.plot.plots import write_plots  # noqa: E402
+from swarm_mj.video.render import VideoSpec, _frame_samples, _interp_rows, iter_frames, write_mp4  # noqa: E402
 
 PLANNERS = ("traditional", "improved")
 

@@ -20,9 +20,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from swarm_mj import flight_tests as ft  # noqa: E402
-from swarm_mj.airframe import airframe_named, shipped_airframes  # noqa: E402
-from swarm_mj.arena import arena_simulation  # noqa: E402
-from swarm_mj.sim import BUILT_IN_CONTROLLERS  # noqa: E402
+from swarm_mj.model.airframe import airframe_named, shipped_airframes  # noqa: E402
+from swarm_mj.loop.arena import arena_simulation  # noqa: E402
+from swarm_mj.loop.sim import BUILT_IN_CONTROLLERS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     frame = airframe_named(args.airframe)
     sim = arena_simulation([ft.P0], controller=args.controller, airframe=frame)
     if args.physics != "as_built":
-        from swarm_mj.bench_cases import physics_variant  # the model is changed in place: same Simulation
+        from swarm_mj.benchmark.bench_cases import physics_variant  # the model is changed in place: same Simulation
 
         v = physics_variant(sim.model, args.physics)
         sim.model.opt.integrator, sim.model.opt.density, sim.model.opt.viscosity = v.opt.integrator, v.opt.density, v.opt.viscosity

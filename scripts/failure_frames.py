@@ -42,10 +42,10 @@ def main() -> None:
     ap.add_argument("--size", default="480x360")
     a = ap.parse_args()
     w, h = (int(v) for v in a.size.split("x"))
-    from swarm_mj import runner
-    from swarm_mj.annotate import RunEvents
-    from swarm_mj.overlays import OverlayData
-    from swarm_mj.render import VideoSpec, iter_frames
+    from swarm_mj.run import runner
+    from swarm_mj.video.annotate import RunEvents
+    from swarm_mj.video.overlays import OverlayData
+    from swarm_mj.video.render import VideoSpec, iter_frames
     import mediapy
 
     a.out.mkdir(parents=True, exist_ok=True)

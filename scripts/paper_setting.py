@@ -37,8 +37,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import results_tables as rt  # noqa: E402
 
-from swarm_mj import summary  # noqa: E402
-from swarm_mj.sweep import load_records, parse_seeds  # noqa: E402
+from swarm_mj.campaign import summary  # noqa: E402
+from swarm_mj.campaign.sweep import load_records, parse_seeds  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS, PLANNER_MD, FIG_DIR = ROOT / "docs" / "RESULTS.md", ROOT / "docs" / "planner.md", ROOT / "docs" / "figures"
@@ -86,7 +86,7 @@ CHANGES = (
 def fly_set(path: Path, tag: str, scenario: str, planner: str, variant: str, dynamics: str, seeds, params: dict,
             cruise: float | None = None) -> list[dict]:
     """Metrics of each seed (cached by tag and seed in the jsonl at `path`)."""
-    from swarm_mj.runner import fly, metrics_of, prepare
+    from swarm_mj.run.runner import fly, metrics_of, prepare
     from swarm_mj.scenario import load_scenario
 
     cache = {(r["tag"], r["seed"]): r for r in load_records(path)}
@@ -158,8 +158,8 @@ def speed_figure() -> str:
     """The speeds of seed 0 (paper-improved, point masses) beside the paper's Figure 17."""
     import matplotlib.pyplot as plt
 
-    from swarm_mj import plots
-    from swarm_mj.runner import fly, prepare
+    from swarm_mj.plot import plots
+    from swarm_mj.run.runner import fly, prepare
 
     p = prepare("target_behind_obstacle", planner="improved", variant="paper", seed=0, dynamics="point")
     r = fly(p)

@@ -24,19 +24,19 @@ ROOT = Path(__file__).resolve().parents[1]
 # name -> (file, old text, new text, test files that should catch it)
 BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "min-distance-first-pair": (
-        "swarm_mj/metrics.py", "inter = float(pair_distances(pos).min())", "inter = float(pair_distances(pos)[:, 0].min())",
+        "swarm_mj/run/metrics.py", "inter = float(pair_distances(pos).min())", "inter = float(pair_distances(pos)[:, 0].min())",
         ("tests/test_metrics_exact.py",)),
     "contacts-zero": (
-        "swarm_mj/metrics.py", '"contacts": len(contacts),', '"contacts": 0,', ("tests/test_metrics_exact.py",)),
+        "swarm_mj/run/metrics.py", '"contacts": len(contacts),', '"contacts": 0,', ("tests/test_metrics_exact.py",)),
     "speed-check-off": (
-        "swarm_mj/health.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
+        "swarm_mj/loop/health.py", "if speed.max() > MAX_SPEED_MPS:", "if False:", ("tests/test_loop_rates.py",)),
     "altitude-check-off": (
-        "swarm_mj/health.py", "if pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
+        "swarm_mj/loop/health.py", "if pos[:, 2].max() > MAX_ALTITUDE_M:", "if False:", ("tests/test_loop_rates.py",)),
     "speed-check-off-compiled": (
-        "swarm_mj/engine.py", "vel[i, 2] * vel[i, 2]) > max_speed:", "vel[i, 2] * vel[i, 2]) > 1e300:",
+        "swarm_mj/loop/engine.py", "vel[i, 2] * vel[i, 2]) > max_speed:", "vel[i, 2] * vel[i, 2]) > 1e300:",
         ("tests/test_loop_rates.py",)),
     "altitude-check-off-compiled": (
-        "swarm_mj/engine.py", "if pos[i, 2] > max_alt:", "if pos[i, 2] > 1e300:", ("tests/test_loop_rates.py",)),
+        "swarm_mj/loop/engine.py", "if pos[i, 2] > max_alt:", "if pos[i, 2] > 1e300:", ("tests/test_loop_rates.py",)),
     "sphere-radius-unchecked": (
         "swarm_mj/shapes/sphere.py",
         'radius = r.number(r.get(t, prefix, "radius", missing), f"{prefix}.radius", positive=True)',
@@ -59,7 +59,7 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "controllers/flight/cascade.py", "self.pos_every = rates.rate_hz // rates.position_hz", "self.pos_every = 1",
         ("tests/test_loop_rates.py",)),
     "planner-every-step": (
-        "swarm_mj/sim.py", 'self.plan_every = rates.steps("planner")', "self.plan_every = 1",
+        "swarm_mj/loop/sim.py", 'self.plan_every = rates.steps("planner")', "self.plan_every = 1",
         ("tests/test_loop_rates.py",)),
     "range-entry-missing": (
         "swarm_mj/limits.py", '    "swarm.cruise_speed_mps": Range(', '    "swarm.cruise_speed_mps_": Range(',
@@ -77,27 +77,27 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "output-checked-late": (
         "swarm_mj/cli.py", '    runner.check_output_dir(out, "--out")\n', "", ("tests/test_robust_output.py",)),
     "stale-stages-kept": (
-        "swarm_mj/rundir.py", "    remove_stale_stages(out.parent)\n", "", ("tests/test_robust_output.py",)),
+        "swarm_mj/run/rundir.py", "    remove_stale_stages(out.parent)\n", "", ("tests/test_robust_output.py",)),
     "dm-control-renderer-on": (
-        "swarm_mj/gl.py", 'os.environ["MUJOCO_GL"] = "disabled"', "pass", ("tests/test_robust_gl.py",)),
+        "swarm_mj/video/gl.py", 'os.environ["MUJOCO_GL"] = "disabled"', "pass", ("tests/test_robust_gl.py",)),
     "enospc-uncaught": (
         "swarm_mj/cli.py", "command=getattr(args, \"argv\", None))\n    except OSError as e:",
         "command=getattr(args, \"argv\", None))\n    except ZeroDivisionError as e:",
         ("tests/test_robust_output.py",)),
     "encoder-in-our-group": (
-        "swarm_mj/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
+        "swarm_mj/video/encode.py", "start_new_session=True", "start_new_session=False", ("tests/test_robust_signals.py",)),
     "encoder-outlives-parent": (
-        "swarm_mj/encode.py", "preexec_fn=lambda: _die_with_parent(parent)", "preexec_fn=None",
+        "swarm_mj/video/encode.py", "preexec_fn=lambda: _die_with_parent(parent)", "preexec_fn=None",
         ("tests/test_robust_signals.py",)),
     # issue 22: what the second pass of the adversarial user found
     "se3-gyro-sign": (
         "controllers/flight/se3.py", "M += cross(w, self._J * w, self._jw)", "M -= cross(w, self._J * w, self._jw)",
         ("tests/test_se3_torque.py",)),
     "resume-reflies": (
-        "swarm_mj/sweep.py", 'done = {r["key"] for r in old} - {r["key"] for r, _ in bad}', "done = set()",
+        "swarm_mj/campaign/sweep.py", 'done = {r["key"] for r in old} - {r["key"] for r, _ in bad}', "done = set()",
         ("tests/test_sweep_state.py",)),
     "stale-records-mixed": (
-        "swarm_mj/sweep_state.py", "        it = by_key.get(r[\"key\"])\n        if it is None:",
+        "swarm_mj/campaign/sweep_state.py", "        it = by_key.get(r[\"key\"])\n        if it is None:",
         "        it = None\n        if it is None:", ("tests/test_sweep_state.py",)),
     "memory-budget-off": (
         "controllers/planning/budget.py", "    if sum(b.bytes for b in buffers) <= budget:", "    if True:",
@@ -109,19 +109,19 @@ BUGS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "swarm_mj/scenario/randomize.py", "        check_geometry(Reader(scenario.path), drawn)", "        pass",
         ("tests/test_robust_memory.py",)),
     "setpoints-unchecked": (
-        "swarm_mj/checked.py", "            bad = _finite_array(getattr(sp, field), (self.n, width) if width else (self.n,))",
+        "swarm_mj/loop/checked.py", "            bad = _finite_array(getattr(sp, field), (self.n, width) if width else (self.n,))",
         "            bad = ''", ("tests/test_robust_preflight.py",)),
     "interval-below-zero": (
-        "swarm_mj/summary.py", "    lo = mean - half if lower is None else max(mean - half, lower)", "    lo = mean - half",
+        "swarm_mj/campaign/summary.py", "    lo = mean - half if lower is None else max(mean - half, lower)", "    lo = mean - half",
         ("tests/test_robust_preflight.py",)),
     "contacts-per-point": (
-        "swarm_mj/health.py", "            if key in now:  # MuJoCo gives", "            if False:  # MuJoCo gives",
+        "swarm_mj/loop/health.py", "            if key in now:  # MuJoCo gives", "            if False:  # MuJoCo gives",
         ("tests/test_contacts_once.py",)),
     "contact-reason-last": (
-        "swarm_mj/sim.py", "c = ep.contacts[0]  # the first event", "c = ep.contacts[-1]  # the first event",
+        "swarm_mj/loop/sim.py", "c = ep.contacts[0]  # the first event", "c = ep.contacts[-1]  # the first event",
         ("tests/test_contacts_once.py",)),
     "video-size-unchecked": (
-        "swarm_mj/annotate.py", "    if w % 2 or h % 2:", "    if False:", ("tests/test_robust_preflight.py",)),
+        "swarm_mj/video/annotate.py", "    if w % 2 or h % 2:", "    if False:", ("tests/test_robust_preflight.py",)),
 }
 
 

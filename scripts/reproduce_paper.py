@@ -32,8 +32,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import results_tables as rt  # noqa: E402
 
-from swarm_mj import summary  # noqa: E402
-from swarm_mj.sweep import load_records, parse_seeds, plan, run_sweep  # noqa: E402
+from swarm_mj.campaign import summary  # noqa: E402
+from swarm_mj.campaign.sweep import load_records, parse_seeds, plan, run_sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "RESULTS.md"
@@ -43,7 +43,7 @@ FIG_DPI = 72
 
 
 def variants_supported() -> list[str | None]:
-    from swarm_mj.runner import prepare
+    from swarm_mj.run.runner import prepare
 
     return ["paper", "engineered"] if "variant" in inspect.signature(prepare).parameters else [None]
 
@@ -69,7 +69,7 @@ def run_sweeps(out: Path, seeds: list[int], jobs: int, variants: list[str | None
 
 
 def _fly(scenario: str, planner: str, variant: str | None, seed: int = 0):
-    from swarm_mj.runner import fly, prepare
+    from swarm_mj.run.runner import fly, prepare
 
     p = prepare(scenario, planner=planner, seed=seed, **({"variant": variant} if variant else {}))
     return p, fly(p)
@@ -78,7 +78,7 @@ def _fly(scenario: str, planner: str, variant: str | None, seed: int = 0):
 def make_figures(variants: list[str | None]) -> list[tuple[str, str]]:
     import matplotlib.pyplot as plt
 
-    from swarm_mj import plots
+    from swarm_mj.plot import plots
 
     FIG_DIR.mkdir(parents=True, exist_ok=True)
     made: list[tuple[str, str]] = []

@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from swarm_mj.summary import attainment_cell, stat_cell  # noqa: E402
+from swarm_mj.campaign.summary import attainment_cell, stat_cell  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # The paper's Table 2 (Han et al. 2026), proposed (improved) / comparison (traditional) method

@@ -43,7 +43,7 @@ def flight_quality(log, field, thrust_max: float) -> dict:
     """Saturation %, least clearance and least separation (t > FLIGHT_AFTER_S) of one run's log."""
     import numpy as np
 
-    from swarm_mj.metrics import pair_distances
+    from swarm_mj.run.metrics import pair_distances
 
     k = log.t > FLIGHT_AFTER_S
     cmd = log.rotor_cmd[k]
@@ -59,7 +59,7 @@ def run_one(job: tuple) -> dict:
     """Fly one (scenario, planner, seed, params) job -> a few metrics plus `flight_quality`."""
     scenario, planner, seed, params = job
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from swarm_mj.runner import fly, metrics_of, prepare
+    from swarm_mj.run.runner import fly, metrics_of, prepare
 
     p = prepare(scenario, planner=planner, seed=seed, planner_params=dict(params))
     r = fly(p)

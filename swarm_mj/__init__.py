@@ -30,7 +30,7 @@ __all__ = sorted(_LAZY)
 
 def __getattr__(name: str):
     if name == "__version__":  # importlib.metadata costs tens of ms: read on first use only
-        from swarm_mj.provenance import package_version
+        from swarm_mj.run.provenance import package_version
 
         globals()[name] = value = package_version()
         return value

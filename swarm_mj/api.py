@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from swarm_mj import gl
+from swarm_mj.video import gl
 from swarm_mj.errors import InputError
 from swarm_mj.limits import (VIDEO_FPS_MAX, VIDEO_FPS_MIN, VIDEO_MAX_HEIGHT_PX, VIDEO_MAX_WIDTH_PX, VIDEO_MIN_PX,
                              video_size_ok)
@@ -33,11 +33,11 @@ if "mujoco" not in sys.modules:  # MuJoCo binds its GL backend at import: choose
         pass  # a MUJOCO_GL value MuJoCo rejects: its own import error will say so
 
 from controllers.protocols import Controller, Planner  # noqa: E402
-from swarm_mj import runner  # noqa: E402
-from swarm_mj.log import ContactEvent, RunLog  # noqa: E402
-from swarm_mj.outputs import OutputSpec, write_run  # noqa: E402
+from swarm_mj.run import runner  # noqa: E402
+from swarm_mj.loop.log import ContactEvent, RunLog  # noqa: E402
+from swarm_mj.run.outputs import OutputSpec, write_run  # noqa: E402
 from swarm_mj.scenario import Scenario  # noqa: E402
-from swarm_mj.sim import RunResult  # noqa: E402
+from swarm_mj.loop.sim import RunResult  # noqa: E402
 
 
 @dataclass
@@ -77,15 +77,15 @@ class Run:
         """Write the run folder as `swarm-mj run` does (log.npz, metrics.json, plots, video.mp4,
         scenario.toml, provenance.json); returns it. A folder holding a run of another configuration
         is refused (InputError) unless `overwrite`."""
-        from swarm_mj.choices import check_replace
-        from swarm_mj.rundir import check_output_dir
+        from swarm_mj.run.choices import check_replace
+        from swarm_mj.run.rundir import check_output_dir
 
         _check_output_spec(fps, size, camera)
         check_output_dir(Path(out_dir), "out_dir")
         check_replace(Path(out_dir), self.prepared, overwrite, option="out_dir", force="overwrite=True")
         if video:  # InputError saying how to fix, before anything is written
-            from swarm_mj.annotate import check_video_size
-            from swarm_mj.encode import check_encoder
+            from swarm_mj.video.annotate import check_video_size
+            from swarm_mj.video.encode import check_encoder
 
             check_video_size(size)
             check_encoder()
@@ -105,7 +105,7 @@ class Run:
     def show(self, *, return_html: bool = False) -> str | None:
         """Display the run's video inline (Jupyter, through mediapy); writes the run folder first if needed."""
         from swarm_mj.notebook import show_video
-        from swarm_mj.outputs import label_of
+        from swarm_mj.run.outputs import label_of
 
         return show_video(self._written(), title=f"{label_of(self.prepared)} | seed {self.prepared.seed}",
                           return_html=return_html)
@@ -157,7 +157,7 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
     engine: "compiled" (default: numba inner loop and planner kernels) or "numpy" (the NumPy reference
     of both; same flight to rounding).
     dynamics: "rigid" (default: the MuJoCo X2) or "point" (the paper's first-order point masses at the
-    planner's step; "point-accel" and "point-lag" are the bridge's second-order points, `swarm_mj.point`).
+    planner's step; "point-accel" and "point-lag" are the bridge's second-order points, `swarm_mj.loop.point`).
     safety: "none" or "cbf" (the CBF safety filter around the planner, a user's included).
     disturbance: None, "none", "light", "moderate" or "severe" (docs/baselines.md).
     """

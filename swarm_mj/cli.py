@@ -6,7 +6,7 @@ traceback, nothing written.
 
 The OpenGL backend is chosen before MuJoCo is first imported, so everything heavy is imported
 inside the commands, and only by the commands that use it: `run --no-video` never imports the
-renderer, and matplotlib only in the plot workers (swarm_mj/plot_workers.py); `list` and `--help`
+renderer, and matplotlib only in the plot workers (swarm_mj/plot/plot_workers.py); `list` and `--help`
 import neither MuJoCo nor dm_control nor matplotlib (tests/test_startup.py holds this).
 """
 
@@ -140,9 +140,9 @@ COMMANDS: list[Command] = [
     Command(("list",), _add_list, lambda args: _list()),
     Command(("warm",), _add_warm, lambda args: _warm()),
     Command(("export",), _add_export, lambda args: _export(args)),
-    Command(("sweep",), **_in("swarm_mj.sweep")),
+    Command(("sweep",), **_in("swarm_mj.campaign.sweep")),
     Command(("view", "replay"), **_in("swarm_mj.viewer", "add_parsers")),
-    Command(("bench",), **_in("swarm_mj.bench")),
+    Command(("bench",), **_in("swarm_mj.benchmark.bench")),
 ]
 
 
@@ -204,7 +204,7 @@ def _exit_now(rc: int) -> None:
 
 
 def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
-    from swarm_mj import gl
+    from swarm_mj.video import gl
 
     from swarm_mj.errors import InputError
 
@@ -263,7 +263,9 @@ def _list() -> int:
 def _warm() -> int:
     import time
 
-    from swarm_mj import jit_notice, runner
+    from swarm_mj import jit_notice
+
+    from swarm_mj.run import runner
     from swarm_mj.scenario import list_scenarios
 
     t0 = time.perf_counter()
@@ -285,10 +287,10 @@ def _warm() -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from swarm_mj.errors import InputError
-    from swarm_mj.gl import import_mjcf
-    from swarm_mj.rundir import check_output_dir
+    from swarm_mj.video.gl import import_mjcf
+    from swarm_mj.run.rundir import check_output_dir
     from swarm_mj.scenario import load_scenario, resolve
-    from swarm_mj.world import build_world
+    from swarm_mj.model.world import build_world
 
     if args.out.suffix != ".xml":
         raise InputError(f"OUT must be a .xml file name, got {str(args.out)!r}")
@@ -307,7 +309,7 @@ def _export(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     workers = None
     if not args.no_plots:  # first: they import matplotlib while this process loads, builds and flies
-        from swarm_mj.plot_workers import PlotWorkers
+        from swarm_mj.plot.plot_workers import PlotWorkers
 
         workers = PlotWorkers()
     from swarm_mj import jit_notice
@@ -321,7 +323,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _fly_and_write(args: argparse.Namespace, workers) -> int:
-    from swarm_mj import outputs, runner
+    from swarm_mj.run import outputs, runner
     from swarm_mj.errors import InputError
     from swarm_mj.scenario import load_scenario
 
@@ -345,9 +347,9 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
     if args.out is not None:
         runner.check_output_dir(args.out, "--out")
     if not args.no_video:  # fail now (exit 2), not after the flight
-        from swarm_mj import gl
-        from swarm_mj.annotate import check_video_size
-        from swarm_mj.encode import check_encoder
+        from swarm_mj.video import gl
+        from swarm_mj.video.annotate import check_video_size
+        from swarm_mj.video.encode import check_encoder
 
         check_video_size(args.size)
         check_encoder()
@@ -356,7 +358,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
                           controller=args.controller, variant=args.variant, airframe=args.airframe,
                           dynamics=args.dynamics,
                           safety=args.safety, disturbance=args.disturbance)
-    from swarm_mj.choices import check_replace, default_out_dir
+    from swarm_mj.run.choices import check_replace, default_out_dir
 
     out = args.out or default_out_dir(prep)  # names every choice that is not the default
     if args.out is None:
@@ -395,7 +397,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
 
 def _summary(m: dict, out: Path) -> None:
-    from swarm_mj.runner import L_SAFE_M, OBSTACLE_SAFE_M
+    from swarm_mj.run.runner import L_SAFE_M, OBSTACLE_SAFE_M
 
     def f(v, unit="", nd=2):
         return "-" if v is None else (f"{v:.{nd}f}{unit}" if isinstance(v, float) else f"{v}{unit}")

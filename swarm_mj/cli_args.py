@@ -61,13 +61,13 @@ def topology(text: str) -> tuple[int, ...] | str:
 
 
 class Version(argparse.Action):
-    """--version: the version is read only when asked (swarm_mj.provenance.package_version)."""
+    """--version: the version is read only when asked (swarm_mj.run.provenance.package_version)."""
 
     def __init__(self, option_strings, dest, **kwargs) -> None:
         super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
-        from swarm_mj.provenance import package_version
+        from swarm_mj.run.provenance import package_version
 
         print(f"swarm-mj {package_version()}")
         parser.exit()

@@ -14,8 +14,8 @@ import numpy as np
 
 from controllers.flight.rotations import tilt_of, yaw_of
 from controllers.flight.trajectories import CircleReference, LineReference, StepReference
-from swarm_mj.log import RunLog
-from swarm_mj.sim import RunResult, Simulation
+from swarm_mj.loop.log import RunLog
+from swarm_mj.loop.sim import RunResult, Simulation
 
 P0 = np.array([0.0, 0.0, 2.0])
 

@@ -1,6 +1,6 @@
 """One line on stderr when a run had to compile numba functions instead of loading them from the cache.
 
-Every numba kernel of the project (the compiled flight loop in `swarm_mj.engine`, the controller's
+Every numba kernel of the project (the compiled flight loop in `swarm_mj.loop.engine`, the controller's
 and the planner's kernels in `controllers/`) is compiled on its first call and kept in numba's
 on-disk cache (`__pycache__` beside its source), so only the first run after an install or a change
 of the code compiles. `watch()` listens to numba's own "numba:compile" events, which fire on a

@@ -39,7 +39,7 @@ PLANNER_VALUE_MAX = 1.0e6
 MAX_WIND_MPS = 20.0
 #: The video's frame size in pixels: at least 16 a side, at most 4K UHD (3840 x 2160), as
 #: `swarm-mj run --size` and `Run.write(size=...)` check it before the flight; the MP4 encoder
-#: also needs even sides (swarm_mj.annotate.check_video_size).
+#: also needs even sides (swarm_mj.video.annotate.check_video_size).
 VIDEO_MIN_PX = 16
 VIDEO_MAX_WIDTH_PX = 3840
 VIDEO_MAX_HEIGHT_PX = 2160
@@ -155,9 +155,9 @@ def memory_budget() -> int:
 
 
 def log_bytes(n_uav: int, duration_s: float) -> int:
-    """Bytes of the run log `Simulation.run` allocates up front for `duration_s` (swarm_mj.log.RunLog)."""
+    """Bytes of the run log `Simulation.run` allocates up front for `duration_s` (swarm_mj.loop.log.RunLog)."""
     from controllers.flight.rates import RATES
-    from swarm_mj.log import RunLog
+    from swarm_mj.loop.log import RunLog
 
     one = RunLog(n_uav=n_uav, nq=7 * n_uav, dt=RATES.log_dt, capacity=1)
     per_sample = sum(v.nbytes for v in vars(one).values() if hasattr(v, "nbytes"))

@@ -63,13 +63,13 @@ class Planner(StrEnum):
 
 
 class Baseline(StrEnum):
-    """--planner names that are not SwarmPlanner kinds (swarm_mj.baselines)."""
+    """--planner names that are not SwarmPlanner kinds (swarm_mj.campaign.baselines)."""
 
     ORCA = "orca"
 
 
 class Dynamics(StrEnum):
-    """What flies (--dynamics): the MuJoCo rigid body, or the paper's point masses (swarm_mj.point)."""
+    """What flies (--dynamics): the MuJoCo rigid body, or the paper's point masses (swarm_mj.loop.point)."""
 
     RIGID = "rigid"
     POINT = "point"  # first order

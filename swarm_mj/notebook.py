@@ -70,7 +70,7 @@ def show_frames(out_dir: Path, times_s, fps: float, return_html: bool = False, *
 def show_plots(out_dir: Path, names=None, return_html: bool = False, **kwargs) -> str | None:
     import mediapy
 
-    from swarm_mj.plots import PLOT_NAMES
+    from swarm_mj.plot.plots import PLOT_NAMES
 
     paths = [Path(out_dir) / n for n in (names or PLOT_NAMES)]
     missing = [p.name for p in paths if not p.is_file()]

@@ -22,7 +22,7 @@ import numpy as np
 
 from swarm_mj.errors import InputError
 from swarm_mj.names import exit_status
-from swarm_mj.log import RunLog
+from swarm_mj.loop.log import RunLog
 
 NO_DISPLAY = "{what} needs a display (a desktop session: {why}); without one, {instead}"
 TRAIL_S = 4.0  # s of trail kept in the live view
@@ -129,7 +129,7 @@ def load_run(run_dir: Path) -> tuple[RunLog, dict]:
 def replay_model(run_dir: Path, scenario: str | None = None):
     """(model, log, goal) of a run folder: the world rebuilt from the scenario and seed in its
     metrics.json (or `scenario`, a file, when the run flew one that is not shipped)."""
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     log, m = load_run(run_dir)
     prep = runner.prepare(scenario or m["scenario"], planner=m.get("planner"), seed=m.get("seed"))
@@ -142,7 +142,7 @@ def replay_model(run_dir: Path, scenario: str | None = None):
 def replay_states(model, log: RunLog, rate_hz: float = 60.0, speed: float = 1.0) -> Iterator[tuple[float, np.ndarray]]:
     """(t, qpos) at the replay's display ticks: t = t0 + k * speed / rate_hz up to the log's end
     (which is always shown last); qpos interpolated between the two nearest samples as the video does."""
-    from swarm_mj.render import _interp_qpos, _quat_slices
+    from swarm_mj.video.render import _interp_qpos, _quat_slices
 
     n = log.count
     if n == 0:
@@ -162,7 +162,7 @@ def replay_states(model, log: RunLog, rate_hz: float = 60.0, speed: float = 1.0)
 
 
 def _overlay(goal):
-    from swarm_mj.overlays import OverlayData
+    from swarm_mj.video.overlays import OverlayData
 
     return OverlayData(goal=np.asarray(goal, float), trail_seconds=TRAIL_S, trail_segments=TRAIL_POINTS)
 
@@ -180,7 +180,7 @@ def replay(run_dir: Path, scenario: str | None = None, speed: float = 1.0, loop:
     """Play RUN_DIR's log back in the viewer window; returns the exit status."""
     import mujoco
 
-    from swarm_mj.overlays import add_overlays
+    from swarm_mj.video.overlays import add_overlays
 
     model, log, goal = replay_model(run_dir, scenario)  # the input first, then the display
     require_display("swarm-mj replay", f"watch {Path(run_dir) / 'video.mp4'} (`swarm-mj run` writes it)")
@@ -231,7 +231,7 @@ class LiveSource:
         self.t0_wall = None
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray):
-        from swarm_mj.overlays import add_markers
+        from swarm_mj.video.overlays import add_markers
 
         if not self.handle.is_running():
             raise ViewerClosed
@@ -258,7 +258,7 @@ def view(scenario: str, planner: str | None = None, seed: int | None = None, dur
     """Fly SCENARIO live in the viewer window; returns the exit status (0 reached or window closed, 1 failed)."""
     from dataclasses import replace
 
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     prep = runner.prepare(scenario, planner=planner, seed=seed, duration_s=duration_s)  # the input first
     require_display("swarm-mj view", f"`swarm-mj run {scenario}` writes the same flight as video.mp4")

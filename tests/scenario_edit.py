@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Iterator
 
-from swarm_mj.resolved import toml_value
+from swarm_mj.run.resolved import toml_value
 
 #: A valid scenario with every section and every key of the format (explicit values everywhere).
 KITCHEN_SINK = """

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from controllers.planning.planner_config import OBSTACLE_SAFE_M
-from swarm_mj.runner import fly, metrics_of, prepare
+from swarm_mj.run.runner import fly, metrics_of, prepare
 
 
 @pytest.mark.slow

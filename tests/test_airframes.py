@@ -11,9 +11,9 @@ from controllers.flight.cascade import ControllerGains
 from controllers.flight.gains import cascade_gains, se3_gains, time_scales
 from controllers.flight.se3 import SE3Controller, SE3Gains
 from swarm_mj import flight_tests as ft
-from swarm_mj import runner
-from swarm_mj.airframe import airframe_named, controller_for, shipped_airframes
-from swarm_mj.arena import arena_simulation
+from swarm_mj.run import runner
+from swarm_mj.model.airframe import airframe_named, controller_for, shipped_airframes
+from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import list_scenarios, load_scenario
 
@@ -92,7 +92,7 @@ def test_a_scenario_file_chooses_the_airframe(tmp_path):
     assert p.sim.controller.rate.K[0, 0] == pytest.approx(44.0 * CF.vehicle.inertia[0])  # the derived gains fly
     m = runner.metrics_of(p, runner.fly(p))
     assert m["airframe"] == "crazyflie2" and m["contacts"] == 0
-    from swarm_mj.resolved import tables_of
+    from swarm_mj.run.resolved import tables_of
 
     assert tables_of(p)["airframe"] == {"model": "crazyflie2"}  # the run folder's scenario.toml re-flies it
     own = tmp_path / "params" / "heavy.toml"  # a parameter file of one's own, relative to the scenario
@@ -143,7 +143,7 @@ def test_the_crazyflie_flies_the_paper_scenarios_with_se3(scenario):
 
 
 def test_a_sweep_varies_the_airframe(tmp_path):
-    from swarm_mj.sweep import plan, run_sweep
+    from swarm_mj.campaign.sweep import plan, run_sweep
 
     items = plan(["open_field"], [0], ["improved"], [None], 1.0, airframes=["x2", "crazyflie2"])
     assert [it.airframe for it in items] == ["x2", "crazyflie2"] and items[1].key.endswith("|crazyflie2")

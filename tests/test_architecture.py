@@ -35,9 +35,9 @@ def test_importing_every_controller_module_loads_no_simulator():
 
 def test_input_and_model_building_know_nothing_of_the_loop():
     """The scenario package (input) and compile.py / world.py (model building) never import the closed loop."""
-    loop = {"swarm_mj.sim", "swarm_mj.estimator", "swarm_mj.runner"}
+    loop = {"swarm_mj.loop.sim", "swarm_mj.loop.estimator", "swarm_mj.run.runner"}
     root = CONTROLLERS.parent / "swarm_mj"
-    files = sorted((root / "scenario").glob("*.py")) + [root / "compile.py", root / "world.py"]
+    files = sorted((root / "scenario").glob("*.py")) + [root / "model" / "compile.py", root / "model" / "world.py"]
     assert len(files) > 5, files
     for path in files:
         name = path.relative_to(root)
@@ -51,13 +51,13 @@ def test_input_and_model_building_know_nothing_of_the_loop():
 def test_the_loop_has_no_circle():
     """The inner steps (engine.py, inner_steps.py) and the loop's parts (drives.py, health.py) never
     import the simulation that uses them: `Simulation` hands itself over, they read its public fields."""
-    root = CONTROLLERS.parent / "swarm_mj"
+    root = CONTROLLERS.parent / "swarm_mj" / "loop"
     for name in ("engine.py", "inner_steps.py", "drives.py", "health.py"):
         path = root / name
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             mods = [node.module] if isinstance(node, ast.ImportFrom) and node.module else (
                 [a.name for a in node.names] if isinstance(node, ast.Import) else [])
-            assert "swarm_mj.sim" not in mods, f"{name} imports swarm_mj.sim"
+            assert "swarm_mj.loop.sim" not in mods, f"{name} imports swarm_mj.loop.sim"
         assert "sim._" not in path.read_text(), f"{name} reads a private attribute of the simulation"
 
 

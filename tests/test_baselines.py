@@ -167,7 +167,7 @@ def test_cbf_constrains_by_the_present_face_when_the_prediction_rounds_a_corner(
 def test_paper_variant_with_cbf_flies_without_contact():
     """The paper's method as printed hits the wall of target_behind_obstacle; inside the CBF filter the
     same planner touches nothing (it does not arrive: the filter keeps it safe, not clever)."""
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     bare = runner.prepare("target_behind_obstacle", variant="paper", seed=0)
     assert runner.fly(bare).status == "collision"
@@ -181,7 +181,7 @@ def test_paper_variant_with_cbf_flies_without_contact():
 
 @pytest.mark.slow
 def test_orca_reaches_target_behind_obstacle_without_contact():
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     p = runner.prepare("target_behind_obstacle", planner="orca", seed=0)
     r = runner.fly(p)
@@ -195,7 +195,7 @@ def test_cbf_keeps_the_traditional_planner_off_a_column_it_passes_fast():
     """random_forest, seed 0, undisturbed: the paper's traditional APF touches a column; inside the filter
     with the barrier's gradient at the predicted point (0.5 s ahead, already past the column at 2.2 m/s)
     it still did. With the present gradient it touches nothing (docs/baselines.md)."""
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     p = runner.prepare("random_forest", planner="traditional", variant="paper", seed=0, safety="cbf")
     r = runner.fly(p)
@@ -206,7 +206,7 @@ def test_cbf_keeps_the_traditional_planner_off_a_column_it_passes_fast():
 
 def test_sweep_crosses_safety_and_disturbance_axes():
     """--safety and --disturbances are sweep axes; ORCA has no variants (flown once per combination)."""
-    from swarm_mj.sweep import plan, record_head
+    from swarm_mj.campaign.sweep import plan, record_head
 
     items = plan(["open_field"], [0], ["improved", "orca"], ["engineered", "paper"], 5.0,
                  safeties=["none", "cbf"], disturbances=["none", "severe"])
@@ -221,7 +221,7 @@ def test_sweep_pins_a_planners_variant_with_at():
     """--planners traditional@paper flies the traditional planner in the paper variant only, beside
     the other planners' --variants; a bad pin is one clear InputError."""
     from swarm_mj.errors import InputError
-    from swarm_mj.sweep import plan
+    from swarm_mj.campaign.sweep import plan
 
     items = plan(["open_field"], [0], ["traditional@paper", "improved", "orca"], ["engineered", "adapted"], 5.0)
     assert sorted((i.planner, i.variant) for i in items) == [

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from swarm_mj.formations import MIN_SPACING_M, formation, min_separation
+from swarm_mj.benchmark.formations import MIN_SPACING_M, formation, min_separation
 
 
 @pytest.mark.parametrize("kind", ["v", "grid"])

@@ -12,8 +12,8 @@ import pytest
 from controllers.flight.cascade import CascadedController
 from controllers.protocols import ROTOR_THRUSTS, StateEstimate
 from swarm_mj import flight_tests as ft
-from swarm_mj.airframe import load_airframe
-from swarm_mj.arena import arena_simulation
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.loop.arena import arena_simulation
 from oracles.cascade_numpy import NumpyCascade
 
 TOL_N = 1e-9
@@ -112,7 +112,7 @@ def test_same_rotor_commands_on_random_states_far_from_hover():
         assert np.abs(a - b).max() <= 1e-9
 
 
-# --- the compiled closed loop (swarm_mj.engine) against the NumPy loop: same runs for a seed ---------
+# --- the compiled closed loop (swarm_mj.loop.engine) against the NumPy loop: same runs for a seed ---------
 
 TRAJ_TOL_M = 1e-9  # measured ~1e-12 m over a 19 s swarm flight: rounding in the matrix products only
 
@@ -181,8 +181,8 @@ def test_compiled_loop_flies_the_same_run(case):
 
 
 def test_noise_falls_back_to_the_numpy_loop_and_says_why():
-    from swarm_mj.estimator import SensorNoise
-    from swarm_mj.sim import Simulation
+    from swarm_mj.loop.estimator import SensorNoise
+    from swarm_mj.loop.sim import Simulation
     base = arena_simulation([ft.P0])
     sim = Simulation(base.model, 1, base.vehicle, noise=SensorNoise(position_m=0.01))
     assert sim.engine == "numpy" and "noise" in sim.engine_note
@@ -193,7 +193,7 @@ def test_noise_falls_back_to_the_numpy_loop_and_says_why():
 @pytest.mark.slow
 def test_a_swarm_scenario_flies_the_same_with_both_engines():
     """target_behind_obstacle, seed 0, five UAVs with the improved planner: the same run to 1e-9 m."""
-    from swarm_mj.runner import fly, prepare
+    from swarm_mj.run.runner import fly, prepare
     a, b = (fly(prepare("target_behind_obstacle", engine=e)) for e in ("numpy", "compiled"))
     assert a.status == "reached"
     _same_run(a, b)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controllers.flight.trajectories import LineReference, StepReference
-from swarm_mj.arena import arena_simulation
+from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.scenario import BoxSpec, CylinderSpec
 
 

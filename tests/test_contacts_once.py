@@ -1,7 +1,7 @@
 """One contact per pair of geoms per event, and the same first event named everywhere.
 
 MuJoCo reports several contact points for one pair of touching geoms (a rotor disk against a wall
-face); each pair is one event when it starts (swarm_mj/sim.py `_contacts`), and the run's reason
+face); each pair is one event when it starts (swarm_mj/loop/sim.py `_contacts`), and the run's reason
 (what the command line prints) names the first event, as the video's status line does.
 """
 
@@ -12,7 +12,7 @@ import pytest
 
 import swarm_mj
 from controllers.protocols import Setpoints
-from swarm_mj.annotate import RunEvents
+from swarm_mj.video.annotate import RunEvents
 
 
 class _Straight:

@@ -7,8 +7,8 @@ import pytest
 
 from controllers.flight.mixer import Mixer
 from swarm_mj import flight_tests as ft
-from swarm_mj.airframe import load_airframe
-from swarm_mj.arena import arena_simulation
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.loop.arena import arena_simulation
 
 
 @pytest.fixture(scope="module")

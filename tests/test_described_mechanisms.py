@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from swarm_mj.runner import fly, metrics_of, prepare
+from swarm_mj.run.runner import fly, metrics_of, prepare
 from swarm_mj.scenario import list_scenarios
 
 SCENARIOS = [s.name for s in list_scenarios()]

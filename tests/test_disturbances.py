@@ -1,4 +1,4 @@
-"""Disturbances (swarm_mj.dryden, swarm_mj.disturbances, swarm_mj.comms) against independent derivations."""
+"""Disturbances (swarm_mj.loop.dryden, swarm_mj.loop.disturbances, swarm_mj.loop.comms) against independent derivations."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from scipy.integrate import quad
 from scipy.linalg import solve_discrete_lyapunov
 
-from swarm_mj import disturbances as D
-from swarm_mj.comms import CommsBoard
-from swarm_mj.dryden import filter_matrices, gust_series, low_altitude
+from swarm_mj.loop import disturbances as D
+from swarm_mj.loop.comms import CommsBoard
+from swarm_mj.loop.dryden import filter_matrices, gust_series, low_altitude
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import Scenario
 
@@ -83,7 +83,7 @@ def test_mismatch_is_drawn_per_seed_deterministically_and_applied_to_the_model()
     assert all(np.array_equal(a[k], b[k]) for k in a)
     assert not np.allclose(a["mass_scale"], c["mass_scale"])
     assert a["mass_scale"].min() >= 0.8 and a["mass_scale"].max() <= 1.2 and a["thrust_scale"].shape == (5, 4)
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     nominal = runner.prepare("open_field", seed=3)
     sc = dataclasses.replace(nominal.scenario, mismatch=spec)
@@ -149,7 +149,7 @@ def test_scenario_tables_parse_and_bad_values_name_the_key():
 def test_turbulence_acts_in_both_engines_alike():
     """The gust hook of the compiled loop and of the NumPy loop: the same flight (to 1e-6 m), and a flight
     that differs from the calm one."""
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     ends = {}
     for engine in ("compiled", "numpy"):

@@ -38,6 +38,14 @@ def test_readme_layout_names_only_modules_that_exist():
     assert len(named) >= 30  # the test reads the layout (it names most modules)
 
 
+def test_readme_layout_names_every_simulator_module():
+    """The layout is where the simulator's architecture is visible: each of its modules is named there."""
+    named = set(re.findall(r"(?<![\w/])(\w+\.py)\b", _layout()))
+    modules = {p.name for p in (ROOT / "swarm_mj").rglob("*.py") if p.stem != "__init__" and "__pycache__" not in p.parts}
+    assert len(modules) > 50, modules
+    assert modules - named == set(), f"README.md's layout does not name {sorted(modules - named)}"
+
+
 def test_docs_name_only_files_that_exist():
     missing = []
     for doc in DOCS:
@@ -49,8 +57,8 @@ def test_docs_name_only_files_that_exist():
 
 
 def test_the_path_pattern_finds_paths():
-    text = "see `swarm_mj/plots.py`, scripts/reproduce_paper.py and docs/img/scaling.png; not runs/x.py or a/swarm_mj/y.py"
-    assert PATH_RE.findall(text) == ["swarm_mj/plots.py", "scripts/reproduce_paper.py", "docs/img/scaling.png"]
+    text = "see `swarm_mj/plot/plots.py`, scripts/reproduce_paper.py and docs/img/scaling.png; not runs/x.py or a/swarm_mj/y.py"
+    assert PATH_RE.findall(text) == ["swarm_mj/plot/plots.py", "scripts/reproduce_paper.py", "docs/img/scaling.png"]
 
 
 def test_every_commit_a_doc_names_is_in_this_history():

@@ -48,7 +48,7 @@ def test_the_table_holds_every_shipped_scenario():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["open_field", "target_behind_obstacle"])
 def test_seed_0_flown_now_gives_the_tables_numbers(name):
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     p = runner.prepare(name, planner="improved", seed=0)
     m = runner.metrics_of(p, runner.fly(p))

@@ -35,7 +35,7 @@ def test_every_planner_parameter_is_in_docs_scenarios() -> None:
 
 
 def test_every_metrics_key_is_in_docs_metrics() -> None:
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     p = runner.prepare("sparse_columns", duration_s=0.5)
     m = runner.metrics_of(p, runner.fly(p))

@@ -68,7 +68,7 @@ def test_a_seed_replays_its_episode_bit_for_bit_after_other_seeds():
 
 
 def test_the_first_observation_is_the_runs_start_for_that_seed():
-    from swarm_mj.runner import prepare
+    from swarm_mj.run.runner import prepare
     env = _swarm(scenario="target_behind_obstacle")
     obs, info = env.reset(seed=2)
     p = prepare("target_behind_obstacle", seed=2)

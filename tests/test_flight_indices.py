@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from controllers.planning.obstacles import ObstacleField
-from swarm_mj.log import RunLog
-from swarm_mj.metrics import AIR_DENSITY_KGPM3, flight_indices
+from swarm_mj.loop.log import RunLog
+from swarm_mj.run.metrics import AIR_DENSITY_KGPM3, flight_indices
 
 RATE = 100.0
 

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from swarm_mj.frame_pipe import FramePipe
+from swarm_mj.video.frame_pipe import FramePipe
 
 SHAPE = (4, 6, 3)
 

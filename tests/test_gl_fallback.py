@@ -11,7 +11,7 @@ import pytest
 # Run in a fresh interpreter: the backend can only be chosen before mujoco is imported.
 SCRIPT = """
 import os, sys, warnings
-from swarm_mj import gl
+from swarm_mj.video import gl
 from swarm_mj.errors import InputError
 works = set(sys.argv[1].split(",")) - {""}
 gl._probe_subprocess = lambda backend, timeout_s=120.0: None if backend in works else f"{backend} is broken"

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_mj import runner
+from swarm_mj.run import runner
 
 FAMILIES = Path(__file__).resolve().parents[1] / "scenarios" / "families"
 

@@ -1,6 +1,6 @@
 """The loop's rates counted, not inferred from flight quality, and the divergence checks each tripped.
 
-Rates (docs: README, controllers/flight/cascade.py, swarm_mj/sim.py): physics and the rate loop at
+Rates (docs: README, controllers/flight/cascade.py, swarm_mj/loop/sim.py): physics and the rate loop at
 500 Hz (every step), attitude at 250 Hz (every 2nd step), position at 100 Hz (every 5th), the planner
 at 50 Hz (every 10th). A loop run at the wrong rate flies almost as well, so only counting finds it.
 The cascade is one compiled tick (`cascade_tick`), so its loops are counted by their outputs: after
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from controllers.flight.trajectories import StepReference
-from swarm_mj.arena import arena_simulation
+from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
 
 STEPS = 100  # 0.2 s

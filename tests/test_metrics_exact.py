@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from controllers.planning.obstacles import ObstacleField
-from swarm_mj.log import ContactEvent, RunLog
-from swarm_mj.metrics import RunIdentity, compute_metrics, pair_distances
-from swarm_mj.runner import metrics_of, prepare
-from swarm_mj.rundir import write_json_atomic
-from swarm_mj.sim import RunResult
+from swarm_mj.loop.log import ContactEvent, RunLog
+from swarm_mj.run.metrics import RunIdentity, compute_metrics, pair_distances
+from swarm_mj.run.runner import metrics_of, prepare
+from swarm_mj.run.rundir import write_json_atomic
+from swarm_mj.loop.sim import RunResult
 
 T = 5
 # pair (1, 2) is always 3 m apart; pair (2, 3) closes to 0.9 m at sample 3; pair (1, 3) stays > 3 m

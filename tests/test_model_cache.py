@@ -1,14 +1,14 @@
-"""The model cache (swarm_mj/model_cache.py): a hit is the XML dm_control generates, and anything that
+"""The model cache (swarm_mj/model/model_cache.py): a hit is the XML dm_control generates, and anything that
 changes the world, or the code generating it, is a different entry."""
 
 from __future__ import annotations
 
 import pytest
 
-from swarm_mj import model_cache
-from swarm_mj.airframe import load_airframe
+from swarm_mj.model import model_cache
+from swarm_mj.model.airframe import load_airframe
 from swarm_mj.scenario import load_scenario, resolve
-from swarm_mj.world import build_world
+from swarm_mj.model.world import build_world
 
 
 @pytest.fixture
@@ -24,7 +24,7 @@ def _layout(name: str = "random_forest", seed: int = 0):
 def test_a_hit_is_the_xml_dm_control_generates(cache):
     import numpy as np
 
-    from swarm_mj.compile import compile_model
+    from swarm_mj.model.compile import compile_model
 
     layout, af = _layout(), load_airframe()
     fresh = build_world(layout, af)

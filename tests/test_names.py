@@ -33,14 +33,15 @@ def test_the_module_imports_only_enum_and_loads_no_numpy():
 def test_members_are_their_strings_in_json_and_text():
     assert RunStatus.REACHED == "reached" and f"{RunStatus.TIMEOUT}" == "timeout" and str(Engine.NUMPY) == "numpy"
     assert json.dumps({"status": RunStatus.COLLISION}) == '{"status": "collision"}'
-    from swarm_mj.resolved import toml_value
+    from swarm_mj.run.resolved import toml_value
 
     assert toml_value(Camera.CHASE) == '"chase"'
 
 
 def test_the_built_in_names_are_those_the_code_accepts():
-    from swarm_mj import plugins, point
-    from swarm_mj.baselines import BASELINES
+    from swarm_mj import plugins
+    from swarm_mj.loop import point
+    from swarm_mj.campaign.baselines import BASELINES
 
     assert set(names.values(Planner)) == set(KINDS) == set(plugins.BUILT_IN_PLANNERS)  # the flight software's own
     assert names.values(Controller) == plugins.BUILT_IN_CONTROLLERS == ("cascade", "se3")
@@ -68,7 +69,7 @@ def test_the_video_size_limit_is_the_same_for_the_command_the_api_and_the_render
     from swarm_mj.api import _check_output_spec
     from swarm_mj.cli_args import video_size
     from swarm_mj.errors import InputError
-    from swarm_mj.render import VideoSpec
+    from swarm_mj.video.render import VideoSpec
 
     assert limits.video_size_ok(*size) is ok
     outcomes = []

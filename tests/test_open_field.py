@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_mj.runner import fly, metrics_of, prepare
+from swarm_mj.run.runner import fly, metrics_of, prepare
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import dataclasses  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from swarm_mj.runner import fly, metrics_of, prepare  # noqa: E402
+from swarm_mj.run.runner import fly, metrics_of, prepare  # noqa: E402
 from swarm_mj.scenario import load_scenario  # noqa: E402
 from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M  # noqa: E402
 

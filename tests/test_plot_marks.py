@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_mj import plots
-from swarm_mj.log import RunLog
-from swarm_mj.metrics import FORMATION_BREAK_M, FORMATION_OK_M, formation_events
-from swarm_mj.palette import GOAL_COLOR, MARKER_COLORS, UAV_COLORS
+from swarm_mj.plot import plots
+from swarm_mj.loop.log import RunLog
+from swarm_mj.run.metrics import FORMATION_BREAK_M, FORMATION_OK_M, formation_events
+from swarm_mj.model.palette import GOAL_COLOR, MARKER_COLORS, UAV_COLORS
 from tests.test_plots import _log, _obstacles
 
 CONTACTS = [(1.5, "uav2/rotor_fl", "c0"), (1.52, "uav2/rotor_fl", "c0"), (2.0, "uav1/body", "uav3/rotor_rr")]
@@ -67,7 +67,7 @@ def test_every_contact_is_crossed_and_named_where_it_happened():
     pair = np.linalg.norm(log.pos[k[2], 0] - log.pos[k[2], 2])  # uav1 / uav3: that pair's distance
     assert _cross(dist.axes[0])[2] == pytest.approx([2.0, pair])
     clear = plots.clearance_figure(log, _obstacles(), contacts=CONTACTS)
-    from swarm_mj.plot_distances import as_field
+    from swarm_mj.plot.plot_distances import as_field
 
     c = as_field(_obstacles()).min_distance(log.pos[k[0], 1][None])[0]
     assert _cross(clear.axes[0])[0] == pytest.approx([1.5, min(c, clear.axes[0].get_ylim()[1])])
@@ -100,8 +100,8 @@ def test_formation_error_marks_the_thresholds_and_the_re_form_time(reforms):
 
 
 def test_legend_swatches_are_the_colours_drawn():
-    from swarm_mj.annotate import legend_items
-    from swarm_mj.overlays import SLOT_ALPHA, OverlayData
+    from swarm_mj.video.annotate import legend_items
+    from swarm_mj.video.overlays import SLOT_ALPHA, OverlayData
 
     items = {label: colours for _, label, colours in legend_items(OverlayData(goal=np.zeros(3)), n_uav=5)}
     rgb = [tuple(int(round(255 * v)) for v in c) for c in UAV_COLORS[:5]]
@@ -115,7 +115,7 @@ def test_the_goal_marker_hides_no_uav():
     its pole ends below it (an opaque pole through the goal would cut the UAV that arrived)."""
     import mujoco
 
-    from swarm_mj.overlays import OverlayData, add_markers
+    from swarm_mj.video.overlays import OverlayData, add_markers
 
     model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
     scene = mujoco.MjvScene(model, maxgeom=50)
@@ -135,7 +135,7 @@ def test_a_long_title_stays_inside_the_figure(tmp_path):
     ('arget_behind_obstacle | ...'): titles are centred on the figure, shrunk if need be."""
     from PIL import Image
 
-    from swarm_mj.plot_style import fit_titles
+    from swarm_mj.plot.plot_style import fit_titles
 
     title = "target_behind_obstacle | improved engineered | se3 | topology 0.1.1.1.1 | crazyflie2 | seed 12 | reached"
     paths = plots.write_plots(_log(3), tmp_path, obstacles=_obstacles(), start=np.zeros(3),
@@ -157,9 +157,9 @@ def test_an_airframe_too_small_to_see_gets_a_halo_in_each_uavs_colour():
     gets a translucent sphere in its colour, named in the legend; the X2 (0.36 m) gets none."""
     import mujoco
 
-    from swarm_mj.airframe import airframe_named
-    from swarm_mj.annotate import legend_items
-    from swarm_mj.overlays import HALO_RADIUS_M, OverlayData, add_markers, halo_for
+    from swarm_mj.model.airframe import airframe_named
+    from swarm_mj.video.annotate import legend_items
+    from swarm_mj.video.overlays import HALO_RADIUS_M, OverlayData, add_markers, halo_for
 
     assert halo_for(airframe_named("x2").radius) == 0.0
     assert halo_for(airframe_named("crazyflie2").radius) == HALO_RADIUS_M

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from swarm_mj import plots
-from swarm_mj.log import RunLog
+from swarm_mj.plot import plots
+from swarm_mj.loop.log import RunLog
 
 L_SAFE, D_COLLISION = 1.0, 0.72
 
@@ -113,7 +113,7 @@ def test_write_plots_leaves_no_open_figures(tmp_path: Path) -> None:
 def test_pair_lines_do_not_reuse_uav_or_threshold_colours() -> None:
     from matplotlib.colors import to_rgb
 
-    from swarm_mj.overlays import UAV_COLORS
+    from swarm_mj.video.overlays import UAV_COLORS
 
     fig = plots.distances_figure(_log(5), l_safe=L_SAFE, d_collision=D_COLLISION)
     try:
@@ -142,16 +142,16 @@ def test_clearance_png_decodes_and_has_the_safe_line(written: list[Path]) -> Non
         assert set(np.unique(lines["obstacle_safe"].get_ydata())) == {0.5}
         from matplotlib.colors import to_rgb
 
-        from swarm_mj.palette import UAV_COLORS
+        from swarm_mj.model.palette import UAV_COLORS
 
         contact_rgb = np.array(to_rgb(lines["contact"].get_color()))  # the contact line is no UAV's colour
         assert np.abs(UAV_COLORS - contact_rgb).max(axis=1).min() > 0.3
         uav1 = next(ln for ln in ax.get_lines() if ln.get_label() == "UAV1 (leader)").get_ydata()
         log = _log()
-        from swarm_mj.plot_distances import as_field
+        from swarm_mj.plot.plot_distances import as_field
 
         true = as_field(_obstacles()).min_distance(log.pos[: log.count, 0])
-        from swarm_mj.plot_distances import CLEARANCE_TOP_M as top
+        from swarm_mj.plot.plot_distances import CLEARANCE_TOP_M as top
         assert true.max() > top  # the far part is drawn on the axis's top edge (tests/test_plot_marks.py)
         np.testing.assert_allclose(uav1, np.minimum(true, top), atol=1e-9)
     finally:
@@ -168,7 +168,7 @@ def test_two_hundred_uavs_plot_without_a_legend_per_uav(tmp_path: Path) -> None:
     big.pos[:] = rng.uniform(-20, 20, (201, 200, 3))
     big.t[:] = np.arange(201) * log.dt
     big.count = 201
-    from swarm_mj.plot_distances import pair_minima
+    from swarm_mj.plot.plot_distances import pair_minima
 
     i, j, per_pair, per_time = pair_minima(big.pos)
     brute = np.linalg.norm(big.pos[:, i] - big.pos[:, j], axis=2)

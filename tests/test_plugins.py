@@ -12,7 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from swarm_mj import plugins, runner
+from swarm_mj import plugins
+
+from swarm_mj.run import runner
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import load_scenario
 
@@ -65,7 +67,7 @@ def test_fly_and_scenario_files_take_the_same_strings(tmp_path, from_root):
                   f'[planner]\nkind = "{PLANNER}"\nspeed = 2.5\n[controller]\nkind = "se3"\n')
     p = runner.prepare(str(sc))
     assert p.planner.speed == 2.5 and p.sim.controller_name == "se3"  # [planner] keys went to the factory
-    from swarm_mj.resolved import tables_of
+    from swarm_mj.run.resolved import tables_of
 
     assert tables_of(p)["planner"] == {"kind": PLANNER, "speed": 2.5}  # the run folder's scenario.toml re-flies it
     p = runner.prepare("open_field", planner=PLANNER, controller=CONTROLLER, duration_s=1.0)

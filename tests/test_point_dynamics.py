@@ -14,7 +14,7 @@ import pytest
 
 from controllers.protocols import Setpoints
 from swarm_mj.errors import InputError
-from swarm_mj.runner import fly, metrics_of, prepare
+from swarm_mj.run.runner import fly, metrics_of, prepare
 
 SEEDS = range(10)
 
@@ -127,8 +127,8 @@ def test_cli_point_run_records_dynamics(tmp_path):
 
 
 def test_sweep_records_dynamics():
-    from swarm_mj.summary import summarise
-    from swarm_mj.sweep import plan, run_item
+    from swarm_mj.campaign.summary import summarise
+    from swarm_mj.campaign.sweep import plan, run_item
 
     items = plan(["open_field"], [0], ["improved"], ["paper"], dynamics=["point"])
     assert [it.key for it in items] == ["open_field|improved|paper|0|point"]  # rigid keys stay as they were

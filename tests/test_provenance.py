@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm_mj.resolved import dumps, resolved_tables
+from swarm_mj.run.resolved import dumps, resolved_tables
 from swarm_mj.scenario import SCENARIO_DIR, load_scenario, resolve, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,7 +131,7 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
 def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
     """write_sweep_recipe (what `swarm-mj sweep` calls): each scenario as read, [randomize] kept, loads
     back to the same scenario; provenance.json names the command."""
-    from swarm_mj.provenance import write_sweep_recipe
+    from swarm_mj.run.provenance import write_sweep_recipe
 
     write_sweep_recipe(tmp_path, ["dense_gap", str(SCENARIO_DIR / "open_field.toml")], ["swarm-mj", "sweep", "x"],
                        {"seeds": [0, 1]})
@@ -145,7 +145,7 @@ def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
 def test_names_follow_every_choice_and_point_dynamics_fly_no_controller():
     from types import SimpleNamespace as NS
 
-    from swarm_mj.choices import default_out_dir, label
+    from swarm_mj.run.choices import default_out_dir, label
 
     def prep(**kw):
         base = dict(planner_config=NS(variant="engineered", kind="improved"), sim=NS(controller_name="cascade"),

@@ -8,8 +8,8 @@ import pytest
 
 from controllers.flight.rates import RATES, LoopRates
 from swarm_mj import flight_tests as ft
-from swarm_mj.arena import arena_simulation
-from swarm_mj.world import TIMESTEP_S
+from swarm_mj.loop.arena import arena_simulation
+from swarm_mj.model.world import TIMESTEP_S
 
 
 def test_defaults_are_the_documented_rates():
@@ -49,7 +49,7 @@ def test_simulation_and_cascade_derive_from_the_rates():
 
 def test_a_model_with_another_timestep_is_refused():
     sim = arena_simulation([ft.P0])
-    from swarm_mj.sim import Simulation
+    from swarm_mj.loop.sim import Simulation
     with pytest.raises(ValueError, match="does not match physics_hz = 250"):
         Simulation(sim.model, 1, sim.vehicle, rates=LoopRates(physics_hz=250, rate_hz=250, attitude_hz=125, position_hz=50, planner_hz=50,
                                                       log_hz=50))
@@ -58,7 +58,7 @@ def test_a_model_with_another_timestep_is_refused():
 def test_slower_outer_loops_still_hover():
     """The cascade at other (valid) rates: position 50 Hz, attitude 100 Hz still holds a hover to 5 cm."""
     from controllers.flight.trajectories import StepReference
-    from swarm_mj.sim import Simulation
+    from swarm_mj.loop.sim import Simulation
     base = arena_simulation([ft.P0])
     rates = LoopRates(attitude_hz=100, position_hz=50)
     sim = Simulation(base.model, 1, base.vehicle, rates=rates)

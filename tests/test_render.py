@@ -17,10 +17,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from swarm_mj import render
+from swarm_mj.video import render
 from swarm_mj.errors import InputError
-from swarm_mj.log import RunLog
-from swarm_mj.overlays import OverlayData
+from swarm_mj.loop.log import RunLog
+from swarm_mj.video.overlays import OverlayData
 
 FPS, W, H, DURATION = 30, 320, 240, 2.0
 XML = """
@@ -146,7 +146,7 @@ def test_video_quality_looks_like_mujocos_grid_and_facets(model: mujoco.MjModel,
 def test_pipelined_writer_hands_on_the_serial_frames(model: mujoco.MjModel, log: RunLog) -> None:
     """render_video's pipeline (render here, annotate + encode in a thread) gives the sink exactly the
     frames iter_frames yields (end hold and status line included), and splits its time."""
-    from swarm_mj.annotate import RunEvents
+    from swarm_mj.video.annotate import RunEvents
 
     events = RunEvents("reached", end_t=2.0, goal_t=1.2)
     spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
@@ -203,7 +203,7 @@ def test_bad_spec_is_an_input_error() -> None:
 def test_impossible_backend_is_one_input_error() -> None:
     code = (
         "from swarm_mj.errors import InputError\n"
-        "from swarm_mj.gl import select_backend, check_rendering\n"
+        "from swarm_mj.video.gl import select_backend, check_rendering\n"
         "try:\n"
         "    select_backend(); check_rendering()\n"
         "except InputError as e:\n"
@@ -219,7 +219,7 @@ def test_impossible_backend_is_one_input_error() -> None:
 
 
 def test_egl_check_passes_here() -> None:
-    from swarm_mj import gl
+    from swarm_mj.video import gl
 
     gl.check_rendering()  # mujoco is imported in this process with EGL: probes in-process
 
@@ -229,7 +229,7 @@ def test_egl_check_passes_here() -> None:
 
 
 def test_status_says_what_is_true_at_that_time() -> None:
-    from swarm_mj.annotate import BAD, GOOD, NEUTRAL, RunEvents
+    from swarm_mj.video.annotate import BAD, GOOD, NEUTRAL, RunEvents
 
     reached = RunEvents("reached", end_t=15.22, goal_t=15.22)
     assert reached.status_at(0.0) == ("flying", NEUTRAL)
@@ -251,7 +251,7 @@ def test_status_says_what_is_true_at_that_time() -> None:
 def test_status_text_changes_during_the_video(model: mujoco.MjModel, log: RunLog) -> None:
     """Goal reached at t = 1.2 s of a 2 s clip: the text box is neutral before, green after, and the
     end hold shows the final status."""
-    from swarm_mj.annotate import RunEvents
+    from swarm_mj.video.annotate import RunEvents
 
     events = RunEvents("reached", end_t=2.0, goal_t=1.2)
     spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
@@ -264,7 +264,7 @@ def test_status_text_changes_during_the_video(model: mujoco.MjModel, log: RunLog
 
 
 def test_legend_strip_names_the_markers(model: mujoco.MjModel, log: RunLog) -> None:
-    from swarm_mj.annotate import legend_items
+    from swarm_mj.video.annotate import legend_items
 
     assert [label for _, label, _ in legend_items(OVERLAY)] == [
         "goal", "formation slot", "virtual target", "recent path", "shadow (below UAV)"]
@@ -283,7 +283,7 @@ WALL_XML = XML.replace('<geom name="post"', '<geom name="wall" type="box" pos="3
 def test_overview_climbs_when_an_obstacle_would_hide_the_swarm(log: RunLog) -> None:
     """A 3.4 m wall along the route on the overview's side hides UAVs from -40 deg; the planned
     camera climbs so that no UAV is hidden, and stays smooth."""
-    from swarm_mj import camera
+    from swarm_mj.video import camera
 
     wall = mujoco.MjModel.from_xml_string(WALL_XML)
     data = mujoco.MjData(wall)
@@ -306,7 +306,7 @@ def test_overview_climbs_when_an_obstacle_would_hide_the_swarm(log: RunLog) -> N
 def test_area_camera_holds_every_point_in_the_picture(model: mujoco.MjModel) -> None:
     """compare.mp4's fixed camera: start, goal, paths and obstacles all inside the frame, and as
     close as that allows (one point near an edge)."""
-    from swarm_mj import camera
+    from swarm_mj.video import camera
 
     rng = np.random.default_rng(3)
     pts = np.vstack([[0, 0, 2], [40, 0, 2], rng.uniform([0, -6, 0], [40, 6, 6], (200, 3))])

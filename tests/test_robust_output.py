@@ -12,8 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from swarm_mj import cli, runner
-from swarm_mj.rundir import remove_stale_stages, staged_output
+from swarm_mj import cli
+
+from swarm_mj.run import runner
+from swarm_mj.run.rundir import remove_stale_stages, staged_output
 
 
 @pytest.fixture

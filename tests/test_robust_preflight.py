@@ -23,9 +23,10 @@ import pytest
 
 import swarm_mj
 from controllers.protocols import Setpoints
-from swarm_mj import cli, runner
+from swarm_mj import cli
+from swarm_mj.run import runner
 from swarm_mj.errors import ControllerError, InputError, PlannerError
-from swarm_mj.summary import mean_interval, summarise
+from swarm_mj.campaign.summary import mean_interval, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 

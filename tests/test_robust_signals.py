@@ -116,7 +116,8 @@ def test_kill_9_while_encoding_takes_ffmpeg_along_and_the_next_run_cleans_up(tmp
 
 def test_sigint_during_the_flight_in_process_is_exit_130(tmp_path, capsys, monkeypatch):
     """Fast: the same path in-process (KeyboardInterrupt mid-flight) ends with one line and exit 130."""
-    from swarm_mj import cli, runner
+    from swarm_mj import cli
+    from swarm_mj.run import runner
 
     real = runner.fly
 
@@ -137,7 +138,7 @@ def test_the_encoder_runs_in_a_session_of_its_own_and_is_killed_on_an_exception(
     """Fast: a terminal's Ctrl-C (to our process group) cannot reach ffmpeg; an exception ends it."""
     import numpy as np
 
-    from swarm_mj.encode import Mp4Writer
+    from swarm_mj.video.encode import Mp4Writer
 
     with pytest.raises(KeyboardInterrupt):
         with Mp4Writer(tmp_path / "v.mp4", 32, 32, 10) as w:
@@ -153,7 +154,7 @@ def test_the_encoder_dies_with_its_parent_even_on_kill_9(tmp_path):
     """Fast: a parent that dies without any clean-up takes its ffmpeg along (PR_SET_PDEATHSIG), even
     when ffmpeg's input stays open (here a forked child holds the pipe, so ffmpeg never sees EOF)."""
     code = ("import os, signal, sys, time, numpy as np\n"
-            "from swarm_mj.encode import Mp4Writer\n"
+            "from swarm_mj.video.encode import Mp4Writer\n"
             f"w = Mp4Writer({str(tmp_path / 'v.mp4')!r}, 32, 32, 10)\n"
             "w.write(np.zeros((32, 32, 3), np.uint8))\n"
             "holder = os.fork()\n"

@@ -1,10 +1,10 @@
-"""swarm_mj.robustness: the robustness table's rows from sweep records (synthetic records, no flight)."""
+"""swarm_mj.campaign.robustness: the robustness table's rows from sweep records (synthetic records, no flight)."""
 
 from __future__ import annotations
 
 import math
 
-from swarm_mj.robustness import rows, strength_label, to_markdown
+from swarm_mj.campaign.robustness import rows, strength_label, to_markdown
 
 
 def _rec(planner, variant, level, seed, status, contacts=0, clear=1.0):

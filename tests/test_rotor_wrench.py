@@ -1,4 +1,4 @@
-"""The rotors without MuJoCo actuators (swarm_mj.rotors) against the actuator model they replace:
+"""The rotors without MuJoCo actuators (swarm_mj.loop.rotors) against the actuator model they replace:
 the same generalized forces and accelerations on random states, the same motor lag over many steps
 (command clamping included), the compiled kernel's copy of the formulas, and whole flights as they
 flew with MuJoCo's actuators."""
@@ -9,10 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from swarm_mj.airframe import load_airframe
-from swarm_mj.compile import compile_model
-from swarm_mj.rotors import RotorLoop, RotorSet
-from swarm_mj.world import build_arena
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.model.compile import compile_model
+from swarm_mj.loop.rotors import RotorLoop, RotorSet
+from swarm_mj.model.world import build_arena
 
 STARTS = np.array([[0.0, 0.0, 3.0], [4.0, 1.0, 3.0], [-3.0, 4.0, 5.0]])
 
@@ -100,7 +100,7 @@ def test_the_motor_lag_and_the_flight_match_mujoco_filter_actuators_step_by_step
 
 
 def test_the_compiled_kernel_computes_the_numpy_rotor_step():
-    from swarm_mj.engine import _rotor_step
+    from swarm_mj.loop.engine import _rotor_step
     vehicle, (_, mb) = _pair()
     n = len(STARTS)
     rng = np.random.default_rng(11)
@@ -121,7 +121,7 @@ def test_the_compiled_kernel_computes_the_numpy_rotor_step():
         assert np.abs(xa[r.body, 2]).min() > 0.0
 
 
-# Flown with MuJoCo's rotor actuators (the code before swarm_mj.rotors), seed 0, NumPy and compiled
+# Flown with MuJoCo's rotor actuators (the code before swarm_mj.loop.rotors), seed 0, NumPy and compiled
 # loops alike: time to goal and the UAVs' positions half way (log row len // 2) and at the end.
 BEFORE = {
     "target_behind_obstacle": (13.32, 6660, [
@@ -169,7 +169,7 @@ def test_flights_are_the_ones_flown_with_mujoco_actuators(scenario):
 
 def test_a_model_with_rotor_actuators_is_refused_by_the_simulation():
     """Its actuators would push on top of the loop's own rotor wrench: one clear error instead."""
-    from swarm_mj.sim import Simulation
+    from swarm_mj.loop.sim import Simulation
     vehicle, (ma, _) = _pair()
     with pytest.raises(ValueError, match="without actuators.*nu=12"):
         Simulation(ma, len(STARTS), vehicle)

@@ -8,9 +8,9 @@ import pytest
 from controllers.flight.se3 import SE3Controller
 from controllers.protocols import Setpoints, StateEstimate
 from swarm_mj import flight_tests as ft
-from swarm_mj import runner
-from swarm_mj.airframe import load_airframe
-from swarm_mj.arena import arena_simulation
+from swarm_mj.run import runner
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.scenario import list_scenarios
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from controllers.flight.se3 import SE3Controller, SE3Gains
 from controllers.protocols import Setpoints, StateEstimate
-from swarm_mj.airframe import load_airframe
+from swarm_mj.model.airframe import load_airframe
 
 P0 = (0.0, 0.0, 2.0)
 

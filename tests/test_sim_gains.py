@@ -7,11 +7,11 @@ import numpy as np
 from controllers.flight.cascade import ControllerGains
 from controllers.flight.se3 import SE3Gains
 from swarm_mj import flight_tests as ft
-from swarm_mj.airframe import airframe_named
-from swarm_mj.arena import arena_simulation
-from swarm_mj.compile import compile_model
-from swarm_mj.sim import Simulation
-from swarm_mj.world import build_arena
+from swarm_mj.model.airframe import airframe_named
+from swarm_mj.loop.arena import arena_simulation
+from swarm_mj.model.compile import compile_model
+from swarm_mj.loop.sim import Simulation
+from swarm_mj.model.world import build_arena
 
 X2, CF = airframe_named("x2"), airframe_named("crazyflie2")
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from controllers.flight.trajectories import LineReference
-from swarm_mj.runner import prepare
+from swarm_mj.run.runner import prepare
 from swarm_mj.scenario import load_scenario
-from swarm_mj.sensor_noise import SensorNoise
+from swarm_mj.loop.sensor_noise import SensorNoise
 
 NOISE = SensorNoise(position_m=0.02, velocity_mps=0.02, attitude_rad=0.002, gyro_rads=0.01)
 
@@ -99,8 +99,8 @@ def test_the_cascade_is_a_controller_whose_fused_tick_flies_as_its_compute():
     tick the cascade does both itself: the same 3 s line flight, bit for bit."""
     from controllers.flight.cascade import CascadedController
     from controllers.protocols import Controller, FusedController
-    from swarm_mj.arena import arena_simulation
-    from swarm_mj.airframe import load_airframe
+    from swarm_mj.loop.arena import arena_simulation
+    from swarm_mj.model.airframe import load_airframe
 
     p0 = [[0.0, 0.0, 2.0], [0.0, 2.0, 2.0]]
     fused = arena_simulation(p0, engine="numpy")

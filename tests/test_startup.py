@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 HEAVY = ("numpy", "mujoco", "dm_control", "matplotlib", "numba", "scipy", "gymnasium", "pettingzoo")
-RENDERER = ("swarm_mj.render", "swarm_mj.overlays", "swarm_mj.annotate", "swarm_mj.encode", "swarm_mj.camera",
+RENDERER = ("swarm_mj.video.render", "swarm_mj.video.overlays", "swarm_mj.video.annotate", "swarm_mj.video.encode", "swarm_mj.video.camera",
             "OpenGL")
 
 
@@ -66,7 +66,7 @@ def test_run_without_video_leaves_matplotlib_and_the_renderer_to_others(tmp_path
 
 @pytest.fixture(scope="module")
 def short_run():
-    from swarm_mj import outputs, runner
+    from swarm_mj.run import outputs, runner
 
     prep = runner.prepare("target_behind_obstacle", duration_s=2.0)
     return outputs.plot_kwargs(prep, runner.fly(prep))
@@ -79,8 +79,8 @@ def _pixels(folder) -> dict[str, np.ndarray]:
 
 
 def test_the_workers_draw_the_pngs_the_process_draws(short_run, tmp_path):
-    from swarm_mj.plot_workers import PlotWorkers
-    from swarm_mj.plots import PLOT_NAMES, write_plots
+    from swarm_mj.plot.plot_workers import PlotWorkers
+    from swarm_mj.plot.plots import PLOT_NAMES, write_plots
 
     here, there = tmp_path / "here", tmp_path / "there"
     write_plots(out_dir=here, **short_run)
@@ -97,8 +97,8 @@ def test_the_workers_draw_the_pngs_the_process_draws(short_run, tmp_path):
 
 
 def test_plots_a_dead_worker_left_are_drawn_here(short_run, tmp_path):
-    from swarm_mj.plot_workers import PlotWorkers
-    from swarm_mj.plots import PLOT_NAMES
+    from swarm_mj.plot.plot_workers import PlotWorkers
+    from swarm_mj.plot.plots import PLOT_NAMES
 
     with PlotWorkers() as w:
         for _share, proc in w._workers:
@@ -110,7 +110,7 @@ def test_plots_a_dead_worker_left_are_drawn_here(short_run, tmp_path):
 
 
 def test_a_worker_that_cannot_write_raises_the_same_oserror_here(short_run, tmp_path):
-    from swarm_mj.plot_workers import PlotWorkers
+    from swarm_mj.plot.plot_workers import PlotWorkers
 
     folder = tmp_path / "stage"
     folder.mkdir()

@@ -19,8 +19,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
-from swarm_mj import summary  # noqa: E402
-from swarm_mj.sweep import HOLD_ENV, WorkItem, load_records, plan, run_item, run_sweep  # noqa: E402
+from swarm_mj.campaign import summary  # noqa: E402
+from swarm_mj.campaign.sweep import HOLD_ENV, WorkItem, load_records, plan, run_item, run_sweep  # noqa: E402
 
 SCENARIO = "target_behind_obstacle"
 SEEDS = "0-1"

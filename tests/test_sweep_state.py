@@ -1,4 +1,4 @@
-"""A sweep folder's state as a contract (swarm_mj/sweep_state.py): a resume flies each run once, never
+"""A sweep folder's state as a contract (swarm_mj/campaign/sweep_state.py): a resume flies each run once, never
 mixes two scenario files or two code versions, and damaged state or an impossible --out is one line.
 
 The flights are open_field cut to 0.5 s (a clean 'timeout' each), flown in this process (the pool is
@@ -16,12 +16,12 @@ from pathlib import Path
 
 import pytest
 
-from swarm_mj import executors
+from swarm_mj.campaign import executors
 from swarm_mj.cli import main
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import SCENARIO_DIR
-from swarm_mj.sweep import load_records, plan, run_item, run_sweep
-from swarm_mj.sweep_state import MAX_SEEDS, RecordFile
+from swarm_mj.campaign.sweep import load_records, plan, run_item, run_sweep
+from swarm_mj.campaign.sweep_state import MAX_SEEDS, RecordFile
 
 DURATION = 0.5
 SEEDS = [0, 1, 2]
@@ -160,7 +160,7 @@ def test_ctrl_c_under_dask_is_exit_130_and_one_line(tmp_path):
     import sys
 
     pytest.importorskip("distributed")
-    from swarm_mj.sweep import HOLD_ENV
+    from swarm_mj.campaign.sweep import HOLD_ENV
 
     out = tmp_path / "sweep"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]), **{HOLD_ENV: "1"})

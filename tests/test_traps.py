@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_mj.metrics import pair_distances
-from swarm_mj.runner import fly, prepare
+from swarm_mj.run.metrics import pair_distances
+from swarm_mj.run.runner import fly, prepare
 
 FLIGHT_AFTER_S = 0.5
 

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from swarm_mj.airframe import load_airframe
-from swarm_mj.compile import compile_model
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.model.compile import compile_model
 from swarm_mj.scenario import list_scenarios, resolve
-from swarm_mj.world import build_world
+from swarm_mj.model.world import build_world
 
 SCENARIOS = [s.name for s in list_scenarios()]
 NAMED = [

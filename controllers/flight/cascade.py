@@ -7,7 +7,7 @@ the planner's own setpoints and their age, the rotor thrusts go straight into it
 
 One body: `cascade_tick` (numba) composes the loops' kernels (`position_compute`, `attitude_target`,
 `attitude_compute`, `rate_step` with the mixer's `combine`), each in its loop's own module, on the
-loops' own arrays and public parameter records; `tick` calls it, and so does `swarm_mj.engine` from
+loops' own arrays and public parameter records; `tick` calls it, and so does `swarm_mj.loop.engine` from
 inside its compiled physics loop. The independent derivation the tests check it against (vectorised
 NumPy, matrix products) is tests/oracles/cascade_numpy.py.
 

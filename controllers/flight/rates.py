@@ -1,7 +1,7 @@
 """The loop rates, in one place: physics step, rate / attitude / position loops, planner, log.
 
 Everything else derives from `RATES` (or a `LoopRates` handed in): the MuJoCo model's timestep
-(`swarm_mj.world`), the simulator's decimations (`swarm_mj.sim`) and the cascade's loop periods
+(`swarm_mj.model.world`), the simulator's decimations (`swarm_mj.loop.sim`) and the cascade's loop periods
 (`controllers.flight.cascade`). Every loop runs by decimation of the physics step, so each rate
 must divide the physics rate exactly; the attitude and position loops are decimated from the rate
 loop, so they must divide the rate loop's rate too. Anything else is refused when the object is made.

@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from controllers.flight.trajectories import StepReference
-from swarm_mj.bench_cases import TimedPlanner
+from swarm_mj.benchmark.bench_cases import TimedPlanner
 from swarm_mj.envs.parallel import SwarmParallelEnv
 from swarm_mj.envs.swarm_env import SwarmEnv
-from swarm_mj.runner import prepare
+from swarm_mj.run.runner import prepare
 
 
 def _env_rate(env, steps: int, parallel: bool) -> float:

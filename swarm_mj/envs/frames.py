@@ -1,22 +1,22 @@
 """`render_mode="rgb_array"`: the current state drawn by the videos' off-screen renderer.
 
-The same renderer (`swarm_mj.render.make_renderer`: MuJoCo's `Renderer` with the videos' quality
-settings, `QUALITY_VIDEO`) and the same free-camera rules (`swarm_mj.camera.plan`, planned here from
+The same renderer (`swarm_mj.video.render.make_renderer`: MuJoCo's `Renderer` with the videos' quality
+settings, `QUALITY_VIDEO`) and the same free-camera rules (`swarm_mj.video.camera.plan`, planned here from
 the start, the present and the goal, so the overview keeps its direction of travel); no overlays
 and no status line (those come from a finished run's log: `swarm-mj run` writes the video).
 """
 
 from __future__ import annotations
 
-from swarm_mj import gl
+from swarm_mj.video import gl
 
 gl.ensure_backend()  # before the first `import mujoco`, if nobody chose a backend yet
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from swarm_mj import camera  # noqa: E402
-from swarm_mj.render import VideoSpec, make_renderer  # noqa: E402
+from swarm_mj.video import camera  # noqa: E402
+from swarm_mj.video.render import VideoSpec, make_renderer  # noqa: E402
 
 
 class FrameRenderer:

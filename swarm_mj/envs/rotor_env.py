@@ -24,12 +24,12 @@ from gymnasium import spaces
 
 from controllers.flight.rates import LoopRates
 from controllers.protocols import ROTOR_THRUSTS, Setpoints
-from swarm_mj.airframe import load_airframe
-from swarm_mj.compile import compile_model
+from swarm_mj.model.airframe import load_airframe
+from swarm_mj.model.compile import compile_model
 from swarm_mj.envs.frames import FrameRenderer
 from swarm_mj.envs.observe import LENGTH_M, RATE_RADPS, SPEED_MPS
-from swarm_mj.sim import Simulation
-from swarm_mj.world import build_arena
+from swarm_mj.loop.sim import Simulation
+from swarm_mj.model.world import build_arena
 
 EARLY_END_PENALTY = 10.0
 

@@ -11,7 +11,7 @@ import dataclasses
 import re
 from pathlib import Path
 
-from swarm_mj import disturbances
+from swarm_mj.loop import disturbances
 from swarm_mj.limits import MAX_NAME_CHARS, MAX_OBSTACLES, MAX_WIND_MPS, check_memory
 from swarm_mj.scenario import randomize
 from swarm_mj.scenario.geometry import check_geometry

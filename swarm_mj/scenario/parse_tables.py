@@ -11,7 +11,7 @@ from swarm_mj.limits import MAX_WIND_MPS
 from swarm_mj.names import Controller, values
 from swarm_mj.scenario.readers import MISSING, Reader, describe
 from swarm_mj.scenario.specs import ROTOR_NAMES, FaultSpec
-from swarm_mj.sensor_noise import SensorNoise
+from swarm_mj.loop.sensor_noise import SensorNoise
 
 CONTROLLER_KEYS = ("kind",)
 AIRFRAME_KEYS = ("model",)
@@ -55,7 +55,7 @@ def parse_airframe(r: Reader, af: dict) -> str:
 
 
 def parse_environment(r: Reader, env: dict) -> tuple[float, float, float]:
-    """The steady wind; the turbulence keys are swarm_mj.disturbances'."""
+    """The steady wind; the turbulence keys are swarm_mj.loop.disturbances'."""
     r.check_keys(env, "environment", ENV_KEYS, "[environment]")
     wind = r.vector(env.get("wind_mps", [0.0, 0.0, 0.0]), "environment.wind_mps", 3)
     if math.hypot(*wind) > MAX_WIND_MPS:

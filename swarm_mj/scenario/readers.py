@@ -2,7 +2,7 @@
 (swarm_mj.limits.RANGES), and every problem is an `InputError` naming the file and the dotted key.
 
 `Reader(path)` is public: the table parsers of this package, `swarm_mj.scenario.randomize` and
-`swarm_mj.disturbances` read their tables with it, so every message looks alike.
+`swarm_mj.loop.disturbances` read their tables with it, so every message looks alike.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ class Reader:
 
     def airframe_model(self, value: Any) -> str:
         """A shipped airframe's name (models/NAME.toml) or a parameter file's path (relative to this file)."""
-        from swarm_mj.airframe import MODELS_DIR, shipped_airframes
+        from swarm_mj.model.airframe import MODELS_DIR, shipped_airframes
 
         text = self.string(value, "airframe.model")
         if text in shipped_airframes():

@@ -18,7 +18,7 @@ import numpy as np
 from controllers.planning.formation import PAPER_TREE
 from controllers.planning.obstacles import ObstacleField
 from swarm_mj.limits import RANGES
-from swarm_mj.sensor_noise import SensorNoise
+from swarm_mj.loop.sensor_noise import SensorNoise
 # the obstacle specs are the shapes' own (swarm_mj.shapes: one module per shape)
 from swarm_mj.shapes import (RANDOM_SHAPES, SHAPES, BoxSpec, CylinderSpec, ObstacleSpec,  # noqa: F401
                              SphereSpec, field_rows, order_by_kind)
@@ -102,12 +102,12 @@ class Scenario:
     randomize: Any = None  # [randomize]: per-seed map ranges (swarm_mj.scenario.randomize.RandomizeSpec)
     controller: str | None = None  # [controller] kind: a built-in or plug-in name (None: cascade)
     airframe: str = "x2"  # [airframe] model: a shipped model's name, or the resolved path of a parameter file
-    # the tables and keys as read (the file's TOML, or from_dict's dict): swarm_mj.resolved writes the
+    # the tables and keys as read (the file's TOML, or from_dict's dict): swarm_mj.run.resolved writes the
     # scenario as flown from it into the run folder
     source: Any = dataclasses.field(default=None, compare=False, repr=False)
-    turbulence: Any = None  # [environment] turbulence (swarm_mj.disturbances.TurbulenceSpec)
-    mismatch: Any = None  # [mismatch] (swarm_mj.disturbances.MismatchSpec)
-    comms: Any = None  # [comms] (swarm_mj.disturbances.CommsSpec)
+    turbulence: Any = None  # [environment] turbulence (swarm_mj.loop.disturbances.TurbulenceSpec)
+    mismatch: Any = None  # [mismatch] (swarm_mj.loop.disturbances.MismatchSpec)
+    comms: Any = None  # [comms] (swarm_mj.loop.disturbances.CommsSpec)
 
     @classmethod
     def from_dict(cls, data: dict, origin: str = "scenario dict") -> "Scenario":

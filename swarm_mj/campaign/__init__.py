@@ -1,0 +1,1 @@
+"""Campaigns of many flights: `swarm-mj sweep`, its state, its statistics, executors, robustness tables."""

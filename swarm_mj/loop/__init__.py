@@ -1,0 +1,1 @@
+"""The closed loop: the simulation's policy, its inner physics steps, rotors, sensing, disturbances, logs."""

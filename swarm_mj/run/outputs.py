@@ -1,0 +1,111 @@
+"""A run folder: log.npz, the PNG plots, video.mp4, metrics.json, scenario.toml and provenance.json, all-or-nothing.
+
+Shared by the command line (`swarm-mj run`) and the Python API (`Run.write`). Everything is written
+into a staging folder first and moved into place at the end (`runner.staged_output`), so a failure
+half-way (a full disk, a renderer crash) leaves neither half a run nor stale files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swarm_mj.run import runner
+from swarm_mj.run.choices import identity, label, run_choices
+from swarm_mj.plot.plot_workers import PlotWorkers
+from swarm_mj.run.provenance import provenance
+from swarm_mj.run.resolved import scenario_text
+from swarm_mj.loop.sim import RunResult
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    plots: bool = True
+    video: bool = True
+    fps: int = 30
+    size: tuple[int, int] = (640, 480)  # pixels, width x height
+    camera: str = "overview"  # "overview" | "chase" | "top"
+    progress: bool = False  # a progress bar while rendering
+
+
+def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path,
+              spec: OutputSpec = OutputSpec(), workers: PlotWorkers | None = None,
+              command: list[str] | None = None) -> Path:
+    """Write the run folder `out` (replacing an earlier run's artefacts there); returns `out`.
+
+    `workers`: started before the flight, they draw the plots in their own processes while this one
+    writes the log, the video and the metrics (the caller closes them). `command`: the command line
+    provenance.json records (default: this process's)."""
+    out = Path(out)
+    with runner.staged_output(out) as stage:
+        if spec.plots and workers is not None:
+            workers.submit(stage, plot_kwargs(prep, result))
+        runner.save_log(stage / "log.npz", result.log)
+        if spec.plots and workers is None:
+            write_run_plots(prep, result, stage)
+        if spec.video:
+            write_run_video(prep, result, stage, spec)
+        write_recipe(prep, stage, command)
+        runner.write_json_atomic(stage / "metrics.json", metrics)
+        if spec.plots and workers is not None:
+            workers.finish()
+    return out
+
+
+def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml") -> list[str]:
+    """The command that flies the run again from its folder's scenario.toml."""
+    cmd = ["swarm-mj", "run", scenario_file, "--seed", str(prep.seed)]
+    for name, value, default in run_choices(prep):
+        if value != default and name != "topology":  # the topology is the file's swarm.parents
+            cmd += [f"--{name}", value]
+    return cmd
+
+
+def write_recipe(prep: runner.Prepared, out: Path, command: list[str] | None = None) -> None:
+    """scenario.toml (the scenario as flown) and provenance.json (what flew it, on what) in `out`."""
+    refly = refly_command(prep)
+    runner.write_text_atomic(out / "scenario.toml", scenario_text(prep, refly))
+    runner.write_json_atomic(out / "provenance.json", provenance(command, prep.started_utc, {
+        "identity": identity(prep), "scenario_file": str(prep.scenario.path) if prep.scenario.path else None,
+        "duration_s": prep.duration_s, "refly": refly}))
+
+
+def label_of(prep: runner.Prepared) -> str:
+    """Scenario, planner and variant, and every other choice that is not the default (swarm_mj.run.choices)."""
+    return label(prep)
+
+
+def title_of(prep: runner.Prepared, result: RunResult) -> str:
+    return f"{label_of(prep)} | seed {prep.seed} | {result.status}"
+
+
+def plot_kwargs(prep: runner.Prepared, result: RunResult) -> dict:
+    """`swarm_mj.plot.plots.write_plots`' arguments for this run, but the folder."""
+    sc = prep.scenario
+    return {"log": result.log, "obstacles": prep.layout.field, "start": sc.swarm.start, "goal": sc.swarm.goal,
+            "l_safe": runner.L_SAFE_M, "d_collision": 2 * prep.airframe.radius, "title": title_of(prep, result),
+            "contacts": [(float(c.t), str(c.a), str(c.b)) for c in result.contacts]}
+
+
+def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:
+    from swarm_mj.plot.plots import write_plots
+
+    return list(write_plots(out_dir=out, **plot_kwargs(prep, result)))
+
+
+def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: OutputSpec, times=None) -> Path:
+    """`out`/video.mp4; `times` (a `render.FrameTimes`) gets where the time went (the bench's row)."""
+    from swarm_mj.video.annotate import RunEvents
+    from swarm_mj.video.overlays import OverlayData, halo_for
+    from swarm_mj.video.render import VideoSpec, render_video
+
+    w, h = spec.size
+    path = out / "video.mp4"
+    overlay = OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float), uav_halo_radius=halo_for(prep.airframe.radius))
+    render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
+                 overlay=overlay,
+                 text=label_of(prep), events=RunEvents.from_result(result),
+                 progress=spec.progress, times=times)
+    return path
