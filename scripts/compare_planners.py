@@ -32,7 +32,8 @@ from swarm_mj.video.annotate import RunEvents  # noqa: E402
 from swarm_mj.run.outputs import title_of  # noqa: E402
 from swarm_mj.video.overlays import OverlayData  # noqa: E402
 from swarm_mj.plot.plots import write_plots  # noqa: E402
-from swarm_mj.video.render import VideoSpec, _frame_samples, _interp_rows, iter_frames, write_mp4  # noqa: E402
+from swarm_mj.video.render import VideoSpec, iter_frames, write_mp4  # noqa: E402
+from swarm_mj.video.samples import frame_samples, interp_rows  # noqa: E402
 
 PLANNERS = ("traditional", "improved")
 
@@ -40,7 +41,7 @@ PLANNERS = ("traditional", "improved")
 def shared_camera(runs: list, spec: VideoSpec, kind: str) -> camera.CameraPath:
     """One camera path for both panes: fixed over the whole task area, or following both swarms."""
     model = runs[0][0].model
-    samples = [_interp_rows(r.log.pos[: r.log.count], _frame_samples(r.log, spec.fps)) for _, r, _ in runs]
+    samples = [interp_rows(r.log.pos[: r.log.count], frame_samples(r.log, spec.fps)) for _, r, _ in runs]
     frames = max(len(s) for s in samples)
     held = [np.concatenate([s, np.repeat(s[-1:], frames - len(s), 0)]) for s in samples]  # (F, n, 3) each
     if kind == "area":

@@ -142,13 +142,13 @@ def replay_model(run_dir: Path, scenario: str | None = None):
 def replay_states(model, log: RunLog, rate_hz: float = 60.0, speed: float = 1.0) -> Iterator[tuple[float, np.ndarray]]:
     """(t, qpos) at the replay's display ticks: t = t0 + k * speed / rate_hz up to the log's end
     (which is always shown last); qpos interpolated between the two nearest samples as the video does."""
-    from swarm_mj.video.render import _interp_qpos, _quat_slices
+    from swarm_mj.video.samples import interp_qpos, quat_slices
 
     n = log.count
     if n == 0:
         return
     t = log.t[:n]
-    quats = _quat_slices(model)
+    quats = quat_slices(model)
     qpos = np.empty(model.nq)
     step = speed / rate_hz
     times = t[0] + step * np.arange(int(np.floor((t[-1] - t[0]) / step + 1e-9)) + 1)
@@ -157,7 +157,7 @@ def replay_states(model, log: RunLog, rate_hz: float = 60.0, speed: float = 1.0)
     for tk in times:
         lo = int(np.clip(np.searchsorted(t, tk, side="right") - 1, 0, max(0, n - 2)))
         w = 0.0 if n == 1 else float(np.clip((tk - t[lo]) / max(t[lo + 1] - t[lo], 1e-12), 0.0, 1.0))
-        _interp_qpos(log.qpos[:n], lo, w, quats, qpos)
+        interp_qpos(log.qpos[:n], lo, w, quats, qpos)
         yield float(tk), qpos
 
 

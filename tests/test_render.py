@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from swarm_mj.video import render
+from swarm_mj.video import render, samples
 from swarm_mj.errors import InputError
 from swarm_mj.loop.log import RunLog
 from swarm_mj.video.overlays import OverlayData
@@ -289,8 +289,8 @@ def test_overview_climbs_when_an_obstacle_would_hide_the_swarm(log: RunLog) -> N
     data = mujoco.MjData(wall)
     mujoco.mj_kinematics(wall, data)
     spec = render.VideoSpec(fps=FPS, width=W, height=H)
-    fs = render._frame_samples(log, FPS)
-    pos = render._interp_rows(log.pos[: log.count], fs)
+    fs = samples.frame_samples(log, FPS)
+    pos = samples.interp_rows(log.pos[: log.count], fs)
     flat = camera.plan(wall, pos, "overview", FPS, W, H, lift=False)
     hidden_flat = [camera.hidden_fraction(wall, data, flat.eyes()[j], pos[j]) for j in range(0, len(pos), 5)]
     assert max(hidden_flat) > 0.3, "the test wall should hide UAVs from the usual overview"

@@ -74,6 +74,11 @@ class RunLog:
         self.rotor_thrust = np.zeros((c, n, 4))
 
     @property
+    def samples(self) -> int:
+        """The samples to read: `count`, or every row of a log whose arrays were set whole (count 0)."""
+        return int(self.count) if self.count > 0 else len(self.t)
+
+    @property
     def full(self) -> bool:
         return self.count >= self.capacity
 

@@ -63,10 +63,6 @@ def halo_for(airframe_radius_m: float) -> float:
     return HALO_RADIUS_M if airframe_radius_m < HALO_BELOW_RADIUS_M else 0.0
 
 
-def _n_samples(log: RunLog) -> int:
-    return int(log.count) if log.count > 0 else len(log.t)
-
-
 class _GeomAdder:
     """Appends MjvGeoms to a scene, stopping silently at scene.maxgeom."""
 
@@ -186,7 +182,7 @@ def add_overlays(scene: "mujoco.MjvScene", log: RunLog, k: int, overlay: Overlay
 
     Adds at most `scene.maxgeom - scene.ngeom` geoms; what does not fit is dropped.
     """
-    n_total = _n_samples(log)
+    n_total = log.samples
     k = int(np.clip(k, 0, n_total - 1))
     trail = None
     if overlay.trails and k > 0:

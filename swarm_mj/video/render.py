@@ -45,6 +45,7 @@ from swarm_mj.names import Camera, values  # noqa: E402
 from swarm_mj.video.frame_pipe import FramePipe  # noqa: E402
 from swarm_mj.loop.log import RunLog  # noqa: E402
 from swarm_mj.video.overlays import OverlayData, add_overlays  # noqa: E402
+from swarm_mj.video.samples import frame_count, frame_samples, interp_qpos, interp_rows, quat_slices  # noqa: E402
 
 CAMERAS = values(Camera)
 #: `render_video`'s default: render in this thread while another annotates and encodes (`stream_frames`).
@@ -114,88 +115,13 @@ class VideoSpec:
 
 
 # ----------------------------------------------------------------------------------------------
-# Sampling the log at frame times
-
-
-def _n_samples(log: RunLog) -> int:
-    return int(log.count) if log.count > 0 else len(log.t)
-
-
-def frame_count(log: RunLog, fps: int) -> int:
-    """Frames in the video of `log`: round((t[-1] - t[0]) * fps), at least 1 if there is a sample."""
-    n = _n_samples(log)
-    if n == 0:
-        return 0
-    duration = float(log.t[n - 1] - log.t[0])
-    return max(1, int(round(duration * fps)))
-
-
-@dataclass(frozen=True)
-class _FrameSamples:
-    times: np.ndarray  # (F,) s
-    lo: np.ndarray  # (F,) int, sample at or before each frame time
-    w: np.ndarray  # (F,) weight of sample lo + 1
-    nearest: np.ndarray  # (F,) int, nearest sample (for overlays)
-
-
-def _frame_samples(log: RunLog, fps: int) -> _FrameSamples:
-    n = _n_samples(log)
-    t = log.t[:n]
-    f = frame_count(log, fps)
-    times = t[0] + np.arange(f) / fps
-    if n == 1:
-        zeros = np.zeros(f, dtype=int)
-        return _FrameSamples(times, zeros, np.zeros(f), zeros)
-    lo = np.clip(np.searchsorted(t, times, side="right") - 1, 0, n - 2)
-    span = np.maximum(t[lo + 1] - t[lo], 1e-12)
-    w = np.clip((times - t[lo]) / span, 0.0, 1.0)
-    nearest = lo + (w >= 0.5)
-    return _FrameSamples(times, lo, w, nearest)
-
-
-def _quat_slices(model: mujoco.MjModel) -> list[slice]:
-    """qpos slices that hold unit quaternions (free and ball joints)."""
-    out = []
-    for j in range(model.njnt):
-        adr = int(model.jnt_qposadr[j])
-        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-            out.append(slice(adr + 3, adr + 7))
-        elif model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL:
-            out.append(slice(adr, adr + 4))
-    return out
-
-
-def _interp_qpos(qpos: np.ndarray, lo: int, w: float, quats: list[slice], out: np.ndarray) -> None:
-    a = qpos[lo]
-    if w <= 0.0 or lo + 1 >= len(qpos):
-        out[:] = a
-        return
-    b = qpos[lo + 1]
-    np.multiply(a, 1.0 - w, out=out)
-    out += w * b
-    for s in quats:
-        qa, qb = a[s], b[s]
-        q = (1.0 - w) * qa + (w if np.dot(qa, qb) >= 0 else -w) * qb  # shortest way round
-        norm = np.linalg.norm(q)
-        out[s] = q / norm if norm > 1e-9 else qa
-
-
-def _interp_rows(x: np.ndarray, fs: _FrameSamples) -> np.ndarray:
-    """x (T, ...) sampled at frame times: (F, ...)."""
-    if len(x) == 1:
-        return np.repeat(x[:1], len(fs.times), axis=0)
-    w = fs.w.reshape((-1,) + (1,) * (x.ndim - 1))
-    return (1.0 - w) * x[fs.lo] + w * x[np.minimum(fs.lo + 1, len(x) - 1)]
-
-
-# ----------------------------------------------------------------------------------------------
 # Camera planning (swarm_mj/video/camera.py)
 
 
 def plan_camera(model: mujoco.MjModel, log: RunLog, spec: VideoSpec) -> CameraPath:
     """The free-camera path of `spec.camera` for every frame of the video of `log`."""
-    fs = _frame_samples(log, spec.fps)
-    pos = _interp_rows(log.pos[:_n_samples(log)], fs)  # (F, n, 3)
+    fs = frame_samples(log, spec.fps)
+    pos = interp_rows(log.pos[:log.samples], fs)  # (F, n, 3)
     return camera.plan(model, pos, spec.camera, spec.fps, spec.width, spec.height, spec.smoothing_s)
 
 
@@ -272,7 +198,7 @@ class _Replay:
     def __init__(self, model: mujoco.MjModel, log: RunLog, spec: VideoSpec, overlay: OverlayData | None,
                  text: str, events: RunEvents | None, camera_path: CameraPath | None,
                  times: FrameTimes | None = None) -> None:
-        n = _n_samples(log)
+        n = log.samples
         if n and (log.nq != model.nq or log.qpos.shape[1] != model.nq):
             raise ValueError(f"the log holds qpos of size {log.qpos.shape[1]} but the model has nq = {model.nq}")
         self.model, self.log, self.spec, self.overlay, self.text, self.events = model, log, spec, overlay, text, events
@@ -281,9 +207,9 @@ class _Replay:
         self.times = times if times is not None else FrameTimes()
         if not self.total:
             return
-        self.fs = _frame_samples(log, spec.fps)
+        self.fs = frame_samples(log, spec.fps)
         self.cams = camera_path if camera_path is not None else plan_camera(model, log, spec)
-        self.quats = _quat_slices(model)
+        self.quats = quat_slices(model)
         self.qpos = log.qpos[:n]
         self.data = mujoco.MjData(model)
         self.cam = mujoco.MjvCamera()
@@ -313,7 +239,7 @@ class _Replay:
         t0 = time.perf_counter()
         renderer = self._renderer
         assert renderer is not None, "picture() outside the with block"
-        _interp_qpos(self.qpos, int(fs.lo[j]), float(fs.w[j]), self.quats, self.data.qpos)
+        interp_qpos(self.qpos, int(fs.lo[j]), float(fs.w[j]), self.quats, self.data.qpos)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
         self.cams.apply(self.cam, j)
