@@ -1,13 +1,14 @@
-"""Unit tests of the APF force terms (controllers.planning.apf)."""
+"""Unit tests of the APF force terms (the oracle tests/oracles/apf.py) and the rows kernels against it."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from controllers.planning import apf
 from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.obstacles import ObstacleField
+from controllers.planning.rows import saturate_rows
+from oracles import apf
 
 ETA, RHO0, L, MARGIN = 50.0, 5.0, 5.0, 0.4
 
@@ -244,11 +245,17 @@ def test_distance_kernel_matches_obstacle_field() -> None:
             np.testing.assert_allclose(n, n0, atol=1e-12)
 
 
-def test_saturate_inplace_matches_saturate() -> None:
+@pytest.mark.parametrize("run", ["compiled", "interpreted"])
+def test_saturate_rows_matches_saturate(run: str) -> None:
+    """The planner's row saturation (rows.saturate_rows) against the oracle's: scaled rows, untouched rows."""
+    kernel = saturate_rows if run == "compiled" else saturate_rows.py_func
     rng = np.random.default_rng(4)
     v = rng.normal(size=(9, 3)) * 5
     lim = rng.uniform(0.5, 6, 9)
-    nrm = np.zeros(9)
-    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), lim, nrm), apf.saturate(v, lim), atol=1e-12)
-    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), 3.0, nrm), apf.saturate(v, 3.0), atol=1e-12)
-    np.testing.assert_allclose(apf.saturate_inplace(v.copy(), 100.0, nrm), v, atol=0)
+    out = v.copy()
+    kernel(out, lim)
+    np.testing.assert_allclose(out, apf.saturate(v, lim), atol=1e-12)
+    assert (np.linalg.norm(v, axis=1) > lim).sum() >= 3  # some rows were scaled
+    out = v.copy()
+    kernel(out, np.full(9, 100.0))
+    np.testing.assert_array_equal(out, v)  # within the limit: bit for bit unchanged

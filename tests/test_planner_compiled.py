@@ -1,9 +1,9 @@
-"""The planner's compiled kernels against their NumPy reference (``SwarmPlanner(compiled=False)``).
+"""The planner's compiled kernels against the NumPy oracle (tests/oracles/planner_numpy.py) and
+against their own interpreted body (``SwarmPlanner(compiled=False)``, the engine "numpy").
 
-Every stage's numba kernel must give what the stage's NumPy code gives: the exact surface distances
-to 1e-12, the route pursuit to 1e-12, and whole planners fed the same recorded inputs tick by tick
-to 1e-9 in every output (setpoints, targets, virtual targets), with the same virtual-target and
-formation-break events; and a closed-loop flight with either path to 1e-6 m.
+The exact surface distances to 1e-12, the route pursuit to 1e-12, and whole planners fed the same
+recorded inputs tick by tick to 1e-9 in every output (setpoints, targets, virtual targets), with the
+same virtual-target and formation-break events; and a closed-loop flight with either engine to 1e-6 m.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
 from controllers.planning.route import RouteParams, plan_route
 from controllers.planning.route_follower import RouteFollower
 from controllers.planning.state import FormationSpec
+from oracles.planner_numpy import numpy_planner
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 PARENTS = np.array([0, 1, 1, 2, 3])
@@ -137,11 +138,19 @@ CASES = {
 }
 
 
-def _fly_both(cfg: PlannerConfig, field: ObstacleField, ticks: int, noise: float) -> tuple[float, list, list]:
-    """Both paths fed the same inputs (a kinematic stand-in of the vehicles flying the NumPy path's
+def _reference(cfg: PlannerConfig, spec: FormationSpec, field: ObstacleField, ref: str) -> SwarmPlanner:
+    """The planner the compiled one is held to: the NumPy oracle, or the same kernels interpreted."""
+    if ref == "oracle":
+        return numpy_planner(cfg, spec, field, 0.02)
+    return SwarmPlanner(cfg, spec, field, 0.02, compiled=False)
+
+
+def _fly_both(cfg: PlannerConfig, field: ObstacleField, ticks: int, noise: float,
+              ref_kind: str = "oracle") -> tuple[float, list, list]:
+    """Both planners fed the same inputs (a kinematic stand-in of the vehicles flying the reference's
     setpoints, with position noise); returns the worst output difference and both planners."""
     spec = FormationSpec(V_OFFSETS, PARENTS, START, GOAL, 0.5)
-    ref, fast = (SwarmPlanner(cfg, spec, field, 0.02, compiled=c) for c in (False, True))
+    ref, fast = _reference(cfg, spec, field, ref_kind), SwarmPlanner(cfg, spec, field, 0.02, compiled=True)
     rng = np.random.default_rng(7)
     pos = START + V_OFFSETS
     vel = np.zeros_like(pos)
@@ -163,12 +172,19 @@ def _fly_both(cfg: PlannerConfig, field: ObstacleField, ticks: int, noise: float
 def test_planner_paths_agree_tick_by_tick(case: str) -> None:
     cfg = PlannerConfig(**CASES[case])
     worst, ref, fast = _fly_both(cfg, FIELD, 700, noise=0.004)
-    assert worst < 1e-9, f"{case}: compiled and NumPy planners differ by {worst:.3g}"
+    assert worst < 1e-9, f"{case}: compiled planner and NumPy oracle differ by {worst:.3g}"
     assert fast.vt_events == ref.vt_events
     assert fast.break_events == ref.break_events
     if case == "improved":  # the case exercises the stages it is meant to: route, single file, filter
         assert ref.break_events and ref.position_filter.engaged
         assert ref.st.p_ref[0, 0] > 25.0  # through the wall's gap (x = 18) within the 14 s
+
+
+def test_interpreted_kernels_agree_with_compiled() -> None:
+    """The engine "numpy" runs the same kernels interpreted (py_func): the same outputs and events."""
+    worst, ref, fast = _fly_both(PlannerConfig(), FIELD, 700, noise=0.004, ref_kind="interpreted")
+    assert worst < 1e-9
+    assert ref.vt_events == fast.vt_events and ref.break_events == fast.break_events and ref.break_events
 
 
 def test_planner_paths_agree_jerk_limited() -> None:
@@ -191,7 +207,7 @@ def test_planner_paths_agree_for_a_large_swarm() -> None:
     off = np.vstack([off[5], np.delete(off, 5, axis=0)])
     spec = FormationSpec(off, np.array([0] + [1] * 99), START, GOAL, 0.5)
     cfg = PlannerConfig()
-    ref, fast = (SwarmPlanner(cfg, spec, FIELD, 0.02, compiled=c) for c in (False, True))
+    ref, fast = numpy_planner(cfg, spec, FIELD, 0.02), SwarmPlanner(cfg, spec, FIELD, 0.02, compiled=True)
     pos = START + off
     vel = np.zeros_like(pos)
     for k in range(150):

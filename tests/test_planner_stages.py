@@ -1,8 +1,8 @@
-"""The paper's formulas pinned to hand-computed values, and every fused copy inside the planner's
-stages checked against its reference in `controllers.planning.apf` (docs/apf_math.md).
+"""The paper's formulas pinned to hand-computed values (on the oracle tests/oracles/apf.py), and every
+force stage's kernel checked against the oracle (docs/apf_math.md), compiled and interpreted.
 
-A sign flip or a wrong factor in a stage's in-place arithmetic (e.g. the Ge-Cui F_rep2 term) makes
-one of the `*_stage_equals_reference` tests fail; they are fast (no simulation).
+A sign flip or a wrong factor in a stage's kernel (e.g. the Ge-Cui F_rep2 term) makes one of the
+`*_stage_equals_reference` tests fail; they are fast (no simulation).
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning import apf
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.formation import PAPER_TREE
 from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
@@ -23,6 +22,7 @@ from controllers.planning.state import FormationSpec
 from controllers.planning.trap_detection import ForceTrapDetector
 from controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
 from controllers.planning.virtual_targets import VirtualTargets
+from oracles import apf
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 START = np.array([0.0, 0.0, 2.0])
@@ -83,9 +83,13 @@ def test_force_trap_detector_hand_values() -> None:
 
 
 # --- the stages against the references ------------------------------------------------------------
-def _planner(field: ObstacleField = FIELD, kind: str = "improved", **params) -> SwarmPlanner:
+def _planner(field: ObstacleField = FIELD, kind: str = "improved", compiled: bool = True, **params) -> SwarmPlanner:
     cfg = PlannerConfig(kind=kind, **params)
-    return SwarmPlanner(cfg, FormationSpec(V_OFFSETS, np.array(PAPER_TREE), START, GOAL, 0.5), field, 0.02)
+    return SwarmPlanner(cfg, FormationSpec(V_OFFSETS, np.array(PAPER_TREE), START, GOAL, 0.5), field, 0.02,
+                        compiled=compiled)
+
+
+COMPILED = pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "interpreted"])
 
 
 def _place(p: SwarmPlanner, x: np.ndarray, targets: np.ndarray | None = None) -> None:
@@ -108,8 +112,9 @@ def _near_points(rng: np.random.Generator) -> np.ndarray:
 
 @pytest.mark.parametrize("bounded", [True, False])
 @pytest.mark.parametrize("margin", [0.0, 0.4])
-def test_ge_cui_stage_equals_reference(bounded: bool, margin: float) -> None:
-    p = _planner(goal_weight_bounded=bounded, obstacle_margin=margin)
+@COMPILED
+def test_ge_cui_stage_equals_reference(bounded: bool, margin: float, compiled: bool) -> None:
+    p = _planner(goal_weight_bounded=bounded, obstacle_margin=margin, compiled=compiled)
     stage = p.stage(GeCuiRepulsion)
     cfg = p.config
     rng = np.random.default_rng(1)
@@ -128,8 +133,9 @@ def test_ge_cui_stage_equals_reference(bounded: bool, margin: float) -> None:
     assert checked >= 20  # the cases exercised a real force
 
 
-def test_khatib_stage_equals_reference() -> None:
-    p = _planner(kind="traditional", obstacle_margin=0.4)
+@COMPILED
+def test_khatib_stage_equals_reference(compiled: bool) -> None:
+    p = _planner(kind="traditional", obstacle_margin=0.4, compiled=compiled)
     stage = p.stage(KhatibRepulsion)
     cfg = p.config
     rng = np.random.default_rng(2)
@@ -148,8 +154,9 @@ def _pair_cases(rng: np.random.Generator) -> list[np.ndarray]:
     return cases
 
 
-def test_khatib_pair_stage_equals_reference() -> None:
-    p = _planner(field=ObstacleField.empty())
+@COMPILED
+def test_khatib_pair_stage_equals_reference(compiled: bool) -> None:
+    p = _planner(field=ObstacleField.empty(), compiled=compiled)
     stage, cfg = p.stage(KhatibPairRepulsion), p.config
     for x in _pair_cases(np.random.default_rng(5)):
         _place(p, x)
@@ -174,8 +181,9 @@ def test_paper_pair_stage_equals_reference(kind: str) -> None:
 
 
 @pytest.mark.parametrize("saturate", [False, True])
-def test_attraction_stage(saturate: bool) -> None:
-    p = _planner(attraction_saturation=saturate)
+@COMPILED
+def test_attraction_stage(saturate: bool, compiled: bool) -> None:
+    p = _planner(attraction_saturation=saturate, compiled=compiled)
     x = np.random.default_rng(3).uniform(-5, 5, size=(5, 3)) + START
     _place(p, x)
     p.stage(AttractiveField).force(0.0, p.st)
@@ -213,8 +221,9 @@ def test_virtual_target_is_added_in_paper_mode(law: str) -> None:
     np.testing.assert_allclose(p.st.force, without + added, rtol=1e-12, atol=1e-9)
 
 
-def test_virtual_target_replaces_attraction_in_engineered_mode() -> None:
-    p = _planner()
+@COMPILED
+def test_virtual_target_replaces_attraction_in_engineered_mode(compiled: bool) -> None:
+    p = _planner(compiled=compiled)
     vt = p.stage(VirtualTargets)
     x = np.random.default_rng(7).uniform([0, -4, 1.5], [4, 4, 3], size=(5, 3))  # far from obstacles
     vt.pos[:] = x + np.array([0.0, 3.0, 0.0])

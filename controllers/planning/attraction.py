@@ -10,41 +10,41 @@ error), so that the obstacle repulsion, whose cap is a multiple of the same forc
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
-from controllers.planning.state import EPS, PlanState
+import numpy as np
+from numba import njit
+
+from controllers.planning.rows import EPS
+from controllers.planning.state import PlanState
+
+# the parameter record `AttractiveField.params`: indices of its slots
+P_K, P_SATURATE, P_CAP = 0, 1, 2
 
 
 class AttractiveField:
     def __init__(self, st: PlanState) -> None:
         cfg = st.config
-        self.K = cfg.K
-        self.saturate = cfg.attraction_saturation
-        self.cap = cfg.attraction_cap
-        if st.compiled:
-            self.force = self._force_compiled
+        self.params = np.array([cfg.K, float(cfg.attraction_saturation), cfg.attraction_cap])
+        self.kernel = st.kernel(attraction)
 
     def reset(self, st: PlanState) -> None:
         pass
 
-    def _force_compiled(self, t: float, st: PlanState) -> None:
-        K.attraction(st.to_target, self.K, self.saturate, self.cap, st.force)
-
     def force(self, t: float, st: PlanState) -> None:
         """st.force = F_att (the first force stage: it overwrites)."""
-        F, nrm = st.force, st.nrm
-        np.multiply(st.to_target, self.K, out=F)
-        if not self.saturate:
-            return
-        Fh = F[:, :2]
-        einsum("ij,ij->i", Fh, Fh, out=nrm)
-        np.sqrt(nrm, out=nrm)
-        np.maximum(nrm, EPS, out=nrm)
-        np.divide(self.cap, nrm, out=nrm)
-        np.minimum(nrm, 1.0, out=nrm)
-        Fh *= nrm[:, None]
-        Fz = F[:, 2]
-        np.maximum(Fz, -self.cap, out=Fz)  # = np.clip, without its Python wrapper
-        np.minimum(Fz, self.cap, out=Fz)
+        self.kernel(st.to_target, self.params, st.force)
+
+
+@njit(cache=True)
+def attraction(to_target, P, F):
+    """F = K to_target; with saturation its xy part scaled to norm <= cap and z clipped at +-cap."""
+    K, saturate, cap = P[P_K], P[P_SATURATE] > 0.0, P[P_CAP]
+    for i in range(F.shape[0]):
+        fx, fy, fz = to_target[i, 0] * K, to_target[i, 1] * K, to_target[i, 2] * K
+        if saturate:
+            s = min(cap / max(math.sqrt(fx * fx + fy * fy), EPS), 1.0)
+            fx *= s
+            fy *= s
+            fz = min(max(fz, -cap), cap)
+        F[i, 0], F[i, 1], F[i, 2] = fx, fy, fz

@@ -7,8 +7,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning.apf import einsum as _einsum
 from controllers.planning.obstacles import ObstacleField
+
+try:  # the C entry point of np.einsum: the Python wrapper costs ~1 us per call on tiny arrays
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover - other NumPy layouts
+    try:
+        from numpy.core.multiarray import c_einsum as _einsum
+    except ImportError:
+        _einsum = np.einsum
 
 
 class DistanceKernel:

@@ -8,6 +8,10 @@ covers the motion until the next filter (re-filtered at once if any reference po
 distances are 1-Lipschitz, so the filter stays exact). `PairGeometry` forms x_i - x_j and the squared
 distances from the (filtered) measured positions. `DistanceQueries` answers the slow monitors'
 nearest-surface queries with a cached kernel per point count.
+
+The pair geometry and the reach filter's motion test are kernels here (`pair_geometry`, `moved_sq`);
+the surface distances are the shapes' (compiled_sdf.py, compiled_grid.py; on the engine "numpy"
+`DistanceKernel`).
 """
 
 from __future__ import annotations
@@ -16,10 +20,11 @@ import math
 
 import numpy as np
 
-from controllers.planning import compiled_grid, compiled_sdf, compiled_stages
-from controllers.planning.apf import einsum
+from numba import njit
+
+from controllers.planning import compiled_grid, compiled_sdf
 from controllers.planning.distance_kernel import DistanceKernel
-from controllers.planning.state import SLOW_EVERY, PlanState, small_min
+from controllers.planning.state import SLOW_EVERY, PlanState
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 
@@ -46,8 +51,7 @@ class ObstacleGeometry:
         vcap = 1.25 * cfg.cruise_speed + rt
         self.reach_keep = max(self.repulsion_reach, stop + (vcap * vcap - rt**2) / (2.0 * cfg.brake_accel))
         self.x_filtered = np.zeros((n, 3))  # reference points at the last filter
-        self.d2 = np.zeros(n)
-        self.moved_by = np.zeros((n, 3))
+        self.moved_sq = st.kernel(moved_sq)
         self.alloc(st)
         self.reset(st)
 
@@ -56,7 +60,6 @@ class ObstacleGeometry:
         k = self.kernel.k
         self.buf_a = np.zeros((st.n, k))
         self.buf_b = np.zeros((st.n, k))
-        self.small = st.n * k <= 64
 
     def reset(self, st: PlanState) -> None:
         self.refilter = True  # reach pre-filter at the first tick
@@ -78,16 +81,12 @@ class ObstacleGeometry:
             self.near = st.dmin < self.repulsion_reach
         elif self.kernel.k:
             st.dist, st.normal = self.kernel(X)
-            st.dmin = small_min(st.dist) if self.small else float(st.dist.min())
+            st.dmin = float(st.dist.min())
             self.near = st.dmin < self.repulsion_reach
 
     def _moved(self, X: np.ndarray) -> bool:
         """Has any reference point moved more than `REACH_MOVE_M` since the last filter?"""
-        if self.compiled:
-            return compiled_stages.moved_sq(X, self.x_filtered) > REACH_MOVE_M**2
-        np.subtract(X, self.x_filtered, out=self.moved_by)
-        einsum("ij,ij->i", self.moved_by, self.moved_by, out=self.d2)
-        return max(self.d2.tolist()) > REACH_MOVE_M**2
+        return self.moved_sq(X, self.x_filtered) > REACH_MOVE_M**2
 
     def _filter(self, st: PlanState, X: np.ndarray) -> None:
         if self.compiled:
@@ -123,24 +122,48 @@ class PairGeometry:
     """st.pair_diff = x_i - x_j and st.pair_dist2 (diagonal + 1e9: never binds) from st.pos."""
 
     def __init__(self, st: PlanState) -> None:
-        self.diag_big = np.where(st.offdiag, 0.0, 1e9)
         self.min_dist2 = math.inf
-        self.compiled = st.compiled
+        self.kernel = st.kernel(pair_geometry)
 
     def reset(self, st: PlanState) -> None:
         self.min_dist2 = math.inf
 
     def update(self, st: PlanState) -> None:
-        if st.n < 2:
-            return
-        D, L2 = st.pair_diff, st.pair_dist2
-        if self.compiled:
-            self.min_dist2 = compiled_stages.pair_geometry(st.pos, D, L2)
-            return
-        np.subtract(st.pos[:, None, :], st.pos[None, :, :], out=D)
-        einsum("ijc,ijc->ij", D, D, out=L2)
-        L2 += self.diag_big
-        self.min_dist2 = small_min(L2) if st.small else float(L2.min())
+        if st.n > 1:
+            self.min_dist2 = self.kernel(st.pos, st.pair_diff, st.pair_dist2)
+
+
+@njit(cache=True)
+def pair_geometry(pos, D, L2):
+    """D = x_i - x_j, L2 = |D|^2 (the diagonal + 1e9); returns the smallest L2."""
+    n = pos.shape[0]
+    best = math.inf
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for c in range(3):
+                d = pos[i, c] - pos[j, c]
+                D[i, j, c] = d
+                s += d * d
+            if i == j:
+                s += 1e9
+            L2[i, j] = s
+            if s < best:
+                best = s
+    return best
+
+
+@njit(cache=True)
+def moved_sq(X, x_filtered):
+    """The largest squared distance any row of X moved from x_filtered."""
+    best = 0.0
+    for i in range(X.shape[0]):
+        s = 0.0
+        for c in range(3):
+            d = X[i, c] - x_filtered[i, c]
+            s += d * d
+        best = max(best, s)
+    return best
 
 
 class DistanceQueries:

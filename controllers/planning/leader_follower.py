@@ -19,18 +19,20 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning import compiled_stages as K
 from controllers.planning.formation import formation_slots
-from controllers.planning.state import PlanState, small_max
+from controllers.planning.state import PlanState
+
+# the parameter record `LeaderFollower.params`: indices of its slots
+P_SLOW_START, P_SLOW_SPAN, P_MIN_FRAC, P_CRUISE, P_BRAKE_DV = 0, 1, 2, 3, 4
 
 
 class LeaderFollower:
     def __init__(self, st: PlanState) -> None:
-        self.cfg = st.config
-        if st.compiled:
-            self.targets = self._targets_compiled
-            if st.n > 1:
-                self.limit_speed = self._limit_speed_compiled
+        cfg = self.cfg = st.config
+        self.params = np.array([cfg.formation_slow_start, cfg.formation_slow_span, cfg.leader_min_speed_frac,
+                                cfg.cruise_speed, cfg.brake_accel * st.dt])
+        self.targets_kernel = st.kernel(leader_follower_targets)
+        self.speed_kernel = st.kernel(leader_speed)
         self.reset(st)
 
     def reset(self, st: PlanState) -> None:
@@ -50,38 +52,44 @@ class LeaderFollower:
 
     def targets(self, t: float, st: PlanState) -> None:
         """V slots from the parents' measured positions; targets = the V slots; the feed-forward."""
-        slot_v, tmp, ff = st.slot_v, st.tmp, st.feed_forward
-        np.matmul(st.select_parent, st.pos, out=slot_v)  # parents' positions (row 0: 0)
-        slot_v += st.slot_offset  # + R(psi)(d_i - d_parent); row 0: the goal
-        # parent's reference velocity, predicted to this tick with its reference acceleration
-        np.multiply(st.out.acc_sp, st.dt, out=tmp)
-        tmp += st.v_ref
-        np.matmul(st.select_parent, tmp, out=ff)  # row 0 (the leader): no feed-forward
-        st.targets[:] = slot_v
-
-    def _targets_compiled(self, t: float, st: PlanState) -> None:
-        K.leader_follower_targets(st.parent_idx, st.pos, st.slot_offset, st.out.acc_sp, st.v_ref, st.dt,
-                                  st.slot_v, st.feed_forward, st.targets)
-
-    def _limit_speed_compiled(self, t: float, st: PlanState, lim: np.ndarray) -> None:
-        cfg = self.cfg
-        self.leader_limit = K.leader_speed(self._errors(st), cfg.formation_slow_start, cfg.formation_slow_span,
-                                           cfg.leader_min_speed_frac, cfg.cruise_speed, cfg.brake_accel * st.dt,
-                                           self.leader_limit, lim)
+        self.targets_kernel(st.parent_idx, st.pos, st.slot_offset, st.out.acc_sp, st.v_ref, st.dt,
+                            st.slot_v, st.feed_forward, st.targets)
 
     def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
         """The leader's step-size adjustment: lim[0] <= its formation speed."""
-        if st.n < 2:
-            return
-        cfg = self.cfg
-        d = self._errors(st)
-        e_max = small_max(d[1:]) if st.small else float(d[1:].max())
-        frac = 1.0 - (e_max - cfg.formation_slow_start) / cfg.formation_slow_span
-        want = cfg.cruise_speed * min(1.0, max(cfg.leader_min_speed_frac, frac))
-        # rate limited (brake_accel): a column behind the leader must not be asked to stop faster
-        self.leader_limit = max(want, self.leader_limit - cfg.brake_accel * st.dt)
-        if self.leader_limit < lim[0]:
-            lim[0] = self.leader_limit
+        if st.n > 1:
+            self.leader_limit = self.speed_kernel(self._errors(st), self.params, self.leader_limit, lim)
+
+
+@njit(cache=True)
+def leader_follower_targets(parent_idx, pos, slot_offset, acc_sp, v_ref, dt, slot_v, ff, targets):
+    """V slots = parent's position + R(psi)(d_i - d_parent) (row 0: the goal), targets = the V slots, and
+    the feed-forward: the parent's reference velocity predicted to this tick (the leader: none)."""
+    for c in range(3):
+        slot_v[0, c] = slot_offset[0, c]
+        ff[0, c] = 0.0
+        targets[0, c] = slot_offset[0, c]
+    for i in range(1, pos.shape[0]):
+        p = parent_idx[i]
+        for c in range(3):
+            slot_v[i, c] = pos[p, c] + slot_offset[i, c]
+            ff[i, c] = v_ref[p, c] + acc_sp[p, c] * dt
+            targets[i, c] = slot_v[i, c]
+
+
+@njit(cache=True)
+def leader_speed(d_target, P, leader_limit, lim):
+    """The leader's formation speed from the worst follower error, rate limited at brake_accel (a column
+    behind the leader must not be asked to stop faster); lim[0] <= it. Returns it."""
+    e_max = -math.inf
+    for i in range(1, d_target.shape[0]):
+        e_max = max(e_max, d_target[i])
+    frac = 1.0 - (e_max - P[P_SLOW_START]) / P[P_SLOW_SPAN]
+    want = P[P_CRUISE] * min(1.0, max(P[P_MIN_FRAC], frac))
+    leader_limit = max(want, leader_limit - P[P_BRAKE_DV])
+    if leader_limit < lim[0]:
+        lim[0] = leader_limit
+    return leader_limit
 
 
 class GoalBraking:
@@ -89,21 +97,20 @@ class GoalBraking:
 
     def __init__(self, st: PlanState) -> None:
         self.two_a = 2.0 * st.config.brake_accel
-        self.buf = np.zeros(st.n)
-        if st.compiled:
-            self.limit_speed = self._limit_speed_compiled
-
-    def _limit_speed_compiled(self, t: float, st: PlanState, lim: np.ndarray) -> None:
-        K.goal_braking(st.d_goal_slot, self.two_a, lim)
+        self.kernel = st.kernel(goal_braking)
 
     def reset(self, st: PlanState) -> None:
         pass
 
     def limit_speed(self, t: float, st: PlanState, lim: np.ndarray) -> None:
-        b = self.buf
-        np.multiply(st.d_goal_slot, self.two_a, out=b)
-        np.sqrt(b, out=b)
-        np.minimum(lim, b, out=lim)
+        self.kernel(st.d_goal_slot, self.two_a, lim)
+
+
+@njit(cache=True)
+def goal_braking(d_goal_slot, two_a, lim):
+    """lim <= sqrt(2 brake_accel d_goal_slot)."""
+    for i in range(lim.shape[0]):
+        lim[i] = min(lim[i], math.sqrt(d_goal_slot[i] * two_a))
 
 
 FIT_REACH_M = 10.0  # m, the leader's distance to the goal where the followers start to take the fitted slots
@@ -128,7 +135,7 @@ class GoalFit:
     """
 
     def __init__(self, st: PlanState) -> None:
-        self.fit = fit if st.compiled else fit.py_func
+        self.fit = st.kernel(fit)
 
     @staticmethod
     def needed(st: PlanState) -> bool:

@@ -9,97 +9,81 @@ a = 1/rho_e - 1/rho0 and n_OR the unit normal from the surface to the UAV:
   `rep_cap` (the paper's "repulsive force limit"), rho_g the distance to the UAV's own goal slot,
   n_RG toward it; w = q = (rho_g / L)^m (literal) or q / (1 + q) (bounded, an engineered choice).
 
-These are fused, in-place copies of `apf.repulsion_traditional` and `apf.repulsion_improved` (the
-references; tests/test_planner_stages.py checks the copies against them).
+`obstacle_repulsion` (numba) is the one body of both laws; the stage owns its parameter record
+`params` (indices `P_*`). The independent derivations (the force as -grad U, summed with NumPy) are
+tests/oracles/apf.py, which tests/test_planner_stages.py holds the kernel to.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from controllers.planning import apf
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
 from controllers.planning.geometry import ObstacleGeometry
-from controllers.planning.state import EPS, PlanState
+from controllers.planning.rows import EPS, RHO_FLOOR, cap3
+from controllers.planning.state import PlanState
+
+# the parameter record `KhatibRepulsion.params`: indices of its slots
+P_MARGIN, P_INV_RHO0, P_ETA, P_IMPROVED, P_INV_L, P_M, P_BOUNDED, P_CAP = range(8)
 
 
 class KhatibRepulsion:
+    improved = False
+
     def __init__(self, st: PlanState, geometry: ObstacleGeometry) -> None:
         cfg = st.config
         self.geometry = geometry
-        self.eta = cfg.eta
-        self.margin = cfg.obstacle_margin
-        self.inv_rho0 = 1.0 / cfg.rho0
-        self.F_rep = np.zeros((st.n, 3))
-        if st.compiled:
-            self.force = self._force_compiled
-
-    def _force_compiled(self, t: float, st: PlanState) -> None:
-        if not self.geometry.near:
-            return
-        cfg = st.config
-        K.obstacle_repulsion(st.dist, st.normal, self.margin, self.inv_rho0, self.eta, cfg.improved,
-                             st.d_goal_slot, st.to_goal_slot, 1.0 / cfg.goal_weight_length, cfg.m,
-                             cfg.goal_weight_bounded, cfg.rep_cap, st.force)
+        self.params = np.array([cfg.obstacle_margin, 1.0 / cfg.rho0, cfg.eta, float(self.improved),
+                                1.0 / cfg.goal_weight_length, cfg.m, float(cfg.goal_weight_bounded), cfg.rep_cap])
+        self.kernel = st.kernel(obstacle_repulsion)
 
     def reset(self, st: PlanState) -> None:
         pass
 
-    def magnitudes(self, st: PlanState) -> tuple[np.ndarray, np.ndarray]:
-        """(a / rho_e^2, a) per UAV and obstacle, a = max(1/rho_e - 1/rho0, 0); in the geometry's buffers."""
-        g = self.geometry
-        rho, a = g.buf_a, g.buf_b
-        np.subtract(st.dist, self.margin, out=rho)
-        np.maximum(rho, apf.RHO_FLOOR, out=rho)  # effective distance rho_e
-        np.divide(1.0, rho, out=a)
-        a -= self.inv_rho0
-        np.maximum(a, 0.0, out=a)  # 1/rho_e - 1/rho0 inside the influence region, else 0
-        rho *= rho
-        np.divide(a, rho, out=rho)  # a / rho_e^2
-        return rho, a
-
     def force(self, t: float, st: PlanState) -> None:
-        if not self.geometry.near:
-            return
-        mag, _ = self.magnitudes(st)
-        mag *= self.eta
-        einsum("nk,nkc->nc", mag, st.normal, out=self.F_rep)
-        st.force += self.F_rep
+        if self.geometry.near:
+            self.kernel(st.dist, st.normal, self.params, st.d_goal_slot, st.to_goal_slot, st.force)
 
 
 class GeCuiRepulsion(KhatibRepulsion):
-    def __init__(self, st: PlanState, geometry: ObstacleGeometry) -> None:
-        super().__init__(st, geometry)
-        cfg = st.config
-        self.m = cfg.m
-        self.inv_L = 1.0 / cfg.goal_weight_length
-        self.bounded = cfg.goal_weight_bounded
-        self.cap = cfg.rep_cap
-        self.w = np.zeros(st.n)
+    improved = True
 
-    def force(self, t: float, st: PlanState) -> None:
-        if not self.geometry.near:
-            return
-        mag, a = self.magnitudes(st)
-        rg = st.d_goal_slot
-        w = self.w  # q = (rho_g / L)^m, then w = q / (1 + q) (bounded) or q (Ge-Cui literal)
-        np.multiply(rg, self.inv_L, out=w)
-        np.power(w, self.m, out=w)
-        # F_rep2 = 1/2 eta sum(a^2) dw/drho_g along n_RG = G / rho_g; dw/drho_g = m q / rho_g [/(1+q)^2]
-        slope = self.m * w
-        if self.bounded:
-            qp1 = w + 1.0
-            w /= qp1
-            slope /= qp1 * qp1
-        slope /= np.maximum(rg * rg, EPS)
-        mag *= (self.eta * w)[:, None]
-        Fr = self.F_rep
-        einsum("nk,nkc->nc", mag, st.normal, out=Fr)  # F_rep1 along n_OR
-        a *= a
-        s = a.sum(axis=1)
-        s *= 0.5 * self.eta
-        s *= slope
-        Fr += s[:, None] * st.to_goal_slot
-        apf.saturate_inplace(Fr, self.cap, st.nrm)
-        st.force += Fr
+
+@njit(cache=True)
+def obstacle_repulsion(dist, normal, P, d_goal_slot, to_goal_slot, F):
+    """The Khatib (P[P_IMPROVED] = 0) or Ge-Cui repulsion (module docstring), summed over the obstacles
+    in index order, added to F (n, 3). dist (n, k), normal (n, k, 3) at p_ref."""
+    margin, inv_rho0, eta, m, cap = P[P_MARGIN], P[P_INV_RHO0], P[P_ETA], P[P_M], P[P_CAP]
+    improved, bounded, inv_L = P[P_IMPROVED] > 0.0, P[P_BOUNDED] > 0.0, P[P_INV_L]
+    n, k = dist.shape
+    for i in range(n):
+        fx = fy = fz = 0.0
+        s2 = 0.0
+        for j in range(k):
+            rho = max(dist[i, j] - margin, RHO_FLOOR)
+            a = max(1.0 / rho - inv_rho0, 0.0)
+            mag = a / (rho * rho) * eta
+            fx += mag * normal[i, j, 0]
+            fy += mag * normal[i, j, 1]
+            fz += mag * normal[i, j, 2]
+            s2 += a * a
+        if improved:  # F_rep1 x w(rho_g); F_rep2 = 1/2 eta sum(a^2) dw/drho_g along n_RG
+            rg = d_goal_slot[i]
+            w = (rg * inv_L) ** m
+            slope = m * w  # dw/drho_g = m q / rho_g [/(1+q)^2]
+            if bounded:
+                qp1 = w + 1.0
+                w /= qp1
+                slope /= qp1 * qp1
+            slope /= max(rg * rg, EPS)
+            fx *= w
+            fy *= w
+            fz *= w
+            s = s2 * (0.5 * eta) * slope
+            fx += s * to_goal_slot[i, 0]
+            fy += s * to_goal_slot[i, 1]
+            fz += s * to_goal_slot[i, 2]
+            fx, fy, fz = cap3(fx, fy, fz, cap)
+        F[i, 0] += fx
+        F[i, 1] += fy
+        F[i, 2] += fz

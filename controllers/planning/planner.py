@@ -5,8 +5,8 @@ the flight loop); each stage has its own state and ``reset(st)``, and they share
 (``controllers.planning.state``: the per-tick arrays, allocated once). The formulas are written out
 in docs/apf_math.md; every stage, its switch and every deviation from the paper in docs/planner.md.
 
-One tick (``step``), for every UAV at once (vectorised; no Python loop over UAVs or obstacles except
-the rare virtual-target placement and release):
+One tick (``step``), for every UAV at once (each stage one call of its numba kernel, no Python loop
+over UAVs or obstacles except the rare virtual-target placement and release):
 
 1. ``filter``: the measured positions (`PositionFilter`, or raw);
 2. ``targets``: V slots and feed-forward (`LeaderFollower`), blended to a column (`SingleFile`);
@@ -25,16 +25,17 @@ the rare virtual-target placement and release):
 Adding a stage: write a class with ``reset(st)`` and any of the hook methods ``targets(t, st)``,
 ``force(t, st)``, ``limit_speed(t, st, lim)``, ``limit_command(t, st, v)``,
 ``limit_reference(t, st, v)``, ``monitor(t, st)``; append it to the list `build_stages` returns (the
-order of the list is the order within each hook). A different reference (e.g. jerk-limited) replaces
-``self.reference``. The planner never reads simulator state, only what ``step`` receives.
+order of the list is the order within each hook); its arithmetic is a numba kernel in the same file,
+called through ``st.kernel(fn)`` (compiled, or interpreted on the engine "numpy"). A different
+reference (e.g. jerk-limited) replaces ``self.reference``. The planner never reads simulator state, only what ``step`` receives.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning import compiled_stages
-from controllers.planning.apf import einsum, saturate_inplace
+from numba import njit
+
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
 from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
@@ -43,6 +44,7 @@ from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import PlannerConfig
 from controllers.planning.position_filter import PositionFilter
 from controllers.planning.reference import AccelLimitedReference
+from controllers.planning.rows import saturate_rows
 from controllers.planning.route_guidance import ReformGuard, RouteGuidance
 from controllers.planning.safety_filter import SafetyFilter
 from controllers.planning.shaping import JerkLimitedShaper
@@ -93,7 +95,7 @@ class SwarmPlanner:
 
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
                  dt: float, compiled: bool = True) -> None:
-        """compiled: the numba kernels (default) or the NumPy reference of every stage (same outputs)."""
+        """compiled: the stages' numba kernels (default), else the same kernels interpreted (their py_func)."""
         self.config = config
         self.compiled = bool(compiled)
         self.st = st = PlanState(config, formation, obstacles, dt, compiled=self.compiled)
@@ -103,6 +105,8 @@ class SwarmPlanner:
         self.obstacle_geometry = ObstacleGeometry(st, self.queries.packed)
         self.pair_geometry = PairGeometry(st)
         self._has_obstacles = obstacles.count > 0
+        self._command = st.kernel(command)
+        self._saturate = st.kernel(saturate_rows)
         self.position_filter = PositionFilter(st) if config.position_filter else None
         self.stages = build_stages(st, self.obstacle_geometry, self.pair_geometry, self.queries)
         shaper = None
@@ -153,7 +157,7 @@ class SwarmPlanner:
     def goal_reached(self, pos: np.ndarray) -> bool:
         """Leader within tolerance of the goal and every follower of its slot in the goal formation."""
         d = np.asarray(pos, dtype=float) - self.goal_slots
-        return bool(einsum("ij,ij->i", d, d).max() <= self.st.formation.goal_tolerance**2)
+        return bool((d * d).sum(axis=1).max() <= self.st.formation.goal_tolerance**2)
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:
         """One planner tick from measured states pos (n, 3) m and vel (n, 3) m/s; returns `out`."""
@@ -174,18 +178,10 @@ class SwarmPlanner:
         for f in self._force:
             f(t, st)
         v_des, lim = st.v_des, st.speed_limit
-        if self.compiled:
-            compiled_stages.command(st.force, cfg.speed_per_force, st.feed_forward, cfg.cruise_speed, v_des, lim)
-            for f in self._limit_speed:
-                f(t, st, lim)
-            compiled_stages.saturate_rows(v_des, lim)
-        else:
-            np.multiply(st.force, cfg.speed_per_force, out=v_des)
-            v_des += st.feed_forward
-            lim.fill(cfg.cruise_speed)
-            for f in self._limit_speed:
-                f(t, st, lim)
-            saturate_inplace(v_des, lim, st.nrm)
+        self._command(st.force, cfg.speed_per_force, st.feed_forward, cfg.cruise_speed, v_des, lim)
+        for f in self._limit_speed:
+            f(t, st, lim)
+        self._saturate(v_des, lim)
         for f in self._limit_command:
             f(t, st, v_des)
         self.reference.advance(t, st, self._limit_reference)
@@ -194,3 +190,12 @@ class SwarmPlanner:
             f(t, st)
         return st.out
 
+
+
+@njit(cache=True)
+def command(force, speed_per_force, ff, cruise, v_des, lim):
+    """v_des = speed_per_force F + feed-forward; lim = the cruise speed (the limit_speed stages lower it)."""
+    for i in range(force.shape[0]):
+        lim[i] = cruise
+        for c in range(3):
+            v_des[i, c] = force[i, c] * speed_per_force + ff[i, c]

@@ -15,12 +15,15 @@ for bit.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
 from controllers.planning.state import PlanState
 
 NOISE_EST_TAU_S = 1.0  # s, time constant of the online position-noise estimate (filter gate)
+# the parameter record `PositionFilter.params`: indices of its slots
+P_DT, P_BETA, P_FLOOR, P_ALPHA = 0, 1, 2, 3
+# the filter's state record `PositionFilter.state`
+S_NOISE_VAR, S_ENGAGED = 0, 1
 
 
 class PositionFilter:
@@ -28,51 +31,62 @@ class PositionFilter:
 
     def __init__(self, st: PlanState) -> None:
         cfg = st.config
-        self.dt = st.dt
         tau = cfg.position_filter_tau
-        self.alpha = 1.0 if tau <= 0.0 else min(1.0, st.dt / tau)  # per tick (1 = raw measurements)
-        self.noise_beta = min(1.0, st.dt / NOISE_EST_TAU_S)
-        self.floor = cfg.position_noise_floor
+        alpha = 1.0 if tau <= 0.0 else min(1.0, st.dt / tau)  # per tick (1 = raw measurements)
+        self.params = np.array([st.dt, min(1.0, st.dt / NOISE_EST_TAU_S), cfg.position_noise_floor, alpha])
         self.filtered = np.zeros((st.n, 3))
         self.vel_prev = np.zeros((st.n, 3))
         self.innovation = np.zeros((st.n, 3))
-        self.compiled = st.compiled
-        self._state = np.zeros(2)  # [noise_var, engaged] for the compiled kernel
+        self.state = np.zeros(2)  # [noise_var (m^2, the online estimate per axis), engaged (0/1)]
+        self.kernel = st.kernel(position_filter)
         self.reset(st)
+
+    @property
+    def engaged(self) -> bool:
+        """The filter is engaged (noise estimate above position_noise_floor)."""
+        return bool(self.state[S_ENGAGED] > 0.0)
+
+    @property
+    def noise_var(self) -> float:
+        return float(self.state[S_NOISE_VAR])
 
     def reset(self, st: PlanState) -> None:
         self.primed = False
-        self.engaged = False  # the filter is engaged (noise estimate above position_noise_floor)
-        self.noise_var = 0.0  # m^2, online estimate of the position noise variance per axis
+        self.state[:] = 0.0
 
     def apply(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
-        pf, e = self.filtered, self.innovation
+        pf = self.filtered
         if not self.primed:
             pf[:] = pos
             self.vel_prev[:] = vel
             self.primed = True
             return pf
-        if self.compiled:
-            sc = self._state
-            sc[0], sc[1] = self.noise_var, 1.0 if self.engaged else 0.0
-            K.position_filter(pf, self.vel_prev, e, pos, vel, self.dt, self.noise_beta, self.floor,
-                              self.alpha, sc)
-            self.noise_var, self.engaged = float(sc[0]), bool(sc[1] > 0.0)
-            return pf
-        np.add(self.vel_prev, vel, out=e)
-        e *= 0.5 * self.dt
-        pf += e  # prediction
-        np.subtract(pos, pf, out=e)  # innovation
-        self.vel_prev[:] = vel
-        var = float(einsum("ij,ij->", e, e)) / e.size
-        self.noise_var += self.noise_beta * (var - self.noise_var)
-        if self.engaged:
-            self.engaged = self.noise_var > (2.0 / 3.0 * self.floor) ** 2
-        else:
-            self.engaged = self.noise_var > self.floor * self.floor
-        if self.engaged and self.alpha < 1.0:
-            e *= self.alpha
-            pf += e
-        else:
-            pf[:] = pos
+        self.kernel(pf, self.vel_prev, self.innovation, pos, vel, self.params, self.state)
         return pf
+
+
+@njit(cache=True)
+def position_filter(pf, vel_prev, e, pos, vel, P, state):
+    """One step after priming (module docstring): prediction, innovation e, the noise gate, pf in place."""
+    dt, beta, floor, alpha = P[P_DT], P[P_BETA], P[P_FLOOR], P[P_ALPHA]
+    n = pos.shape[0]
+    var = 0.0
+    for i in range(n):
+        for c in range(3):
+            pf[i, c] += (vel_prev[i, c] + vel[i, c]) * (0.5 * dt)
+            e[i, c] = pos[i, c] - pf[i, c]
+            vel_prev[i, c] = vel[i, c]
+            var += e[i, c] * e[i, c]
+    var /= 3 * n
+    state[S_NOISE_VAR] += beta * (var - state[S_NOISE_VAR])
+    if state[S_ENGAGED] > 0.0:
+        engaged = state[S_NOISE_VAR] > (2.0 / 3.0 * floor) ** 2
+    else:
+        engaged = state[S_NOISE_VAR] > floor * floor
+    state[S_ENGAGED] = 1.0 if engaged else 0.0
+    if engaged and alpha < 1.0:
+        for i in range(n):
+            for c in range(3):
+                pf[i, c] += alpha * e[i, c]
+    else:
+        pf[:] = pos

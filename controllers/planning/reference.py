@@ -23,8 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning import apf
-from controllers.planning import compiled_stages as K
+from controllers.planning.rows import cap3, saturate_row
 from controllers.planning.state import PlanState
 
 
@@ -44,26 +43,13 @@ class AccelLimitedReference:
         self.v_pre = np.zeros((n, 3))  # v_ref before the limits (jerk-limited shaping)
         self.a_ff = np.zeros((n, 3))  # the feed-forward's acceleration (jerk-limited shaping)
         self.v_slew = np.zeros((n, 3))  # v_ref as the slew left it, before the limits and the ground
-        self.accel = reference_accel if st.compiled else reference_accel.py_func
-        self.slew = reference_slew if st.compiled else reference_slew.py_func
-        if not cfg.brake_first:  # every change scaled alike (the paper variants)
-            self.slew = K.reference_slew if st.compiled else _uniform_slew
+        self.accel = st.kernel(reference_accel)
+        # the slew braking first, or (the paper variants) every change scaled alike
+        self.slew = st.kernel(reference_slew if cfg.brake_first else uniform_slew)
+        self.integrate = st.kernel(reference_integrate)
         tau = cfg.accel_ff_tau  # s, the feed-forward's low-pass (0: the slew's raw acceleration)
         self.ff_alpha = st.dt / (tau + st.dt) if tau > 0.0 else 0.0
         self.acc_f = np.zeros((n, 3))  # m/s^2, the low-passed acceleration feed-forward
-        if st.compiled and shaper is None:
-            self.advance = self._advance_compiled
-
-    def _advance_compiled(self, t: float, st: PlanState, limits) -> None:
-        cfg, V, da = self.cfg, st.v_ref, st.tmp
-        self.slew(V, st.v_des, self.v_old, self.dv_lim, da)
-        self.v_slew[:] = V
-        for limit in limits:
-            limit(t, st, V)
-        out = st.out
-        K.reference_integrate(st.p_ref, V, self.v_old, st.pos, st.dt, -1.0 if self.leash is None else self.leash,
-                              cfg.z_min, self.z_reach, cfg.brake_accel, da, out.pos_sp, out.vel_sp, out.acc_sp)
-        self.accel(V, self.v_slew, self.v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp, st.a_ref)
 
     def reset(self, st: PlanState) -> None:
         self.acc_f.fill(0.0)
@@ -71,11 +57,10 @@ class AccelLimitedReference:
             self.shaper.reset()
 
     def advance(self, t: float, st: PlanState, limits) -> None:
-        cfg, dt, out = self.cfg, st.dt, st.out
-        X, V, pos, tmp, nrm = st.p_ref, st.v_ref, st.pos, st.tmp, st.nrm
-        v_old = self.v_old
-        v_old[:] = V
-        if self.shaper is not None:  # jerk-limited: v_ref and its acceleration both continuous
+        cfg, out, V, da = self.cfg, st.out, st.v_ref, st.tmp
+        shaped = self.shaper is not None
+        if shaped:  # jerk-limited: v_ref and its acceleration both continuous
+            self.v_old[:] = V
             a_ff = self.a_ff  # the acceleration the feed-forward carries: parent's, or column predecessor's
             np.matmul(st.select_parent, out.acc_sp, out=a_ff)
             b = st.column_blend
@@ -88,41 +73,59 @@ class AccelLimitedReference:
                 limit(t, st, V)
             self.shaper.after_limits(self.v_pre, V)
             out.acc_sp[:] = self.shaper.acc
-        else:
-            da = tmp  # accel-limited: v_ref moves toward v_des by at most accel_max dt per tick
-            self.slew(V, st.v_des, v_old, self.dv_lim, da)
+        else:  # accel-limited: v_ref moves toward v_des by at most accel_max dt per tick
+            self.slew(V, st.v_des, self.v_old, self.dv_lim, da)
             self.v_slew[:] = V
             for limit in limits:
                 limit(t, st, V)
-            # acceleration feed-forward: the slew's own (set again below if a limit or the ground cut v_ref)
-            np.multiply(da, self.inv_dt, out=out.acc_sp)
-        trap = self.v_pre if self.shaper is None else tmp  # scratch (v_pre serves the shaper only)
-        np.add(v_old, V, out=trap)
-        trap *= 0.5 * dt
-        X += trap
-        if self.leash is not None:
-            np.subtract(X, pos, out=tmp)
-            apf.saturate_inplace(tmp, self.leash, nrm)
-            np.add(pos, tmp, out=X)
-        if min(X[:, 2].tolist()) < cfg.z_min + self.z_reach:
-            # the ground: descent speed <= sqrt(2 a (z - z_min)) for the next tick, floor at z_min
-            vz = np.maximum(X[:, 2] - cfg.z_min, 0.0)
-            vz *= 2.0 * cfg.brake_accel
-            np.sqrt(vz, out=vz)
-            np.maximum(V[:, 2], -vz, out=V[:, 2])
-            np.maximum(X[:, 2], cfg.z_min, out=X[:, 2])
-        if self.shaper is None:
-            self.accel(V, self.v_slew, v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp, st.a_ref)
-        out.pos_sp[:] = X
-        out.vel_sp[:] = V
+        self.integrate(st.p_ref, V, self.v_old, st.pos, st.dt, -1.0 if self.leash is None else self.leash,
+                       cfg.z_min, self.z_reach, cfg.brake_accel, not shaped, da, out.pos_sp, out.vel_sp, out.acc_sp)
+        if not shaped:
+            self.accel(V, self.v_slew, self.v_old, self.dv_lim, self.inv_dt, self.ff_alpha, self.acc_f, out.acc_sp,
+                       st.a_ref)
 
 
-def _uniform_slew(V, v_des, v_old, dv_lim, da):
-    """The slew without braking priority (NumPy path): da = v_des - V scaled to dv_lim, V += da."""
-    v_old[:] = V
-    np.subtract(v_des, V, out=da)
-    apf.saturate_inplace(da, dv_lim, np.zeros(V.shape[0]))
-    V += da
+@njit(cache=True)
+def uniform_slew(V, v_des, v_old, dv_lim, da):
+    """The slew without braking priority: v_old = V; da = v_des - V scaled to norm <= dv_lim; V += da."""
+    for i in range(V.shape[0]):
+        for c in range(3):
+            v_old[i, c] = V[i, c]
+            da[i, c] = v_des[i, c] - V[i, c]
+        saturate_row(da, i, dv_lim[i])
+        for c in range(3):
+            V[i, c] += da[i, c]
+
+
+@njit(cache=True)
+def reference_integrate(X, V, v_old, pos, dt, leash, z_min, z_reach, brake_accel, slew_accel, da, pos_sp, vel_sp,
+                        acc_sp):
+    """After the limits: acc_sp = the slew's acceleration da / dt (if slew_accel), p_ref by the trapezoid,
+    the leash (|p_ref - pos| <= leash; < 0: none), the ground (descent speed <= sqrt(2 a (z - z_min)) for
+    the next tick, p_ref floored at z_min), and the setpoints pos_sp = p_ref, vel_sp = v_ref."""
+    n = X.shape[0]
+    if slew_accel:
+        inv_dt = 1.0 / dt
+        for i in range(n):
+            for c in range(3):
+                acc_sp[i, c] = da[i, c] * inv_dt
+    zlow = math.inf
+    for i in range(n):
+        for c in range(3):
+            X[i, c] += (v_old[i, c] + V[i, c]) * (0.5 * dt)
+        if leash >= 0.0:
+            dx, dy, dz = cap3(X[i, 0] - pos[i, 0], X[i, 1] - pos[i, 1], X[i, 2] - pos[i, 2], leash)
+            X[i, 0], X[i, 1], X[i, 2] = pos[i, 0] + dx, pos[i, 1] + dy, pos[i, 2] + dz
+        zlow = min(zlow, X[i, 2])
+    if zlow < z_min + z_reach:
+        for i in range(n):
+            vz = math.sqrt(max(X[i, 2] - z_min, 0.0) * (2.0 * brake_accel))
+            V[i, 2] = max(V[i, 2], -vz)
+            X[i, 2] = max(X[i, 2], z_min)
+    for i in range(n):
+        for c in range(3):
+            pos_sp[i, c] = X[i, c]
+            vel_sp[i, c] = V[i, c]
 
 
 @njit(cache=True)

@@ -43,10 +43,9 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
 from controllers.planning.geometry import ObstacleGeometry, PairGeometry
-from controllers.planning.state import EPS, PlanState, small_max
+from controllers.planning.rows import EPS
+from controllers.planning.state import PlanState
 
 
 class SafetyFilter:
@@ -70,30 +69,18 @@ class SafetyFilter:
         self.closing = np.zeros((n, n))
         self.w = np.zeros((n, 3))
         self.lag = np.zeros((n, 3))
-        self.s = np.zeros(n)
         self.body_stop = cfg.body_radius + cfg.tracking_margin
         self.guard_buf = np.zeros((n, max(st.obstacles.count, 1)))
         self.guard_count = 0  # ticks on which the guard changed the command (diagnostics)
-        self.guard = guard if st.compiled else guard.py_func
+        self.guard = st.kernel(guard)
+        self.obstacle_kernel = st.kernel(limit_obstacles)
+        self.pair_kernel = st.kernel(limit_pairs)
         self.guard_on = cfg.safety_guard
         # the closing-acceleration term reads the references' accelerations only with the low-passed
         # feed-forward: with the slew's raw one (accel_ff_tau = 0) they jump by +-4.4 m/s^2 from tick to
         # tick and the bound with them (target_behind_obstacle seed 0 then ended in a contact)
         self.a_closing = None if cfg.accel_ff_tau > 0.0 else np.zeros((n, 3))
         self.in_reach = False
-        if st.compiled:
-            self.limit_obstacles = self._limit_obstacles_compiled
-            self.limit_pairs = self._limit_pairs_compiled
-
-    def _limit_obstacles_compiled(self, st: PlanState, V: np.ndarray) -> None:
-        g = self.obstacles
-        K.limit_obstacles(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
-                          g.buf_a, g.buf_b)
-
-    def _limit_pairs_compiled(self, st: PlanState, V: np.ndarray) -> None:
-        K.limit_pairs(V, st.pos, st.p_ref, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
-                      self.pair_rt, self.pair_rt2, self.track_gain, self.pair_l, self.pair_vmax, self.w,
-                      self.approach, self.closing)
 
     def reset(self, st: PlanState) -> None:
         self.in_reach = False
@@ -136,55 +123,87 @@ class SafetyFilter:
     def limit_obstacles(self, st: PlanState, V: np.ndarray) -> None:
         """Approach speed toward every surface <= the stoppable one; two simultaneous passes."""
         g = self.obstacles
-        vmax, ex, normal = g.buf_a, g.buf_b, st.normal
-        np.subtract(st.dist, self.obs_stop, out=vmax)
-        np.maximum(vmax, 0.0, out=vmax)
-        vmax *= 2.0 * self.a
-        vmax += self.obs_rt2
-        np.sqrt(vmax, out=vmax)
-        vmax -= self.obs_rt
-        for _ in range(2):
-            einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
-            ex += vmax
-            np.minimum(ex, 0.0, out=ex)  # -(excess)
-            if not ex.any():
-                return
-            V -= einsum("nk,nkc->nc", ex, normal)
+        self.obstacle_kernel(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
+                             g.buf_a, g.buf_b)
 
     def limit_pairs(self, st: PlanState, V: np.ndarray) -> None:
         """Every pair's closing speed <= the stoppable one, shared by each UAV's approach speed."""
-        pos, D = st.pos, st.pair_diff
-        l = np.sqrt(st.pair_dist2, out=self.pair_l)
-        np.maximum(l, EPS, out=l)
-        vmax = self.pair_vmax
-        np.subtract(l, self.pair_stop, out=vmax)
-        np.maximum(vmax, 0.0, out=vmax)
-        vmax *= 4.0 * self.a
-        vmax += self.pair_rt2
-        np.sqrt(vmax, out=vmax)
-        vmax -= self.pair_rt  # the diagonal (L2 + 1e9) never binds
-        w, A, C, s, lag = self.w, self.approach, self.closing, self.s, self.lag
-        np.subtract(st.p_ref, pos, out=lag)
-        lag *= self.track_gain  # the position loop's correction toward the reference
-        for _ in range(2):  # two passes: a correction of one pair may tighten a neighbouring one
-            np.add(lag, V, out=w)
-            # A_ij = UAV i's approach speed toward j = -w_i.(x_i - x_j)/l = (w_i.x_j - w_i.x_i)/l
-            np.matmul(w, pos.T, out=A)
-            einsum("ic,ic->i", w, pos, out=s)
-            A -= s[:, None]
-            A /= l
-            np.add(A, A.T, out=C)  # closing speed of the pair
-            C -= vmax  # excess
-            if (small_max(C) if st.small else float(C.max())) <= 0.0:
-                return
-            np.maximum(C, 0.0, out=C)
-            np.maximum(A, 0.0, out=A)
-            den = A + A.T
-            den += EPS
-            A /= den
-            C *= A
-            C /= l
-            V += einsum("ij,ijc->ic", C, D)
+        self.pair_kernel(V, st.pos, st.p_ref, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
+                         self.pair_rt, self.pair_rt2, self.track_gain, self.pair_l, self.pair_vmax, self.w,
+                         self.approach, self.closing)
+
+
+@njit(cache=True)
+def limit_obstacles(V, dist, normal, stop, two_a, rt, rt2, vmax, ex):
+    """The obstacle limit on V (n, 3) in place: the approach speed -n.V toward each surface <= vmax =
+    sqrt(2a (rho - stop) + (a t_r)^2) - a t_r, the excess removed along the normals (two simultaneous
+    passes: a velocity squeezed between two surfaces meets both). vmax, ex (n, k): scratch."""
+    n, k = dist.shape
+    for i in range(n):
+        for j in range(k):
+            vmax[i, j] = math.sqrt(max(dist[i, j] - stop, 0.0) * two_a + rt2) - rt
+    for _ in range(2):
+        bound = False
+        for i in range(n):
+            for j in range(k):
+                e = V[i, 0] * normal[i, j, 0] + V[i, 1] * normal[i, j, 1] + V[i, 2] * normal[i, j, 2]
+                e = min(e + vmax[i, j], 0.0)  # -(excess)
+                ex[i, j] = e
+                if e != 0.0:
+                    bound = True
+        if not bound:
+            return
+        for i in range(n):
+            cx = cy = cz = 0.0
+            for j in range(k):
+                cx += ex[i, j] * normal[i, j, 0]
+                cy += ex[i, j] * normal[i, j, 1]
+                cz += ex[i, j] * normal[i, j, 2]
+            V[i, 0] -= cx
+            V[i, 1] -= cy
+            V[i, 2] -= cz
+
+
+@njit(cache=True)
+def limit_pairs(V, pos, p_ref, D, L2, stop, four_a, rt, rt2, track_gain, l, vmax, w, A, C):
+    """The pair limit on V (n, 3) in place: every pair's closing speed, for the velocities flown
+    w = V + track_gain (p_ref - pos), <= sqrt(4a (l - stop) + (2a t_r)^2) - 2a t_r; the excess shared in
+    proportion to each UAV's own approach speed A_ij = -w_i.(x_i - x_j)/l (two passes). l, vmax, A, C
+    (n, n) and w (n, 3): scratch. The diagonal (L2 + 1e9) never binds."""
+    n = pos.shape[0]
+    for i in range(n):
+        for j in range(n):
+            li = max(math.sqrt(L2[i, j]), EPS)
+            l[i, j] = li
+            vmax[i, j] = math.sqrt(max(li - stop, 0.0) * four_a + rt2) - rt
+    for _ in range(2):
+        for i in range(n):
+            for c in range(3):
+                w[i, c] = (p_ref[i, c] - pos[i, c]) * track_gain + V[i, c]
+        for i in range(n):
+            s = w[i, 0] * pos[i, 0] + w[i, 1] * pos[i, 1] + w[i, 2] * pos[i, 2]
+            for j in range(n):
+                A[i, j] = (w[i, 0] * pos[j, 0] + w[i, 1] * pos[j, 1] + w[i, 2] * pos[j, 2] - s) / l[i, j]
+        worst = -math.inf
+        for i in range(n):
+            for j in range(n):
+                C[i, j] = A[i, j] + A[j, i] - vmax[i, j]  # the pair's closing speed over its bound
+                worst = max(worst, C[i, j])
+        if worst <= 0.0:
+            return
+        for i in range(n):
+            cx = cy = cz = 0.0
+            for j in range(n):
+                c = max(C[i, j], 0.0)
+                a_ij = max(A[i, j], 0.0)
+                a_ji = max(A[j, i], 0.0)
+                c = c * (a_ij / (a_ij + a_ji + EPS)) / l[i, j]
+                cx += c * D[i, j, 0]
+                cy += c * D[i, j, 1]
+                cz += c * D[i, j, 2]
+            V[i, 0] += cx
+            V[i, 1] += cy
+            V[i, 2] += cz
 
 
 _NO_DIST = np.zeros((0, 0))

@@ -22,16 +22,16 @@ gets the slot, as before. The V does not re-form while any follower lags its slo
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
 from numba import njit
 
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
+from controllers.planning import compiled_grid
+from controllers.planning.compiled_grid import point_min_distance
 from controllers.planning.geometry import DistanceQueries
-from controllers.planning.state import EPS, SLOW_EVERY, PlanState
+from controllers.planning.rows import EPS
+from controllers.planning.state import SLOW_EVERY, PlanState
 
 CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 LOOKAHEAD_SAMPLES = 4  # points per follower and direction: slot + (0, 1/3, 2/3, 1) x lookahead
@@ -46,14 +46,16 @@ class SingleFile:
         self.crumb_s = np.zeros(CRUMBS)
         self.column = np.zeros((st.n, 3))
         self.break_events: list[tuple[float, str]] = []  # (t, "break"/"reform")
-        self.rank_list = st.column_rank.tolist()
-        self.heading_list = st.heading_u.tolist()
         self.look = np.linspace(0.0, 1.0, LOOKAHEAD_SAMPLES) * cfg.break_lookahead
         self.blend_step = SLOW_EVERY * st.dt / cfg.break_blend_s
         self.s_prog = np.full(st.n, -math.inf)  # each follower's progress along the trail (m of arc)
         self.lag_max = 0.0  # the worst follower's lag behind its column slot, m (trail pursuit)
-        self.pursuit = trail_pursuit if st.compiled else trail_pursuit.py_func
-        self._column_targets = self._targets_compiled if st.compiled else self._targets_numpy
+        self.pursuit = st.kernel(trail_pursuit)
+        self.column_targets = st.kernel(single_file_targets)
+        self.narrow_ahead = st.kernel(narrow_ahead)
+        self.packed = queries.packed  # (kind, par, grid) of compiled_grid.packed_field: the break detector's
+        if self.packed is None and st.obstacles.count:  # distances (the engine "numpy" packs them here)
+            self.packed = compiled_grid.packed_field(st.obstacles)
 
     def reset(self, st: PlanState) -> None:
         self.s_prog.fill(-math.inf)
@@ -64,8 +66,6 @@ class SingleFile:
         self.t_blocked = -math.inf
         self.crumb[0] = st.p_ref[0]
         self.crumb_s[0] = 0.0
-        self.crumb_list = [self.crumb[0].tolist()]  # the same path as Python floats (column slots)
-        self.crumb_s_list = [0.0]
         self.n_crumb = 1
         self.s_leader = 0.0
 
@@ -78,28 +78,12 @@ class SingleFile:
                 self.s_prog.fill(-math.inf)
                 self.lag_max = 0.0
             return
-        self._column_targets(t, st)
         cfg = self.cfg
+        self.column_targets(self.crumb, self.crumb_s, self.n_crumb, self.s_leader, st.column_rank, cfg.column_trail,
+                            st.heading_u, st.goal, st.slot_v, st.column_pred, st.v_ref, b, self.column, st.targets,
+                            st.feed_forward)
         self.lag_max = self.pursuit(self.crumb, self.crumb_s, self.n_crumb, st.pos, st.column_rank, self.s_leader,
                                     cfg.column_trail, cfg.trail_lookahead, self.s_prog, st.slot_v, b, st.targets)
-
-    def _targets_numpy(self, t: float, st: PlanState) -> None:
-        b = st.column_blend
-        col = self.column_slots(st)
-        tgt, tmp, ff = st.targets, st.tmp, st.feed_forward
-        np.subtract(col, st.slot_v, out=tgt)
-        tgt *= b
-        tgt += st.slot_v
-        np.matmul(st.select_pred, st.v_ref, out=tmp)
-        tmp -= ff
-        tmp *= b
-        ff += tmp
-
-    def _targets_compiled(self, t: float, st: PlanState) -> None:
-        b = st.column_blend
-        K.single_file_targets(self.crumb, self.crumb_s, self.n_crumb, self.s_leader, st.column_rank,
-                              self.cfg.column_trail, st.heading_u, st.goal, st.slot_v, st.column_pred, st.v_ref,
-                              b, self.column, st.targets, st.feed_forward)
 
     def monitor(self, t: float, st: PlanState) -> None:
         """Every tick: record the leader's path; at the 10 Hz phase: the break detector."""
@@ -111,7 +95,7 @@ class SingleFile:
         """Append the leader's reference position to its path every `crumb_step` of arc length."""
         k = self.n_crumb - 1
         x = st.p_ref[0].tolist()
-        c = self.crumb_list[-1]
+        c = self.crumb[k].tolist()
         dx, dy, dz = x[0] - c[0], x[1] - c[1], x[2] - c[2]
         ds = math.sqrt(dx * dx + dy * dy + dz * dz)
         if ds < self.cfg.crumb_step:
@@ -120,70 +104,13 @@ class SingleFile:
             h = CRUMBS // 2
             self.crumb[:h] = self.crumb[h:]
             self.crumb_s[:h] = self.crumb_s[h:]
-            del self.crumb_list[:h]
-            del self.crumb_s_list[:h]
             self.n_crumb = h
             k = h - 1
-        s_new = self.crumb_s_list[k] + ds
+        s_new = float(self.crumb_s[k]) + ds
         self.crumb[k + 1] = x
         self.crumb_s[k + 1] = s_new
-        self.crumb_list.append(x)
-        self.crumb_s_list.append(s_new)
         self.n_crumb += 1
         self.s_leader = s_new
-
-    def column_slots(self, st: PlanState) -> np.ndarray:
-        """(n, 3) column targets: the leader's path at arc length s_leader - rank * column_trail."""
-        if st.n > 16:
-            return self._column_slots_np(st)
-        # small swarms: the same arithmetic on Python floats (bit for bit: IEEE doubles either way)
-        m = self.n_crumb
-        cs, cr = self.crumb_s_list, self.crumb_list
-        s_lo, c0 = cs[0], cr[0]
-        trail, s_l, hu = self.cfg.column_trail, self.s_leader, self.heading_list
-        hi_j = max(m - 1, 1)
-        rows = []
-        for r in self.rank_list[1:]:
-            s = s_l - r * trail
-            j = min(max(bisect.bisect_left(cs, s, 0, m), 1), hi_j)
-            if m >= 2:
-                s0 = cs[j - 1]
-                f = (s - s0) / max(cs[j] - s0, EPS)
-                f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
-                p0, p1 = cr[j - 1], cr[j]
-                row = [(p1[0] - p0[0]) * f + p0[0], (p1[1] - p0[1]) * f + p0[1], (p1[2] - p0[2]) * f + p0[2]]
-            else:
-                row = list(c0)
-            if s < s_lo:  # behind the recorded path: extend it backwards along the heading
-                e = s - s_lo
-                row = [c0[0] + e * hu[0], c0[1] + e * hu[1], c0[2] + e * hu[2]]
-            rows.append(row)
-        col = self.column
-        col[1:] = rows
-        col[0] = st.goal
-        return col
-
-    def _column_slots_np(self, st: PlanState) -> np.ndarray:
-        m = self.n_crumb
-        cs = self.crumb_s[:m]
-        s = self.s_leader - st.column_rank * self.cfg.column_trail  # (n,)
-        s_lo = cs[0]
-        j = np.clip(np.searchsorted(cs, s), 1, max(m - 1, 1))
-        col = self.column
-        if m >= 2:
-            s0, s1 = cs[j - 1], cs[j]
-            f = np.clip((s - s0) / np.maximum(s1 - s0, EPS), 0.0, 1.0)
-            p0, p1 = self.crumb[j - 1], self.crumb[j]
-            np.subtract(p1, p0, out=col)
-            col *= f[:, None]
-            col += p0
-        else:
-            col[:] = self.crumb[0]
-        before = s < s_lo  # behind the recorded path: extend it backwards along the heading
-        if before.any():
-            col[before] = self.crumb[0] + (s[before] - s_lo)[:, None] * st.heading_u
-        col[0] = st.goal
-        return col
 
     def update_break(self, t: float, st: PlanState) -> None:
         """Break the V into a column when a follower's slot, or the way ahead of it, is narrow."""
@@ -192,27 +119,8 @@ class SingleFile:
         # near a fitted goal formation (GoalFit) each follower flies to its own goal slot: only the way
         # toward it is looked along, not the leader's velocity (a zero direction: the slot itself)
         v0, hu = (st.v_ref[0], st.heading_u) if getattr(st, "goal_fit_w", 0.0) <= 0.0 else (_ZERO3, _ZERO3)
-        if st.obstacles.count and self.queries.compiled:
-            blocked = K.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, cfg.break_clearance,
-                                     *self.queries.packed)
-        elif st.obstacles.count:
-            sp = math.hypot(v0[0], v0[1])
-            u_v = np.array([v0[0], v0[1], 0.0]) / sp if sp > 1.0 else hu
-            fol = st.slot_v[1:]
-            to_goal = st.goal_slots[1:] - fol  # (n-1, 3)
-            to_goal[:, 2] = 0.0
-            gd = np.sqrt(einsum("nc,nc->n", to_goal, to_goal))
-            u_g = to_goal / np.maximum(gd, EPS)[:, None]
-            # along the leader's velocity (clipped at the goal slot's distance) and toward the goal slot
-            ahead = np.maximum(to_goal @ u_v, 0.0)
-            look_v = np.minimum(self.look[None, :], ahead[:, None])  # (n-1, S)
-            look_g = np.minimum(self.look[None, :], gd[:, None])
-            pts = np.concatenate(
-                [fol[:, None, :] + look_v[..., None] * u_v, fol[:, None, :] + look_g[..., None] * u_g[:, None, :]],
-                axis=1,
-            )
-            d = self.queries.min_dist(pts.reshape(-1, 3))
-            blocked = bool(d.min() < cfg.break_clearance)
+        if self.packed is not None:
+            blocked = self.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, cfg.break_clearance, *self.packed)
         if getattr(st, "goal_fit_w", 0.0) < 1.0:  # (settling into a fitted goal formation: GoalFit)
             blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
         blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
@@ -277,3 +185,59 @@ def trail_pursuit(crumb, crumb_s, m, pos, rank, s_leader, trail, lookahead, s_pr
                 p = (crumb[k, c] - crumb[k - 1, c]) * f + crumb[k - 1, c]
                 targets[i, c] = (p - slot_v[i, c]) * b + slot_v[i, c]
     return worst
+
+
+@njit(cache=True)
+def single_file_targets(crumb, crumb_s, m, s_leader, rank, trail, heading_u, goal, slot_v, pred, v_ref, b,
+                        col, targets, ff):
+    """The column slots col: the leader's recorded path (crumb, crumb_s[:m]) at arc length s_leader -
+    rank x trail, extended backwards along the heading behind its start (the leader: the goal); the
+    targets blended from the V slots toward them by b, and the feed-forward toward the column
+    predecessor's reference velocity."""
+    s_lo = crumb_s[0]
+    for i in range(1, slot_v.shape[0]):
+        s = s_leader - rank[i] * trail
+        j = min(max(np.searchsorted(crumb_s[:m], s), 1), max(m - 1, 1))
+        if m >= 2:
+            s0 = crumb_s[j - 1]
+            f = min(max((s - s0) / max(crumb_s[j] - s0, EPS), 0.0), 1.0)
+            for c in range(3):
+                col[i, c] = (crumb[j, c] - crumb[j - 1, c]) * f + crumb[j - 1, c]
+        else:
+            for c in range(3):
+                col[i, c] = crumb[0, c]
+        if s < s_lo:
+            for c in range(3):
+                col[i, c] = crumb[0, c] + (s - s_lo) * heading_u[c]
+    for c in range(3):
+        col[0, c] = goal[c]
+    for i in range(slot_v.shape[0]):
+        for c in range(3):
+            targets[i, c] = (col[i, c] - slot_v[i, c]) * b + slot_v[i, c]
+            v_pred = v_ref[pred[i], c] if i > 0 else 0.0
+            ff[i, c] += (v_pred - ff[i, c]) * b
+
+
+@njit(cache=True)
+def narrow_ahead(v0, heading_u, slot_v, goal_slots, look, clearance, kind, par, grid):
+    """The break detector's test: is any follower's V slot, or a point `look` ahead of it along the
+    leader's horizontal velocity v0 (the heading when slower than 1 m/s; never beyond the goal slot's
+    distance) or toward its own goal slot, nearer than `clearance` to a surface?"""
+    sp = math.hypot(v0[0], v0[1])
+    if sp > 1.0:
+        ux, uy = v0[0] / sp, v0[1] / sp
+    else:
+        ux, uy = heading_u[0], heading_u[1]
+    for i in range(1, slot_v.shape[0]):
+        fx, fy, fz = slot_v[i, 0], slot_v[i, 1], slot_v[i, 2]
+        tx, ty = goal_slots[i, 0] - fx, goal_slots[i, 1] - fy
+        gd = math.sqrt(tx * tx + ty * ty)
+        gx, gy = tx / max(gd, EPS), ty / max(gd, EPS)
+        ahead = max(tx * ux + ty * uy, 0.0)
+        for s in range(look.shape[0]):
+            lv = min(look[s], ahead)
+            lg = min(look[s], gd)
+            for px, py in ((fx + lv * ux, fy + lv * uy), (fx + lg * gx, fy + lg * gy)):
+                if point_min_distance(px, py, fz, kind, par, grid) < clearance:
+                    return True
+    return False

@@ -13,7 +13,8 @@ read and write its arrays in place. Everything is allocated here, once, and reus
 - obstacle geometry ``dist`` (n, k), ``normal`` (n, k, 3) at ``p_ref`` (None without obstacles in reach);
 - pair geometry ``pair_diff`` (n, n, 3) = x_i - x_j and ``pair_dist2`` (n, n) from ``pos``.
 
-NumPy only.
+``kernel(fn)`` is how every stage calls its kernel: the compiled numba function, or on the engine
+"numpy" (``compiled=False``) the same function's interpreted ``py_func`` (one body either way).
 """
 
 from __future__ import annotations
@@ -22,9 +23,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from controllers.planning import compiled_stages
-from controllers.planning.apf import einsum
 from controllers.planning.formation import (
     column_order,
     formation_heading,
@@ -37,7 +37,6 @@ from controllers.planning.planner_config import PlannerConfig
 from controllers.protocols import Setpoints
 
 SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap detector): 10 Hz at 50 Hz
-EPS = 1e-9
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,7 @@ class PlanState:
         parents = np.asarray(formation.parents)
         validate_topology(offsets, parents)
         self.config = config
-        self.compiled = compiled  # the stages run their numba kernels (else their NumPy reference)
+        self.compiled = compiled  # the stages' kernels compiled (numba), else interpreted (their py_func)
         self.formation = formation
         self.obstacles = obstacles
         self.dt = float(dt)
@@ -79,7 +78,6 @@ class PlanState:
         if formation.goal_slots is not None:  # a goal formation fitted among the obstacles
             self.goal_slots = np.array(formation.goal_slots, dtype=float).reshape(n, 3)
         self.start_slots = formation_slots(self.start, offsets, self.yaw)
-        self.small = n * n <= 64  # small arrays: Python min/max over tolist() beats ndarray.max()
         idx = np.arange(n)
         self.is_follower = idx > 0
         self.leader_only = idx == 0
@@ -108,29 +106,21 @@ class PlanState:
         self.v_des = np.zeros((n, 3))
         self.speed_limit = np.zeros(n)
         self.slot_v = np.zeros((n, 3))  # V slots
-        # pos - V slot, target - p_ref, own goal slot - p_ref share one buffer so that one einsum +
-        # sqrt gives the three norms (formation error, target distance, goal-slot distance)
-        self._diffs = np.zeros((3, n, 3))
-        self._norms = np.zeros((3, n))
-        self.slot_error, self.to_target, self.to_goal_slot = self._diffs
-        self._aim_diffs = self._diffs[1:]
-        self.d_target, self.d_goal_slot = self._norms[1], self._norms[2]
-        self._aims = np.zeros((2, n, 3))  # [targets, goal slots]: to_target and to_goal_slot at once
-        self._aims[1] = self.goal_slots
-        self.targets = self._aims[0]
+        self.slot_error = np.zeros((n, 3))  # pos - V slot
+        self.to_target = np.zeros((n, 3))  # target - p_ref
+        self.to_goal_slot = np.zeros((n, 3))  # own goal slot - p_ref
+        self.norms = np.zeros((3, n))  # their norms: formation error, target distance, goal-slot distance
+        self.d_target, self.d_goal_slot = self.norms[1], self.norms[2]
+        self.targets = np.zeros((n, 3))
         self.out.slots = self.targets  # views: the output shows the targets and the V error
-        self.out.formation_error = self._norms[0]
+        self.out.formation_error = self.norms[0]
         # obstacle geometry (ObstacleGeometry) and pair geometry (PairGeometry) of this tick
         self.dist: np.ndarray | None = None
         self.normal: np.ndarray | None = None
         self.dmin = math.inf
         self.pair_diff = np.zeros((n, n, 3))
         self.pair_dist2 = np.zeros((n, n))
-        # scratch rows
-        self.tmp = np.zeros((n, 3))
-        self.tmp2 = np.zeros((n, 3))
-        self.nrm = np.zeros(n)
-        self.nrm2 = np.zeros(n)
+        self.tmp = np.zeros((n, 3))  # scratch rows
         # cross-stage flags: the single-file blend (SingleFile) and engaged virtual targets
         self.column_blend = 0.0  # 0 = V formation, 1 = column
         self.vt_engaged = np.zeros(n, dtype=bool)
@@ -152,17 +142,14 @@ class PlanState:
         self.hold_column = False
         self.tick = 0
 
+    def kernel(self, fn):
+        """The stage kernel fn as this planner runs it: compiled, or interpreted (``fn.py_func``)."""
+        return fn if self.compiled else fn.py_func
+
     def measure_targets(self) -> None:
         """Formation error (to the V slot), distance to the current target and to the own goal slot."""
-        if self.compiled:
-            compiled_stages.measure_targets(self.pos, self.slot_v, self.targets, self.goal_slots, self.p_ref,
-                            self.slot_error, self.to_target, self.to_goal_slot, self._norms)
-            return
-        np.subtract(self.pos, self.slot_v, out=self.slot_error)
-        np.subtract(self._aims, self.p_ref, out=self._aim_diffs)
-        einsum("kij,kij->ki", self._diffs, self._diffs, out=self._norms)
-        np.sqrt(self._norms, out=self._norms)
-        self.out.formation_error[0] = 0.0
+        self.kernel(measure_targets)(self.pos, self.slot_v, self.targets, self.goal_slots, self.p_ref,
+                                     self.slot_error, self.to_target, self.to_goal_slot, self.norms)
 
     def check(self, arr: np.ndarray, name: str) -> np.ndarray:
         a = np.asarray(arr, dtype=float)
@@ -171,10 +158,18 @@ class PlanState:
         return a
 
 
-def small_min(a: np.ndarray) -> float:
-    """Minimum of a small array: Python's min over tolist() (~3x faster than ndarray.min at n ~ 25)."""
-    return min(a.ravel().tolist())
-
-
-def small_max(a: np.ndarray) -> float:
-    return max(a.ravel().tolist())
+@njit(cache=True)
+def measure_targets(pos, slot_v, targets, goal_slots, p_ref, slot_error, to_target, to_goal_slot, norms):
+    """The three difference rows and their norms (norms (3, n); the leader has no formation error)."""
+    for i in range(pos.shape[0]):
+        a = b = g = 0.0
+        for c in range(3):
+            slot_error[i, c] = pos[i, c] - slot_v[i, c]
+            to_target[i, c] = targets[i, c] - p_ref[i, c]
+            to_goal_slot[i, c] = goal_slots[i, c] - p_ref[i, c]
+            a += slot_error[i, c] * slot_error[i, c]
+            b += to_target[i, c] * to_target[i, c]
+            g += to_goal_slot[i, c] * to_goal_slot[i, c]
+        norms[0, i] = math.sqrt(a) if i > 0 else 0.0
+        norms[1, i] = math.sqrt(b)
+        norms[2, i] = math.sqrt(g)

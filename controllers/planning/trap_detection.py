@@ -15,10 +15,11 @@ excludes UAVs with an engaged virtual target and, in single file, the followers.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from controllers.planning import compiled_stages as K
-from controllers.planning.apf import einsum
+import numpy as np
+from numba import njit
+
 from controllers.planning.budget import window_ticks
 from controllers.planning.state import SLOW_EVERY, PlanState
 
@@ -35,7 +36,7 @@ class ForceTrapDetector:
         pass
 
     def candidates(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
-        einsum("ij,ij->i", st.force, st.force, out=self.norm)
+        np.einsum("ij,ij->i", st.force, st.force, out=self.norm)
         return (self.norm < self.cfg.trap_force**2) & (st.d_target > self.cfg.trap_min_dist)
 
 
@@ -48,8 +49,7 @@ class WindowedTrapDetector:
         self.v_hist = np.zeros((n, self.window, 3))
         self.v_sum = np.zeros((n, 3))
         self.mask = np.zeros(n, dtype=bool)
-        if st.compiled:
-            self.candidates = self._candidates_compiled
+        self.kernel = st.kernel(windowed_trap)
 
     def reset(self, st: PlanState) -> None:
         self.d_hist[:] = 0.0
@@ -62,24 +62,30 @@ class WindowedTrapDetector:
         """UAV i's window starts afresh (its virtual target was just placed or released)."""
         self.count[i] = 0
 
-    def _candidates_compiled(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
+    def candidates(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
+        """Push this sample into the ring; the mask of UAVs whose full window shows no progress."""
         cfg = self.cfg
-        K.windowed_trap(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.head, self.count,
-                        cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed, self.mask)
+        self.kernel(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.head, self.count,
+                    cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed, self.mask)
         self.head = (self.head + 1) % self.window
         return self.mask.copy()
 
-    def candidates(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
-        """Push this sample into the ring; the mask of UAVs whose full window shows no progress."""
-        cfg, h = self.cfg, self.head
-        d_now = st.d_target
-        d_old = self.d_hist[:, h].copy()
-        self.v_sum -= self.v_hist[:, h]
-        self.d_hist[:, h] = d_now
-        self.v_hist[:, h] = v_cmd
-        self.v_sum += v_cmd
-        self.head = (h + 1) % self.window
-        full = self.count >= self.window
-        self.count += 1
-        mean_v = np.sqrt(einsum("ij,ij->i", self.v_sum, self.v_sum)) / self.window
-        return full & (d_now > cfg.trap_min_dist) & (d_old - d_now < cfg.trap_progress) & (mean_v < cfg.trap_speed)
+
+@njit(cache=True)
+def windowed_trap(d_now, v_cmd, d_hist, v_hist, v_sum, head, count, min_dist, progress, speed, out):
+    """Push (d_now, v_cmd) into the rings at head (v_sum: the window's sum of v_cmd); out (n,) = the
+    UAVs whose full window shows less than `progress` m of progress at a mean speed below `speed`,
+    farther than `min_dist` from their targets."""
+    n, window = d_hist.shape
+    for i in range(n):
+        d_old = d_hist[i, head]
+        for c in range(3):
+            v_sum[i, c] -= v_hist[i, head, c]
+        d_hist[i, head] = d_now[i]
+        for c in range(3):
+            v_hist[i, head, c] = v_cmd[i, c]
+            v_sum[i, c] += v_cmd[i, c]
+        full = count[i] >= window
+        count[i] += 1
+        mean_v = math.sqrt(v_sum[i, 0] ** 2 + v_sum[i, 1] ** 2 + v_sum[i, 2] ** 2) / window
+        out[i] = full and d_now[i] > min_dist and d_old - d_now[i] < progress and mean_v < speed

@@ -4,7 +4,7 @@ When the trap detector (`controllers.planning.trap_detection`) flags UAV i, a vi
 placed (`place`) and its attraction acts with gain g. Its law (`vt_law`, a reading of the printed
 "F_vir = 1/2 phi D^2"): "potential", F_vir = phi phi_scale (X_v - X), the gradient of the potential
 1/2 phi d^2; or "force", the printed expression taken as the force itself, 1/2 phi phi_scale d^2
-toward X_v (d = |X_v - X|; kernel `compiled_stages.virtual_target_force`, one body for both engines).
+toward X_v (d = |X_v - X|; the kernel `virtual_target_force` is its one body).
 
 - mode "add" (the paper: F_total = F_rep + F_att + F_vir): F += g F_vir;
 - mode "replace" (engineered): F <- (1 - g) F_att + g F_vir (and the feed-forward x (1 - g)), F_vir
@@ -31,11 +31,14 @@ With nothing feasible the VT goes `vt_distance` out laterally on the freer side.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from controllers.planning import compiled_stages as K
+import numpy as np
+from numba import njit
+
 from controllers.planning.budget import lateral_offsets
 from controllers.planning.geometry import DistanceQueries
+from controllers.planning.rows import EPS
 from controllers.planning.state import SLOW_EVERY, PlanState
 
 SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, candidate set-backs against the target direction
@@ -66,8 +69,7 @@ class VirtualTargets:
         self.law_force = cfg.vt_law == "force"
         self.escape = cfg.vt_placement == "escape"
         self.events: list[tuple[float, int, str]] = []  # (t, uav index, "on"/"off")
-        # one body: the kernel, or its interpreted .py_func on the NumPy path
-        self.kernel = K.virtual_target_force if st.compiled else K.virtual_target_force.py_func
+        self.kernel = st.kernel(virtual_target_force)
 
     def force(self, t: float, st: PlanState) -> None:
         """The virtual targets' pull on st.force (after the attraction, before the repulsions)."""
@@ -167,6 +169,51 @@ class VirtualTargets:
             return cand[ib, k, idd].copy()
         k = 0 if free[0] >= free[1] else 1
         return x + sides[k] * (cfg.vt_distance if self.escape else max(free[k], cfg.vt_step)) * p
+
+
+@njit(cache=True)
+def virtual_target_force(t, engaged, t_release, decay_tau, active_gain, gain, vt_active, p_ref, vt_pos,
+                         gain_k, law_force, saturate, cap, replace, f_vir, F, ff):
+    """The virtual targets' pull on F (module docstring); returns False (and clears the gains) once no
+    virtual target pulls any more.
+
+    gain g = 1 while engaged, exp(-(t - t_release) / decay_tau) after the release; law_force: the
+    printed F_vir = 1/2 phi d^2 toward X_v (d = |X_v - X|), else the potential's gradient phi (X_v - X);
+    gain_k = phi phi_scale; saturate: |F_vir| <= cap; replace: F <- (1 - g) F + g F_vir, ff x (1 - g),
+    else F += g F_vir."""
+    n = F.shape[0]
+    any_active = False
+    for i in range(n):
+        if engaged[i]:
+            g = 1.0
+        elif math.isfinite(t_release[i]):
+            g = math.exp(-(t - t_release[i]) / decay_tau)
+        else:
+            g = 0.0
+        gain[i] = g
+        vt_active[i] = g > active_gain
+        any_active = any_active or vt_active[i]
+    if not any_active:
+        gain[:] = 0.0
+        t_release[:] = -math.inf
+        return False
+    for i in range(n):
+        dx, dy, dz = vt_pos[i, 0] - p_ref[i, 0], vt_pos[i, 1] - p_ref[i, 1], vt_pos[i, 2] - p_ref[i, 2]
+        k = gain_k * 0.5 * math.sqrt(dx * dx + dy * dy + dz * dz) if law_force else gain_k
+        fx, fy, fz = dx * k, dy * k, dz * k
+        if saturate:
+            s = min(cap / max(math.sqrt(fx * fx + fy * fy + fz * fz), EPS), 1.0)
+            fx, fy, fz = fx * s, fy * s, fz * s
+        g = gain[i]
+        f_vir[i, 0], f_vir[i, 1], f_vir[i, 2] = fx * g, fy * g, fz * g
+        if replace:
+            for c in range(3):
+                F[i, c] = F[i, c] * (1.0 - g) + f_vir[i, c]
+                ff[i, c] *= 1.0 - g
+        else:
+            for c in range(3):
+                F[i, c] += f_vir[i, c]
+    return True
 
 
 def _free_length(ok: np.ndarray, d: np.ndarray) -> float:

@@ -1,9 +1,11 @@
-"""Artificial-potential-field force terms, vectorised over UAVs and obstacles.
+"""The artificial-potential-field force terms derived again, vectorised NumPy: the tests' oracle for the
+planner's stage kernels (controllers/planning/attraction.py, obstacle_repulsion.py, uav_repulsion.py,
+virtual_targets.py, rows.py), which tests/test_planner_stages.py and tests/test_apf.py hold to them.
 
 Pure functions of arrays; no state. Forces are in the paper's point-mass units (Table 1 gains:
 K = 100, eta = 50, intra-formation eta = 10, phi = 10); the planner's stages map them to
-velocities. These are the reference implementations of the formulas in docs/apf_math.md; the stages
-use fused in-place copies that tests/test_planner_stages.py checks against them. Notation as in
+velocities. Written from the formulas in docs/apf_math.md (the Ge-Cui force as -grad U with
+`repulsion_improved_potential` beside it for finite differences), not from the kernels. Notation as in
 docs/apf_math.md: rho is the distance of a point to an obstacle's surface, rho_g its distance to the
 goal, rho0 the influence distance.
 
@@ -13,24 +15,14 @@ therefore acts on the *effective* distance ``rho_e = max(rho - margin, rho_floor
 default margin of 0.4 m the potential is singular 0.4 m from the surface (not at the surface) and
 already very steep at 0.5 m. The influence region is ``rho_e <= rho0`` (i.e. rho <= rho0 + margin).
 ``margin = 0`` gives the textbook formulas exactly.
-
-NumPy only: flight software, never imports MuJoCo or the simulator.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-try:  # the C entry point of np.einsum: the Python wrapper costs ~1 us per call on tiny arrays
-    from numpy._core.multiarray import c_einsum as _einsum
-except ImportError:  # pragma: no cover - other NumPy layouts
-    try:
-        from numpy.core.multiarray import c_einsum as _einsum
-    except ImportError:
-        _einsum = np.einsum
-einsum = _einsum  # used by the planner's hot path
+from controllers.planning.rows import RHO_FLOOR
 
-RHO_FLOOR = 0.02  # m: rho_e never below this, so forces stay finite inside the margin
 _EPS = 1e-9
 
 
@@ -240,26 +232,3 @@ def inter_uav_repulsion(
     mag = np.where(near, eta_uav * (1.0 / le - 1.0 / l0e) / le**2, 0.0)  # (n, n)
     unit = twist_directions(d, kappa, tie_eps)
     return saturate(np.einsum("ij,ijc->ic", mag, unit), cap)
-
-
-# ---------------------------------------------------------------------------------------------
-# Hot-path kernels for the planner (50 Hz): in place on preallocated buffers, few NumPy calls.
-def norms_into(vec: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Row norms of vec (n, 3) into out (n,), via einsum + sqrt (no np.linalg.norm); returns out."""
-    _einsum("ij,ij->i", vec, vec, out=out)
-    return np.sqrt(out, out=out)
-
-
-def saturate_inplace(vec: np.ndarray, limit: np.ndarray | float, nrm: np.ndarray) -> np.ndarray:
-    """Scale each row of vec (n, 3) in place to norm <= limit ((n,) or scalar); nrm (n,) scratch."""
-    norms_into(vec, nrm)
-    if isinstance(limit, float):
-        if (max(nrm.tolist()) if nrm.shape[0] <= 64 else float(nrm.max())) <= limit:
-            return vec  # nothing to scale (the common case): 3 calls instead of 6
-    elif isinstance(limit, np.ndarray) and nrm.shape[0] <= 64 and all(a <= b for a, b in zip(nrm.tolist(), limit.tolist())):
-        return vec  # scaling by min(1, limit/norm) = 1 would leave vec bit for bit unchanged
-    np.maximum(nrm, _EPS, out=nrm)
-    np.divide(limit, nrm, out=nrm)
-    np.minimum(nrm, 1.0, out=nrm)
-    vec *= nrm[:, None]
-    return vec
