@@ -76,8 +76,12 @@ CHANGES = (
     ("adapted", "target_behind_obstacle", {}),
     ("- governor (= paper + reference slew)", "target_behind_obstacle", {"governor": False}),
     ("- reference slew (governor only)", "target_behind_obstacle", {"reference_slew": False}),
+    ("- low-passed feed-forward (accel_ff_tau = 0: the slew's raw acceleration)", "target_behind_obstacle",
+     {"accel_ff_tau": 0.0}),
     ("adapted", "random_forest", {}),
     ("- the governor's pair term (governor_pair_hold = 0)", "random_forest", {"governor_pair_hold": 0.0}),
+    ("- low-passed feed-forward (accel_ff_tau = 0: the slew's raw acceleration)", "random_forest",
+     {"accel_ff_tau": 0.0}),
     ("adapted", "dense_gap", {}),
     ("- the governor's pair term (governor_pair_hold = 0)", "dense_gap", {"governor_pair_hold": 0.0}),
 )

@@ -59,6 +59,9 @@ PAPER_VARIANT: dict[str, object] = {
 ADAPTED_VARIANT: dict[str, object] = PAPER_VARIANT | {
     "reference_slew": True,  # a reference the vehicle can follow (accel_max)
     "governor": True,  # the speed governed by the stopping distance to the obstacles ahead (stopping_governor.py)
+    # the acceleration feed-forward low-passed (reference.py): where the governor's limit switches on and off the
+    # raw slew's is a square wave at +-accel_max that drove a follower's rotors between 0 and 13 N into a column
+    "accel_ff_tau": 0.1,
 }
 SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "safety_guard", "single_file", "position_filter",
             "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
