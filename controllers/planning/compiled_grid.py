@@ -57,7 +57,7 @@ class ObstacleGrid:
     """The grid's arrays for one packed field (kind, par from compiled_sdf.pack)."""
 
     def __init__(self, kind: np.ndarray, par: np.ndarray) -> None:
-        lo, hi = _footprints(kind, par)
+        lo, hi = footprints(kind, par)
         self.origin = lo.min(axis=0)
         span = np.maximum(hi.max(axis=0) - self.origin, 1e-6)
         size = np.maximum(hi - lo, 1e-6)
@@ -84,7 +84,7 @@ class ObstacleGrid:
                        self.stamp)
 
 
-def _footprints(kind: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def footprints(kind: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(k, 2) xy lower and upper corners of each obstacle's bounding box."""
     half = np.zeros((len(kind), 2))
     centre = par[:, :2].copy()

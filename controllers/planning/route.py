@@ -13,7 +13,10 @@ width doubled while no route is found in it, up to the whole field or the memory
 (`ObstacleField.min_distance`, the same numbers as the planner's repulsion) at the cell centre, the
 least over a few altitudes spanning the flight band (start and goal altitude +- `band`): an obstacle
 entirely above or below the band does not block. A cell is free when its clearance is at least
-`inflation` (the obstacle safe distance plus the airframe margin).
+`inflation` (the obstacle safe distance plus the airframe margin). Clearances are kept up to `prefer` plus
+two cells (above it a cell holds that cap): every decision below reads them against `prefer` or less,
+and a bilinear sample's corners lie within a cell's diagonal of each other, so none changes; each
+obstacle is then evaluated on the cells within the cap of it only (compiled_route_search.py).
 
 Search: Dijkstra (scipy.sparse.csgraph) over the 8-connected free cells. An edge costs its length
 times 1 + `weight` * max(0, prefer - c) / prefer, c the clearance of the cell it enters: the route
@@ -27,7 +30,8 @@ least min(prefer, the least clearance of the grid path it replaces) - `cell`/2 (
 grid, bilinear); so the shortcut never passes nearer a surface than the grid path did. The result
 is then checked with the exact distances (`Route.clearance`).
 
-NumPy/SciPy only: flight software, never imports MuJoCo or the simulator.
+NumPy, SciPy and numba (the grid, the graph and the shortcuts' grid test are compiled:
+compiled_route_search.py): flight software, never imports MuJoCo or the simulator.
 """
 
 from __future__ import annotations
@@ -38,13 +42,13 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.planning import compiled_grid
+from controllers.planning import compiled_grid, compiled_route_search
+from controllers.planning.compiled_sdf import pack
 from controllers.planning.budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
 from controllers.planning.obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
 _SAMPLE_STEP = 0.1  # m, spacing of the exact clearance samples along the final polyline
-_NEIGHBOURS = ((1, 0), (0, 1), (1, 1), (1, -1))  # half of the 8-neighbourhood (edges are symmetric)
 
 
 @dataclass(frozen=True)
@@ -101,11 +105,11 @@ class ClearanceGrid:
         return np.asarray(ij) * self.cell + [self.x0, self.y0]
 
     def sample(self, xy: np.ndarray) -> np.ndarray:
-        """(m, 2) m -> (m,) bilinear clearance (edge cells repeated outside)."""
-        f = (np.asarray(xy)[..., :2] - [self.x0, self.y0]) / self.cell
-        from scipy import ndimage  # SciPy is imported by a route search only (0.3 s of start-up otherwise)
-
-        return ndimage.map_coordinates(self.c, f.T, order=1, mode="nearest")
+        """(m, 2) m -> (m,) bilinear clearance (edge cells repeated outside; compiled_route_search.bilinear)."""
+        xy = np.ascontiguousarray(np.asarray(xy, dtype=float)[..., :2].reshape(-1, 2))
+        out = np.empty(len(xy))
+        compiled_route_search.bilinear_many(self.c, self.x0, self.y0, self.cell, xy, out)
+        return out
 
 
 def exact_query(field: ObstacleField, compiled: bool) -> Callable[[np.ndarray], np.ndarray]:
@@ -125,14 +129,28 @@ def exact_query(field: ObstacleField, compiled: bool) -> Callable[[np.ndarray], 
 
 
 def clearance_grid(field: ObstacleField, lo: np.ndarray, hi: np.ndarray, zs: np.ndarray,
-                   cell: float, compiled: bool = False) -> ClearanceGrid:
-    """Exact least clearance over altitudes zs at the centres of cells covering [lo, hi] (xy, m)."""
+                   cell: float, compiled: bool = False, cap: float | None = None) -> ClearanceGrid:
+    """Exact least clearance over altitudes zs at the centres of cells covering [lo, hi] (xy, m).
+
+    cap: None, exact everywhere; a distance, min(exact, cap) (compiled_route_search.capped_clearance:
+    each obstacle on the cells within cap of it only). The search's decisions never look above
+    `prefer` + cell sqrt 2 (`_route_in`), so a cap above that changes none of them."""
     nx = int(math.ceil((hi[0] - lo[0]) / cell)) + 1
     ny = int(math.ceil((hi[1] - lo[1]) / cell)) + 1
+    prisms, others = _split_prisms(field, float(zs.min()), float(zs.max()))
+    if cap is not None:
+        c = np.full((nx, ny), float(cap))
+        for part, layers in ((prisms, zs[:1]), (others, zs)):
+            if part.count:
+                kind, par = pack(part)
+                flo, fhi = compiled_grid.footprints(kind, par)
+                compiled_route_search.capped_clearance(float(lo[0]), float(lo[1]), float(cell),
+                                                       np.ascontiguousarray(layers, dtype=float), kind, par,
+                                                       flo, fhi, float(cap), c)
+        return ClearanceGrid(float(lo[0]), float(lo[1]), cell, c)
     gx, gy = np.meshgrid(lo[0] + cell * np.arange(nx), lo[1] + cell * np.arange(ny), indexing="ij")
     xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
     c = np.full(len(xy), np.inf)
-    prisms, others = _split_prisms(field, float(zs.min()), float(zs.max()))
     # a prism spanning the band has the same distance at every altitude in it: one layer suffices
     for part, layers in ((prisms, zs[:1]), (others, zs)):
         if part.count == 0:
@@ -227,35 +245,19 @@ def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float =
 
 def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float, z_need: np.ndarray | None = None,
                 up: float = 0.0, down: float = 0.0):
-    """8-connected graph over usable cells; an edge costs its length x the entered cell's factor,
-    plus (the 2.5D cost of route_climb.py) `up` per metre the altitude `z_need` rises into the
-    entered cell and `down` per metre it falls."""
+    """8-connected graph over usable cells (no diagonal between two blocked cells); an edge costs its
+    length x the entered cell's factor, plus (the 2.5D cost of route_climb.py) `up` per metre the
+    altitude `z_need` rises into the entered cell and `down` per metre it falls
+    (compiled_route_search.grid_graph_csr)."""
     nx, ny = usable.shape
-    idx = np.arange(nx * ny).reshape(nx, ny)
-    rows, cols, w = [], [], []
-    for dx, dy in _NEIGHBOURS:
-        xa = slice(max(0, -dx), nx - max(0, dx))
-        ya = slice(max(0, -dy), ny - max(0, dy))
-        xb = slice(max(0, dx), nx - max(0, -dx))
-        yb = slice(max(0, dy), ny - max(0, -dy))
-        ok = usable[xa, ya] & usable[xb, yb]
-        if dx and dy:  # no diagonal squeezing between two blocked cells
-            ok &= usable[xb, ya] & usable[xa, yb]
-        ia, ib = idx[xa, ya][ok], idx[xb, yb][ok]
-        length = cell * math.hypot(dx, dy)
-        ca, cb = cost_cell[xa, ya][ok], cost_cell[xb, yb][ok]
-        rows += [ia, ib]
-        cols += [ib, ia]
-        wb, wa = length * cb, length * ca  # entering b, entering a
-        if z_need is not None:
-            dz = z_need[xb, yb][ok] - z_need[xa, ya][ok]  # rise from a into b
-            wb = wb + up * np.maximum(dz, 0.0) + down * np.maximum(-dz, 0.0)
-            wa = wa + up * np.maximum(-dz, 0.0) + down * np.maximum(dz, 0.0)
-        w += [wb, wa]
-    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    climb = z_need is not None
+    z = np.ascontiguousarray(z_need if climb else cost_cell, dtype=float)
+    indptr, indices, data = compiled_route_search.grid_graph_csr(
+        np.ascontiguousarray(cost_cell, dtype=float), np.ascontiguousarray(usable, dtype=np.bool_), float(cell), z,
+        float(up), float(down), climb)
     from scipy.sparse import csr_matrix
 
-    return csr_matrix((v, (r, c)), shape=(nx * ny, nx * ny))
+    return csr_matrix((data, indices, indptr), shape=(nx * ny, nx * ny))
 
 
 def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: float, exact) -> list[int]:
@@ -265,22 +267,25 @@ def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: f
     cell on the grid (bilinear, cheap), then on the exact distances `exact(points (k, 2)) -> (k,)`
     too, and never less than `inflation` there (where the grid path itself kept it).
     """
-    c_path = grid.c[tuple(grid.index(path).T)]
+    path = np.ascontiguousarray(path, dtype=float)
+    c_path = np.ascontiguousarray(grid.c[tuple(grid.index(path).T)])
     keep = [0]
     i, m = 0, len(path)
     while i < m - 1:
-        j_best = i + 1
-        for j in range(m - 1, i + 1, -1):
-            need = min(prefer, float(c_path[i + 1:j].min()) if j > i + 1 else prefer)
+        j_best, j_hi = i + 1, m - 1
+        while j_hi > i + 1:  # the grid's test compiled (farthest first), the exact one here
+            j, need = compiled_route_search.shortcut_candidate(grid.c, grid.x0, grid.y0, grid.cell, path, c_path,
+                                                               float(prefer), i, j_hi)
+            if j < 0:
+                break
             a, b = path[i], path[j]
-            k = max(2, int(math.ceil(np.linalg.norm(b - a) / (0.5 * grid.cell))) + 1)
+            k = compiled_route_search.segment_steps(a[0], a[1], b[0], b[1], grid.cell)
             seg = a + np.linspace(0.0, 1.0, k)[1:-1, None] * (b - a)
             # exact: `need` less half a cell (the grid's own resolution), never below `inflation`
-            need_exact = max(need - 0.5 * grid.cell, min(need, inflation))
-            if len(seg) == 0 or (grid.sample(seg).min() >= need - 0.5 * grid.cell
-                                 and exact(seg).min() >= need_exact):
+            if exact(seg).min() >= max(need - 0.5 * grid.cell, min(need, inflation)):
                 j_best = j
                 break
+            j_hi = j - 1
         keep.append(j_best)
         i = j_best
     return keep
@@ -328,7 +333,8 @@ def _route_in(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params:
               query, direct_c: float, zs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Route:
     """The route searched on the grid over the rectangle [lo, hi] (xy, m; lo has the start on a cell centre)."""
     straight = np.stack([start, goal])
-    grid = clearance_grid(field, lo, hi, zs, params.cell, compiled)
+    # capped two cells above `prefer`: the cost, the free cells and the shortcuts' tests are the same
+    grid = clearance_grid(field, lo, hi, zs, params.cell, compiled, cap=params.prefer + 2.0 * params.cell)
     c = grid.c
     ij_s, ij_g = grid.index(start[None])[0], grid.index(goal[None])[0]
     usable = c >= params.inflation
