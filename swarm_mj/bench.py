@@ -11,7 +11,9 @@ columns): real-time factor, raw physics of the same model, planner us per tick, 
 "log_memory" (a 60 s five-UAV log); "render" (scripts/bench_render.py, a subprocess); "video" (the
 video in a full run of target_behind_obstacle, pipelined and serial, with the split: `bench_video.py`,
 a subprocess); "campaign" (flights per minute with `swarm-mj sweep` on all cores); "startup" (`swarm-mj run open_field
---no-video` as a process against the flight's own wall time); "envs" (Gymnasium/PettingZoo steps per second beside
+--no-video` as a process against the flight's own wall time); "waits" (the route search before a flight, `--help`,
+a whole `swarm-mj run` with and without its plots) and "first_run" (the same run into an empty numba cache):
+`bench_waits.py`; "envs" (Gymnasium/PettingZoo steps per second beside
 the closed loop's ticks per second: `swarm_mj.envs.bench`, needs the [rl] extra). `--quick` shrinks every case to
 seconds for CI; it asserts nothing about speed.
 """
@@ -37,12 +39,14 @@ FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behi
         "uavs": [5, 10, 20, 50, 100], "uav_obstacles": 20, "obstacles": [10, 20, 50, 100, 200, 500],
         "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "video_s": None, "campaign_flights": 2 * (os.cpu_count() or 1),
         "campaign_s": None, "startup_s": None, "planner_replay": ["target_behind_obstacle", "random_forest"],
-        "planner_uavs": [5, 10, 20, 50, 100], "planner_obstacles": [20, 500], "planner_ticks": 600}
+        "planner_uavs": [5, 10, 20, 50, 100], "planner_obstacles": [20, 500], "planner_ticks": 600,
+        "route_seeds": 10, "route_seeds_500": 3, "waits_s": None, "first_run": True}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
          "video_s": 1.0, "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5,
          "planner_replay": ["target_behind_obstacle"],
-         "planner_uavs": [5, 20], "planner_obstacles": [20], "planner_ticks": 60}
+         "planner_uavs": [5, 20], "planner_obstacles": [20], "planner_ticks": 60,
+         "route_seeds": 1, "route_seeds_500": 0, "waits_s": 0.5, "first_run": False}
 
 
 def add_parser(sub) -> None:
@@ -56,7 +60,7 @@ def add_parser(sub) -> None:
 
 
 SECTIONS = ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render",
-            "video", "campaign", "startup", "envs")
+            "video", "campaign", "startup", "envs", "waits", "first_run")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -189,6 +193,20 @@ def _startup(cfg) -> dict:
             "no_plots_process_wall_s": round(bare[0], 2)}
 
 
+def _waits(cfg) -> dict:
+    from swarm_mj.bench_waits import waits
+
+    return waits(cfg["repeat"], cfg["route_seeds"], cfg["route_seeds_500"], cfg["waits_s"])
+
+
+def _first_run(cfg) -> dict:
+    if not cfg["first_run"]:
+        return {"skipped": "--quick: a first run into an empty numba cache compiles for a minute"}
+    from swarm_mj.bench_waits import first_run
+
+    return first_run(None)
+
+
 def _envs(cfg) -> list[dict] | dict:
     try:
         from swarm_mj.envs.bench import env_rows
@@ -205,7 +223,8 @@ def _planner(cfg) -> dict:
 
 SECTION_RUNNERS = {"loop": _loop, "planner": _planner, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
                    "scaling_obstacles": _scaling_obstacles, "log_memory": _log_memory, "render": _render,
-                   "video": _video, "campaign": _campaign, "startup": _startup, "envs": _envs}
+                   "video": _video, "campaign": _campaign, "startup": _startup, "envs": _envs,
+                   "waits": _waits, "first_run": _first_run}
 
 
 def _machine() -> dict:
@@ -260,6 +279,9 @@ def print_tables(r: dict) -> None:
         from swarm_mj.envs.bench import print_envs
 
         print_envs(r["envs"])
+    from swarm_mj.bench_waits import print_waits
+
+    print_waits(r)
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):
         if key in r:
             print(f"\n{key}: {json.dumps(r[key])}")
