@@ -94,10 +94,12 @@ def test_every_module_attribute_a_docstring_names_exists():
 
 def test_every_function_a_docstring_calls_exists():
     """A call in backticks in a docstring: defined in the repository, a builtin, NumPy's or MuJoCo's, or a
-    parameter of a function of the same file (a callable passed in)."""
+    parameter of a function of the same file (a callable passed in) or a name the same file imports."""
     mujoco = pytest.importorskip("mujoco")
     known = _defined_anywhere() | set(dir(builtins)) | set(dir(np)) | set(dir(np.random)) | set(dir(mujoco))
     params = {path.relative_to(ROOT).as_posix(): {a.arg for a in ast.walk(ast.parse(path.read_text())) if isinstance(a, ast.arg)}
+              | {a.asname or a.name for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ImportFrom)
+                 for a in n.names}
               for path in SOURCES}
     missing = [f"{where}: {m.group(1)}(" for where, _, doc in _docstrings()
                for m in CALL.finditer(doc) if m.group(1) not in known | params[where]]

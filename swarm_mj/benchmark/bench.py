@@ -194,7 +194,7 @@ def _startup(cfg) -> dict:
 
 
 def _waits(cfg) -> dict:
-    from swarm_mj.bench_waits import waits
+    from swarm_mj.benchmark.bench_waits import waits
 
     return waits(cfg["repeat"], cfg["route_seeds"], cfg["route_seeds_500"], cfg["waits_s"])
 
@@ -202,7 +202,7 @@ def _waits(cfg) -> dict:
 def _first_run(cfg) -> dict:
     if not cfg["first_run"]:
         return {"skipped": "--quick: a first run into an empty numba cache compiles for a minute"}
-    from swarm_mj.bench_waits import first_run
+    from swarm_mj.benchmark.bench_waits import first_run
 
     return first_run(None)
 
@@ -279,7 +279,7 @@ def print_tables(r: dict) -> None:
         from swarm_mj.envs.bench import print_envs
 
         print_envs(r["envs"])
-    from swarm_mj.bench_waits import print_waits
+    from swarm_mj.benchmark.bench_waits import print_waits
 
     print_waits(r)
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):

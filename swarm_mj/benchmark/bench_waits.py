@@ -73,7 +73,7 @@ def _route_timer(spent: list[float]):
 
 def route_search(seeds_20: int, seeds_500: int) -> dict:
     """ms of the route search of random_forest seeds 0.. and of a 500-column forest, median and worst."""
-    from swarm_mj import runner
+    from swarm_mj.run import runner
 
     spent: list[float] = [0.0]
     cases = {"random_forest (20 columns)": ("random_forest", seeds_20),
