@@ -126,9 +126,9 @@ def segment_steps(ax, ay, bx, by, cell):
 
 @njit(cache=True)
 def shortcut_candidate(c, x0, y0, cell, path, c_path, prefer, i, j_hi):
-    """(j, need): the largest j in i + 2 .. j_hi whose segment path[i] -> path[j] keeps, at its inner
-    samples (`segment_steps` points, ends excluded), a bilinear clearance of at least
-    need - cell / 2, need = min(prefer, least c_path[i + 1 .. j - 1]); (-1, 0) if none."""
+    """(j, need, k): the largest j in i + 2 .. j_hi whose segment path[i] -> path[j] keeps, at its inner
+    samples (k = `segment_steps` points, ends excluded), a bilinear clearance of at least
+    need - cell / 2, need = min(prefer, least c_path[i + 1 .. j - 1]); (-1, 0, 0) if none."""
     for j in range(j_hi, i + 1, -1):
         need = prefer
         for q in range(i + 1, j):
@@ -143,5 +143,5 @@ def shortcut_candidate(c, x0, y0, cell, path, c_path, prefer, i, j_hi):
                 ok = False
                 break
         if ok:
-            return j, need
-    return -1, 0.0
+            return j, need, k
+    return -1, 0.0, 0

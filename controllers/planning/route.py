@@ -274,12 +274,11 @@ def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: f
     while i < m - 1:
         j_best, j_hi = i + 1, m - 1
         while j_hi > i + 1:  # the grid's test compiled (farthest first), the exact one here
-            j, need = compiled_route_search.shortcut_candidate(grid.c, grid.x0, grid.y0, grid.cell, path, c_path,
-                                                               float(prefer), i, j_hi)
+            j, need, k = compiled_route_search.shortcut_candidate(grid.c, grid.x0, grid.y0, grid.cell, path, c_path,
+                                                                  float(prefer), i, j_hi)
             if j < 0:
                 break
             a, b = path[i], path[j]
-            k = compiled_route_search.segment_steps(a[0], a[1], b[0], b[1], grid.cell)
             seg = a + np.linspace(0.0, 1.0, k)[1:-1, None] * (b - a)
             # exact: `need` less half a cell (the grid's own resolution), never below `inflation`
             if exact(seg).min() >= max(need - 0.5 * grid.cell, min(need, inflation)):
