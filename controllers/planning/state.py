@@ -63,6 +63,7 @@ class PlanState:
         validate_topology(offsets, parents)
         self.config = config
         self.compiled = compiled  # the stages' kernels compiled (numba), else interpreted (their py_func)
+        self._measure = self.kernel(measure_targets)
         self.formation = formation
         self.obstacles = obstacles
         self.dt = float(dt)
@@ -148,8 +149,8 @@ class PlanState:
 
     def measure_targets(self) -> None:
         """Formation error (to the V slot), distance to the current target and to the own goal slot."""
-        self.kernel(measure_targets)(self.pos, self.slot_v, self.targets, self.goal_slots, self.p_ref,
-                                     self.slot_error, self.to_target, self.to_goal_slot, self.norms)
+        self._measure(self.pos, self.slot_v, self.targets, self.goal_slots, self.p_ref, self.slot_error,
+                      self.to_target, self.to_goal_slot, self.norms)
 
     def check(self, arr: np.ndarray, name: str) -> np.ndarray:
         a = np.asarray(arr, dtype=float)
