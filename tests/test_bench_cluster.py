@@ -1,6 +1,6 @@
 """A sweep on a Dask cluster of separate processes (`dask scheduler`, two `dask worker`), one worker
 killed with SIGKILL a third of the way through and replaced: every planned run is recorded exactly
-once and none is an error, as on the local pool (swarm_mj/bench_cluster.py)."""
+once and none is an error, as on the local pool (swarm_mj/benchmark/bench_cluster.py)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def test_a_cluster_of_separate_processes_records_every_run_once_with_a_worker_ki
     if shutil.which("dask") is None:
         pytest.skip("the dask command is not installed")
     out = tmp_path / "cluster.json"
-    p = subprocess.run([sys.executable, "-m", "swarm_mj.bench_cluster", "--seeds", "0", "--duration", "2.0",
+    p = subprocess.run([sys.executable, "-m", "swarm_mj.benchmark.bench_cluster", "--seeds", "0", "--duration", "2.0",
                         "--out", str(out)], capture_output=True, text=True, timeout=900,
                        env=os.environ | {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]

@@ -1,6 +1,6 @@
 """A campaign on a Dask cluster of separate processes, one worker killed midway, against the local pool.
 
-    python -m swarm_mj.bench_cluster --seeds 0-2 --out bench/cluster.json
+    python -m swarm_mj.benchmark.bench_cluster --seeds 0-2 --out bench/cluster.json
 
 What it does, in this order:
 
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-kill", action="store_true", help="no worker killed (the cluster's own cost)")
     ap.add_argument("--duration", type=float, default=None, help="the sweeps' --duration (default: each scenario's)")
     a = ap.parse_args(argv)
-    from swarm_mj.sweep_state import parse_seeds
+    from swarm_mj.campaign.sweep_state import parse_seeds
 
     planned = len(SCENARIOS) * 2 * 2 * len(parse_seeds(a.seeds))
     with tempfile.TemporaryDirectory() as tmp:
