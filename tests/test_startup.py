@@ -164,7 +164,7 @@ def test_warm_flies_every_shipped_scenario_with_each_planner():
 def test_numba_loads_the_flight_without_scipy_and_still_has_blas_for_np_dot():
     """numba's first load imports no scipy.linalg (swarm_mj/numba_start.py), yet numba still knows
     BLAS is there: a kernel using np.dot compiles through it and gives NumPy's numbers."""
-    code = ("from swarm_mj import runner\nimport sys\nr = runner.fly(runner.prepare('open_field', duration_s=1.0))\n"
+    code = ("from swarm_mj.run import runner\nimport sys\nr = runner.fly(runner.prepare('open_field', duration_s=1.0))\n"
             "assert r.status == 'timeout', r.status\n"
             "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg imported'\n"
             "import numba, numpy as np\nimport numba.np.arraymath as am\nassert am._HAVE_BLAS\n"
