@@ -146,7 +146,7 @@ def first_run(duration: float | None) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         wall, flight, cpu, err = _run_once(["--no-plots"], duration, env)
-    notice = next((ln.strip() for ln in err.splitlines()[::-1] if "numba functions" in ln), None)
+    notice = next((ln.strip() for ln in err.replace("\r", "\n").splitlines()[::-1] if "numba functions" in ln), None)
     return {"command": "NUMBA_CACHE_DIR=<empty> swarm-mj run random_forest --no-video --no-plots"
             + (f" --duration {duration}" if duration else ""), "process_s": round(wall, 2), "cpu_s": round(cpu, 2),
             "flight_s": flight, "load_avg_1min": round(os.getloadavg()[0], 2),

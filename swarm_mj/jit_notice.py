@@ -4,8 +4,10 @@ Every numba kernel of the project (the compiled flight loop in `swarm_mj.engine`
 and the planner's kernels in `controllers/`) is compiled on its first call and kept in numba's
 on-disk cache (`__pycache__` beside its source), so only the first run after an install or a change
 of the code compiles. `watch()` listens to numba's own "numba:compile" events, which fire on a
-cache miss only (a cache load fires none), for any kernel of any module, and `report()` says once
-how many functions the run compiled and how long that took. `swarm-mj warm` compiles them ahead.
+cache miss only (a cache load fires none), for any kernel of any module: the first compile of the
+process says at once, in one line, that the one-time compile is running (a first run's progress bar
+would otherwise show an ETA of an hour), and `report()` says once how many functions the run compiled
+and how long that took. `swarm-mj warm` compiles them ahead.
 """
 
 from __future__ import annotations
@@ -27,10 +29,14 @@ def watch() -> None:
             def __init__(self) -> None:
                 self.depth, self.count, self.seconds, self.told = 0, 0, 0.0, 0
                 self._t0 = 0.0
+                self.announced = False
 
             def on_start(self, ev) -> None:  # nested: compiling a kernel compiles the kernels it calls
                 if self.depth == 0:
                     self._t0 = time.perf_counter()
+                    if not self.announced and not quiet:
+                        self.announced = True
+                        _say(START_LINE)
                 self.depth += 1
                 self.count += 1
 
@@ -46,6 +52,17 @@ def watch() -> None:
 def compiled() -> tuple[int, float]:
     """(functions compiled, seconds spent compiling) since `watch()`."""
     return (_watch.count, _watch.seconds) if _watch is not None else (0, 0.0)
+
+
+START_LINE = ("swarm-mj: compiling the numba kernels this run uses (once after an install or a change of the code; "
+              "a minute or more; the flight follows)")
+
+
+def _say(line: str) -> None:
+    """One line on stderr, above a progress bar if one is drawn there (tqdm clears and redraws it)."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stderr)
 
 
 quiet = False  # set through `silenced()`: `swarm-mj warm` reports its own totals, `run --quiet` none

@@ -137,7 +137,9 @@ def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys, monkeyp
     def add_one(x):
         return x + 1
 
-    assert add_one(1) == 2  # compiles: one "numba:compile" event
+    monkeypatch.setattr(jit_notice._watch, "announced", False)  # as in a process that compiled nothing yet
+    assert add_one(1) == 2  # compiles: one "numba:compile" event, announced when it starts
+    assert capsys.readouterr().err == jit_notice.START_LINE + "\n"
     assert add_one(2) == 3  # already compiled: none
     assert jit_notice.compiled()[0] == n0 + 1
     jit_notice.report()
@@ -145,6 +147,14 @@ def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys, monkeyp
     assert err.startswith("swarm-mj: compiled 1 numba function in ") and err.count("\n") == 1, err
     jit_notice.report()
     assert capsys.readouterr().err == ""
+
+    @numba.njit(cache=False)
+    def add_two(x):
+        return x + 2
+
+    assert add_two(1) == 3  # a second compile in the same process: no second announcement
+    jit_notice.report()
+    assert capsys.readouterr().err.startswith("swarm-mj: compiled 1 numba function in ")
 
 
 @pytest.mark.slow
