@@ -123,6 +123,11 @@ def test_the_compiled_kernel_computes_the_numpy_rotor_step():
 
 # Flown with MuJoCo's rotor actuators (the code before swarm_mj.rotors), seed 0, NumPy and compiled
 # loops alike: time to goal and the UAVs' positions half way (log row len // 2) and at the end.
+# (random_forest's flight was pinned here too until the safety filter's obstacle limit became the
+# nearest command meeting every surface's limit (issue 16's forest stalls: docs/RESULTS.md, "Harder
+# maps"): that planner has no switch back to the two simultaneous passes, and this old planner's
+# followers, with the raw feed-forward and no guard, climb and sink by metres among the columns
+# either way (zmax 4.2 m before, 6.7 m after), so their positions no longer say anything of the rotors.)
 BEFORE = {
     "target_behind_obstacle": (13.32, 6660, [
         [30.34027114705015, 6.648838824399793, 2.0009858742003854], [28.60364029921451, 7.2475899596582725, 2.324791509888021],
@@ -131,13 +136,6 @@ BEFORE = {
         [39.96360530552238, 0.033694657150584985, 2.0024181000560977], [38.96926120921411, 1.0391472659155627, 2.004509842291658],
         [38.849995858312205, -0.8247668653960839, 1.9874629631269858], [37.87664638628966, 2.0932548444726695, 1.996823538185507],
         [37.6967080104165, -1.6194989067697065, 2.0716730276264173]]),
-    "random_forest": (14.54, 7270, [
-        [23.761963741181713, 2.378605108028823, 2.012792564577354], [21.61875478247848, 1.9091806384568109, 2.4442257028925467],
-        [19.639502265017065, 1.5020648626901794, 2.5535770865898493], [17.46366764833456, 1.400867044549594, 3.1375633543255517],
-        [14.439410431913549, 0.7075313998620597, 1.9639949527371112]], [
-        [39.94295196027491, 0.025025628797478865, 2.0032183136943913], [38.91979572837907, 1.0087416645258847, 1.999432708110552],
-        [38.78805101960286, -0.858441409323109, 1.9872172534339907], [37.76739838960332, 2.04014200995138, 2.016932718561528],
-        [37.62389563650655, -1.681763202328055, 2.0685419288923326]]),
 }
 
 

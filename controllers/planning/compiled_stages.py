@@ -372,32 +372,45 @@ def khatib_pair_repulsion(D, L2, influence2, core, inv_l0e, eta, kappa, cap, F):
 
 
 @njit(cache=True)
-def limit_obstacles(V, dist, normal, stop, two_a, rt, rt2, vmax, ex):
-    """SafetyFilter.limit_obstacles: approach speed to each surface <= the stoppable one (two passes)."""
+def limit_obstacles(V, dist, normal, stop, two_a, rt, rt2, vmax):
+    """SafetyFilter.limit_obstacles: approach speed to each surface <= the stoppable one.
+
+    Each UAV's command is replaced by the nearest one that meets every surface's limit (Dykstra's
+    alternating projections onto the half-spaces, at most OBSTACLE_ROUNDS rounds, then one plain
+    pass): with one limit exceeded, the excess removed along that normal, as before. The two
+    simultaneous passes this replaced summed every surface's correction at once, and a cruise-speed
+    command among several columns came out near zero where a slower one on the same line was free
+    (forest followers and leaders stalled 0.80 m from a column for the rest of the run:
+    docs/RESULTS.md, "Harder maps")."""
     n, k = dist.shape
+    q = np.zeros((k, 3))  # Dykstra's increments, one per surface
     for i in range(n):
+        over = False
         for j in range(k):
             vmax[i, j] = math.sqrt(max(dist[i, j] - stop, 0.0) * two_a + rt2) - rt
-    for _ in range(2):
-        bound = False
-        for i in range(n):
+            if V[i, 0] * normal[i, j, 0] + V[i, 1] * normal[i, j, 1] + V[i, 2] * normal[i, j, 2] + vmax[i, j] < 0.0:
+                over = True
+        if not over:
+            continue
+        q[:] = 0.0
+        for r in range(OBSTACLE_ROUNDS + 1):
+            change = 0.0
             for j in range(k):
-                e = V[i, 0] * normal[i, j, 0] + V[i, 1] * normal[i, j, 1] + V[i, 2] * normal[i, j, 2]
-                e = min(e + vmax[i, j], 0.0)
-                ex[i, j] = e
-                if e != 0.0:
-                    bound = True
-        if not bound:
-            return
-        for i in range(n):
-            cx = cy = cz = 0.0
-            for j in range(k):
-                cx += ex[i, j] * normal[i, j, 0]
-                cy += ex[i, j] * normal[i, j, 1]
-                cz += ex[i, j] * normal[i, j, 2]
-            V[i, 0] -= cx
-            V[i, 1] -= cy
-            V[i, 2] -= cz
+                plain = r == OBSTACLE_ROUNDS  # the last pass: plain projections, each limit met in turn
+                yx = V[i, 0] + (0.0 if plain else q[j, 0])
+                yy = V[i, 1] + (0.0 if plain else q[j, 1])
+                yz = V[i, 2] + (0.0 if plain else q[j, 2])
+                e = min(yx * normal[i, j, 0] + yy * normal[i, j, 1] + yz * normal[i, j, 2] + vmax[i, j], 0.0)
+                nx, ny, nz = yx - e * normal[i, j, 0], yy - e * normal[i, j, 1], yz - e * normal[i, j, 2]
+                change = max(change, abs(nx - V[i, 0]), abs(ny - V[i, 1]), abs(nz - V[i, 2]))
+                q[j, 0], q[j, 1], q[j, 2] = yx - nx, yy - ny, yz - nz
+                V[i, 0], V[i, 1], V[i, 2] = nx, ny, nz
+            if change < OBSTACLE_TOL and r < OBSTACLE_ROUNDS:
+                break
+
+
+OBSTACLE_ROUNDS = 24  # Dykstra rounds of limit_obstacles (the guard, after it, holds every limit at once)
+OBSTACLE_TOL = 1e-6  # m/s, a round that moves the command less has converged
 
 
 @njit(cache=True)

@@ -5,8 +5,9 @@ stalls in a local minimum still stalls (safely). With a = `brake_accel` and the 
 time t_r (it lags its reference):
 
 - obstacles: the approach speed toward each surface <= sqrt((a t_r)^2 + 2 a (rho - stop)) - a t_r,
-  stop = obstacle_safe + stop_margin, the excess removed along the surface normal (two passes: a
-  velocity squeezed between two surfaces meets both);
+  stop = obstacle_safe + stop_margin, the excess removed along the surface normal, surface by
+  surface in rounds until none is exceeded (cyclic projections: a velocity squeezed between two
+  surfaces meets both, and a fast command among several keeps the part every one of them allows);
 - UAV pairs: the closing speed <= sqrt((2a t_r)^2 + 4a (l - stop)) - 2a t_r, stop = l_safe +
   pair_margin, for the velocities the vehicles will actually fly, w = v + track_gain (p_ref - pos);
   the excess shared in proportion to each UAV's own approach speed toward the other (two passes), so
@@ -87,8 +88,7 @@ class SafetyFilter:
 
     def _limit_obstacles_compiled(self, st: PlanState, V: np.ndarray) -> None:
         g = self.obstacles
-        K.limit_obstacles(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
-                          g.buf_a, g.buf_b)
+        K.limit_obstacles(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2, g.buf_a)
 
     def _limit_pairs_compiled(self, st: PlanState, V: np.ndarray) -> None:
         K.limit_pairs(V, st.pos, st.p_ref, st.pair_diff, st.pair_dist2, self.pair_stop, 4.0 * self.a,
@@ -134,22 +134,9 @@ class SafetyFilter:
             self.limit_obstacles(st, v)
 
     def limit_obstacles(self, st: PlanState, V: np.ndarray) -> None:
-        """Approach speed toward every surface <= the stoppable one; two simultaneous passes."""
-        g = self.obstacles
-        vmax, ex, normal = g.buf_a, g.buf_b, st.normal
-        np.subtract(st.dist, self.obs_stop, out=vmax)
-        np.maximum(vmax, 0.0, out=vmax)
-        vmax *= 2.0 * self.a
-        vmax += self.obs_rt2
-        np.sqrt(vmax, out=vmax)
-        vmax -= self.obs_rt
-        for _ in range(2):
-            einsum("nc,nkc->nk", V, normal, out=ex)  # -approach
-            ex += vmax
-            np.minimum(ex, 0.0, out=ex)  # -(excess)
-            if not ex.any():
-                return
-            V -= einsum("nk,nkc->nc", ex, normal)
+        """Approach speed toward every surface <= the stoppable one (the kernel's body, interpreted)."""
+        K.limit_obstacles.py_func(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
+                                  self.obstacles.buf_a)
 
     def limit_pairs(self, st: PlanState, V: np.ndarray) -> None:
         """Every pair's closing speed <= the stoppable one, shared by each UAV's approach speed."""

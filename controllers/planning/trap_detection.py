@@ -10,7 +10,11 @@ excludes UAVs with an engaged virtual target and, in single file, the followers.
   fell by less than `trap_progress` and the window-mean commanded velocity is below `trap_speed`,
   the UAV farther than `trap_min_dist` from its target. Table 1's 0.1 is 1 mm/s in this planner's
   units, far below any real vehicle's noise; a stall has a small resultant and an oscillation a
-  small mean, while a UAV sliding round an obstacle at speed has neither.
+  small mean, while a UAV sliding round an obstacle at speed has neither. A follower's window
+  holds only samples of the V (st.column_blend == 0): in single file followers are no candidates,
+  and a window that began in the column measures progress toward a target that jumped metres at
+  the re-form (slalom_channel seed 8 flipped column <-> V 34 times, each flip a follower's virtual
+  target fired by that jump: docs/RESULTS.md, "Harder maps").
 """
 
 from __future__ import annotations
@@ -66,6 +70,8 @@ class WindowedTrapDetector:
         cfg = self.cfg
         K.windowed_trap(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.head, self.count,
                         cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed, self.mask)
+        if st.column_blend > 0.0:  # the followers' windows hold samples of the V only (module docstring)
+            self.count[1:] = 0
         self.head = (self.head + 1) % self.window
         return self.mask.copy()
 
@@ -81,5 +87,7 @@ class WindowedTrapDetector:
         self.head = (h + 1) % self.window
         full = self.count >= self.window
         self.count += 1
+        if st.column_blend > 0.0:  # the followers' windows hold samples of the V only (module docstring)
+            self.count[1:] = 0
         mean_v = np.sqrt(einsum("ij,ij->i", self.v_sum, self.v_sum)) / self.window
         return full & (d_now > cfg.trap_min_dist) & (d_old - d_now < cfg.trap_progress) & (mean_v < cfg.trap_speed)

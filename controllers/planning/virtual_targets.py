@@ -18,7 +18,7 @@ Placement rule (the paper gives none): with u the horizontal unit vector to the 
 p = z x u (left), candidates C = X - b u + s d p for sides s = +-1, lateral offsets
 d = vt_step .. vt_max_offset and set-backs b in SETBACKS. Feasible: `vt_clearance` at C, the straight
 path X -> C never nearer a surface than the UAV is now (or vt_clearance), and C sees the target (path
-C -> target keeps vt_clearance). The VT is the feasible candidate with the least detour d + 2b; a tie
+C -> target keeps vt_clearance, or 0.95 x the target's own clearance where that is less). The VT is the feasible candidate with the least detour d + 2b; a tie
 (symmetric obstacle) goes to the side with more free lateral space, then to the left. If nothing is
 feasible: the free lateral point farthest out on the freer side. With `vt_placement = "escape"` the
 least-detour candidate C is found the same way and the VT goes `vt_distance` out along the way to it,
@@ -146,10 +146,12 @@ class VirtualTargets:
         min_distance = self.queries.min_dist if self.queries.compiled else field.min_distance
         md = min_distance(np.concatenate([to_c, to_t], axis=1).reshape(-1, 3))
         md = md.reshape(flat.shape[0], 2 * PATH_SAMPLES)
-        d_here = float(min_distance(x[None, :])[0])
+        d_here, d_goal = min_distance(np.stack([x, target])).tolist()
         path_ok = md[:, 1:PATH_SAMPLES].min(axis=1) >= min(cfg.vt_clearance, d_here) * 0.95
         cand_ok = md[:, PATH_SAMPLES - 1] >= cfg.vt_clearance
-        los_ok = md[:, PATH_SAMPLES:].min(axis=1) >= cfg.vt_clearance
+        # C sees the target: vt_clearance all the way, or near a target that lies nearer a surface (a
+        # goal slot 0.9 m behind a column) the target's own clearance: none would see it otherwise
+        los_ok = md[:, PATH_SAMPLES:].min(axis=1) >= min(cfg.vt_clearance, 0.95 * d_goal)
         ok = (path_ok & cand_ok & los_ok).reshape(len(b), 2, len(d))
         lat_free = path_ok.reshape(len(b), 2, len(d))[0]
         free = np.array([_free_length(lat_free[k], d) for k in range(2)])
