@@ -5,9 +5,10 @@ stalls in a local minimum still stalls (safely). With a = `brake_accel` and the 
 time t_r (it lags its reference):
 
 - obstacles: the approach speed toward each surface <= sqrt((a t_r)^2 + 2 a (rho - stop)) - a t_r,
-  stop = obstacle_safe + stop_margin, the excess removed along the surface normal, surface by
-  surface in rounds until none is exceeded (cyclic projections: a velocity squeezed between two
-  surfaces meets both, and a fast command among several keeps the part every one of them allows);
+  stop = obstacle_safe + stop_margin: the nearest command that meets every surface's limit
+  (Dykstra's alternating projections; one limit exceeded: its excess removed along that normal),
+  so a velocity squeezed between two surfaces meets both, and a fast command among several keeps
+  the part every one of them allows;
 - UAV pairs: the closing speed <= sqrt((2a t_r)^2 + 4a (l - stop)) - 2a t_r, stop = l_safe +
   pair_margin, for the velocities the vehicles will actually fly, w = v + track_gain (p_ref - pos);
   the excess shared in proportion to each UAV's own approach speed toward the other (two passes), so
