@@ -59,7 +59,6 @@ class ObstacleGeometry:
         """(n, k) scratch for the force and safety stages, sized to the selected obstacles."""
         k = self.kernel.k
         self.buf_a = np.zeros((st.n, k))
-        self.buf_b = np.zeros((st.n, k))
 
     def reset(self, st: PlanState) -> None:
         self.refilter = True  # reach pre-filter at the first tick

@@ -5,8 +5,10 @@ stalls in a local minimum still stalls (safely). With a = `brake_accel` and the 
 time t_r (it lags its reference):
 
 - obstacles: the approach speed toward each surface <= sqrt((a t_r)^2 + 2 a (rho - stop)) - a t_r,
-  stop = obstacle_safe + stop_margin, the excess removed along the surface normal (two passes: a
-  velocity squeezed between two surfaces meets both);
+  stop = obstacle_safe + stop_margin: the nearest command that meets every surface's limit
+  (Dykstra's alternating projections; one limit exceeded: its excess removed along that normal),
+  so a velocity squeezed between two surfaces meets both, and a fast command among several keeps
+  the part every one of them allows;
 - UAV pairs: the closing speed <= sqrt((2a t_r)^2 + 4a (l - stop)) - 2a t_r, stop = l_safe +
   pair_margin, for the velocities the vehicles will actually fly, w = v + track_gain (p_ref - pos);
   the excess shared in proportion to each UAV's own approach speed toward the other (two passes), so
@@ -121,10 +123,9 @@ class SafetyFilter:
             self.limit_obstacles(st, v)
 
     def limit_obstacles(self, st: PlanState, V: np.ndarray) -> None:
-        """Approach speed toward every surface <= the stoppable one; two simultaneous passes."""
-        g = self.obstacles
+        """Approach speed toward every surface <= the stoppable one: the nearest command meeting every limit."""
         self.obstacle_kernel(V, st.dist, st.normal, self.obs_stop, 2.0 * self.a, self.obs_rt, self.obs_rt2,
-                             g.buf_a, g.buf_b)
+                             self.obstacles.buf_a)
 
     def limit_pairs(self, st: PlanState, V: np.ndarray) -> None:
         """Every pair's closing speed <= the stoppable one, shared by each UAV's approach speed."""
@@ -134,34 +135,45 @@ class SafetyFilter:
 
 
 @njit(cache=True)
-def limit_obstacles(V, dist, normal, stop, two_a, rt, rt2, vmax, ex):
-    """The obstacle limit on V (n, 3) in place: the approach speed -n.V toward each surface <= vmax =
-    sqrt(2a (rho - stop) + (a t_r)^2) - a t_r, the excess removed along the normals (two simultaneous
-    passes: a velocity squeezed between two surfaces meets both). vmax, ex (n, k): scratch."""
+def limit_obstacles(V, dist, normal, stop, two_a, rt, rt2, vmax):
+    """SafetyFilter.limit_obstacles: approach speed to each surface <= the stoppable one.
+
+    Each UAV's command is replaced by the nearest one that meets every surface's limit (Dykstra's
+    alternating projections onto the half-spaces, at most OBSTACLE_ROUNDS rounds, then one plain
+    pass): with one limit exceeded, the excess removed along that normal, as before. The two
+    simultaneous passes this replaced summed every surface's correction at once, and a cruise-speed
+    command among several columns came out near zero where a slower one on the same line was free
+    (forest followers and leaders stalled 0.80 m from a column for the rest of the run:
+    docs/RESULTS.md, "Harder maps")."""
     n, k = dist.shape
+    q = np.zeros((k, 3))  # Dykstra's increments, one per surface
     for i in range(n):
+        over = False
         for j in range(k):
             vmax[i, j] = math.sqrt(max(dist[i, j] - stop, 0.0) * two_a + rt2) - rt
-    for _ in range(2):
-        bound = False
-        for i in range(n):
+            if V[i, 0] * normal[i, j, 0] + V[i, 1] * normal[i, j, 1] + V[i, 2] * normal[i, j, 2] + vmax[i, j] < 0.0:
+                over = True
+        if not over:
+            continue
+        q[:] = 0.0
+        for r in range(OBSTACLE_ROUNDS + 1):
+            change = 0.0
             for j in range(k):
-                e = V[i, 0] * normal[i, j, 0] + V[i, 1] * normal[i, j, 1] + V[i, 2] * normal[i, j, 2]
-                e = min(e + vmax[i, j], 0.0)  # -(excess)
-                ex[i, j] = e
-                if e != 0.0:
-                    bound = True
-        if not bound:
-            return
-        for i in range(n):
-            cx = cy = cz = 0.0
-            for j in range(k):
-                cx += ex[i, j] * normal[i, j, 0]
-                cy += ex[i, j] * normal[i, j, 1]
-                cz += ex[i, j] * normal[i, j, 2]
-            V[i, 0] -= cx
-            V[i, 1] -= cy
-            V[i, 2] -= cz
+                plain = r == OBSTACLE_ROUNDS  # the last pass: plain projections, each limit met in turn
+                yx = V[i, 0] + (0.0 if plain else q[j, 0])
+                yy = V[i, 1] + (0.0 if plain else q[j, 1])
+                yz = V[i, 2] + (0.0 if plain else q[j, 2])
+                e = min(yx * normal[i, j, 0] + yy * normal[i, j, 1] + yz * normal[i, j, 2] + vmax[i, j], 0.0)
+                nx, ny, nz = yx - e * normal[i, j, 0], yy - e * normal[i, j, 1], yz - e * normal[i, j, 2]
+                change = max(change, abs(nx - V[i, 0]), abs(ny - V[i, 1]), abs(nz - V[i, 2]))
+                q[j, 0], q[j, 1], q[j, 2] = yx - nx, yy - ny, yz - nz
+                V[i, 0], V[i, 1], V[i, 2] = nx, ny, nz
+            if change < OBSTACLE_TOL and r < OBSTACLE_ROUNDS:
+                break
+
+
+OBSTACLE_ROUNDS = 24  # Dykstra rounds of limit_obstacles (the guard, after it, holds every limit at once)
+OBSTACLE_TOL = 1e-6  # m/s, a round that moves the command less has converged
 
 
 @njit(cache=True)

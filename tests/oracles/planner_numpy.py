@@ -162,15 +162,24 @@ def khatib_pair_force(self: KhatibPairRepulsion, t: float, st: PlanState) -> Non
     st.force += saturate(np.einsum("ij,ijc->ic", mag / fn, f), cfg.uav_cap)
 
 
-def limit_obstacles(self: SafetyFilter, st: PlanState, V: np.ndarray) -> None:
+def limit_obstacles(self: SafetyFilter, st: PlanState, V: np.ndarray, rounds: int = 24, tol: float = 1e-6) -> None:
+    """Each UAV's command -> the nearest one in the intersection of its half-spaces n_j . v >= -vmax_j:
+    Dykstra's projections (an increment per half-space), `rounds` at most (until no projection moves
+    it by `tol`), then one plain pass."""
     cfg = st.config
     a, rt = cfg.brake_accel, cfg.brake_accel * cfg.reaction_time
     vmax = np.sqrt(2.0 * a * np.maximum(st.dist - (cfg.obstacle_safe + cfg.stop_margin), 0.0) + rt**2) - rt
-    for _ in range(2):
-        ex = np.minimum(np.einsum("nc,nkc->nk", V, st.normal) + vmax, 0.0)  # -(excess approach speed)
-        if not ex.any():
-            return
-        V -= np.einsum("nk,nkc->nc", ex, st.normal)
+    for i in np.flatnonzero((np.einsum("nc,nkc->nk", V, st.normal) + vmax < 0.0).any(axis=1)):
+        normals, v, q = st.normal[i], V[i].copy(), np.zeros_like(st.normal[i])
+        for r in range(rounds + 1):
+            moved = 0.0  # the largest move of one projection this round
+            for j, nj in enumerate(normals):
+                y = v + (q[j] if r < rounds else 0.0)
+                new = y - min(float(y @ nj) + vmax[i, j], 0.0) * nj  # projection onto half-space j
+                moved, q[j], v = max(moved, float(np.abs(new - v).max())), y - new, new
+            if r < rounds and moved < tol:
+                break
+        V[i] = v
 
 
 def limit_pairs(self: SafetyFilter, st: PlanState, V: np.ndarray) -> None:
@@ -201,6 +210,8 @@ def windowed_candidates(self: WindowedTrapDetector, st: PlanState, v_cmd: np.nda
     self.head = (h + 1) % self.window
     full = self.count >= self.window
     self.count += 1
+    if st.column_blend > 0.0:  # in single file the followers' windows restart (they hold samples of the V only)
+        self.count[1:] = 0
     mean_v = np.linalg.norm(self.v_sum, axis=1) / self.window
     return full & (d_now > cfg.trap_min_dist) & (d_old - d_now < cfg.trap_progress) & (mean_v < cfg.trap_speed)
 
