@@ -38,6 +38,7 @@ def _positive_numbers(obj, path=""):
     skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s",
             "b_per_ln_n", "exponent_p",  # the planner fit's slope and exponent may be <= 0
             "_us_over_",  # a difference of two timings (env step minus hovering tick): <= 0 on a quiet machine
+            "per_step_us",  # each loop part's share: differences of two timings, <= 0 under load (checked finite)
             "plots_after_s")  # with plots minus without: <= 0 when the plots are drawn within the flight
     if isinstance(obj, dict):
         for k, v in obj.items():
@@ -64,6 +65,7 @@ def test_bench_quick_writes_every_section(tmp_path):
     loop = r["loop"][0]
     assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
     assert {"physics", "controller", "planner"} <= set(loop["per_step_us"])
+    assert all(math.isfinite(v) for v in loop["per_step_us"].values()), loop["per_step_us"]
     assert [s["n_uav"] for s in r["scaling_uavs"]] == [5, 10]
     plan = r["planner"]
     assert [(s["n_uav"], s["n_obstacles"]) for s in plan["scaling"]] == [(5, 20), (20, 20)]
