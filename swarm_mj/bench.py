@@ -13,7 +13,8 @@ video in a full run of target_behind_obstacle, pipelined and serial, with the sp
 a subprocess); "campaign" (flights per minute with `swarm-mj sweep` on all cores); "startup" (`swarm-mj run open_field
 --no-video` as a process against the flight's own wall time); "waits" (the route search before a flight, `--help`,
 a whole `swarm-mj run` with and without its plots) and "first_run" (the same run into an empty numba cache):
-`bench_waits.py`; "envs" (Gymnasium/PettingZoo steps per second beside
+`bench_waits.py`; "cluster" (a sweep on a Dask cluster of separate processes with a worker killed, against the
+local pool: `bench_cluster.py`); "envs" (Gymnasium/PettingZoo steps per second beside
 the closed loop's ticks per second: `swarm_mj.envs.bench`, needs the [rl] extra). `--quick` shrinks every case to
 seconds for CI; it asserts nothing about speed.
 """
@@ -40,13 +41,13 @@ FULL = {"repeat": 3, "ctrl_s": 5.0, "flight_s": None, "scenarios": ["target_behi
         "scale_s": 2.0, "kernel_steps": 5000, "frames": 60, "video_s": None, "campaign_flights": 2 * (os.cpu_count() or 1),
         "campaign_s": None, "startup_s": None, "planner_replay": ["target_behind_obstacle", "random_forest"],
         "planner_uavs": [5, 10, 20, 50, 100], "planner_obstacles": [20, 500], "planner_ticks": 600,
-        "route_seeds": 10, "route_seeds_500": 3, "waits_s": None, "first_run": True}
+        "route_seeds": 10, "route_seeds_500": 3, "waits_s": None, "first_run": True, "cluster_seeds": "0-2"}
 QUICK = {"repeat": 1, "ctrl_s": 0.4, "flight_s": 1.0, "scenarios": ["target_behind_obstacle"], "uavs": [5, 10],
          "uav_obstacles": 10, "obstacles": [10, 50], "scale_s": 0.3, "kernel_steps": 500, "frames": 5,
          "video_s": 1.0, "campaign_flights": 2, "campaign_s": 0.5, "startup_s": 0.5,
          "planner_replay": ["target_behind_obstacle"],
          "planner_uavs": [5, 20], "planner_obstacles": [20], "planner_ticks": 60,
-         "route_seeds": 1, "route_seeds_500": 0, "waits_s": 0.5, "first_run": False}
+         "route_seeds": 1, "route_seeds_500": 0, "waits_s": 0.5, "first_run": False, "cluster_seeds": None}
 
 
 def add_parser(sub) -> None:
@@ -60,7 +61,7 @@ def add_parser(sub) -> None:
 
 
 SECTIONS = ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render",
-            "video", "campaign", "startup", "envs", "waits", "first_run")
+            "video", "campaign", "startup", "envs", "waits", "first_run", "cluster")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -207,6 +208,18 @@ def _first_run(cfg) -> dict:
     return first_run(None)
 
 
+def _cluster(cfg) -> dict:
+    if not cfg["cluster_seeds"]:
+        return {"skipped": "--quick: a cluster campaign flies dozens of flights twice"}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cluster.json"
+        p = subprocess.run([sys.executable, "-m", "swarm_mj.bench_cluster", "--seeds", cfg["cluster_seeds"],
+                            "--out", str(out)], capture_output=True, text=True)
+        if not out.exists():
+            return {"error": (p.stderr.strip().splitlines() or ["failed"])[-1]}
+        return json.loads(out.read_text())
+
+
 def _envs(cfg) -> list[dict] | dict:
     try:
         from swarm_mj.envs.bench import env_rows
@@ -224,7 +237,7 @@ def _planner(cfg) -> dict:
 SECTION_RUNNERS = {"loop": _loop, "planner": _planner, "kernel": _kernel, "physics_options": _physics_options, "scaling_uavs": _scaling_uavs,
                    "scaling_obstacles": _scaling_obstacles, "log_memory": _log_memory, "render": _render,
                    "video": _video, "campaign": _campaign, "startup": _startup, "envs": _envs,
-                   "waits": _waits, "first_run": _first_run}
+                   "waits": _waits, "first_run": _first_run, "cluster": _cluster}
 
 
 def _machine() -> dict:
@@ -282,6 +295,12 @@ def print_tables(r: dict) -> None:
     from swarm_mj.bench_waits import print_waits
 
     print_waits(r)
+    c = r.get("cluster", {})
+    if "cluster" in c:
+        print(f"\ncluster ({c['planned']} flights, a worker killed after {c['cluster']['killed_after_records']}): "
+              f"{c['cluster']['recorded']} recorded, {c['cluster']['unique']} unique, {c['cluster']['errors']} errors; "
+              f"{c['cluster']['flights_per_minute_per_core']} flights/min/core against the local pool's "
+              f"{c['local']['flights_per_minute_per_core']} ({c['cluster_over_local']}; target >= 0.9)")
     for key in ("physics_options", "log_memory", "render", "campaign", "startup"):
         if key in r:
             print(f"\n{key}: {json.dumps(r[key])}")

@@ -38,7 +38,8 @@ def _positive_numbers(obj, path=""):
     skip = ("exit_status", "errors", "load_avg", "quick", "logging_us_per_step", "contact_checks", "duration_s",
             "b_per_ln_n", "exponent_p",  # the planner fit's slope and exponent may be <= 0
             "_us_over_",  # a difference of two timings (env step minus hovering tick): <= 0 on a quiet machine
-            "plots_after_s")  # with plots minus without: <= 0 when the plots are drawn within the flight
+            "plots_after_s",  # with plots minus without: <= 0 when the plots are drawn within the flight
+            "controller")  # per_step_us: controller-only step minus raw physics, <= 0 under load (one repeat)
     if isinstance(obj, dict):
         for k, v in obj.items():
             if not any(s in k for s in skip):
@@ -59,7 +60,7 @@ def test_bench_quick_writes_every_section(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     r = json.loads(out.read_text())
     for key in ("loop", "planner", "kernel", "physics_options", "scaling_uavs", "scaling_obstacles", "log_memory", "render",
-                "video", "campaign", "startup", "waits", "first_run"):
+                "video", "campaign", "startup", "waits", "first_run", "cluster"):
         assert key in r, key
     loop = r["loop"][0]
     assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
@@ -72,7 +73,7 @@ def test_bench_quick_writes_every_section(tmp_path):
     assert r["campaign"]["flights"] == 2 and r["campaign"]["errors"] == 0
     assert r["startup"]["flight_wall_s"] is not None
     assert r["waits"]["route_search"]["random_forest (20 columns)"]["seeds"] == 1
-    assert r["waits"]["run"]["flight_s"] > 0 and "skipped" in r["first_run"]
+    assert r["waits"]["run"]["flight_s"] > 0 and "skipped" in r["first_run"] and "skipped" in r["cluster"]
     for key in ("render", "video"):
         if "error" in r[key]:  # a machine without OpenGL: the rest of the bench still ran
             r.pop(key)
