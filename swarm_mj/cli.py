@@ -141,7 +141,7 @@ COMMANDS: list[Command] = [
     Command(("warm",), _add_warm, lambda args: _warm()),
     Command(("export",), _add_export, lambda args: _export(args)),
     Command(("sweep",), **_in("swarm_mj.campaign.sweep")),
-    Command(("view", "replay"), **_in("swarm_mj.viewer", "add_parsers")),
+    Command(("view", "replay"), **_in("swarm_mj.viewer_cli", "add_parsers")),
     Command(("bench",), **_in("swarm_mj.benchmark.bench")),
 ]
 

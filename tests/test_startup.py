@@ -36,9 +36,10 @@ def test_importing_the_package_and_the_command_line_loads_nothing_heavy():
     assert not mods & set(HEAVY), sorted(mods & set(HEAVY))
 
 
-def test_help_imports_neither_mujoco_nor_dm_control_nor_matplotlib():
+def test_help_imports_nothing_heavy():
+    """`swarm-mj --help` (each sub-command's options built) loads not even NumPy (0.2 s of its 0.3 s budget)."""
     mods = _modules_after("from swarm_mj.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass")
-    assert not mods & {"mujoco", "dm_control", "matplotlib", "numba", "scipy", "gymnasium", "pettingzoo"}
+    assert not mods & set(HEAVY), sorted(mods & set(HEAVY))
 
 
 def test_list_imports_no_simulator_and_no_plotting():
