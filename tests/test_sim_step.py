@@ -116,3 +116,20 @@ def test_the_cascade_is_a_controller_whose_fused_tick_flies_as_its_compute():
     # position loop last ran 4 steps before it, `compute` ran at the step before it)
     assert np.array_equal(runs[0].log.pos_sp[:-1], runs[1].log.pos_sp[:-1])
     assert np.abs(runs[0].log.vel[-1, 0]).max() > 1.0  # it did fly the line
+
+
+def test_numba_compiling_during_the_flight_is_not_flight_time(monkeypatch):
+    """A first run compiles kernels mid-flight (a rare path's first call): those seconds, as jit_notice
+    counts them, are the result's compile_s and are left out of its wall_time_s."""
+    import time
+
+    from swarm_mj import jit_notice
+
+    p = prepare("open_field", duration_s=1.0)
+    seconds = iter([0.0] + [1000.0] * 10)  # at the first step: 0 s so far; at the end: 1000 s compiled
+    monkeypatch.setattr(jit_notice, "compiled", lambda: (0, next(seconds)))
+    t0 = time.perf_counter()
+    r = p.sim.run(p.planner, 1.0, reached=p.sim.flight["reached"])
+    outer = time.perf_counter() - t0
+    assert r.compile_s == 1000.0
+    assert r.wall_time_s < 0 < r.wall_time_s + r.compile_s <= outer  # the flight's own time = wall + compile

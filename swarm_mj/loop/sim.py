@@ -34,6 +34,7 @@ from controllers.flight.cascade import CascadedController, ControllerGains
 from controllers.flight.rates import RATES, LoopRates
 from controllers.flight.vehicle import VehicleParams
 from controllers.protocols import Controller, Setpoints, StateEstimate
+from swarm_mj import jit_notice
 from swarm_mj.loop.drives import check_controller, drive_for
 from swarm_mj.loop.estimator import Estimator
 from swarm_mj.loop.health import ContactTracker, diverged_reason
@@ -67,6 +68,7 @@ class RunResult:
     log: RunLog  # trimmed to what was written
     steps: int
     reason: str = ""  # a sentence on why the run ended
+    compile_s: float = 0.0  # numba compiling during the flight (a first run's kernels): not in wall_time_s
 
 
 @dataclass
@@ -89,6 +91,8 @@ class Episode:
     t_goal: float | None = None
     t0: float | None = None  # wall clock at the first step (after the inner loop is warm)
     wall_s: float = 0.0
+    jit0: float = 0.0  # numba's compile seconds (jit_notice) at t0
+    compile_s: float = 0.0  # compile seconds during the flight, left out of wall_s
 
 
 class Simulation:
@@ -280,7 +284,7 @@ class Simulation:
         d, log, inner = self.data, ep.log, ep.inner
         if ep.t0 is None:
             inner.warm(command, log)
-            ep.t0 = time.perf_counter()
+            ep.t0, ep.jit0 = time.perf_counter(), jit_notice.compiled()[1]
         ep.sp = command
         k = ep.k
         k_end = min((k // self.plan_every + 1) * self.plan_every, ep.n_steps)
@@ -339,10 +343,10 @@ class Simulation:
         if ep is None:
             raise RuntimeError("no flight yet: step() or run() first")
         status, reason = ep.status, ep.reason
-        wall = ep.wall_s
+        wall, jit = ep.wall_s, ep.compile_s
         if status is None:
             status, reason = "timeout", f"stopped by the caller at t = {d.time:.3f} s"
-            wall = time.perf_counter() - ep.t0 if ep.t0 is not None else 0.0
+            wall, jit = self._flight_wall(ep) if ep.t0 is not None else (0.0, 0.0)
         contacts = ep.contacts
         if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
             status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
@@ -354,12 +358,18 @@ class Simulation:
                 log.fill_setpoints(c, log.count, ep.sp)
         return RunResult(status=status, sim_time_s=float(d.time), wall_time_s=wall, time_to_goal_s=ep.t_goal,
                          contacts=list(contacts), log=log.trimmed(),
-                         steps=int(round(d.time * self.rates.physics_hz)), reason=reason)
+                         steps=int(round(d.time * self.rates.physics_hz)), reason=reason, compile_s=jit)
 
     # -- the policy's parts -----------------------------------------------------------------------
     def _finish(self, ep: Episode, status: str, reason: str) -> None:
         ep.status, ep.reason = status, reason
-        ep.wall_s = time.perf_counter() - ep.t0
+        ep.wall_s, ep.compile_s = self._flight_wall(ep)
+
+    @staticmethod
+    def _flight_wall(ep: Episode) -> tuple[float, float]:
+        """(wall seconds since the first step less numba's compiling in them, those compile seconds)."""
+        jit = jit_notice.compiled()[1] - ep.jit0
+        return time.perf_counter() - ep.t0 - jit, jit
 
     def _apply_faults(self, faults: list[tuple[float, int, float]]) -> None:
         """Apply (and pop) the pending faults that are due by now."""

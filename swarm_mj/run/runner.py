@@ -293,6 +293,7 @@ def metrics_of(p: Prepared, r: RunResult) -> dict:
     return compute_metrics(p.ident, r.status, r.time_to_goal_s, r.contacts, r.log, p.layout.field,
                            start, goal, r.sim_time_s, r.wall_time_s) | {
         "controller": p.sim.controller_name,
+        "compile_s": round(r.compile_s, 3),  # numba compiling during the flight, not in wall_time_s
         "airframe": p.airframe.name,
         "dynamics": p.dynamics,
         # the centre nearer a surface than the X2's rotor tips: a real airframe would have touched it
