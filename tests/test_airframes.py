@@ -129,7 +129,9 @@ def test_the_crazyflie_flies_every_shipped_scenario(scenario):
     m = runner.metrics_of(p, runner.fly(p))
     assert m["contacts"] == 0, m  # never a contact, arrived or not
     assert m["airframe"] == "crazyflie2" and m["status"] == "reached", m["end_reason"]
-    assert m["max_speed_mps"] < 3.6, m  # the cruise cap (3 m/s) holds
+    # the Crazyflie's cruise is 3 m/s; the vehicle overshoots its reference in turns (3.55 m/s is the most
+    # measured over these scenarios at seed 0, 18 % over): bounded here at 3.6, 20 % over cruise
+    assert m["max_speed_mps"] < 3.6, m
     assert m["min_obstacle_clearance_m"] is None or m["min_obstacle_clearance_m"] >= 0.4, m
 
 
