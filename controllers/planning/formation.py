@@ -127,8 +127,6 @@ def fit_goal_slots(goal_slots: np.ndarray, yaw: float, min_distance, need: float
     moved all False) when every slot keeps `need`. Raises ValueError (the reason, one line) when no
     formation fits. min_distance(points (m, 3)) -> (m,) surface distances.
     """
-    from scipy.optimize import linear_sum_assignment
-
     slots = np.asarray(goal_slots, float)
     n = slots.shape[0]
     moved = np.zeros(n, dtype=bool)
@@ -157,6 +155,8 @@ def fit_goal_slots(goal_slots: np.ndarray, yaw: float, min_distance, need: float
             f"the goal formation does not fit: the goal slots of {names} lie within {need:g} m of an obstacle "
             f"and only {len(cand)} free places within {r:.1f} m of the goal keep {need:g} m clearance and "
             f"{spacing:g} m spacing; move the goal farther from the obstacles")
+    from scipy.optimize import linear_sum_assignment  # here: scipy.optimize costs 0.3-1 s to import
+
     cost = ((cand[None, :, :] - slots[bad][:, None, :]) ** 2).sum(axis=2)
     rows, cols = linear_sum_assignment(cost)
     out = slots.copy()
