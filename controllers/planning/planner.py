@@ -53,6 +53,7 @@ from controllers.planning.state import FormationSpec, PlanState
 from controllers.planning.stopping_governor import StoppingGovernor
 from controllers.planning.trap_detection import ForceTrapDetector, WindowedTrapDetector
 from controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
+from controllers.planning.vertical_rates import VerticalRates
 from controllers.planning.virtual_targets import VirtualTargets
 from controllers.protocols import Setpoints
 
@@ -83,6 +84,8 @@ def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry
     if st.obstacles.count:
         stages.append(GeCuiRepulsion(st, obstacles) if cfg.improved else KhatibRepulsion(st, obstacles))
     stages.append(PaperPairRepulsion(st, pairs) if cfg.uav_repulsion == "paper" else KhatibPairRepulsion(st, pairs))
+    if cfg.vertical_rates:
+        stages.append(VerticalRates(st))
     if cfg.governor:
         stages.append(StoppingGovernor(st))
     if cfg.safety_filter:

@@ -52,6 +52,7 @@ PAPER_VARIANT: dict[str, object] = {
     "planner_dt": 0.01,
     "accel_ff_tau": 0.0,  # the slew's raw acceleration as the feed-forward (reference.py)
     "brake_first": False,  # the slew scales every change alike (reference.py)
+    "vertical_rates": False,  # no climb or descent rate on the command (vertical_rates.py)
 }
 # The adapted variant: the paper's reading (PAPER_VARIANT) plus the smallest declared set of changes a rigid
 # quadrotor needs, no route and no single file, so that the paper's own virtual targets do the work
@@ -65,7 +66,7 @@ ADAPTED_VARIANT: dict[str, object] = PAPER_VARIANT | {
 }
 SWITCHES = ("attraction_saturation", "goal_braking", "safety_filter", "safety_guard", "single_file", "position_filter",
             "leash_reference", "virtual_targets", "goal_weight_bounded", "limit_override",
-            "route", "reform_guard", "jerk_limit", "reference_slew", "governor", "brake_first")
+            "route", "reform_guard", "jerk_limit", "reference_slew", "governor", "brake_first", "vertical_rates")
 CHOICES: dict[str, tuple[str, ...]] = {"uav_repulsion": UAV_LAWS, "vt_mode": VT_MODES,
                                        "trap_detector": TRAP_DETECTORS, "vt_law": VT_LAWS,
                                        "vt_placement": VT_PLACEMENTS, "rep_cap_mode": REP_CAP_MODES}
@@ -99,6 +100,7 @@ class PlannerConfig:
     rep_cap_mode: str = "speed"  # improved repulsion cap: "speed" (rep_cap_ratio x cruise force) or "fixed"
     reference_slew: bool = True  # v_ref slews at accel_max (false: v_ref = v_des, the paper's point mass)
     brake_first: bool = True  # the slew gives slowing down priority over turning (reference.py)
+    vertical_rates: bool = True  # the command's vertical speed within [-descent_rate, climb_rate] (vertical_rates.py)
     planner_dt: float = 0.02  # s, the planner's step (the paper's Table 1: 0.01 s); a whole number of physics steps
     governor: bool = False  # stopping-distance speed governor (stopping_governor.py; the adapted variant)
     governor_pair_hold: float = L_SAFE_M  # m, the centre distance to another UAV the governor can always stop at (Table 1)
@@ -170,8 +172,8 @@ class PlannerConfig:
     route_weight: float = 1.0  # extra cost per metre flown at route_inflation instead of route_prefer
     route_lookahead: float = 8.0  # m, the leader's carrot runs this far ahead along the route
     route_ceiling: float = 6.0  # m, the route may climb over obstacles up to this altitude (route_climb.py)
-    climb_rate: float = 2.0  # m/s, the climb the route's altitude profile asks of the airframe at cruise
-    descent_rate: float = 1.5  # m/s, ... and the descent
+    climb_rate: float = 2.0  # m/s, the airframe's climb rate (models/<name>.toml [flight]): the route's profile, the command
+    descent_rate: float = 1.5  # m/s, ... and its descent rate (a scenario's value may lower them, never raise them)
     jerk_max: float = 50.0  # m/s^3, |da/dt| of the jerk-limited reference
     jerk_settle_tau: float = 0.04  # s, time constant of its last approach to v_des (>= the planner period)
 

@@ -55,6 +55,8 @@ class Airframe:
     air_viscosity: float  # Pa s
     name: str = "x2"
     cruise_speed_max_mps: float | None = None  # the planner's cruise speed is capped to this (None: no cap)
+    climb_rate_mps: float = 2.0  # the planner's vertical speed limits ([flight]; absent: the X2's)
+    descent_rate_mps: float = 1.5
 
     @property
     def radius(self) -> float:
@@ -108,6 +110,13 @@ def load_airframe(path: Path = AIRFRAME_FILE) -> Airframe:
         raise InputError(f"not a usable airframe parameter file ({what}; see models/x2.toml)", file=path) from None
 
 
+def _positive(table: dict, key: str, default: float) -> float:
+    value = float(table.get(key, default))
+    if not value > 0.0:
+        raise ValueError(f"[flight] {key} = {value:g}: must be > 0")
+    return value
+
+
 def _parse(p: dict, path: Path) -> Airframe:
     body, rotors, aero = p["body"], p["rotors"], p["aero"]
     flight = p.get("flight", {})
@@ -140,6 +149,8 @@ def _parse(p: dict, path: Path) -> Airframe:
         air_viscosity=float(aero["air_viscosity_pa_s"]),
         name=str(p.get("name", path.stem)),
         cruise_speed_max_mps=None if "cruise_speed_max_mps" not in flight else float(flight["cruise_speed_max_mps"]),
+        climb_rate_mps=_positive(flight, "climb_rate_mps", 2.0),
+        descent_rate_mps=_positive(flight, "descent_rate_mps", 1.5),
     )
     measured = body.get("inertia_kg_m2")
     inertia = tuple(float(v) for v in measured) if measured is not None else proto.inertia_about_com()

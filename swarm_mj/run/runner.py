@@ -153,9 +153,15 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     cruise = sc.swarm.cruise_speed_mps
     if frame.cruise_speed_max_mps is not None:  # the airframe's own speed (models/<name>.toml [flight])
         cruise = min(cruise, frame.cruise_speed_max_mps)
+    table = {} if plugin_planner else dict(sc.planner_params) | dict(planner_params or {})
+    held_rates = {"climb_rate": frame.climb_rate_mps, "descent_rate": frame.descent_rate_mps}  # the airframe's
+    for key, held in held_rates.items():  # a scenario's value may lower the airframe's rate, never raise it
+        if isinstance(table.get(key), (int, float)) and not isinstance(table[key], bool):
+            table[key] = min(float(table[key]), held)
+        elif key not in table:
+            table[key] = held
     try:
-        cfg = PlannerConfig.from_mapping("improved" if plugin_planner else kind,
-                                         {} if plugin_planner else dict(sc.planner_params) | dict(planner_params or {}),
+        cfg = PlannerConfig.from_mapping("improved" if plugin_planner else kind, table,
                                          cruise, variant=variant or "engineered")
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
