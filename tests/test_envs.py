@@ -172,3 +172,91 @@ def test_async_vector_env_runs_one_simulation_per_process():
         obs, r, term, trunc, infos = envs.step(envs.action_space.sample())
     assert r.shape == (2,) and np.all(np.abs(obs["own"][:, :, 2] - 2.0) < 1.0)
     envs.close()
+
+
+def _rotor_episode(env, seed, steps=100):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(7)
+    out = [obs]
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step((env.unwrapped.hover_command + rng.uniform(-0.02, 0.02, 4)).astype(np.float32))
+        out += [obs, np.array([r])]
+    return np.concatenate([x.ravel() for x in out])
+
+
+def _parallel_episode(env, seed, steps=40):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(7)
+    out = [obs["uav1"]["own"], obs["uav1"]["obstacles"]]
+    for _ in range(steps):
+        obs, rew, terms, truncs, infos = env.step({a: rng.uniform(-3.0, 3.0, 3).astype(np.float32) for a in env.possible_agents})
+        out += [obs["uav3"]["own"], np.array([rew["uav2"]])]
+    return np.concatenate([x.ravel() for x in out])
+
+
+def test_the_rotor_and_parallel_environments_replay_a_seed_bit_for_bit():
+    rotor = gymnasium.make("swarm_mj/RotorControl-v0")
+    a, other, b = (_rotor_episode(rotor, s) for s in (5, 6, 5))
+    assert np.array_equal(a, b) and not np.array_equal(a, other)  # the start offset and yaw are the seed's
+    par = swarm_mj.envs.parallel_env(scenario="random_forest")  # a new forest per seed: the world is rebuilt
+    a, other, b = (_parallel_episode(par, s) for s in (3, 1, 3))
+    assert np.array_equal(a, b) and not np.array_equal(a, other)
+    from pettingzoo.test import parallel_seed_test
+    parallel_seed_test(lambda: swarm_mj.envs.parallel_env(scenario="open_field"), num_cycles=20)
+
+
+def test_async_vector_env_replays_its_seeds_as_single_environments():
+    """Two processes at seeds 4 and 5 of random_forest (a forest per seed): the same 20 steps twice give
+    the same observations and rewards; the second process's first observation is a lone env's at seed 5."""
+    envs = gymnasium.make_vec("swarm_mj/Swarm-v0", num_envs=2, vectorization_mode="async", scenario="random_forest")
+    runs, first = [], None
+    for _ in range(2):
+        obs, _ = envs.reset(seed=[4, 5])
+        first = {k: v.copy() for k, v in obs.items()}
+        rng = np.random.default_rng(2)
+        out = [obs["own"], obs["obstacles"]]
+        for _ in range(20):
+            obs, r, term, trunc, infos = envs.step(rng.uniform(-3.0, 3.0, (2, 5, 3)).astype(np.float32))
+            out += [obs["own"], r]
+        runs.append(np.concatenate([x.ravel() for x in out]))
+    envs.close()
+    assert np.array_equal(runs[0], runs[1])
+    single, _ = _swarm(scenario="random_forest").reset(seed=5)
+    assert all(np.array_equal(first[k][1], single[k]) for k in single)
+    assert not np.array_equal(first["obstacles"][0], first["obstacles"][1])  # two forests
+
+
+def test_the_episode_is_truncated_at_the_time_limit():
+    env = _swarm(scenario="open_field", duration_s=1.0)
+    env.reset(seed=0)
+    for k in range(1, 100):
+        obs, r, term, trunc, info = env.step(np.zeros((5, 3), np.float32))
+        if term or trunc:
+            break
+    assert (k, term, trunc, info["status"]) == (50, False, True, "timeout") and info["t"] == pytest.approx(1.0)
+
+
+def _short(tmp_path, extra=""):
+    sc = tmp_path / "short.toml"
+    sc.write_text('name = "short"\nduration_s = 10.0\n[swarm]\nstart = [0, 0, 2]\ngoal = [4, 0, 2]\n' + extra)
+    return str(sc)
+
+
+def test_arrival_terminates_with_the_arrival_reward(tmp_path):
+    """4 m to the goal, each UAV steered at its own slot (1.5/s of its goal offset, 2 m/s at most): the
+    simulator's goal check ends it within 3 s, and the return is the distance flown plus 10 per UAV."""
+    env = _swarm(scenario=_short(tmp_path))
+    obs, info = env.reset(seed=0)
+    assert np.allclose(info["goal_distance_m"], 4.0, atol=1e-6)
+    rewards = []
+    while True:
+        obs, r, term, trunc, info = env.step(np.clip(1.5 * obs["goal"], -2.0, 2.0).astype(np.float32))
+        rewards.append(r)
+        if term or trunc:
+            break
+    assert term and not trunc and info["status"] == "reached" and 1.0 < info["t"] < 3.0, info
+    assert np.all(info["goal_distance_m"] <= 0.5) and info["contacts"] == 0  # the scenario's goal tolerance
+    flown = float((4.0 - info["goal_distance_m"]).sum())
+    assert rewards[-1] == pytest.approx(50.0, abs=1.0)  # 10 per UAV, and the last tick's progress
+    assert sum(rewards) == pytest.approx(flown + 50.0, rel=1e-6)  # progress only: the V holds its spacing
+
