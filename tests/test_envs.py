@@ -260,3 +260,27 @@ def test_arrival_terminates_with_the_arrival_reward(tmp_path):
     assert rewards[-1] == pytest.approx(50.0, abs=1.0)  # 10 per UAV, and the last tick's progress
     assert sum(rewards) == pytest.approx(flown + 50.0, rel=1e-6)  # progress only: the V holds its spacing
 
+
+def test_the_crazyflie_in_the_environments(tmp_path):
+    """airframe= (or the scenario's [airframe]) flies the Crazyflie: the action bound is its 3 m/s cruise
+    cap; in RotorControl-v0 its hover command holds it, and with the rotors off it falls to the ground."""
+    assert _swarm(scenario="open_field").action_space.high.max() == 6.0
+    for env in (_swarm(scenario="open_field", airframe="crazyflie2"),
+                _swarm(scenario=_short(tmp_path, '[airframe]\nmodel = "crazyflie2"\n'))):
+        assert env.action_space.high.max() == 3.0 and env.unwrapped.task.prepared.airframe.name == "crazyflie2"
+    env = swarm_mj.envs.parallel_env(scenario="open_field", airframe="crazyflie2")
+    obs, _ = env.reset(seed=0)
+    for _ in range(50):
+        obs, *_ = env.step({a: np.float32([2.0, 0.0, 0.0]) for a in env.agents})
+    assert abs(obs["uav1"]["own"][3] - 2.0) < 0.25  # 1 s of 2 m/s
+    rotor = gymnasium.make("swarm_mj/RotorControl-v0", airframe="crazyflie2", start_offset_m=0.0)
+    assert rotor.unwrapped.hover_command == pytest.approx(0.027 * 9.81 / 4 / 0.159, rel=1e-3)
+    obs, _ = rotor.reset(seed=0)
+    for _ in range(100):
+        obs, r, term, trunc, info = rotor.step(np.full(4, rotor.unwrapped.hover_command, np.float32))
+    assert np.abs(obs[0:3]).max() < 0.01 and not term
+    for _ in range(200):
+        obs, r, term, trunc, info = rotor.step(np.zeros(4, np.float32))
+        if term:
+            break
+    assert term and info["status"] == "collision" and 0.55 < info["t"] - 1.0 < 0.85, info

@@ -31,7 +31,7 @@ class SwarmParallelEnv(ParallelEnv):
                  render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "overview",
                  **task_options) -> None:
         """task_options: max_speed_mps, n_obstacles, sensing_range_m, reward_weights, variant, engine,
-        duration_s (`swarm_mj.envs.task.SwarmTask`; docs/envs.md)."""
+        duration_s, airframe, controller (`swarm_mj.envs.task.SwarmTask`; docs/envs.md)."""
         self.task, self.flat, self._frames = env_setup(scenario, observation, render_mode, width, height, camera,
                                                        **task_options)
         self.render_mode = render_mode

@@ -4,6 +4,7 @@ For learning or testing a flight controller against the simulator's own dynamics
 airframe, rotor lag and wrench, MuJoCo physics, contacts and divergence checks as the swarm runs.
 
     env = gymnasium.make("swarm_mj/RotorControl-v0", control_hz=100)
+    env = gymnasium.make("swarm_mj/RotorControl-v0", airframe="crazyflie2")   # or a parameter file
 
 Action: (4,) float32 rotor commands in [0, 1], the commanded thrust over thrust_max (so hover is
 hover_thrust / thrust_max), in the airframe's rotor order (fl, fr, rl, rr); held for 1/control_hz s
@@ -24,7 +25,7 @@ from gymnasium import spaces
 
 from controllers.flight.rates import LoopRates
 from controllers.protocols import ROTOR_THRUSTS, Setpoints
-from swarm_mj.model.airframe import load_airframe
+from swarm_mj.model.airframe import airframe_named
 from swarm_mj.model.compile import compile_model
 from swarm_mj.envs.frames import FrameRenderer
 from swarm_mj.envs.observe import LENGTH_M, RATE_RADPS, SPEED_MPS
@@ -56,14 +57,15 @@ class RotorControlEnv(gym.Env):
 
     def __init__(self, control_hz: int = 100, target: tuple[float, float, float] = (0.0, 0.0, 2.0),
                  duration_s: float = 5.0, start_offset_m: float = 0.5, bound_m: float = 5.0,
-                 render_mode: str | None = None, width: int = 640, height: int = 480) -> None:
+                 render_mode: str | None = None, width: int = 640, height: int = 480, airframe: str = "x2") -> None:
+        """airframe: a shipped airframe's name (x2, crazyflie2) or a parameter file (docs/airframes.md)."""
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode = {render_mode!r}: None or 'rgb_array'")
         rates = LoopRates(planner_hz=control_hz)  # one environment step = one "planner" tick of the loop
         self.target = np.asarray(target, float)
         self.duration_s, self.start_offset_m, self.bound_m = float(duration_s), float(start_offset_m), float(bound_m)
         self.render_mode = render_mode
-        af = load_airframe()
+        af = self.airframe = airframe_named(airframe)
         v = af.vehicle
         self.controller = HeldThrusts(control_hz, v.hover_thrust)
         model = compile_model(build_arena("rotor_control", self.target[None], 0.0, (), self.target + (1.0, 0.0, 0.0),

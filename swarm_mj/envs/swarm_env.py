@@ -6,9 +6,10 @@
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 Action: (n, 3) float32 velocity setpoints, m/s, world frame, in [-max_speed_mps, max_speed_mps]
-(default: the scenario's cruise speed), one per UAV, held for one planner tick (1/50 s) while the
-cascade flies them. Observation: `swarm_mj.envs.observe` for every UAV, a Dict of (n, ...) parts or,
-with ``observation="flat"``, one (n, D) Box. Reward: the sum over UAVs of `swarm_mj.envs.task`'s.
+(default: the planner's cruise speed, the scenario's capped to the airframe's), one per UAV, held
+for one planner tick (1/50 s) while the flight controller flies them. Observation:
+`swarm_mj.envs.observe` for every UAV, a Dict of (n, ...) parts or, with ``observation="flat"``,
+one (n, D) Box. Reward: the sum over UAVs of `swarm_mj.envs.task`'s.
 `reset(seed=s)` flies the scenario's layout for seed s (random obstacles, start jitter: the same map
 as ``swarm-mj run SCENARIO --seed s``); without a seed, the layout seed is drawn from the
 environment's own generator.
@@ -32,7 +33,7 @@ class SwarmEnv(gym.Env):
                  render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "overview",
                  **task_options) -> None:
         """task_options: max_speed_mps, n_obstacles, sensing_range_m, reward_weights, variant, engine,
-        duration_s (`swarm_mj.envs.task.SwarmTask`; docs/envs.md)."""
+        duration_s, airframe, controller (`swarm_mj.envs.task.SwarmTask`; docs/envs.md)."""
         self.task, self.flat, self._frames = env_setup(scenario, observation, render_mode, width, height, camera,
                                                        **task_options)
         self.render_mode = render_mode

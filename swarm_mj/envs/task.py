@@ -1,8 +1,9 @@
 """The swarm task both swarm environments share: a scenario flown tick by tick on velocity commands.
 
 One step is one planner tick (50 Hz): each UAV's velocity setpoint (m/s, world frame, clipped to
-`max_speed_mps`) becomes the cascade's setpoint (position = where the UAV is now, velocity = the
-command, no acceleration, the scenario's heading), and `Simulation.step` flies it to the next tick
+`max_speed_mps`, by default the planner's cruise speed: the scenario's, capped to the airframe's)
+becomes the flight controller's setpoint (the scenario's or `controller`'s, the cascade by default;
+position = where the UAV is now, velocity = the command, no acceleration, the scenario's heading), and `Simulation.step` flies it to the next tick
 with the same engine, contacts, faults, metrics and log as `swarm-mj run`. The reward per UAV
 (docs/envs.md):
 
@@ -43,16 +44,19 @@ class SwarmTask:
 
     def __init__(self, scenario, *, max_speed_mps: float | None = None, n_obstacles: int = 3,
                  sensing_range_m: float = 10.0, reward_weights: RewardWeights = RewardWeights(), variant: str | None = None,
-                 engine: str = "compiled", duration_s: float | None = None) -> None:
+                 engine: str = "compiled", duration_s: float | None = None, airframe: str | None = None,
+                 controller: str | None = None) -> None:
         self.source = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.variant, self.engine, self.duration_s = variant, engine, duration_s
+        self.airframe, self.controller = airframe, controller
         self.weights, self.n_obstacles, self.sensing_range_m = reward_weights, n_obstacles, sensing_range_m
         self.prepared: Prepared | None = None
         self._load(None)
         self.sim = self.prepared.sim
         sc = self.prepared.scenario
         self.n = sc.swarm.n_uav
-        self.max_speed = float(max_speed_mps if max_speed_mps is not None else sc.swarm.cruise_speed_mps)
+        # default: the planner's cruise speed, the scenario's capped to the airframe's (docs/airframes.md)
+        self.max_speed = float(max_speed_mps if max_speed_mps is not None else self.prepared.planner_config.cruise_speed)
         self.agents = [f"uav{i + 1}" for i in range(self.n)]
 
     # -- episodes ---------------------------------------------------------------------------------
@@ -60,7 +64,7 @@ class SwarmTask:
         """The scenario resolved for `seed` (None: its own); the model and simulation are built again
         only when this seed's world differs (`runner.same_world`: e.g. random obstacles)."""
         p = prepare(self.source, seed=seed, duration_s=self.duration_s, variant=self.variant, engine=self.engine,
-                    reuse=self.prepared)
+                    reuse=self.prepared, airframe=self.airframe, controller=self.controller)
         self.prepared = p
         sw = p.scenario.swarm
         self.observer = Observer(p.layout.field, p.layout.goal_slots, np.asarray(sw.parents), self.n_obstacles,
@@ -145,7 +149,7 @@ def env_setup(scenario, observation: str, render_mode: str | None, width: int, h
               **task_kwargs) -> tuple[SwarmTask, bool, object]:
     """What both swarm environments make from their arguments: (task, flat observation?, frame renderer
     or None); task_kwargs are `SwarmTask`'s (max_speed_mps, n_obstacles, sensing_range_m,
-    reward_weights, variant, engine, duration_s)."""
+    reward_weights, variant, engine, duration_s, airframe, controller)."""
     if observation not in ("dict", "flat"):
         raise ValueError(f"observation = {observation!r}: 'dict' or 'flat'")
     if render_mode not in (None, "rgb_array"):
