@@ -5,7 +5,9 @@ flying its planner (`Simulation.run`), the same without the planner's own time, 
 fixed reference (no planner: the physics and controller of the environments' zero action); the
 environments' steps per second on the zero action (`Swarm-v0`, the PettingZoo parallel env), and the
 observation's own cost per step. An environment step is one planner tick, so the two rates compare
-directly: the difference is the observation, the reward and the API around them.
+directly: the difference is the observation, the reward and the API around them. The target (issue
+18): an env step costs no more than the closed loop's own tick plus the observation, i.e.
+`env_step_over_loop_tick_plus_observation` <= 1 (one run's ratio; docs/envs.md).
 """
 
 from __future__ import annotations
@@ -61,6 +63,9 @@ def env_rows(scenario: str, seconds: float, repeat: int) -> dict:
     out = {k: round(v) for k, v in best.items()}
     out["observation_us"] = round(1e6 / best["observations_per_s"], 1)
     out["env_step_us_over_hover_tick"] = round(1e6 / best["swarm_env_steps_per_s"] - 1e6 / best["loop_hover_ticks_per_s"], 1)
+    budget = 1.0 / best["loop_ticks_per_s"] + 1.0 / best["observations_per_s"]  # s: the loop's tick + the observation
+    for key in ("swarm_env", "parallel_env"):
+        out[f"{key}_step_over_loop_tick_plus_observation"] = round(1.0 / best[f"{key}_steps_per_s"] / budget, 3)
     return {"scenario": scenario, "seconds": seconds, "repeat": repeat, "status_of_flight": r.status, **out}
 
 
@@ -76,3 +81,6 @@ def print_envs(rows: list[dict]) -> None:
         for key, label in LABELS.items():
             print(f"{label:<36}{row[key]:>10}{1e6 / row[key]:>9.1f}")
         print(f"observation {row['observation_us']} us; env step - hovering tick {row['env_step_us_over_hover_tick']} us")
+        print("env step / (closed-loop tick + observation), target <= 1: "
+              f"Swarm-v0 {row['swarm_env_step_over_loop_tick_plus_observation']:.2f}, "
+              f"parallel_env {row['parallel_env_step_over_loop_tick_plus_observation']:.2f}")
