@@ -273,6 +273,11 @@ def test_the_crazyflie_in_the_environments(tmp_path):
     for _ in range(50):
         obs, *_ = env.step({a: np.float32([2.0, 0.0, 0.0]) for a in env.agents})
     assert abs(obs["uav1"]["own"][3] - 2.0) < 0.25  # 1 s of 2 m/s
+    se3 = _swarm(scenario="open_field", airframe="crazyflie2", controller="se3")
+    se3.reset(seed=0)
+    for _ in range(50):
+        obs, *_ = se3.step(np.tile(np.float32([2.0, 0.0, 0.0]), (5, 1)))
+    assert se3.unwrapped.task.sim.controller_name == "se3" and np.abs(obs["own"][:, 3] - 2.0).max() < 0.25
     rotor = gymnasium.make("swarm_mj/RotorControl-v0", airframe="crazyflie2", start_offset_m=0.0)
     assert rotor.unwrapped.hover_command == pytest.approx(0.027 * 9.81 / 4 / 0.159, rel=1e-3)
     obs, _ = rotor.reset(seed=0)
@@ -284,3 +289,42 @@ def test_the_crazyflie_in_the_environments(tmp_path):
         if term:
             break
     assert term and info["status"] == "collision" and 0.55 < info["t"] - 1.0 < 0.85, info
+
+
+def test_each_agents_reward_is_the_documented_formula_recomputed_from_its_observation():
+    """parallel_env on target_behind_obstacle: all fly +x at 3 m/s into the wall, uav2 first drawn 1 m/s
+    toward uav1 (inside L_safe). Each step every agent's reward is, from the observations alone,
+    (d before - d after) - sum_j max(0, 1 - |p_i - p_j|) / 1 - max(0, 0.5 - c_i) / 0.5 (docs/envs.md),
+    c_i the length of its nearest obstacle row; at the first touch -10 per touch on top."""
+    env = swarm_mj.envs.parallel_env(scenario="target_behind_obstacle")
+    agents = env.possible_agents
+
+    def read(obs):
+        p = np.array([obs[a]["own"][0:3] for a in agents], float)
+        d = np.array([np.linalg.norm(obs[a]["goal"].astype(float)) for a in agents])
+        c = np.array([np.linalg.norm(obs[a]["obstacles"][0, :3].astype(float)) if obs[a]["obstacles"][0, 3] else np.inf
+                      for a in agents])
+        return p, d, c
+
+    obs, _ = env.reset(seed=0)
+    p, d, c = read(obs)
+    worst = sep_most = clr_most = 0.0
+    for k in range(1000):
+        act = {a: np.float32([3.0, 0.0, 0.0]) for a in agents}
+        if k < 40:
+            toward = (p[0] - p[1]) * [1.0, 1.0, 0.0]
+            act["uav2"] = (act["uav2"] + toward / np.linalg.norm(toward)).astype(np.float32)
+        obs, rew, terms, truncs, infos = env.step(act)
+        p2, d2, c2 = read(obs)
+        gap = np.linalg.norm(p2[:, None] - p2[None], axis=2)
+        np.fill_diagonal(gap, np.inf)
+        sep, clr = np.maximum(0.0, 1.0 - gap).sum(axis=1), np.maximum(0.0, 0.5 - c2) / 0.5
+        got = np.array([rew[a] for a in agents])
+        if terms["uav1"] or truncs["uav1"]:
+            break
+        worst = max(worst, float(np.abs((d - d2) - sep - clr - got).max()))
+        sep_most, clr_most = max(sep_most, sep.max()), max(clr_most, clr.max())
+        p, d, c = p2, d2, c2
+    assert worst < 1e-4, worst  # float32 observations
+    assert sep_most > 0.2 and clr_most > 0.3, (sep_most, clr_most)  # both penalties were exercised
+    assert infos["uav1"]["status"] == "collision" and 400 < k < 600 and got.min() < -10.0, (k, got)
