@@ -118,6 +118,14 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     assert prov["swarm_mj_version"] and prov["versions"]["mujoco"] and prov["versions"]["numba"]
     assert prov["git"] is None or re.fullmatch(r"[0-9a-f]{40}", prov["git"]["commit"])
     second = tmp_path / "second"
+    assert _refly(first, second) == refly
+    assert (second / "scenario.toml").read_text() == text
+
+
+def _refly(first: Path, second: Path) -> list[str]:
+    """Fly the command in the header of first/scenario.toml into `second`; its log must be first's to the
+    last bit. Returns the command."""
+    refly = re.search(r"^#   (swarm-mj run .*)$", (first / "scenario.toml").read_text(), re.M).group(1).split()
     r = swarm_mj("run", str(first / "scenario.toml"), *refly[3:], "--no-video", "--no-plots", "--quiet",
                  "--out", str(second))
     assert r.returncode in (0, 1), r.stderr
@@ -125,7 +133,30 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     assert sorted(a.files) == sorted(b.files)
     for k in a.files:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    assert (second / "scenario.toml").read_text() == text
+    return refly
+
+
+@pytest.mark.slow
+def test_options_that_are_no_scenario_key_re_fly_too(tmp_path):
+    """An airframe parameter file (its name is no shipped airframe: the file's [airframe] model, its path,
+    flies it), the CBF safety filter, and flying on after a contact (--keep-going: 5 contacts in 3.5 s,
+    not 1) are each in the header's command, and it flies the identical run."""
+    quad = tmp_path / "my_quad.toml"
+    quad.write_text((ROOT / "models" / "crazyflie2.toml").read_text().replace('name = "crazyflie2"', 'name = "myquad"'))
+    fast = ["--no-video", "--no-plots", "--quiet"]
+    cases = [(["open_field", "--airframe", str(quad), "--duration", "1"], ["--seed", "0"]),
+             (["dense_gap", "--safety", "cbf", "--duration", "3"], ["--seed", "0", "--safety", "cbf"]),
+             (["dense_gap", "--planner", "traditional", "--variant", "paper", "--keep-going", "--duration", "3.5"],
+              ["--seed", "0", "--variant", "paper", "--keep-going"])]
+    for k, (args, tail) in enumerate(cases):
+        first = tmp_path / f"first{k}"
+        r = swarm_mj("run", *args, *fast, "--out", str(first))
+        assert r.returncode in (0, 1), r.stderr
+        assert _refly(first, tmp_path / f"again{k}")[3:] == tail
+    assert json.loads((tmp_path / "again1" / "metrics.json").read_text())["safety"] == "cbf"
+    assert json.loads((tmp_path / "first0" / "provenance.json").read_text())["run"]["identity"]["airframe"] == "myquad"
+    m = json.loads((tmp_path / "again2" / "metrics.json").read_text())
+    assert m["contacts"] == 5 and m["sim_time_s"] == pytest.approx(3.5)
 
 
 def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):

@@ -47,25 +47,40 @@ def write_run(prep: runner.Prepared, result: RunResult, metrics: dict, out: Path
             write_run_plots(prep, result, stage)
         if spec.video:
             write_run_video(prep, result, stage, spec)
-        write_recipe(prep, stage, command)
+        write_recipe(prep, stage, command, result)
         runner.write_json_atomic(stage / "metrics.json", metrics)
         if spec.plots and workers is not None:
             workers.finish()
     return out
 
 
-def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml") -> list[str]:
-    """The command that flies the run again from its folder's scenario.toml."""
+def flew_on_after_contact(result: RunResult | None) -> bool:
+    """The flight went on after its first contact (`--keep-going`, `stop_on_contact=False`): a flight
+    that stops at a contact ends at the contact's own step."""
+    return bool(result is not None and result.contacts and result.sim_time_s > result.contacts[0].t)
+
+
+def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml", result: RunResult | None = None) -> list[str]:
+    """The command that flies the run again from its folder's scenario.toml.
+
+    The topology and the airframe are the file's own ([swarm] parents, [airframe] model: a shipped
+    name or the parameter file's path), so they are not repeated; the safety filter and flying on
+    after a contact are no scenario key, so they are named."""
     cmd = ["swarm-mj", "run", scenario_file, "--seed", str(prep.seed)]
     for name, value, default in run_choices(prep):
-        if value != default and name != "topology":  # the topology is the file's swarm.parents
+        if value != default and name not in ("topology", "airframe"):
             cmd += [f"--{name}", value]
+    if prep.safety != "none":
+        cmd += ["--safety", prep.safety]
+    if flew_on_after_contact(result):
+        cmd.append("--keep-going")
     return cmd
 
 
-def write_recipe(prep: runner.Prepared, out: Path, command: list[str] | None = None) -> None:
+def write_recipe(prep: runner.Prepared, out: Path, command: list[str] | None = None,
+                 result: RunResult | None = None) -> None:
     """scenario.toml (the scenario as flown) and provenance.json (what flew it, on what) in `out`."""
-    refly = refly_command(prep)
+    refly = refly_command(prep, result=result)
     runner.write_text_atomic(out / "scenario.toml", scenario_text(prep, refly))
     runner.write_json_atomic(out / "provenance.json", provenance(command, prep.started_utc, {
         "identity": identity(prep), "scenario_file": str(prep.scenario.path) if prep.scenario.path else None,
