@@ -78,6 +78,36 @@ def test_every_contact_is_crossed_and_named_where_it_happened():
         assert "contact at 1.50 s; 3 in all" in labels
 
 
+def test_a_contact_at_the_last_sample_is_noted_inside_its_axes_not_over_the_legend():
+    """A flight that stops at its first contact ends there, on the right edge: the note turns left
+    into the axes (it covered two legend entries of distances.png beside the axes) and the cross is
+    drawn whole."""
+    from swarm_mj.plot.plot_marks import NOTE_GID, place_notes
+
+    log = _log(5)
+    end = [(float(log.t[log.count - 1]), "uav2/rotor_fl", "c0")]
+    figs = [plots.distances_figure(log, contacts=end), plots.clearance_figure(log, _obstacles(), contacts=end),
+            plots.trajectory_figure(log, obstacles=_obstacles(), start=np.zeros(3), goal=np.array([12.0, 0, 2]),
+                                    contacts=end)]
+    outside = []
+    for fig in figs:
+        ax = fig.axes[0]
+        note = next(t for t in ax.texts if t.get_gid() == NOTE_GID)
+        r = fig.canvas.get_renderer()
+        outside.append(note.get_window_extent(r).x1 > ax.get_window_extent(r).x1)
+        place_notes(fig)
+        box, ext = ax.get_window_extent(r), note.get_window_extent(r)
+        assert box.x0 <= ext.x0 and ext.x1 <= box.x1 and box.y0 <= ext.y0 and ext.y1 <= box.y1, (box, ext)
+        legend = ax.get_legend().get_window_extent(r)
+        assert not ext.overlaps(legend), (ext, legend)
+        assert not _cross_line(ax).get_clip_on()
+    assert outside[:2] == [True, True]  # as first placed (right of the cross) it left the axes: the test can fail
+
+
+def _cross_line(ax):
+    return next(ln for ln in ax.get_lines() if ln.get_gid() == "contact_marker")
+
+
 @pytest.mark.parametrize("reforms", [True, False])
 def test_formation_error_marks_the_thresholds_and_the_re_form_time(reforms):
     log = _log(3, duration_s=6.0)

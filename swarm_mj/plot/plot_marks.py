@@ -4,7 +4,9 @@ off the top of an axis, and the formation's break and re-form.
 Contacts are (t s, geom a, geom b) as in metrics.json's contact_events (`uav2/rotor_fl`, `obstacle_01`,
 `ground`). Each gets a black, white-edged cross (no UAV's colour, no threshold's) at the UAV's point
 of the plot at that time; the first contact of each geom pair (up to `MAX_NOTES` of them) also gets its time and geoms
-written beside it, and the legend says how many there were.
+written beside it, and the legend says how many there were. `place_notes` (once the axes' limits are
+final) turns each note toward the inside of its axes: a contact at the run's last sample, on the
+right edge, had its note over the legend beside the axes.
 """
 
 from __future__ import annotations
@@ -18,7 +20,11 @@ from swarm_mj.model.palette import CONTACT_COLOR
 
 Contact = tuple[float, str, str]
 MAX_NOTES = 3
-CROSS = {"marker": "X", "ms": 13, "mfc": CONTACT_COLOR, "mec": "white", "mew": 1.3, "ls": "none", "zorder": 7}
+# not clipped: a flight that stops at its first contact ends there, on the axes' right edge
+CROSS = {"marker": "X", "ms": 13, "mfc": CONTACT_COLOR, "mec": "white", "mew": 1.3, "ls": "none", "zorder": 7,
+         "clip_on": False}
+NOTE_GID = "contact_note"
+_NOTE_STEP_PT = (14.0, 18.0)  # points: the first note's offset from its cross, and the spacing of the next
 _UAV = re.compile(r"^uav(\d+)\b")
 
 
@@ -45,10 +51,35 @@ def mark_contacts(ax, contacts: Sequence[Contact], xy: Sequence[tuple[float, flo
     for (t, a, b), (x, y) in zip(contacts, pts):
         if (a, b) in seen or len(seen) == MAX_NOTES:
             continue
-        ax.annotate(f"{t:.2f} s: {a} / {b}", (x, y), xytext=(14, 14 + 18 * len(seen)), textcoords="offset points",
+        dx, dy = _NOTE_STEP_PT
+        ax.annotate(f"{t:.2f} s: {a} / {b}", (x, y), xytext=(dx, dx + dy * len(seen)), textcoords="offset points",
                     fontsize=8, zorder=8, arrowprops={"arrowstyle": "-", "lw": 0.6, "color": "black"},
-                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "black", "lw": 0.6})
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "black", "lw": 0.6}, gid=NOTE_GID)
         seen.add((a, b))
+
+
+def place_notes(fig) -> None:
+    """Turn each contact note toward the inside of its axes (left of a cross in the right half, below
+    one in the top half) and shift it inside the axes if it still sticks out. Call it when the axes'
+    limits are final (plots._save does)."""
+    renderer = fig.canvas.get_renderer()
+    to_pt = 72.0 / fig.dpi
+    dx, dy = _NOTE_STEP_PT
+    for ax in fig.axes:
+        notes = [t for t in ax.texts if t.get_gid() == NOTE_GID]
+        box = ax.get_window_extent(renderer)
+        for k, note in enumerate(notes):
+            fx, fy = ax.transAxes.inverted().transform(ax.transData.transform(note.xy))
+            sx, sy = (1 if fx < 0.5 else -1), (1 if fy < 0.5 else -1)
+            note.set_position((sx * dx, sy * (dx + dy * k)))
+            note.set_horizontalalignment("left" if sx > 0 else "right")
+            note.set_verticalalignment("bottom" if sy > 0 else "top")
+            ext = note.get_window_extent(renderer)
+            shift_x = max(0.0, box.x0 - ext.x0) - max(0.0, ext.x1 - box.x1)
+            shift_y = max(0.0, box.y0 - ext.y0) - max(0.0, ext.y1 - box.y1)
+            if shift_x or shift_y:
+                x, y = note.get_position()
+                note.set_position((x + shift_x * to_pt, y + shift_y * to_pt))
 
 
 def clip_top(ax, values: np.ndarray, top: float, what: str) -> np.ndarray:

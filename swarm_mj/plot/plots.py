@@ -22,7 +22,7 @@ from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from swarm_mj.loop.log import RunLog
 from swarm_mj.model.palette import GOAL_COLOR, UAV_COLORS
-from swarm_mj.plot.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, sample_of
+from swarm_mj.plot.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, place_notes, sample_of
 from swarm_mj.plot.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
 from swarm_mj.shapes import SHAPES
 from swarm_mj.plot.plot_style import DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, thin, times
@@ -144,6 +144,7 @@ def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Pa
     # figure once more before drawing it for real; the layout is done, so drop it (same pixels)
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
         fig.set_layout_engine(None)
+    place_notes(fig)
     fit_titles(fig)
     fig.savefig(path, dpi=DPI, metadata=metadata)
     return path
