@@ -102,6 +102,33 @@ def test_folder_names_say_what_flew_and_a_run_never_replaces_another_configurati
                                "--overwrite"]
 
 
+def test_another_map_under_the_same_name_is_another_configuration(tmp_path, monkeypatch, capsys):
+    """Two files that both say name = "gate" share the default folder runs/gate-improved-seed0: the
+    second (its column at y = -3.5 m, not +3.5 m) is refused, exit 2, nothing written; the folder's own
+    scenario.toml re-flown into it is the same configuration; --overwrite replaces."""
+    from swarm_mj import cli
+
+    monkeypatch.chdir(tmp_path)
+    gate = ('name = "gate"\nduration_s = 0.5\n[swarm]\nstart = [0.0, 0.0, 2.0]\ngoal = [24.0, 0.0, 2.0]\n'
+            '[[obstacles]]\nshape = "cylinder"\ncenter = [12.0, {y}]\nradius = 1.0\nheight = 5.0\n')
+    for name, y in (("a", "3.5"), ("b", "-3.5")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "gate.toml").write_text(gate.format(y=y))
+    fast = ["--no-video", "--no-plots", "--quiet"]
+    out = tmp_path / "runs" / "gate-improved-seed0"
+    assert cli.main(["run", "a/gate.toml", *fast]) == 1
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    capsys.readouterr()
+    assert cli.main(["run", "b/gate.toml", *fast]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "scenario_tables_sha256" in err and "--overwrite" in err, err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert cli.main(["run", str(out / "scenario.toml"), "--seed", "0", *fast]) == 1  # the folder's own map
+    assert "center = [12.0, 3.5]" in (out / "scenario.toml").read_text()
+    assert cli.main(["run", "b/gate.toml", *fast, "--overwrite"]) == 1
+    assert "center = [12.0, -3.5]" in (out / "scenario.toml").read_text()
+
+
 @pytest.mark.slow
 def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     """dense_gap (a [randomize] map) at seed 4 with the paper variant: the folder's scenario.toml

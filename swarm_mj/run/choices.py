@@ -4,12 +4,15 @@
 folder (`runs/<scenario>-<planner>[-<choice>...]-seed<N>`) names each non-default one, plot titles
 and the video's status line show them, and provenance.json records them all, so adding a choice is
 one line here. A run folder holding a run of another configuration is never replaced silently
-(`check_replace`).
+(`check_replace`): another choice, or another scenario under the same name (two files that both say
+`name = "gate"`: the digest of the scenario's tables as written, `scenario_tables_sha256`, differs).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import re
 from pathlib import Path
 
@@ -40,10 +43,20 @@ def run_choices(prep) -> list[tuple[str, str, str]]:
     ]
 
 
+def tables_digest(scenario) -> str | None:
+    """12 hex digits of the SHA-256 of the scenario's tables as written (`Scenario.source`; comments and
+    layout do not count), or None for a scenario built without them."""
+    if not isinstance(scenario.source, dict):
+        return None
+    text = json.dumps(scenario.source, sort_keys=True, default=str, ensure_ascii=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 def identity(prep) -> dict:
-    """What flew: the configuration (scenario, planner, every choice) and the seed (provenance.json's "run")."""
+    """What flew: the configuration (scenario, planner, every choice, the scenario's tables digest) and
+    the seed (provenance.json's "run")."""
     return {"scenario": prep.scenario.name, "planner": prep.planner_name, "seed": prep.seed} | {
-        name: value for name, value, _ in run_choices(prep)}
+        name: value for name, value, _ in run_choices(prep)} | {"scenario_tables_sha256": tables_digest(prep.scenario)}
 
 
 def _tag(name: str, value: str) -> str:
@@ -86,8 +99,18 @@ def check_replace(out: Path, prep, overwrite: bool = False, option: str = "--out
     if old is None:
         return
     new = identity(prep)  # another seed of the same configuration is the same configuration
+    same = {"seed"}
+    if prep.scenario.path and _same_file(prep.scenario.path, Path(out) / "scenario.toml"):
+        same.add("scenario_tables_sha256")  # the folder's own scenario.toml re-flown: its tables are the map drawn
     differ = [f"{k} {old[k]} (this run: {new[k]})" for k in new
-              if k != "seed" and k in old and str(old[k]) != str(new[k])]
+              if k not in same and k in old and str(old[k]) != str(new[k])]
     if differ:
         raise InputError(f"{out} holds a run of another configuration ({', '.join(differ)}); give another "
                          f"{option} or pass {force} to replace it")
+
+
+def _same_file(a, b) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
