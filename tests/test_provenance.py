@@ -186,6 +186,36 @@ def test_options_that_are_no_scenario_key_re_fly_too(tmp_path):
     assert m["contacts"] == 5 and m["sim_time_s"] == pytest.approx(3.5)
 
 
+@pytest.mark.slow
+def test_a_baseline_re_flies_and_an_object_says_it_cannot(tmp_path):
+    """ORCA (no [planner] kind: the file says improved) is named in the header's command, which flies
+    the identical run; a planner object given to swarm_mj.fly, or a plug-in controller whose reference
+    the run did not record, gets a header saying no command line re-flies it, not a command that flies
+    the built-in planner or is refused."""
+    import swarm_mj as pkg
+    from examples.custom_planner import StraightLinePlanner
+    from swarm_mj.run import runner
+    from swarm_mj.run.outputs import refly_command
+
+    first = tmp_path / "orca"
+    r = swarm_mj("run", "open_field", "--planner", "orca", "--duration", "1", "--no-video", "--no-plots", "--quiet",
+                 "--out", str(first))
+    assert r.returncode in (0, 1), r.stderr
+    assert _refly(first, tmp_path / "orca_again")[3:] == ["--seed", "0", "--planner", "orca"]
+    assert json.loads((tmp_path / "orca_again" / "metrics.json").read_text())["planner"] == "orca"
+    run = pkg.fly("open_field", planner=StraightLinePlanner([40.0, 0.0, 0.0]), duration_s=0.5)
+    out = run.write(tmp_path / "object", video=False, plots=False)
+    assert "# No command line re-flies this run: the planner straight_line was a Python object" in (
+        out / "scenario.toml").read_text()
+    prov = json.loads((out / "provenance.json").read_text())["run"]
+    assert prov["refly"] is None and "straight_line" in prov["not_reflown"]
+    ref = "examples.custom_controller:SmallAnglePD"
+    prep = runner.prepare("open_field", controller=ref, duration_s=0.5)
+    assert refly_command(prep) is None
+    prep.controller_ref = ref  # what the runner records (the lead's diff)
+    assert refly_command(prep)[3:] == ["--seed", "0", "--controller", ref]
+
+
 def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
     """write_sweep_recipe (what `swarm-mj sweep` calls): each scenario as read, [randomize] kept, loads
     back to the same scenario; provenance.json names the command."""

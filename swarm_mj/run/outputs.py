@@ -60,16 +60,23 @@ def flew_on_after_contact(result: RunResult | None) -> bool:
     return bool(result is not None and result.contacts and result.sim_time_s > result.contacts[0].t)
 
 
-def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml", result: RunResult | None = None) -> list[str]:
-    """The command that flies the run again from its folder's scenario.toml.
+def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml",
+                  result: RunResult | None = None) -> list[str] | None:
+    """The command that flies the run again from its folder's scenario.toml, or None when no command
+    line can (`not_reflown` says why).
 
     The topology and the airframe are the file's own ([swarm] parents, [airframe] model: a shipped
-    name or the parameter file's path), so they are not repeated; the safety filter and flying on
-    after a contact are no scenario key, so they are named."""
+    name or the parameter file's path), so they are not repeated; a baseline planner (ORCA, no
+    [planner] kind), a plug-in controller (by the reference it was given), the safety filter and
+    flying on after a contact are no scenario key, so they are named."""
+    if not_reflown(prep):
+        return None
     cmd = ["swarm-mj", "run", scenario_file, "--seed", str(prep.seed)]
+    if prep.plugin_name is None and _flown_planner(prep) != prep.planner_config.kind:
+        cmd += ["--planner", _flown_planner(prep)]
     for name, value, default in run_choices(prep):
         if value != default and name not in ("topology", "airframe"):
-            cmd += [f"--{name}", value]
+            cmd += [f"--{name}", _controller_ref(prep) if name == "controller" else value]
     if prep.safety != "none":
         cmd += ["--safety", prep.safety]
     if flew_on_after_contact(result):
@@ -77,14 +84,46 @@ def refly_command(prep: runner.Prepared, scenario_file: str = "scenario.toml", r
     return cmd
 
 
+def _flown_planner(prep: runner.Prepared) -> str:
+    """The planner's name as flown, less the safety filter's '+cbf'."""
+    name = prep.planner_name
+    return name[: -len(f"+{prep.safety}")] if prep.safety != "none" and name.endswith(f"+{prep.safety}") else name
+
+
+def _controller_ref(prep: runner.Prepared) -> str | None:
+    """What `--controller` flies this controller again with: a built-in's name, or the reference a
+    plug-in was made from (`Prepared.controller_ref`); None for a Python object."""
+    from swarm_mj.plugins import BUILT_IN_CONTROLLERS
+
+    name = str(prep.sim.controller_name)
+    if name in BUILT_IN_CONTROLLERS or name == "none":
+        return name
+    return getattr(prep, "controller_ref", None)
+
+
+def not_reflown(prep: runner.Prepared) -> str:
+    """Why no command line flies this run again ('' when one does): a planner or a controller that was
+    a Python object given to swarm_mj.fly, not a name."""
+    from swarm_mj.campaign.baselines import BASELINES
+
+    why = []
+    flown = _flown_planner(prep)
+    if prep.plugin_name is None and flown != prep.planner_config.kind and flown not in BASELINES:
+        why.append(f"the planner {flown} was a Python object")
+    if _controller_ref(prep) is None:
+        why.append(f"the controller {prep.sim.controller_name} has no name --controller takes (a Python object, "
+                   "or a plug-in whose reference was not recorded)")
+    return " and ".join(why)
+
+
 def write_recipe(prep: runner.Prepared, out: Path, command: list[str] | None = None,
                  result: RunResult | None = None) -> None:
     """scenario.toml (the scenario as flown) and provenance.json (what flew it, on what) in `out`."""
     refly = refly_command(prep, result=result)
-    runner.write_text_atomic(out / "scenario.toml", scenario_text(prep, refly))
+    runner.write_text_atomic(out / "scenario.toml", scenario_text(prep, refly or not_reflown(prep)))
     runner.write_json_atomic(out / "provenance.json", provenance(command, prep.started_utc, {
         "identity": identity(prep), "scenario_file": str(prep.scenario.path) if prep.scenario.path else None,
-        "duration_s": prep.duration_s, "refly": refly}))
+        "duration_s": prep.duration_s, "refly": refly} | ({} if refly else {"not_reflown": not_reflown(prep)})))
 
 
 def label_of(prep: runner.Prepared) -> str:

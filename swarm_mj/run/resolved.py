@@ -55,10 +55,14 @@ def tables_of(prep) -> dict:
                            planner_params=prep.planner_params, parents=prep.parents, airframe=prep.airframe_model)
 
 
-def scenario_text(prep, refly: list[str]) -> str:
-    """The TOML text of `tables_of(prep)` under a header naming how it flew."""
-    head = ["# The scenario as flown (swarm_mj.run.resolved): the seed's map drawn, every option applied.",
-            "# Re-fly the identical run with:", "#   " + " ".join(refly), ""]
+def scenario_text(prep, refly: list[str] | str) -> str:
+    """The TOML text of `tables_of(prep)` under a header naming how it flew: the command that flies
+    it again, or (a str) why no command line does."""
+    head = ["# The scenario as flown (swarm_mj.run.resolved): the seed's map drawn, every option applied."]
+    if isinstance(refly, str):
+        head += [f"# No command line re-flies this run: {refly}.", ""]
+    else:
+        head += ["# Re-fly the identical run with:", "#   " + " ".join(refly), ""]
     return "\n".join(head) + dumps(tables_of(prep))
 
 
