@@ -211,8 +211,9 @@ def test_a_baseline_re_flies_and_an_object_says_it_cannot(tmp_path):
     assert prov["refly"] is None and "straight_line" in prov["not_reflown"]
     ref = "examples.custom_controller:SmallAnglePD"
     prep = runner.prepare("open_field", controller=ref, duration_s=0.5)
+    prep.controller_ref = None  # not recorded (a Python object)
     assert refly_command(prep) is None
-    prep.controller_ref = ref  # what the runner records (the lead's diff)
+    prep.controller_ref = ref  # recorded, as runner.prepare does with a name
     assert refly_command(prep)[3:] == ["--seed", "0", "--controller", ref]
 
 
