@@ -55,6 +55,7 @@ class Prepared:
     safety: str = "none"  # "none" or "cbf" (swarm_mj.campaign.baselines.wrap_safety)
     disturbance: str | None = None  # a level of swarm_mj.loop.disturbances.LEVELS, or the scenario's own tables
     disturbance_record: dict = field(default_factory=dict)  # what was drawn (metrics.json "disturbances")
+    controller_ref: str | None = None  # the controller's name or plug-in reference as given; None: a Python object
 
     @property
     def planner_kind(self) -> str:
@@ -139,6 +140,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
         plugin_params = (dict(sc.planner_params) if own else {}) | dict(planner_params or {})
         planner_what = arg_names[0] if planner is not None else f"{sc.path or 'scenario'}: key 'planner.kind'"
     controller = controller if controller is not None else (sc.controller or "cascade")
+    controller_ref = controller if isinstance(controller, str) else None
     if isinstance(controller, str) and controller not in plugins.BUILT_IN_CONTROLLERS:
         controller = plugins.make_controller(controller, arg_names[1])
     if airframe is not None and not isinstance(airframe, str):
@@ -226,7 +228,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     flown_params = plugin_params if plugin_planner else dict(sc.planner_params) | dict(planner_params or {})
     prep = Prepared(sc, layout, cfg, airframe, model, sim, plan, duration_s, tuple(int(v) for v in formation.parents),
                     flown_params, plugin_name=kind if plugin_planner else None, airframe_model=model_name,
-                    dynamics=dynamics, safety=check_safety(safety), disturbance=disturbance)
+                    dynamics=dynamics, safety=check_safety(safety), disturbance=disturbance,
+                    controller_ref=controller_ref)
     if dynamics == "rigid":
         prep.disturbance_record = prepare_disturbances(prep)  # turbulence, mismatch
     wrapped = wrap_safety(plan, prep)  # the CBF filter, the [comms] link (swarm_mj.campaign.baselines)
