@@ -150,7 +150,7 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
 
 
 def _refly(first: Path, second: Path) -> list[str]:
-    """Fly the command in the header of first/scenario.toml into `second`; its log must be first's to the
+    """Fly the command in the header of the first run folder's scenario.toml into `second`; its log must be first's to the
     last bit. Returns the command."""
     refly = re.search(r"^#   (swarm-mj run .*)$", (first / "scenario.toml").read_text(), re.M).group(1).split()
     r = swarm_mj("run", str(first / "scenario.toml"), *refly[3:], "--no-video", "--no-plots", "--quiet",

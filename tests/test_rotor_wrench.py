@@ -145,7 +145,8 @@ def _planner_of_then(scenario: str) -> dict:
     from swarm_mj.scenario import SCENARIO_DIR
 
     d = tomllib.loads((SCENARIO_DIR / f"{scenario}.toml").read_text())
-    d.setdefault("planner", {}).update(safety_guard=False, trail_lookahead=1e6, accel_ff_tau=0.0, brake_first=False)
+    d.setdefault("planner", {}).update(safety_guard=False, trail_lookahead=1e6, accel_ff_tau=0.0, brake_first=False,
+                                       vertical_rates=False)
     return d
 
 
@@ -154,8 +155,8 @@ def test_flights_are_the_ones_flown_with_mujoco_actuators(scenario):
     import swarm_mj
     t_goal, steps, mid, end = BEFORE[scenario]
     # the planner of that time: without the safety filter's guard, the trail pursuit, the reference's
-    # low-passed feed-forward and its braking-first slew (issue 16), which change these flights (their
-    # effect: docs/planner.md, sections 5 and 6)
+    # low-passed feed-forward and its braking-first slew (issue 16), and the airframe's vertical rates on
+    # the command, which change these flights (their effect: docs/planner.md, sections 5, 6 and 13)
     run = swarm_mj.fly(swarm_mj.Scenario.from_dict(_planner_of_then(scenario)), seed=0)
     assert run.prepared.model.nu == 0
     assert (run.status, run.result.steps) == ("reached", steps)
