@@ -108,6 +108,8 @@ RANGES: dict[str, Range] = {
     "randomize.obstacles[].yaw_deg[]": Range(-360.0, 360.0, "deg", "as obstacles[].yaw_deg"),
     "planner.z_min": Range(-PLANNER_VALUE_MAX, _Z_TOP, "m", "the reference's altitude floor: below the ceiling "
                            f"less its {CEILING_MARGIN_M:g} m margin, as every altitude"),
+    "planner.route_ceiling": Range(-PLANNER_VALUE_MAX, _Z_TOP, "m", "the highest the route may climb over "
+                                   f"obstacles: below the ceiling less its {CEILING_MARGIN_M:g} m margin, as every altitude"),
     "planner.*": Range(-PLANNER_VALUE_MAX, PLANNER_VALUE_MAX, "",
                        "a finite planner parameter (the planner checks its own lower bounds)"),
 }

@@ -156,6 +156,16 @@ def test_z_min_above_the_ceiling_is_refused(tmp_path):
     assert info.value.key == "planner.z_min" and "<= 190 m" in info.value.problem
 
 
+@pytest.mark.parametrize("value", [195.0, 1e6])
+def test_a_route_ceiling_above_the_simulators_ceiling_is_refused(tmp_path, value):
+    # route_ceiling = 1e6 (inside the old |x| <= 1e6 bound) made the climbing route test 4 million
+    # altitudes: long_wall searched > 120 s before flying; 500 m would route over obstacles into the ceiling
+    with pytest.raises(InputError) as info:
+        load_scenario(_case(tmp_path, {"route_ceiling": value}))
+    assert info.value.key == "planner.route_ceiling" and "<= 190 m" in info.value.problem
+    load_scenario(_case(tmp_path, {"route_ceiling": 190.0}))  # the top of the range is accepted
+
+
 def test_explicit_and_random_obstacles_together_are_bounded(tmp_path):
     data = se.kitchen_sink()
     data["obstacles"] = data["obstacles"] * 400  # 1200 explicit
