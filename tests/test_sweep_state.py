@@ -122,6 +122,39 @@ def test_damaged_state_files_are_one_line_and_exit_2(tmp_path, capsys, name, con
     assert sorted(p.name for p in out.iterdir()) == [name]
 
 
+GOOD = {"key": "a|b|c|0", "scenario": "a", "planner": "b", "variant": "c", "seed": 0, "status": "timeout"}
+
+
+@pytest.mark.parametrize("field,value,what", [
+    ("contacts", [1, 2], "'contacts' is list"),  # each was a TypeError traceback from the summary
+    ("time_to_goal_s", "soon", "'time_to_goal_s' is str"),
+    ("min_inter_uav_distance_flight_m", True, "'min_inter_uav_distance_flight_m' is bool"),
+    ("path_length_m", {"a": 1}, "'path_length_m' is dict"),  # a KeyError traceback
+    ("path_length_m", [], "'path_length_m' is list"),
+    ("controller", ["cascade"], "'controller' is list"),  # unhashable in the summary's grouping
+])
+def test_a_record_field_of_the_wrong_type_is_damage_naming_it(tmp_path, capsys, field, value, what):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "runs.jsonl").write_text(json.dumps(GOOD) + "\n" + json.dumps(GOOD | {"key": "a|b|c|1", field: value}) + "\n")
+    assert main(["sweep", "open_field", "--seeds", "0", "--duration", "0.5", "--out", str(out), "--quiet"]) == 2
+    line = _one_line(capsys)
+    assert "runs.jsonl: line 2:" in line and what in line, line
+    assert sorted(p.name for p in out.iterdir()) == ["runs.jsonl"]
+    good = GOOD | {"contacts": 0, "time_to_goal_s": None, "path_length_m": [1.0, 2], "controller": None}
+    (out / "runs.jsonl").write_text(json.dumps(good) + "\n")
+    assert [r["key"] for r in load_records(out / "runs.jsonl")] == ["a|b|c|0"]  # numbers and nulls are records
+
+
+def test_a_sweep_json_whose_duration_is_not_a_number_is_damage(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    (out / "sweep.json").write_text('{"duration_s": "abc"}')  # was "flown with --duration abc"
+    assert main(["sweep", "open_field", "--seeds", "0", "--duration", "0.5", "--out", str(out), "--quiet"]) == 2
+    line = _one_line(capsys)
+    assert "sweep.json: is damaged ('duration_s' is str" in line, line
+
+
 def test_a_torn_last_line_is_a_run_not_finished_and_is_cut_before_appending(tmp_path):
     path = tmp_path / "runs.jsonl"
     good = {"key": "k|p|v|0", "scenario": "k", "planner": "p", "variant": "v", "seed": 0, "status": "reached"}
@@ -134,13 +167,24 @@ def test_a_torn_last_line_is_a_run_not_finished_and_is_cut_before_appending(tmp_
     assert len(path.read_text().splitlines()) == 2
 
 
-@pytest.mark.parametrize("out", ["file", "/proc/swarm-mj-sweep"])
+@pytest.mark.parametrize("out", ["file", "/proc/swarm-mj-sweep", "loop"])
 def test_an_impossible_out_is_one_line_and_exit_2(tmp_path, capsys, out):
     if out == "file":
         out = tmp_path / "a-file"
         out.write_text("x")
+    elif out == "loop":  # a symlink to itself: the probe passes, the folder cannot be made (was a traceback)
+        out = tmp_path / "loop"
+        out.symlink_to(out)
     assert main(["sweep", "open_field", "--seeds", "0", "--out", str(out), "--quiet"]) == 2
     assert "--out" in _one_line(capsys)
+
+
+def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # `--out ""` was the current folder: the sweep wrote runs.jsonl there, exit 0
+    with pytest.raises(SystemExit) as info:
+        main(["sweep", "open_field", "--seeds", "0", "--duration", "0.5", "--out", "", "--quiet"])
+    assert info.value.code == 2 and "--out is empty" in _one_line(capsys)
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("seeds", ["0-100000000", f"0-{MAX_SEEDS}", "0-99999999999999999999", "5-", "-3"])

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from swarm_mj.cli_args import out_path
 from swarm_mj.errors import InputError
 from swarm_mj.campaign.sweep_state import (RecordFile, code_version, load_records, parse_seeds, read_config,  # noqa: F401
                                   refuse_stale, scenario_hash, stale)
@@ -304,7 +305,7 @@ def add_parser(sub) -> None:
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask cluster at ADDRESS (e.g. tcp://host:8786), or 'local' for a LocalCluster of --jobs workers")
     s.add_argument("--duration", type=float, default=None, help="simulated-time limit per run, s (default: each scenario's)")
-    s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (runs.jsonl, summary.csv, summary.md)")
+    s.add_argument("--out", type=out_path, required=True, metavar="DIR", help="output folder (runs.jsonl, summary.csv, summary.md)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--refly-stale", action="store_true",
                    help="fly again the runs in DIR flown from another scenario file or code version (default: refuse)")
@@ -327,11 +328,15 @@ def main(args: argparse.Namespace) -> int:
         raise refuse_stale(args.out, bad)
     if args.scheduler:
         executors.check_scheduler(args.scheduler)
-    _write_config(args.out, args.duration)
     from swarm_mj.run.provenance import write_sweep_recipe
 
-    write_sweep_recipe(args.out, args.scenarios, getattr(args, "argv", None),
-                       {"seeds": args.seeds, "planners": args.planners, "variants": args.variants, "duration_s": args.duration})
+    try:  # a folder the probe passed can still fail here (a symlink loop, a full disk): one line
+        _write_config(args.out, args.duration)
+        write_sweep_recipe(args.out, args.scenarios, getattr(args, "argv", None),
+                           {"seeds": args.seeds, "planners": args.planners, "variants": args.variants,
+                            "duration_s": args.duration})
+    except OSError as e:
+        raise InputError(f"--out {args.out}: cannot write the sweep's state: {e.strerror or e}") from None
     try:
         c = run_sweep(items, args.out, args.jobs, args.scheduler, progress=not args.quiet,
                       after_record=_hold_hook(os.environ.get(HOLD_ENV)), refly_stale=args.refly_stale)

@@ -8,9 +8,10 @@ record of another file or another code is *stale*, and the sweep refuses with on
 unless told to fly the stale runs again (`--refly-stale`), so one summary never mixes two maps or
 two versions. A record later in the file supersedes an earlier one of the same key.
 
-The files are read strictly: a line that is not a record (not JSON, or missing a field every
-record has) is damage, refused with the file and line; only a last line cut short by a crash (no
-newline at its end) is a run not finished, and the record file drops it before appending.
+The files are read strictly: a line that is not a record (not JSON, missing a field every
+record has, or a field the summaries read that is not of its type) is damage, refused with the file
+and line; only a last line cut short by a crash (no newline at its end) is a run not finished, and
+the record file drops it before appending.
 `DIR/sweep.json` holds the sweep's settings (`--duration`). `parse_seeds` reads `--seeds` without
 expanding it, so a huge range is refused at once.
 """
@@ -32,6 +33,8 @@ MAX_SEEDS = 100_000
 MAX_SEED = 2**63 - 1
 #: The fields every record has, with their types (the summary reads them all).
 RECORD_FIELDS = {"key": str, "scenario": str, "planner": str, "variant": str, "seed": int, "status": str}
+#: Fields a record may lack; present, each must be text (or null): the summaries group runs by them.
+OPTIONAL_TEXT = ("controller", "airframe", "dynamics", "disturbance", "scenario_sha256", "code_version")
 _CODE_DIRS = ("swarm_mj", "controllers", "models")
 
 
@@ -98,9 +101,38 @@ def load_records(path: Path) -> list[dict]:
         for name, kind in RECORD_FIELDS.items():
             if not isinstance(rec.get(name), kind) or isinstance(rec.get(name), bool):
                 raise _bad(path, i, f"the record has no {kind.__name__} '{name}'")
+        bad = _bad_value(rec)
+        if bad:
+            raise _bad(path, i, bad)
         seen.pop(rec["key"], None)
         seen[rec["key"]] = rec
     return list(seen.values())
+
+
+@functools.lru_cache(maxsize=1)
+def _numeric_fields() -> frozenset[str]:
+    """The fields the summaries average (summary.md's indices; robustness.md's time on the barrier)."""
+    from swarm_mj.campaign.summary import INDICES
+
+    return frozenset(name for name, *_ in INDICES) | {"cbf_time_on_barrier_s"}
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _bad_value(rec: dict) -> str:
+    """'' if every field the summaries read has a type they can use, else which one has not."""
+    for name in _numeric_fields() & rec.keys():
+        if rec[name] is not None and not _is_number(rec[name]):
+            return f"'{name}' is {type(rec[name]).__name__} {str(rec[name])[:40]!r}, not a number"
+    p = rec.get("path_length_m")
+    if p is not None and not (isinstance(p, list) and p and all(_is_number(v) for v in p)):
+        return f"'path_length_m' is {type(p).__name__} {str(p)[:40]!r}, not a list of numbers (one per UAV)"
+    for name in OPTIONAL_TEXT:
+        if rec.get(name) is not None and not isinstance(rec[name], str):
+            return f"'{name}' is {type(rec[name]).__name__} {str(rec[name])[:40]!r}, not text"
+    return ""
 
 
 class RecordFile:
@@ -160,6 +192,10 @@ def read_config(out: Path) -> dict | None:
                          file=cfg) from None
     if not isinstance(data, dict):
         raise InputError("is damaged (not a JSON object); move it away to start this sweep afresh", file=cfg)
+    d = data.get("duration_s")
+    if d is not None and not _is_number(d):
+        raise InputError(f"is damaged ('duration_s' is {type(d).__name__} {str(d)[:40]!r}, not a number of "
+                         "seconds); move it away to start this sweep afresh", file=cfg)
     return data
 
 
