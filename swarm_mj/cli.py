@@ -203,6 +203,10 @@ def _exit_now(rc: int) -> None:
     os._exit(rc)
 
 
+#: The commands that never render (a sweep's workers neither: they record metrics only).
+NO_GL = ("export", "sweep", "list", "warm")
+
+
 def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
     from swarm_mj.video import gl
 
@@ -215,8 +219,10 @@ def _dispatch(args: argparse.Namespace, own_process: bool = False) -> int:
         if renders:
             return _fail(e)
         gl.select_backend("egl")  # nothing renders: any valid value lets mujoco import
-    if own_process and args.command == "run" and args.no_video and "mujoco" not in sys.modules:
-        # nothing renders in this process, which ends with the run: MuJoCo then loads no GL backend
+    if own_process and (args.command in NO_GL or args.command == "run" and args.no_video) \
+            and "mujoco" not in sys.modules:
+        # nothing renders in this process (a sweep's workers inherit it): MuJoCo then loads no GL
+        # backend, so a libEGL that cannot even be imported (symbols missing) does not matter
         os.environ["MUJOCO_GL"] = "disabled"
 
     try:
@@ -323,8 +329,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _fly_and_write(args: argparse.Namespace, workers) -> int:
-    from swarm_mj.run import outputs, runner
     from swarm_mj.errors import InputError
+    from swarm_mj.run.rundir import check_output_dir
     from swarm_mj.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
@@ -345,7 +351,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration must be > 0 s, got {args.duration}")
     if args.out is not None:
-        runner.check_output_dir(args.out, "--out")
+        check_output_dir(args.out, "--out")
     if not args.no_video:  # fail now (exit 2), not after the flight
         from swarm_mj.video import gl
         from swarm_mj.video.annotate import check_video_size
@@ -353,7 +359,8 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
         check_video_size(args.size)
         check_encoder()
-        gl.check_rendering()
+        gl.check_rendering()  # before MuJoCo is imported: a libEGL that breaks its import is probed apart
+    from swarm_mj.run import outputs, runner
     prep = runner.prepare(sc, planner=args.planner, seed=args.seed, duration_s=args.duration, parents=parents,
                           controller=args.controller, variant=args.variant, airframe=args.airframe,
                           dynamics=args.dynamics,

@@ -58,6 +58,45 @@ def test_a_video_run_without_egl_is_one_clean_line_before_flying(tmp_path):
     assert not out.exists()
 
 
+def _egl_without_symbols(tmp_path) -> dict:
+    """LD_LIBRARY_PATH to a libEGL that loads but has no EGL symbols (zlib under that name): PyOpenGL's
+    import raises AttributeError, so `import mujoco` itself fails while MUJOCO_GL=egl."""
+    import ctypes.util
+
+    zlib = next((p for p in ("/lib/x86_64-linux-gnu/libz.so.1", "/usr/lib/x86_64-linux-gnu/libz.so.1",
+                             "/usr/lib64/libz.so.1", "/lib64/libz.so.1") if os.path.exists(p)), None)
+    if zlib is None or ctypes.util.find_library("z") is None:
+        pytest.skip("no zlib shared library to stand in for a broken libEGL")
+    lib = tmp_path / "badegl"
+    lib.mkdir()
+    for name in ("libEGL.so.1", "libEGL.so"):
+        (lib / name).write_bytes(open(zlib, "rb").read())
+    return {"LD_LIBRARY_PATH": str(lib)}
+
+
+@pytest.mark.parametrize("gl", [None, "egl"])
+@pytest.mark.parametrize("command", ["export", "sweep", "run"])
+def test_a_libegl_that_breaks_mujocos_import_is_no_traceback(tmp_path, command, gl):
+    # each was an AttributeError traceback from `import mujoco` (undefined symbol: eglQueryString)
+    env = _env(**_egl_without_symbols(tmp_path), **({} if gl is None else {"MUJOCO_GL": gl}))
+    out = tmp_path / "out"
+    if command == "export":
+        r = _cli("export", "sparse_columns", str(out / "world.xml"), env=env)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+        assert (out / "world.xml").stat().st_size > 1000
+    elif command == "sweep":  # the sweep and its workers never render
+        r = _cli("sweep", "open_field", "--seeds", "0", "--planners", "improved", "--duration", "0.3",
+                 "--jobs", "1", "--quiet", "--out", str(out), env=env)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+        assert json.loads((out / "runs.jsonl").read_text())["status"] == "timeout"
+    else:  # with video: the probe finds it before the flight
+        r = _cli("run", "open_field", "--quiet", "--duration", "0.3", "--out", str(out), env=env)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1, r.stderr
+        assert "rendering is impossible" in lines[0] and "eglQueryString" in lines[0], lines
+        assert not out.exists()
+
+
 def test_glfw_without_a_display_prints_only_its_clean_error(tmp_path):
     env = _env(MUJOCO_GL="glfw")
     env.pop("DISPLAY", None)
