@@ -67,6 +67,14 @@ def test_system_folders_are_refused_before_flying(no_flight, capsys, out):
     assert out in _one_line(capsys)
 
 
+def test_the_default_out_folder_is_checked_before_flying(no_flight, capsys, monkeypatch):
+    # no --out: runs/<scenario>-... under the current folder; here /proc, where nothing can be made.
+    # Every other case here gives --out, so dropping this check survived the fast tests (plant_bugs.py)
+    monkeypatch.chdir("/proc")
+    assert cli.main(["run", "open_field", "--no-video", "--quiet", "--duration", "0.5"]) == 2
+    assert "--out /proc/runs/open_field" in _one_line(capsys)
+
+
 def test_a_read_only_parent_is_refused_before_flying(no_flight, capsys, mount):
     ro = mount("ro", "ro", "size=64k")
     assert _run(ro / "a" / "run") == 2
