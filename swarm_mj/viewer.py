@@ -122,6 +122,9 @@ def load_run(run_dir: Path) -> tuple[RunLog, dict]:
                     getattr(log, name)[:] = z[name]
     except Exception as e:  # noqa: BLE001 - a damaged zip, a missing array, a wrong shape: all one answer
         raise InputError(f"{log_path} cannot be read as a run log ({type(e).__name__}: {e})") from None
+    if t.ndim != 1 or len(t) == 0 or not np.isfinite(t).all() or (np.diff(t) < 0).any():
+        raise InputError(f"{log_path} cannot be read as a run log (its times 't' are {t.shape[0] if t.ndim else 0} "
+                         "samples, expected at least one, finite and in order)")
     log.count = len(t)
     return log, metrics
 

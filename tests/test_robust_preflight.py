@@ -113,6 +113,23 @@ def test_replay_of_a_damaged_run_folder_is_one_line(tmp_path, capsys, content, w
     assert what in _one_line(capsys)
 
 
+@pytest.mark.parametrize("t", [np.zeros(0), np.array([0.0, np.nan]), np.array([0.1, 0.0])])
+def test_replay_of_a_log_without_usable_times_is_one_line(tmp_path, capsys, t):
+    # a log of no samples passed the checks, opened the window and ended in IndexError (log.t[0])
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.json").write_text('{"scenario": "open_field", "seed": 0}')
+    n = len(t)
+    np.savez(run / "log.npz", t=t, dt=0.01, pos=np.zeros((n, 5, 3)), qpos=np.zeros((n, 35)))
+    from swarm_mj import viewer
+
+    with pytest.raises(InputError) as info:
+        viewer.load_run(run)
+    assert "log.npz cannot be read as a run log" in str(info.value) and "at least one" in str(info.value)
+    assert cli.main(["replay", str(run)]) == 2
+    assert "at least one, finite and in order" in _one_line(capsys)
+
+
 # -- the API -----------------------------------------------------------------------------------------
 class _Planner:
     def reset(self, pos):
