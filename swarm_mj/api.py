@@ -15,6 +15,8 @@ docs/api.md documents both protocols. Bad input raises `swarm_mj.InputError` nam
 from __future__ import annotations
 
 import inspect
+import numbers
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,6 +83,9 @@ class Run:
         from swarm_mj.run.rundir import check_output_dir
 
         _check_output_spec(fps, size, camera)
+        _check_flags(video=video, plots=plots, overwrite=overwrite)
+        if isinstance(out_dir, bytes) or not isinstance(out_dir, (str, os.PathLike)) or not str(out_dir).strip():
+            raise InputError(f"out_dir must be a folder's path (str or Path), got {out_dir!r}", key="out_dir")
         check_output_dir(Path(out_dir), "out_dir")
         check_replace(Path(out_dir), self.prepared, overwrite, option="out_dir", force="overwrite=True")
         if video:  # InputError saying how to fix, before anything is written
@@ -114,8 +119,9 @@ class Run:
         """Display the video's frames at `times_s` [s] inline (mediapy.show_images; kwargs such as height go to it)."""
         from swarm_mj.notebook import show_frames
 
+        times = _check_times(times_s, self.result.log.t[self.result.log.count - 1] if self.result.log.count else 0.0)
         out = self._written()
-        return show_frames(out, list(times_s), self.spec.fps, return_html=return_html, **kwargs)
+        return show_frames(out, times, self.spec.fps, return_html=return_html, **kwargs)
 
     def show_plots(self, names=None, *, return_html: bool = False, **kwargs) -> str | None:
         """Display the run's PNG plots inline (all five, or `names` such as ["clearance.png"])."""
@@ -137,6 +143,51 @@ def _check_output_spec(fps, size, camera) -> None:
                          f"{VIDEO_MIN_PX}..{VIDEO_MAX_HEIGHT_PX}, got {size!r}", key="size")
     if camera not in CAMERAS:
         raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}", key="camera")
+
+
+def _check_flags(**flags) -> None:
+    for name, v in flags.items():
+        if not isinstance(v, bool):
+            raise InputError(f"{name} must be True or False, got {v!r}", key=name)
+
+
+def _check_times(times_s, end_s: float) -> list[float]:
+    """show_frames' times: numbers within the flight, 0..end_s (InputError naming times_s)."""
+    if isinstance(times_s, numbers.Real) and not isinstance(times_s, bool):
+        times_s = [times_s]
+    try:
+        times = list(times_s) if not isinstance(times_s, (str, bytes)) else None
+    except TypeError:
+        times = None
+    if not times or not all(isinstance(t, numbers.Real) and not isinstance(t, bool) and 0.0 <= t <= end_s + 1e-9
+                            for t in times):
+        raise InputError(f"times_s must be simulated times in seconds within the flight (0..{end_s:g} s), "
+                         f"got {times_s!r}"[:200], key="times_s")
+    return [float(t) for t in times]
+
+
+def _checked_progress(progress: Callable[[float], None] | None) -> Callable[[float], None] | None:
+    """The progress callback, held to its protocol: one argument (the simulated time); an exception it
+    raises becomes an InputError naming it (as a planner's does, swarm_mj/loop/checked.py)."""
+    if progress is None:
+        return None
+    if not callable(progress):
+        raise InputError(f"progress must be a function of the simulated time, got {progress!r}", key="progress")
+    try:
+        inspect.signature(progress).bind(0.0)
+    except TypeError:
+        raise InputError(f"progress must take one argument (the simulated time, s), got {progress!r}",
+                         key="progress") from None
+    except ValueError:  # a builtin without a signature: called as it is
+        pass
+
+    def call(t: float) -> None:
+        try:
+            progress(t)
+        except Exception as e:  # noqa: BLE001 - the user's code: any exception is its failure
+            raise InputError(f"progress(t={t:.3f} s) raised {type(e).__name__}: {e}", key="progress") from e
+
+    return call
 
 
 def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
@@ -166,8 +217,7 @@ def fly(scenario: str | Path | Scenario, planner: str | Planner | None = None,
         raise InputError(f"scenario must be a shipped scenario's name, a .toml path or a Scenario "
                          f"(swarm_mj.Scenario.from_dict builds one from a dict), got {type(scenario).__name__}",
                          key="scenario")
-    if progress is not None and not callable(progress):
-        raise InputError(f"progress must be a function of the simulated time, got {progress!r}", key="progress")
+    progress = _checked_progress(progress)
     if not isinstance(stop_on_contact, bool):
         raise InputError(f"stop_on_contact must be True or False, got {stop_on_contact!r}", key="stop_on_contact")
     if variant is not None:

@@ -175,6 +175,9 @@ class _Controller:
     ({"duration_s": "5"}, InputError, ["--duration must be a number"]),
     ({"engine": "gpu"}, InputError, ["engine must be"]),
     ({"progress": 3}, InputError, ["progress must be a function"]),
+    ({"progress": lambda: None}, InputError, ["progress must take one argument"]),  # was TypeError in sim.py
+    ({"progress": lambda t: 1 / 0, "duration_s": 1.5}, InputError,  # was the raw ZeroDivisionError
+     ["progress(t=1.000 s) raised ZeroDivisionError"]),
 ])
 def test_every_api_misuse_is_an_input_error_naming_the_argument(kwargs, error, words):
     kwargs.setdefault("duration_s", 0.3)
@@ -194,6 +197,15 @@ def test_run_write_checks_its_arguments_before_writing(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match="not a folder"):
         run.write(tmp_path / "file", video=False)
+    for out_dir in (None, 3, "", b"w"):  # None and 3 were TypeErrors from pathlib
+        with pytest.raises(InputError, match="out_dir must be a folder's path"):
+            run.write(out_dir, video=False)
+    for flag in ("video", "plots", "overwrite"):  # video="no" was taken as True
+        with pytest.raises(InputError, match=f"{flag} must be True or False"):
+            run.write(tmp_path / "w", **{flag: "no"})
+    for times in ("abc", [0.1, "x"], [-1.0], [99.0], None):  # "abc" was a ValueError from notebook.py
+        with pytest.raises(InputError, match="times_s must be simulated times"):
+            run.show_frames(times, return_html=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
