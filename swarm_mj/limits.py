@@ -193,7 +193,12 @@ def check_memory(cfg, scenario, duration_s: float | None = None, numpy_queries: 
         e = _BUDGET_EXPONENT[worst.key]
         fit = value * (avail / worst.bytes) ** (1.0 / e)
         hint = f"expected {key.split('.')[-1]} {'<=' if e > 0 else '>='} {fit:.3g}, or "
+    if worst.key == "vt_step":  # the probes are vt_max_offset / vt_step per side: name both
+        hint += f"vt_max_offset <= {cfg.vt_max_offset * avail / worst.bytes:.3g}, or " if avail > 0 else ""
+        value = f"{value:g} (with vt_max_offset = {cfg.vt_max_offset:g})"
+    else:
+        value = f"{value:g}"
     raise InputError(
-        f"{value:g} asks for {worst.what}: {size_text(worst.bytes)}, beyond the memory budget of "
+        f"{value} asks for {worst.what}: {size_text(worst.bytes)}, beyond the memory budget of "
         f"{size_text(budget)} ({hint}a larger budget: {MEMORY_BUDGET_ENV}=MEGABYTES)",
         file=scenario.path, key=key)

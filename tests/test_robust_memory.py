@@ -59,6 +59,16 @@ def test_a_planner_value_that_would_exhaust_memory_is_refused_on_load_naming_it(
     assert "SWARM_MJ_MEMORY_MB" in e.problem and (">=" in e.problem or "<=" in e.problem), str(e)
 
 
+def test_a_probe_span_too_wide_names_vt_max_offset_too(tmp_path):
+    # vt_max_offset = 1e6 with the default vt_step was refused naming only vt_step = 0.5, the value
+    # the user had not touched
+    with pytest.raises(InputError) as info:
+        load_scenario(_case(tmp_path, {"vt_max_offset": 1e6}))
+    e = info.value
+    assert e.key == "planner.vt_step" and "(with vt_max_offset = 1e+06)" in e.problem, str(e)
+    assert "vt_max_offset <= 2.1" in e.problem and "vt_step >= 23" in e.problem, str(e)
+
+
 def test_a_log_too_large_for_the_budget_names_the_duration(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARM_MJ_MEMORY_MB", "1")
     with pytest.raises(InputError) as info:  # 20 s of 5 UAVs: 3.5 MB (the traditional planner has no grid)
