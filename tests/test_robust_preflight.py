@@ -26,7 +26,7 @@ from controllers.protocols import Setpoints
 from swarm_mj import cli
 from swarm_mj.run import runner
 from swarm_mj.errors import ControllerError, InputError, PlannerError
-from swarm_mj.campaign.summary import mean_interval, summarise
+from swarm_mj.campaign.summary import index_interval, mean_interval, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -218,3 +218,6 @@ def test_intervals_of_quantities_that_cannot_be_negative_stop_at_zero():
     row = summarise(recs)[0]
     assert row["contacts_ci_lo"] == 0.0 and row["time_below_uav_safe_s_ci_lo"] == 0.0
     assert row["min_obstacle_clearance_m_ci_lo"] < -1.0  # a clearance can be negative: not cut
+    # the helper robustness.md's table can share (it called mean_interval uncut: -16 s on the barrier)
+    assert index_interval("cbf_time_on_barrier_s", spread)["ci_lo"] == 0.0
+    assert index_interval("min_obstacle_clearance_m", spread)["ci_lo"] < -1.0

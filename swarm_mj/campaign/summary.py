@@ -95,6 +95,11 @@ def mean_interval(values: list[float], lower: float | None = None) -> dict:
     return {"mean": mean, "sd": sd, "ci_lo": lo, "ci_hi": mean + half, "n": n}
 
 
+def index_interval(name: str, values: list[float]) -> dict:
+    """`mean_interval` of the index `name`: cut at 0 unless it can be negative (SIGNED)."""
+    return mean_interval(values, None if name in SIGNED else 0.0)
+
+
 def proportion_interval(k: int, n: int, method: str = "exact") -> dict:
     """k of n with its 95 % interval: Clopper-Pearson ("exact", the default) or Wilson's score ("wilson")."""
     if n == 0:
@@ -121,7 +126,7 @@ def summarise(records: list[dict]) -> list[dict]:
         row["statuses"] = " ".join(f"{s}:{sum(1 for r in mine if r['status'] == s)}" for s in statuses)
         for name, _, _, reached_only in INDICES:
             src = reached if reached_only else mine
-            st = mean_interval([r.get(name) for r in src], None if name in SIGNED else 0.0)
+            st = index_interval(name, [r.get(name) for r in src])
             row |= {f"{name}_{f}": st[f] for f in STAT_FIELDS}
         rows.append(row)
     return rows
