@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -44,6 +45,19 @@ def test_export_needs_no_egl(tmp_path):
     r = _cli("export", "sparse_columns", str(out), env=_env(**BROKEN_EGL))
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
     assert out.stat().st_size > 1000
+
+
+def test_building_a_world_through_the_api_needs_no_egl(tmp_path):
+    # the commands that never render run with MUJOCO_GL=disabled; through the API MuJoCo binds EGL
+    # (broken here) and only import_mjcf keeps dm_control's renderer from opening it at import
+    # (a flight may load its model from the cache: building is what a cache miss or a notebook does)
+    code = ("import swarm_mj\nfrom swarm_mj.model.world import build_world\n"
+            "from swarm_mj.scenario import load_scenario, resolve\n"
+            "root = build_world(resolve(load_scenario('sparse_columns'), 0))\nprint(len(root.to_xml_string()) > 1000)")
+    root = str(Path(__file__).resolve().parents[1])  # this checkout's package, not an installed one
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=_env(**BROKEN_EGL, PYTHONPATH=root), timeout=120, cwd=tmp_path)
+    assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr[-2000:]
 
 
 def test_a_video_run_without_egl_is_one_clean_line_before_flying(tmp_path):
