@@ -59,6 +59,16 @@ def test_a_planner_value_that_would_exhaust_memory_is_refused_on_load_naming_it(
     assert "SWARM_MJ_MEMORY_MB" in e.problem and (">=" in e.problem or "<=" in e.problem), str(e)
 
 
+def test_a_probe_span_too_wide_names_vt_max_offset_too(tmp_path):
+    # vt_max_offset = 1e6 with the default vt_step was refused naming only vt_step = 0.5, the value
+    # the user had not touched
+    with pytest.raises(InputError) as info:
+        load_scenario(_case(tmp_path, {"vt_max_offset": 1e6}))
+    e = info.value
+    assert e.key == "planner.vt_step" and "(with vt_max_offset = 1e+06)" in e.problem, str(e)
+    assert "vt_max_offset <= 2.1" in e.problem and "vt_step >= 23" in e.problem, str(e)
+
+
 def test_a_log_too_large_for_the_budget_names_the_duration(tmp_path, monkeypatch):
     monkeypatch.setenv("SWARM_MJ_MEMORY_MB", "1")
     with pytest.raises(InputError) as info:  # 20 s of 5 UAVs: 3.5 MB (the traditional planner has no grid)
@@ -154,6 +164,16 @@ def test_z_min_above_the_ceiling_is_refused(tmp_path):
     with pytest.raises(InputError) as info:
         load_scenario(_case(tmp_path, {"z_min": 195.0}))
     assert info.value.key == "planner.z_min" and "<= 190 m" in info.value.problem
+
+
+@pytest.mark.parametrize("value", [195.0, 1e6])
+def test_a_route_ceiling_above_the_simulators_ceiling_is_refused(tmp_path, value):
+    # route_ceiling = 1e6 (inside the old |x| <= 1e6 bound) made the climbing route test 4 million
+    # altitudes: long_wall searched > 120 s before flying; 500 m would route over obstacles into the ceiling
+    with pytest.raises(InputError) as info:
+        load_scenario(_case(tmp_path, {"route_ceiling": value}))
+    assert info.value.key == "planner.route_ceiling" and "<= 190 m" in info.value.problem
+    load_scenario(_case(tmp_path, {"route_ceiling": 190.0}))  # the top of the range is accepted
 
 
 def test_explicit_and_random_obstacles_together_are_bounded(tmp_path):

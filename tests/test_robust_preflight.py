@@ -26,7 +26,7 @@ from controllers.protocols import Setpoints
 from swarm_mj import cli
 from swarm_mj.run import runner
 from swarm_mj.errors import ControllerError, InputError, PlannerError
-from swarm_mj.campaign.summary import mean_interval, summarise
+from swarm_mj.campaign.summary import index_interval, mean_interval, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -113,6 +113,23 @@ def test_replay_of_a_damaged_run_folder_is_one_line(tmp_path, capsys, content, w
     assert what in _one_line(capsys)
 
 
+@pytest.mark.parametrize("t", [np.zeros(0), np.array([0.0, np.nan]), np.array([0.1, 0.0])])
+def test_replay_of_a_log_without_usable_times_is_one_line(tmp_path, capsys, t):
+    # a log of no samples passed the checks, opened the window and ended in IndexError (log.t[0])
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.json").write_text('{"scenario": "open_field", "seed": 0}')
+    n = len(t)
+    np.savez(run / "log.npz", t=t, dt=0.01, pos=np.zeros((n, 5, 3)), qpos=np.zeros((n, 35)))
+    from swarm_mj import viewer
+
+    with pytest.raises(InputError) as info:
+        viewer.load_run(run)
+    assert "log.npz cannot be read as a run log" in str(info.value) and "at least one" in str(info.value)
+    assert cli.main(["replay", str(run)]) == 2
+    assert "at least one, finite and in order" in _one_line(capsys)
+
+
 # -- the API -----------------------------------------------------------------------------------------
 class _Planner:
     def reset(self, pos):
@@ -158,6 +175,9 @@ class _Controller:
     ({"duration_s": "5"}, InputError, ["--duration must be a number"]),
     ({"engine": "gpu"}, InputError, ["engine must be"]),
     ({"progress": 3}, InputError, ["progress must be a function"]),
+    ({"progress": lambda: None}, InputError, ["progress must take one argument"]),  # was TypeError in sim.py
+    ({"progress": lambda t: 1 / 0, "duration_s": 1.5}, InputError,  # was the raw ZeroDivisionError
+     ["progress(t=1.000 s) raised ZeroDivisionError"]),
 ])
 def test_every_api_misuse_is_an_input_error_naming_the_argument(kwargs, error, words):
     kwargs.setdefault("duration_s", 0.3)
@@ -177,6 +197,15 @@ def test_run_write_checks_its_arguments_before_writing(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(InputError, match="not a folder"):
         run.write(tmp_path / "file", video=False)
+    for out_dir in (None, 3, "", b"w"):  # None and 3 were TypeErrors from pathlib
+        with pytest.raises(InputError, match="out_dir must be a folder's path"):
+            run.write(out_dir, video=False)
+    for flag in ("video", "plots", "overwrite"):  # video="no" was taken as True
+        with pytest.raises(InputError, match=f"{flag} must be True or False"):
+            run.write(tmp_path / "w", **{flag: "no"})
+    for times in ("abc", [0.1, "x"], [-1.0], [99.0], None):  # "abc" was a ValueError from notebook.py
+        with pytest.raises(InputError, match="times_s must be simulated times"):
+            run.show_frames(times, return_html=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
@@ -189,3 +218,6 @@ def test_intervals_of_quantities_that_cannot_be_negative_stop_at_zero():
     row = summarise(recs)[0]
     assert row["contacts_ci_lo"] == 0.0 and row["time_below_uav_safe_s_ci_lo"] == 0.0
     assert row["min_obstacle_clearance_m_ci_lo"] < -1.0  # a clearance can be negative: not cut
+    # the helper robustness.md's table can share (it called mean_interval uncut: -16 s on the barrier)
+    assert index_interval("cbf_time_on_barrier_s", spread)["ci_lo"] == 0.0
+    assert index_interval("min_obstacle_clearance_m", spread)["ci_lo"] < -1.0
