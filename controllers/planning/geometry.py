@@ -24,14 +24,18 @@ from numba import njit
 
 from controllers.planning import compiled_grid, compiled_sdf
 from controllers.planning.distance_kernel import DistanceKernel
-from controllers.planning.state import SLOW_EVERY, PlanState
+from controllers.planning.state import R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 
 
 class ObstacleGeometry:
+    refilter = Slot(R_REFILTER, bool)  # the reach pre-filter runs at the next tick
+    near = Slot(R_NEAR, bool)  # an obstacle within the repulsion's reach this tick
+
     def __init__(self, st: PlanState, packed: tuple | None = None) -> None:
         """packed: (kind, par, grid) of compiled_grid.packed_field (the compiled path; built if None)."""
+        self.rec = st.rec
         cfg = st.config
         self.field = st.obstacles
         n = st.n
@@ -61,7 +65,7 @@ class ObstacleGeometry:
         self.buf_a = np.zeros((st.n, k))
 
     def reset(self, st: PlanState) -> None:
-        self.refilter = True  # reach pre-filter at the first tick
+        self.refilter = True
         self.near = False
 
     def update(self, st: PlanState) -> None:
@@ -120,7 +124,10 @@ class _CompiledSelection:
 class PairGeometry:
     """st.pair_diff = x_i - x_j and st.pair_dist2 (diagonal + 1e9: never binds) from st.pos."""
 
+    min_dist2 = Slot(R_MIN_DIST2)  # m^2, the least squared pair distance of this tick
+
     def __init__(self, st: PlanState) -> None:
+        self.rec = st.rec
         self.min_dist2 = math.inf
         self.kernel = st.kernel(pair_geometry)
 

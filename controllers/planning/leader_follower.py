@@ -20,14 +20,17 @@ import numpy as np
 from numba import njit
 
 from controllers.planning.formation import formation_slots
-from controllers.planning.state import PlanState
+from controllers.planning.state import R_LEADER_LIMIT, PlanState, Slot
 
 # the parameter record `LeaderFollower.params`: indices of its slots
 P_SLOW_START, P_SLOW_SPAN, P_MIN_FRAC, P_CRUISE, P_BRAKE_DV = 0, 1, 2, 3, 4
 
 
 class LeaderFollower:
+    leader_limit = Slot(R_LEADER_LIMIT)  # m/s, the leader's rate-limited formation speed
+
     def __init__(self, st: PlanState) -> None:
+        self.rec = st.rec
         cfg = self.cfg = st.config
         self.params = np.array([cfg.formation_slow_start, cfg.formation_slow_span, cfg.leader_min_speed_frac,
                                 cfg.cruise_speed, cfg.brake_accel * st.dt])
@@ -36,7 +39,7 @@ class LeaderFollower:
         self.reset(st)
 
     def reset(self, st: PlanState) -> None:
-        self.leader_limit = self.cfg.cruise_speed  # m/s, the leader's rate-limited formation speed
+        self.leader_limit = self.cfg.cruise_speed
         self.d_fit = np.zeros(st.n)
 
     def _errors(self, st: PlanState) -> np.ndarray:
@@ -45,7 +48,7 @@ class LeaderFollower:
         to its own goal slot, up to 10 m ahead of it; slowing the leader for that distance let the followers
         overtake it and close the way to its goal (the Crazyflie on goal_near_obstacles: the leader held at
         0.9 m/s, then 2 m short behind UAV2 and UAV3 with a virtual target for 14 s)."""
-        if getattr(st, "goal_fit_w", 0.0) <= 0.0:
+        if st.goal_fit_w <= 0.0:
             return st.d_target
         self.d_fit.fill(0.0)
         return self.d_fit

@@ -28,13 +28,17 @@ Adding a stage: write a class with ``reset(st)`` and any of the hook methods ``t
 order of the list is the order within each hook); its arithmetic is a numba kernel in the same file,
 called through ``st.kernel(fn)`` (compiled, or interpreted on the engine "numpy"). A different
 reference (e.g. jerk-limited) replaces ``self.reference``. The planner never reads simulator state, only what ``step`` receives.
+
+When every stage is a built-in one with compiled kernels (the default planner and most switches; not
+the paper's inter-UAV law, the jerk-limited reference or the engine "numpy"), ``step`` runs the tick
+as one compiled call (`controllers.planning.planner_tick.FusedTick`: the same kernels in the same
+order, bit for bit) and Python only for the slow monitors; a user's stage (or a replaced hook) keeps
+this composition, and ``unfused_reason`` says why a planner runs composed.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from numba import njit
 
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
@@ -42,9 +46,10 @@ from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFol
 from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import PlannerConfig
+from controllers.planning.planner_tick import FusedTick, unfusable
 from controllers.planning.position_filter import PositionFilter
 from controllers.planning.reference import AccelLimitedReference
-from controllers.planning.rows import saturate_rows
+from controllers.planning.rows import command, saturate_rows
 from controllers.planning.route_guidance import ReformGuard, RouteGuidance
 from controllers.planning.safety_filter import SafetyFilter
 from controllers.planning.shaping import JerkLimitedShaper
@@ -94,10 +99,14 @@ class SwarmPlanner:
     """Leader-follower APF planner (traditional or improved; paper or engineered) producing setpoints."""
 
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
-                 dt: float, compiled: bool = True) -> None:
-        """compiled: the stages' numba kernels (default), else the same kernels interpreted (their py_func)."""
+                 dt: float, compiled: bool = True, fused: bool = True) -> None:
+        """compiled: the stages' numba kernels (default), else the same kernels interpreted (their py_func);
+        fused: one compiled call per tick (planner_tick.py) when every stage is built in, else (or False)
+        the composition of the stages in Python (`step`)."""
         self.config = config
         self.compiled = bool(compiled)
+        self.fuse = bool(fused)
+        self.fused = None  # the FusedTick, when the tick runs fused (`_bind`)
         self.st = st = PlanState(config, formation, obstacles, dt, compiled=self.compiled)
         self.n, self.dt, self.goal_slots = st.n, st.dt, st.goal_slots
         self.out = st.out
@@ -124,9 +133,14 @@ class SwarmPlanner:
         return np.where(np.arange(n) > 0, cfg.accel_max * cfg.follower_accel_ratio, cfg.accel_max)
 
     def _bind(self) -> None:
-        """Per-hook lists of bound methods (only the stages that define the hook)."""
+        """Per-hook lists of bound methods (only the stages that define the hook); the fused tick when every
+        stage is built in (call again after changing `stages` or a stage's hook)."""
         for hook in HOOKS:
             setattr(self, f"_{hook}", [getattr(s, hook) for s in self.stages if hasattr(s, hook)])
+        self.fused = None
+        self.unfused_reason = unfusable(self) if self.fuse else "fused=False"
+        if not self.unfused_reason:
+            self.fused = FusedTick(self)
 
     def stage(self, cls: type):
         """The first stage that is an instance of cls, or None."""
@@ -152,6 +166,8 @@ class SwarmPlanner:
                      *self.stages):
             if part is not None:
                 part.reset(st)
+        if self.fused is not None:
+            self.fused.refresh()
         self._reset_done = True
 
     def goal_reached(self, pos: np.ndarray) -> bool:
@@ -167,6 +183,8 @@ class SwarmPlanner:
             st.check(vel, "vel")
         if not self._reset_done:
             self.reset(pos)
+        if self.fused is not None:
+            return self.fused.step(t, pos, vel)
         cfg = self.config
         st.pos = self.position_filter.apply(pos, vel) if self.position_filter is not None else pos
         for f in self._targets:
@@ -190,12 +208,3 @@ class SwarmPlanner:
             f(t, st)
         return st.out
 
-
-
-@njit(cache=True)
-def command(force, speed_per_force, ff, cruise, v_des, lim):
-    """v_des = speed_per_force F + feed-forward; lim = the cruise speed (the limit_speed stages lower it)."""
-    for i in range(force.shape[0]):
-        lim[i] = cruise
-        for c in range(3):
-            v_des[i, c] = force[i, c] * speed_per_force + ff[i, c]

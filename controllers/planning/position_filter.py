@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.planning.state import PlanState
+from controllers.planning.state import R_PRIMED, PlanState, Slot
 
 NOISE_EST_TAU_S = 1.0  # s, time constant of the online position-noise estimate (filter gate)
 # the parameter record `PositionFilter.params`: indices of its slots
@@ -29,7 +29,10 @@ S_NOISE_VAR, S_ENGAGED = 0, 1
 class PositionFilter:
     """`apply(pos, vel)` -> the (n, 3) positions the planner uses this tick."""
 
+    primed = Slot(R_PRIMED, bool)  # the first measurement taken as it is
+
     def __init__(self, st: PlanState) -> None:
+        self.rec = st.rec
         cfg = st.config
         tau = cfg.position_filter_tau
         alpha = 1.0 if tau <= 0.0 else min(1.0, st.dt / tau)  # per tick (1 = raw measurements)

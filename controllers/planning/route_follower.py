@@ -57,12 +57,21 @@ class RouteFollower:
         self.goal = w[-1].copy()
         self._frac = np.linspace(0.0, 1.0, _LOS_SAMPLES)[1:, None]
         self.packed = packed
+        self._prog = np.zeros(1)  # [s]: the progress, in an array the compiled kernels advance in place
         if packed is not None:
             self._frac_flat = np.ascontiguousarray(self._frac[:, 0])
-            self._prog = np.zeros(1)
             self._carrot = np.zeros(3)
             self._buf = np.zeros(3)
         self.reset()
+
+    @property
+    def s(self) -> float:
+        """The progress along the route, m of arc length."""
+        return float(self._prog[0])
+
+    @s.setter
+    def s(self, value: float) -> None:
+        self._prog[0] = value
 
     @property
     def active(self) -> bool:
@@ -102,10 +111,8 @@ class RouteFollower:
         if not self.active:
             return self.goal
         if self.packed is not None:
-            self._prog[0] = self.s
             compiled_route.route_target(x, self._w, self._seg, self._len, self._s, self._prog, self.lookahead,
                                         self.need, MIN_AHEAD_M, self._frac_flat, *self.packed, self._carrot)
-            self.s = float(self._prog[0])
             return self._carrot
         self.s = max(self.s, self._project(x))
         here = float(self.min_dist(x[None])[0]) if self.field.count else math.inf

@@ -1,4 +1,5 @@
-"""Row helpers the planner's stage kernels share (numba, inlined): one row's norm cap, per-row saturation.
+"""Row helpers the planner's stage kernels share (numba, inlined): one row's norm cap, per-row saturation,
+and the command v_des = speed_per_force F + feed-forward.
 
 Every stage's kernel is the one body of its formula; ``PlanState.kernel(fn)`` picks the compiled
 function or, on the engine "numpy", its interpreted ``fn.py_func`` (the same code, for a debugger).
@@ -41,3 +42,12 @@ def saturate_rows(v, limit):
     """Every row i of v (n, 3) scaled to norm <= limit[i]."""
     for i in range(v.shape[0]):
         saturate_row(v, i, limit[i])
+
+
+@njit(cache=True)
+def command(force, speed_per_force, ff, cruise, v_des, lim):
+    """v_des = speed_per_force F + feed-forward; lim = the cruise speed (the limit_speed stages lower it)."""
+    for i in range(force.shape[0]):
+        lim[i] = cruise
+        for c in range(3):
+            v_des[i, c] = force[i, c] * speed_per_force + ff[i, c]

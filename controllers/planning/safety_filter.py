@@ -47,11 +47,15 @@ from numba import njit
 
 from controllers.planning.geometry import ObstacleGeometry, PairGeometry
 from controllers.planning.rows import EPS
-from controllers.planning.state import PlanState
+from controllers.planning.state import R_GUARD_COUNT, R_IN_REACH, PlanState, Slot
 
 
 class SafetyFilter:
+    in_reach = Slot(R_IN_REACH, bool)  # an obstacle within the stopping limits' reach this tick
+    guard_count = Slot(R_GUARD_COUNT, int)  # ticks on which the guard changed the command (diagnostics)
+
     def __init__(self, st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry) -> None:
+        self.rec = st.rec
         cfg = self.cfg = st.config
         n = st.n
         self.obstacles, self.pairs = obstacles, pairs
@@ -73,7 +77,7 @@ class SafetyFilter:
         self.lag = np.zeros((n, 3))
         self.body_stop = cfg.body_radius + cfg.tracking_margin
         self.guard_buf = np.zeros((n, max(st.obstacles.count, 1)))
-        self.guard_count = 0  # ticks on which the guard changed the command (diagnostics)
+        self.guard_count = 0
         self.guard = st.kernel(guard)
         self.obstacle_kernel = st.kernel(limit_obstacles)
         self.pair_kernel = st.kernel(limit_pairs)

@@ -31,7 +31,7 @@ from controllers.planning import compiled_grid
 from controllers.planning.compiled_grid import point_min_distance
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.rows import EPS
-from controllers.planning.state import SLOW_EVERY, PlanState
+from controllers.planning.state import R_LAG_MAX, R_N_CRUMB, R_S_LEADER, SLOW_EVERY, PlanState, Slot
 
 CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 LOOKAHEAD_SAMPLES = 4  # points per follower and direction: slot + (0, 1/3, 2/3, 1) x lookahead
@@ -39,7 +39,12 @@ PHASE = 0  # the slow tick (of SLOW_EVERY) on which the break detector runs
 
 
 class SingleFile:
+    n_crumb = Slot(R_N_CRUMB, int)  # breadcrumbs recorded
+    s_leader = Slot(R_S_LEADER)  # m, the leader's arc length along them
+    lag_max = Slot(R_LAG_MAX)  # m, the worst follower's lag behind its column slot (trail pursuit)
+
     def __init__(self, st: PlanState, queries: DistanceQueries) -> None:
+        self.rec = st.rec
         cfg = self.cfg = st.config
         self.queries = queries
         self.crumb = np.zeros((CRUMBS, 3))
@@ -49,10 +54,11 @@ class SingleFile:
         self.look = np.linspace(0.0, 1.0, LOOKAHEAD_SAMPLES) * cfg.break_lookahead
         self.blend_step = SLOW_EVERY * st.dt / cfg.break_blend_s
         self.s_prog = np.full(st.n, -math.inf)  # each follower's progress along the trail (m of arc)
-        self.lag_max = 0.0  # the worst follower's lag behind its column slot, m (trail pursuit)
+        self.lag_max = 0.0
         self.pursuit = st.kernel(trail_pursuit)
         self.column_targets = st.kernel(single_file_targets)
         self.narrow_ahead = st.kernel(narrow_ahead)
+        self.record = st.kernel(record_crumb)
         self.packed = queries.packed  # (kind, par, grid) of compiled_grid.packed_field: the break detector's
         if self.packed is None and st.obstacles.count:  # distances (the engine "numpy" packs them here)
             self.packed = compiled_grid.packed_field(st.obstacles)
@@ -93,24 +99,11 @@ class SingleFile:
 
     def record_crumb(self, st: PlanState) -> None:
         """Append the leader's reference position to its path every `crumb_step` of arc length."""
-        k = self.n_crumb - 1
-        x = st.p_ref[0].tolist()
-        c = self.crumb[k].tolist()
-        dx, dy, dz = x[0] - c[0], x[1] - c[1], x[2] - c[2]
-        ds = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if ds < self.cfg.crumb_step:
-            return
-        if self.n_crumb == CRUMBS:  # drop the oldest half (keeps arc lengths)
-            h = CRUMBS // 2
-            self.crumb[:h] = self.crumb[h:]
-            self.crumb_s[:h] = self.crumb_s[h:]
-            self.n_crumb = h
-            k = h - 1
-        s_new = float(self.crumb_s[k]) + ds
-        self.crumb[k + 1] = x
-        self.crumb_s[k + 1] = s_new
-        self.n_crumb += 1
-        self.s_leader = s_new
+        m = self.n_crumb
+        m_new = self.record(st.p_ref, self.crumb, self.crumb_s, m, self.cfg.crumb_step)
+        if m_new != m:
+            self.n_crumb = m_new
+            self.s_leader = self.crumb_s[m_new - 1]
 
     def update_break(self, t: float, st: PlanState) -> None:
         """Break the V into a column when a follower's slot, or the way ahead of it, is narrow."""
@@ -118,10 +111,10 @@ class SingleFile:
         blocked = False
         # near a fitted goal formation (GoalFit) each follower flies to its own goal slot: only the way
         # toward it is looked along, not the leader's velocity (a zero direction: the slot itself)
-        v0, hu = (st.v_ref[0], st.heading_u) if getattr(st, "goal_fit_w", 0.0) <= 0.0 else (_ZERO3, _ZERO3)
+        v0, hu = (st.v_ref[0], st.heading_u) if st.goal_fit_w <= 0.0 else (_ZERO3, _ZERO3)
         if self.packed is not None:
             blocked = self.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, cfg.break_clearance, *self.packed)
-        if getattr(st, "goal_fit_w", 0.0) < 1.0:  # (settling into a fitted goal formation: GoalFit)
+        if st.goal_fit_w < 1.0:  # (settling into a fitted goal formation: GoalFit)
             blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
         blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
         blocked = blocked or self.lag_max > cfg.trail_lookahead + cfg.column_trail  # a follower left behind
@@ -136,6 +129,28 @@ class SingleFile:
 
 
 _ZERO3 = np.zeros(3)
+
+
+@njit(cache=True)
+def record_crumb(p_ref, crumb, crumb_s, m, step):
+    """The leader's reference position p_ref[0] appended to its path (crumb, crumb_s[:m]) once it is
+    `step` of arc length from the last crumb (the oldest half dropped when full, arc lengths kept);
+    returns the new crumb count (m if nothing was appended)."""
+    k = m - 1
+    dx, dy, dz = p_ref[0, 0] - crumb[k, 0], p_ref[0, 1] - crumb[k, 1], p_ref[0, 2] - crumb[k, 2]
+    ds = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if ds < step:
+        return m
+    if m == CRUMBS:  # drop the oldest half (keeps arc lengths)
+        h = CRUMBS // 2
+        crumb[:h] = crumb[h:]
+        crumb_s[:h] = crumb_s[h:]
+        m = h
+        k = h - 1
+    crumb_s[k + 1] = crumb_s[k] + ds
+    for c in range(3):
+        crumb[k + 1, c] = p_ref[0, c]
+    return m + 1
 TRAIL_SEARCH_BACK = 1.0  # m of arc behind a follower's progress searched for its projection
 TRAIL_SEARCH_AHEAD = 4.0  # m ahead (a follower flies at most ~0.12 m per tick)
 TRAIL_FIRST_BACK = 10.0  # m behind its column slot searched at the first column tick

@@ -13,6 +13,10 @@ read and write its arrays in place. Everything is allocated here, once, and reus
 - obstacle geometry ``dist`` (n, k), ``normal`` (n, k, 3) at ``p_ref`` (None without obstacles in reach);
 - pair geometry ``pair_diff`` (n, n, 3) = x_i - x_j and ``pair_dist2`` (n, n) from ``pos``.
 
+The scalars the stages keep from tick to tick (the tick counter, the single-file blend, the leader's
+speed limit, ...) live in one float64 record ``rec`` (slots ``R_*``; `Slot` makes each an attribute),
+which the fused tick (planner_tick.py) reads and writes in place.
+
 ``kernel(fn)`` is how every stage calls its kernel: the compiled numba function, or on the engine
 "numpy" (``compiled=False``) the same function's interpreted ``py_func`` (one body either way).
 """
@@ -38,6 +42,30 @@ from controllers.protocols import Setpoints
 
 SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap detector): 10 Hz at 50 Hz
 
+# The state record `PlanState.rec` (float64): every scalar the stages keep from tick to tick, one slot each,
+# so that the fused tick (planner_tick.py) reads and writes the same state the stages' Python code does.
+(R_TICK, R_BLEND, R_HOLD_COLUMN, R_DMIN, R_FIT_W, R_LEADER_LIMIT, R_PRIMED, R_REFILTER, R_NEAR, R_MIN_DIST2,
+ R_VT_ANY, R_IN_REACH, R_GUARD_COUNT, R_N_CRUMB, R_S_LEADER, R_LAG_MAX, R_FILTERED) = range(17)
+RECORD_SIZE = 17
+
+
+class Slot:
+    """A scalar attribute kept in slot `index` of the owner's state record ``self.rec`` (PlanState.rec),
+    read back as `cast` (float, int or bool)."""
+
+    __slots__ = ("index", "cast")
+
+    def __init__(self, index: int, cast=float) -> None:
+        self.index, self.cast = index, cast
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        return self.cast(obj.rec[self.index])
+
+    def __set__(self, obj, value) -> None:
+        obj.rec[self.index] = value
+
 
 @dataclass(frozen=True)
 class FormationSpec:
@@ -54,6 +82,12 @@ class FormationSpec:
 class PlanState:
     """Mission geometry (fixed) and the per-tick arrays of one planner (reused every tick)."""
 
+    tick = Slot(R_TICK, int)
+    column_blend = Slot(R_BLEND)  # 0 = V formation, 1 = column (SingleFile)
+    hold_column = Slot(R_HOLD_COLUMN, bool)  # the re-form guard (route_guidance.ReformGuard) keeps the column
+    dmin = Slot(R_DMIN)  # the least surface distance of this tick's obstacle geometry
+    goal_fit_w = Slot(R_FIT_W)  # the fitted goal formation's blend weight (leader_follower.GoalFit)
+
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
                  dt: float, compiled: bool = False) -> None:
         if not dt > 0.0:
@@ -61,6 +95,7 @@ class PlanState:
         offsets = np.asarray(formation.offsets, dtype=float)
         parents = np.asarray(formation.parents)
         validate_topology(offsets, parents)
+        self.rec = np.zeros(RECORD_SIZE)  # the state record (the Slot attributes of PlanState and the stages)
         self.config = config
         self.compiled = compiled  # the stages' kernels compiled (numba), else interpreted (their py_func)
         self._measure = self.kernel(measure_targets)
@@ -123,9 +158,10 @@ class PlanState:
         self.pair_dist2 = np.zeros((n, n))
         self.tmp = np.zeros((n, 3))  # scratch rows
         # cross-stage flags: the single-file blend (SingleFile) and engaged virtual targets
-        self.column_blend = 0.0  # 0 = V formation, 1 = column
+        self.column_blend = 0.0
         self.vt_engaged = np.zeros(n, dtype=bool)
-        self.hold_column = False  # the re-form guard (route_guidance.ReformGuard) keeps the column
+        self.hold_column = False
+        self.goal_fit_w = 0.0
         self.tick = 0
 
     def reset(self, pos: np.ndarray) -> None:

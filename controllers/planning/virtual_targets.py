@@ -39,7 +39,7 @@ from numba import njit
 from controllers.planning.budget import lateral_offsets
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.rows import EPS
-from controllers.planning.state import SLOW_EVERY, PlanState
+from controllers.planning.state import R_VT_ANY, SLOW_EVERY, PlanState, Slot
 
 SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, candidate set-backs against the target direction
 PATH_SAMPLES = 12  # samples per straight path in the clearance checks
@@ -49,7 +49,10 @@ PHASE = 2  # the slow tick (of SLOW_EVERY) on which the detector runs
 
 
 class VirtualTargets:
+    any = Slot(R_VT_ANY, bool)  # some virtual target still pulls (engaged or decaying)
+
     def __init__(self, st: PlanState, detector, queries: DistanceQueries, mode: str) -> None:
+        self.rec = st.rec
         if mode not in ("add", "replace"):
             raise ValueError(f"virtual-target mode must be 'add' or 'replace', got {mode!r}")
         cfg = self.cfg = st.config
