@@ -24,7 +24,7 @@ from numba import njit
 
 from controllers.planning import compiled_grid, compiled_sdf
 from controllers.planning.distance_kernel import DistanceKernel
-from controllers.planning.state import R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
+from controllers.planning.state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 
@@ -45,7 +45,8 @@ class ObstacleGeometry:
                 packed = compiled_grid.packed_field(st.obstacles)
             self.kind, self.par, self.grid = packed if packed is not None else (*compiled_sdf.pack(st.obstacles), None)
             self.reach_d = np.zeros(st.obstacles.count)
-            self.kernel = _CompiledSelection(self.kind, self.par, n)
+            self.buf_a_all = np.zeros(n * st.obstacles.count)
+            self.kernel = _CompiledSelection(self.kind, self.par, n, st.rec)
         else:
             self.kernel = DistanceKernel(st.obstacles, n)  # per tick, on the pre-filtered obstacles
             self.kernel_all = DistanceKernel(st.obstacles, n)  # the 10 Hz filter's exact distances
@@ -62,7 +63,7 @@ class ObstacleGeometry:
     def alloc(self, st: PlanState) -> None:
         """(n, k) scratch for the force and safety stages, sized to the selected obstacles."""
         k = self.kernel.k
-        self.buf_a = np.zeros((st.n, k))
+        self.buf_a = self.buf_a_all[:st.n * k].reshape(st.n, k) if self.compiled else np.zeros((st.n, k))
 
     def reset(self, st: PlanState) -> None:
         self.refilter = True
@@ -92,33 +93,70 @@ class ObstacleGeometry:
         return self.moved_sq(X, self.x_filtered) > REACH_MOVE_M**2
 
     def _filter(self, st: PlanState, X: np.ndarray) -> None:
+        reach = self.reach_keep + REACH_MOVE_M
         if self.compiled:
-            compiled_grid.grid_nearest_over_points(X, self.reach_keep + REACH_MOVE_M, self.kind, self.par, self.grid,
-                                                   self.reach_d)
-            nearest = self.reach_d
+            compiled_grid.grid_nearest_over_points(X, reach, self.kind, self.par, self.grid, self.reach_d)
+            k = select_in_reach(self.reach_d, reach, self.kernel.cols_all, self.kernel.k)
+            if k >= 0:
+                self.kernel.k = k
+                self.selected(st)
         else:
-            nearest = self.kernel_all(X)[0].min(axis=0)
-        keep = np.flatnonzero(nearest < self.reach_keep + REACH_MOVE_M)
-        if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
-            self.kernel.select(keep)
-            self.alloc(st)
+            keep = np.flatnonzero(self.kernel_all(X)[0].min(axis=0) < reach)
+            if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
+                self.kernel.select(keep)
+                self.alloc(st)
         self.x_filtered[:] = X
         self.refilter = False
 
 
+    def selected(self, st: PlanState) -> None:
+        """The views of the selection's arrays after its size kernel.k changed (compiled path)."""
+        self.kernel.views()
+        self.alloc(st)
+
+
+@njit(cache=True)
+def select_in_reach(nearest, reach, cols, k):
+    """The obstacles nearer than reach (nearest (m,)) written to cols[:k'] if they are not the selection
+    cols[:k] already; returns k' (-1: the selection is unchanged)."""
+    m = 0
+    same = True
+    for j in range(nearest.shape[0]):
+        if nearest[j] < reach:
+            if m >= k or cols[m] != j:
+                same = False
+            m += 1
+    if same and m == k:
+        return -1
+    m = 0
+    for j in range(nearest.shape[0]):
+        if nearest[j] < reach:
+            cols[m] = j
+            m += 1
+    return m
+
+
 class _CompiledSelection:
     """The selected columns and their output arrays for `compiled_sdf.surface_distance` (what
-    `DistanceKernel.select` keeps on the NumPy path)."""
+    `DistanceKernel.select` keeps on the NumPy path): views of the first k of buffers sized for every
+    obstacle, so that a new selection (`select_in_reach`) moves no memory."""
 
-    def __init__(self, kind: np.ndarray, par: np.ndarray, n: int) -> None:
-        self.kind, self.par, self.n = kind, par, n
-        self.select(np.arange(len(kind)))
+    k = Slot(R_K, int)  # obstacles selected
 
-    def select(self, cols) -> None:
-        self.cols = np.asarray(cols, dtype=np.int64)
-        self.k = len(self.cols)
-        self.dist = np.zeros((self.n, self.k))
-        self.normal = np.zeros((self.n, self.k, 3))
+    def __init__(self, kind: np.ndarray, par: np.ndarray, n: int, rec: np.ndarray) -> None:
+        self.kind, self.par, self.n, self.rec = kind, par, n, rec
+        m = len(kind)
+        self.cols_all = np.arange(m, dtype=np.int64)
+        self.dist_all = np.zeros(n * m)
+        self.normal_all = np.zeros(n * m * 3)
+        self.k = m
+        self.views()
+
+    def views(self) -> None:
+        n, k = self.n, self.k
+        self.cols = self.cols_all[:k]
+        self.dist = self.dist_all[:n * k].reshape(n, k)
+        self.normal = self.normal_all[:n * k * 3].reshape(n, k, 3)
 
 
 class PairGeometry:

@@ -11,15 +11,16 @@ from the stage objects when the tick is built.
 
 The arrays are reached through a table of their addresses and shapes (`table`, one row per slot
 `A_*`): a numba call unboxes each array argument (~0.2 us each), and one tick reads some 70 arrays.
-`FusedTick` keeps every array of the table referenced and rebuilds the table whenever an array is
-replaced (the obstacle geometry's selection after a reach pre-filter, a reset).
+`FusedTick` keeps every array of the table referenced and rebuilds the table at a reset (the
+obstacle selection's arrays are views of buffers sized for every obstacle: a new selection moves none).
 
-Python runs only at events, after or between the compiled steps:
-
-- the obstacle reach pre-filter (10 Hz, or when a reference point moved `REACH_MOVE_M`): the tick
-  returns `EV_REFILTER` before it changes anything, Python filters, and the tick runs again;
-- the slow monitors at their 10 Hz phases (the break detector, the re-form guard, the trap detector
-  with the virtual targets' placement and release), in stage order after the tick.
+The 10 Hz slow phases run inside the tick too (the reach pre-filter of the obstacles, the break
+detector, the windowed trap detector); Python runs only at events, after the compiled tick, from the
+flags `planner_tick` returns: a new obstacle selection (`EV_SELECTED`: the geometry's Python views
+follow), a formation break or re-form (`EV_BREAK`: the event recorded), a virtual target engaged or
+a UAV trapped (`EV_VT`: `VirtualTargets.act`, the NumPy placement and release), the paper's force
+trap detector (`EV_VT_MONITOR`, no compiled form); and the re-form guard (NumPy, off by default) at
+its phase.
 
 The composed path (`SwarmPlanner.step` calling each stage) stays for every other planner and is the
 reference: tests/test_planner_fused.py holds the two to 1e-12 tick by tick.
@@ -45,7 +46,9 @@ from controllers.planning.geometry import (
     PairGeometry,
     moved_sq,
     pair_geometry,
+    select_in_reach,
 )
+from controllers.planning.compiled_grid import grid_nearest_over_points
 from controllers.planning.leader_follower import (
     FIT_REACH_M,
     FIT_SPAN_M,
@@ -67,18 +70,26 @@ from controllers.planning.reference import (
     uniform_slew,
 )
 from controllers.planning.route_follower import MIN_AHEAD_M
-from controllers.planning.route_guidance import GUARD_PHASE, ReformGuard, RouteGuidance
+from controllers.planning.route_guidance import ReformGuard, RouteGuidance
 from controllers.planning.rows import command, saturate_rows
 from controllers.planning.safety_filter import SafetyFilter, guard, limit_obstacles, limit_pairs
 from controllers.planning.single_file import PHASE as SF_PHASE
-from controllers.planning.single_file import SingleFile, record_crumb, single_file_targets, trail_pursuit
+from controllers.planning.single_file import (
+    SingleFile,
+    break_decide,
+    narrow_ahead,
+    record_crumb,
+    single_file_targets,
+    trail_pursuit,
+)
+from controllers.planning.trap_detection import WindowedTrapDetector, window_step
 from controllers.planning.state import (
     R_BLEND,
     R_DMIN,
-    R_FILTERED,
     R_FIT_W,
     R_GUARD_COUNT,
     R_IN_REACH,
+    R_K,
     R_LAG_MAX,
     R_LEADER_LIMIT,
     R_MIN_DIST2,
@@ -99,7 +110,11 @@ from controllers.planning.virtual_targets import ACTIVE_GAIN
 from controllers.planning.virtual_targets import PHASE as VT_PHASE
 from controllers.planning.virtual_targets import VirtualTargets, virtual_target_force
 
-EV_NONE, EV_REFILTER = 0, 1  # what `planner_tick` returns: done, or the reach pre-filter is due first
+# what `planner_tick` returns: bit flags of the events Python handles after it
+EV_NONE, EV_SELECTED = 0, 1  # EV_SELECTED: the reach pre-filter selected other obstacles (the Python views follow)
+EV_BREAK = 2  # the break detector broke the V or re-formed it (Python records the event)
+EV_VT = 4  # a virtual target is engaged or a UAV trapped: VirtualTargets.act with the detector's candidates
+EV_VT_MONITOR = 8  # the virtual targets' 10 Hz monitor is due and its detector has no compiled form
 
 # the built-in stages in the order `build_stages` lists them (the fused tick composes them in this order)
 STAGE_ORDER = (LeaderFollower, GoalFit, GoalBraking, SingleFile, AttractiveField, ReformGuard, RouteGuidance,
@@ -113,8 +128,8 @@ HOOKS = ("targets", "force", "limit_speed", "limit_command", "limit_reference", 
  P_VT_REPLACE, P_REP_REACH, P_FILTER_REACH, P_PAIR_INFLUENCE2, P_GOV_HOLD, P_GOV_PAIR_HOLD, P_GOV_A, P_GOV_TR,
  P_OBS_STOP, P_TWO_A, P_OBS_RT, P_OBS_RT2, P_OBS_REACH, P_PAIR_STOP, P_FOUR_A, P_PAIR_RT, P_PAIR_RT2,
  P_TRACK_GAIN, P_BODY_STOP, P_GUARD_ON, P_OVERRIDE, P_BRAKE_FIRST, P_LEASH, P_Z_MIN, P_Z_REACH, P_BRAKE_ACCEL,
- P_INV_DT, P_FF_ALPHA, P_HAS_PAIR) = range(57)
-PARAMS_SIZE = 57
+ P_INV_DT, P_FF_ALPHA, P_HAS_PAIR, P_BREAK_CLEARANCE, P_VT_WINDOW) = range(59)
+PARAMS_SIZE = 59
 
 # the array table: one row (address, shape...) per slot; the dtype of each slot is fixed by its accessor
 (A_POS, A_P_REF, A_V_REF, A_A_REF, A_FORCE, A_FF, A_V_DES, A_LIM, A_SLOT_V, A_SLOT_ERROR, A_TO_TARGET,
@@ -126,8 +141,9 @@ PARAMS_SIZE = 57
  A_VT_GAIN, A_VT_F_VIR, A_X_FILTERED, A_COLS, A_DIST, A_NORMAL, A_BUF_A, A_REP_PARAMS, A_PAIR_PARAMS,
  A_GOV_NO_DIST, A_GOV_NO_NORMAL, A_SF_PAIR_L, A_SF_PAIR_VMAX, A_SF_APPROACH, A_SF_CLOSING, A_SF_W, A_SF_LAG,
  A_SF_GUARD_BUF, A_SF_A_CLOSING, A_SF_NO_DIST, A_SF_NO_NORMAL, A_REF_V_OLD, A_REF_DV_LIM, A_REF_V_SLEW,
- A_REF_ACC_F) = range(83)
-TABLE_SIZE = 83
+ A_REF_ACC_F, A_REACH_D, A_SF_LOOK, A_SF_BREAK_PARAMS, A_TRAP_D_HIST, A_TRAP_V_HIST, A_TRAP_V_SUM, A_TRAP_COUNT,
+ A_TRAP_PARAMS, A_TRAP_MASK) = range(92)
+TABLE_SIZE = 92
 
 
 @intrinsic
@@ -169,18 +185,13 @@ def _b1(T, i):
 @njit(cache=True)
 def planner_tick(T, P, R, t, pos_in, vel_in):
     """One planner tick (SwarmPlanner.step without its slow monitors) on the arrays of table T, the
-    parameter record P and the state record R; returns EV_REFILTER (nothing changed: the reach
-    pre-filter is due first, then call again with R[R_FILTERED] = 1) or EV_NONE."""
+    parameter record P and the state record R; returns the events (EV_* bit flags) Python handles."""
     n = int(P[P_N])
     dt = P[P_DT]
     tick = int(R[R_TICK])
     p_ref = _f2(T, A_P_REF)
     has_obstacles = P[P_OBSTACLES] > 0.0
-    if has_obstacles and R[R_FILTERED] == 0.0:  # ObstacleGeometry.update: the reach pre-filter is due
-        if (R[R_REFILTER] > 0.0 or tick % SLOW_EVERY == 0
-                or moved_sq(p_ref, _f2(T, A_X_FILTERED)) > REACH_MOVE_M**2):
-            return EV_REFILTER
-    R[R_FILTERED] = 0.0
+    events = EV_NONE
     v_ref, force, ff, v_des, lim = _f2(T, A_V_REF), _f2(T, A_FORCE), _f2(T, A_FF), _f2(T, A_V_DES), _f1(T, A_LIM)
     slot_v, targets, pos = _f2(T, A_SLOT_V), _f2(T, A_TARGETS), _f2(T, A_POS)
     acc_sp, pos_sp, vel_sp = _f2(T, A_ACC_SP), _f2(T, A_POS_SP), _f2(T, A_VEL_SP)
@@ -228,11 +239,25 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
     # measure_targets (PlanState), the obstacle and pair geometry
     measure_targets(pos, slot_v, targets, _f2(T, A_GOAL_SLOTS), p_ref, _f2(T, A_SLOT_ERROR), _f2(T, A_TO_TARGET),
                     to_goal_slot, _f2(T, A_NORMS))
-    dist, normal = _f2(T, A_DIST), _f3(T, A_NORMAL)
-    has_dist = has_obstacles and dist.shape[1] > 0
+    if has_obstacles:  # ObstacleGeometry.update: the reach pre-filter (_filter), when due
+        x_filtered = _f2(T, A_X_FILTERED)
+        if R[R_REFILTER] > 0.0 or tick % SLOW_EVERY == 0 or moved_sq(p_ref, x_filtered) > REACH_MOVE_M**2:
+            reach_d = _f1(T, A_REACH_D)
+            grid_nearest_over_points(p_ref, P[P_FILTER_REACH], kind, par, grid, reach_d)
+            k = select_in_reach(reach_d, P[P_FILTER_REACH], _i1(T, A_COLS), int(R[R_K]))
+            if k >= 0:
+                R[R_K] = k
+                events |= EV_SELECTED
+            x_filtered[:] = p_ref
+            R[R_REFILTER] = 0.0
+    k = int(R[R_K])
+    cols, dist_all, normal_all, buf_all = _i1(T, A_COLS), _f1(T, A_DIST), _f1(T, A_NORMAL), _f1(T, A_BUF_A)
+    dist, normal, buf_a = dist_all[:n * k].reshape((n, k)), normal_all[:n * k * 3].reshape((n, k, 3)), \
+        buf_all[:n * k].reshape((n, k))
+    has_dist = has_obstacles and k > 0
     near = False
     if has_dist:
-        R[R_DMIN] = surface_distance(p_ref, kind, par, _i1(T, A_COLS), dist, normal)
+        R[R_DMIN] = surface_distance(p_ref, kind, par, cols[:k], dist, normal)
         near = R[R_DMIN] < P[P_REP_REACH]
     R[R_NEAR] = 1.0 if near else 0.0
     if n > 1:
@@ -315,10 +340,32 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
         if m_new != m:
             R[R_N_CRUMB] = m_new
             R[R_S_LEADER] = crumb_s[m_new - 1]
+        if n > 1 and (tick + 1) % SLOW_EVERY == SF_PHASE:  # SingleFile.update_break
+            if R[R_FIT_W] <= 0.0:
+                v0, hu = v_ref[0], _f1(T, A_HEADING_U)
+            else:  # near a fitted goal formation: only the way toward each goal slot (single_file.py)
+                v0, hu = np.zeros(3), np.zeros(3)
+            blocked = False
+            if has_obstacles:
+                blocked = narrow_ahead(v0, hu, slot_v, _f2(T, A_GOAL_SLOTS), _f1(T, A_SF_LOOK), P[P_BREAK_CLEARANCE],
+                                       kind, par, grid)
+            if break_decide(t, blocked, _b1(T, A_VT_ENGAGED), _f1(T, A_SF_BREAK_PARAMS), R):
+                events |= EV_BREAK
     if P[P_HAS_ROUTE] > 0.0:
         d_target[0] = route_remaining(p_ref[0], _f2(T, A_RT_W), _f2(T, A_RT_SEG), _f1(T, A_RT_LEN), _f1(T, A_RT_S),
                                       _f1(T, A_RT_PROG)[0], _f1(T, A_RT_BUF))
-    return EV_NONE
+    if P[P_HAS_VT] > 0.0 and (tick + 1) % SLOW_EVERY == VT_PHASE:  # VirtualTargets.monitor: the detector
+        if P[P_VT_WINDOW] > 0.0:
+            mask, engaged = _b1(T, A_TRAP_MASK), _b1(T, A_VT_ENGAGED)
+            window_step(d_target, v_des, _f2(T, A_TRAP_D_HIST), _f3(T, A_TRAP_V_HIST), _f2(T, A_TRAP_V_SUM),
+                        _i1(T, A_TRAP_COUNT), _f1(T, A_TRAP_PARAMS), R, mask)
+            for i in range(n):  # VirtualTargets.act has work: a release to check or a UAV trapped
+                if engaged[i] or (mask[i] and (i == 0 or R[R_BLEND] <= 0.0)):
+                    events |= EV_VT
+                    break
+        else:
+            events |= EV_VT_MONITOR
+    return events
 
 
 @njit(cache=True, inline="always")
@@ -402,7 +449,7 @@ class FusedTick:
             P[P_HAS_BRAKING], P[P_TWO_A_GOAL] = 1.0, braking.two_a
         if self.sf is not None:
             P[P_HAS_SF], P[P_TRAIL], P[P_LOOKAHEAD] = 1.0, cfg.column_trail, cfg.trail_lookahead
-            P[P_CRUMB_STEP] = cfg.crumb_step
+            P[P_CRUMB_STEP], P[P_BREAK_CLEARANCE] = cfg.crumb_step, cfg.break_clearance
         route = pl.stage(RouteGuidance)
         if route is not None and route.active:
             P[P_HAS_ROUTE] = 1.0
@@ -411,11 +458,13 @@ class FusedTick:
             grid = self.geometry.grid if self.geometry.grid is not None else pl.queries.packed[2]
             P[P_GRID_CELL], P[P_GRID_NX], P[P_GRID_NY] = grid[1], grid[2], grid[3]
             P[P_REP_REACH] = self.geometry.repulsion_reach
+            P[P_FILTER_REACH] = self.geometry.reach_keep + REACH_MOVE_M
         vt = self.vt
         if vt is not None:
             P[P_HAS_VT], P[P_VT_TAU], P[P_VT_GAIN_K] = 1.0, vt.cfg.vt_decay_tau, vt.gain_k
             P[P_VT_LAW_FORCE], P[P_VT_SATURATE], P[P_VT_CAP], P[P_VT_REPLACE] = (vt.law_force, vt.saturate, vt.cap,
                                                                                  vt.replace)
+            P[P_VT_WINDOW] = type(vt.detector) is WindowedTrapDetector and "candidates" not in vars(vt.detector)
         P[P_HAS_REP] = pl.stage(KhatibRepulsion) is not None
         pair = pl.stage(KhatibPairRepulsion)
         if pair is not None:
@@ -460,7 +509,7 @@ class FusedTick:
         a |= {A_LF_PARAMS: lf.params, A_D_FIT: lf.d_fit, A_ATT_PARAMS: pl.stage(AttractiveField).params}
         if self.sf is not None:
             a |= {A_CRUMB: self.sf.crumb, A_CRUMB_S: self.sf.crumb_s, A_COLUMN: self.sf.column,
-                  A_S_PROG: self.sf.s_prog}
+                  A_S_PROG: self.sf.s_prog, A_SF_LOOK: self.sf.look, A_SF_BREAK_PARAMS: self.sf.break_params}
         route = pl.stage(RouteGuidance)
         if route is not None and route.active:
             f = route.follower
@@ -470,14 +519,18 @@ class FusedTick:
         if geo.field.count:
             grid = geo.grid if geo.grid is not None else pl.queries.packed[2]
             a |= {A_KIND: geo.kind, A_PAR: geo.par, A_G_ORIGIN: grid[0], A_G_START: grid[4], A_G_ITEMS: grid[5],
-                  A_G_STAMP: grid[6], A_X_FILTERED: geo.x_filtered, A_COLS: geo.kernel.cols,
-                  A_DIST: geo.kernel.dist, A_NORMAL: geo.kernel.normal, A_BUF_A: geo.buf_a}
+                  A_G_STAMP: grid[6], A_X_FILTERED: geo.x_filtered, A_COLS: geo.kernel.cols_all,
+                  A_DIST: geo.kernel.dist_all, A_NORMAL: geo.kernel.normal_all, A_BUF_A: geo.buf_a_all,
+                  A_REACH_D: geo.reach_d}
         else:
-            a |= {A_DIST: np.zeros((n, 0)), A_NORMAL: np.zeros((n, 0, 3)), A_PAR: np.zeros((0, 8)),
-                  A_X_FILTERED: np.zeros((n, 3)), A_BUF_A: np.zeros((n, 0))}
+            a |= {A_PAR: np.zeros((0, 8))}
         vt = self.vt
         if vt is not None:
             a |= {A_VT_T_RELEASE: vt.t_release, A_VT_GAIN: vt.gain, A_VT_F_VIR: vt.f_vir}
+            d = vt.detector
+            if isinstance(d, WindowedTrapDetector):
+                a |= {A_TRAP_D_HIST: d.d_hist, A_TRAP_V_HIST: d.v_hist, A_TRAP_V_SUM: d.v_sum, A_TRAP_COUNT: d.count,
+                      A_TRAP_PARAMS: d.params, A_TRAP_MASK: d.mask}
         rep = pl.stage(KhatibRepulsion)
         if rep is not None:
             a[A_REP_PARAMS] = rep.params
@@ -512,29 +565,38 @@ class FusedTick:
             self._keep.append(arr)
             T[i, 0] = arr.ctypes.data
             T[i, 1:1 + arr.ndim] = arr.shape
-        self._dist = self.geometry.kernel.dist if self.geometry.field.count else None
-        st = self.st
-        st.pos = self.pos
-        k = self.geometry.kernel.k if self.geometry.field.count else 0
-        st.dist, st.normal = (self.geometry.kernel.dist, self.geometry.kernel.normal) if k else (None, None)
+        self.st.pos = self.pos
+        self._selected()
+
+    def _selected(self) -> None:
+        """st.dist, st.normal and the geometry's views of the selected obstacles, as the composed tick keeps them."""
+        st, geo = self.st, self.geometry
+        k = geo.kernel.k if geo.field.count else 0
+        if k != geo.kernel.dist.shape[1]:
+            geo.selected(st)
+        st.dist, st.normal = (geo.kernel.dist, geo.kernel.normal) if k else (None, None)
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray):
         st = self.st
         T, P, R = self.table, self.params, st.rec
-        if planner_tick(T, P, R, t, pos, vel) == EV_REFILTER:
-            self.geometry._filter(st, st.p_ref)
-            if self.geometry.kernel.dist is not self._dist:
-                self.refresh()
-            R[R_FILTERED] = 1.0
-            planner_tick(T, P, R, t, pos, vel)
-        phase = int(R[R_TICK]) % SLOW_EVERY  # the slow monitors due at this tick, in stage order
-        if phase == SF_PHASE and self.sf is not None:
-            self.sf.update_break(t, st)
-        if phase == GUARD_PHASE and self.guard_stage is not None:
+        ev = planner_tick(T, P, R, t, pos, vel)
+        if ev:
+            self.events(t, ev)
+        if self.guard_stage is not None:  # the re-form guard (NumPy) at its phase
             self.guard_stage.monitor(t, st)
-        if phase == VT_PHASE and self.vt is not None:
-            self.vt.monitor(t, st)
         return st.out
+
+    def events(self, t: float, ev: int) -> None:
+        """What Python does after a tick that returned the events ev (the monitors' order)."""
+        st = self.st
+        if ev & EV_SELECTED:
+            self._selected()
+        if ev & EV_BREAK:
+            self.sf.break_events.append((t, "break" if self.sf.broken else "reform"))
+        if ev & EV_VT:
+            self.vt.act(t, st, self.vt.detector.mask.copy())
+        if ev & EV_VT_MONITOR:
+            self.vt.monitor(t, st)
 
 
 _DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_))

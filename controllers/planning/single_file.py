@@ -31,17 +31,33 @@ from controllers.planning import compiled_grid
 from controllers.planning.compiled_grid import point_min_distance
 from controllers.planning.geometry import DistanceQueries
 from controllers.planning.rows import EPS
-from controllers.planning.state import R_LAG_MAX, R_N_CRUMB, R_S_LEADER, SLOW_EVERY, PlanState, Slot
+from controllers.planning.state import (
+    R_BLEND,
+    R_BROKEN,
+    R_FIT_W,
+    R_HOLD_COLUMN,
+    R_LAG_MAX,
+    R_N_CRUMB,
+    R_S_LEADER,
+    R_T_BLOCKED,
+    SLOW_EVERY,
+    PlanState,
+    Slot,
+)
 
 CRUMBS = 8192  # breadcrumb capacity (the oldest half is dropped when full)
 LOOKAHEAD_SAMPLES = 4  # points per follower and direction: slot + (0, 1/3, 2/3, 1) x lookahead
 PHASE = 0  # the slow tick (of SLOW_EVERY) on which the break detector runs
+# the break decision's parameter record `SingleFile.break_params`: indices of its slots
+B_LAG_LIMIT, B_HOLD_S, B_BLEND_STEP = 0, 1, 2
 
 
 class SingleFile:
     n_crumb = Slot(R_N_CRUMB, int)  # breadcrumbs recorded
     s_leader = Slot(R_S_LEADER)  # m, the leader's arc length along them
     lag_max = Slot(R_LAG_MAX)  # m, the worst follower's lag behind its column slot (trail pursuit)
+    broken = Slot(R_BROKEN, bool)  # the V is broken into the column (the blend moves toward 1)
+    t_blocked = Slot(R_T_BLOCKED)  # s, the last check that found the way blocked
 
     def __init__(self, st: PlanState, queries: DistanceQueries) -> None:
         self.rec = st.rec
@@ -59,6 +75,8 @@ class SingleFile:
         self.column_targets = st.kernel(single_file_targets)
         self.narrow_ahead = st.kernel(narrow_ahead)
         self.record = st.kernel(record_crumb)
+        self.decide = st.kernel(break_decide)
+        self.break_params = np.array([cfg.trail_lookahead + cfg.column_trail, cfg.break_hold_s, self.blend_step])
         self.packed = queries.packed  # (kind, par, grid) of compiled_grid.packed_field: the break detector's
         if self.packed is None and st.obstacles.count:  # distances (the engine "numpy" packs them here)
             self.packed = compiled_grid.packed_field(st.obstacles)
@@ -107,28 +125,39 @@ class SingleFile:
 
     def update_break(self, t: float, st: PlanState) -> None:
         """Break the V into a column when a follower's slot, or the way ahead of it, is narrow."""
-        cfg = self.cfg
         blocked = False
         # near a fitted goal formation (GoalFit) each follower flies to its own goal slot: only the way
         # toward it is looked along, not the leader's velocity (a zero direction: the slot itself)
         v0, hu = (st.v_ref[0], st.heading_u) if st.goal_fit_w <= 0.0 else (_ZERO3, _ZERO3)
         if self.packed is not None:
-            blocked = self.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, cfg.break_clearance, *self.packed)
-        if st.goal_fit_w < 1.0:  # (settling into a fitted goal formation: GoalFit)
-            blocked = blocked or bool(st.vt_engaged.any())  # escaping a trap: stay in single file
-        blocked = blocked or st.hold_column  # a follower's way to its slot is blocked (ReformGuard)
-        blocked = blocked or self.lag_max > cfg.trail_lookahead + cfg.column_trail  # a follower left behind
-        if blocked:
-            self.t_blocked = t
-        want = blocked or (t - self.t_blocked < cfg.break_hold_s)
-        if want != self.broken:
-            self.broken = want
-            self.break_events.append((t, "break" if want else "reform"))
-        step = self.blend_step
-        st.column_blend = min(1.0, st.column_blend + step) if want else max(0.0, st.column_blend - step)
+            blocked = self.narrow_ahead(v0, hu, st.slot_v, st.goal_slots, self.look, self.cfg.break_clearance,
+                                        *self.packed)
+        if self.decide(t, blocked, st.vt_engaged, self.break_params, st.rec):
+            self.break_events.append((t, "break" if self.broken else "reform"))
 
 
 _ZERO3 = np.zeros(3)
+
+
+@njit(cache=True)
+def break_decide(t, blocked, vt_engaged, P, R):
+    """The break detector's decision on the state record R (state.py): blocked (the way ahead is narrow),
+    or a virtual target engaged (unless settling into a fitted goal formation, GoalFit), or the re-form
+    guard holds the column, or a follower lags its slot by more than P[B_LAG_LIMIT]; the V stays broken
+    P[B_HOLD_S] after the last blocked check; the blend moves P[B_BLEND_STEP] toward the decision.
+    Returns True when the decision changed (a break or a re-form)."""
+    if R[R_FIT_W] < 1.0:
+        blocked = blocked or vt_engaged.any()  # escaping a trap: stay in single file
+    blocked = blocked or R[R_HOLD_COLUMN] > 0.0  # a follower's way to its slot is blocked (ReformGuard)
+    blocked = blocked or R[R_LAG_MAX] > P[B_LAG_LIMIT]  # a follower left behind
+    if blocked:
+        R[R_T_BLOCKED] = t
+    want = blocked or (t - R[R_T_BLOCKED] < P[B_HOLD_S])
+    changed = want != (R[R_BROKEN] > 0.0)
+    R[R_BROKEN] = 1.0 if want else 0.0
+    step = P[B_BLEND_STEP]
+    R[R_BLEND] = min(1.0, R[R_BLEND] + step) if want else max(0.0, R[R_BLEND] - step)
+    return changed
 
 
 @njit(cache=True)

@@ -45,8 +45,9 @@ SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap 
 # The state record `PlanState.rec` (float64): every scalar the stages keep from tick to tick, one slot each,
 # so that the fused tick (planner_tick.py) reads and writes the same state the stages' Python code does.
 (R_TICK, R_BLEND, R_HOLD_COLUMN, R_DMIN, R_FIT_W, R_LEADER_LIMIT, R_PRIMED, R_REFILTER, R_NEAR, R_MIN_DIST2,
- R_VT_ANY, R_IN_REACH, R_GUARD_COUNT, R_N_CRUMB, R_S_LEADER, R_LAG_MAX, R_FILTERED) = range(17)
-RECORD_SIZE = 17
+ R_VT_ANY, R_IN_REACH, R_GUARD_COUNT, R_N_CRUMB, R_S_LEADER, R_LAG_MAX, R_K, R_BROKEN, R_T_BLOCKED,
+ R_TRAP_HEAD) = range(20)
+RECORD_SIZE = 20
 
 
 class Slot:

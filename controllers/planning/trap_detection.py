@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from controllers.planning.budget import window_ticks
-from controllers.planning.state import SLOW_EVERY, PlanState
+from controllers.planning.state import R_BLEND, R_TRAP_HEAD, SLOW_EVERY, PlanState, Slot
 
 
 class ForceTrapDetector:
@@ -45,7 +45,10 @@ class ForceTrapDetector:
 
 
 class WindowedTrapDetector:
+    head = Slot(R_TRAP_HEAD, int)  # the ring's slot of the next sample
+
     def __init__(self, st: PlanState) -> None:
+        self.rec = st.rec
         self.cfg = cfg = st.config
         n = st.n
         self.window = window_ticks(cfg.trap_window_s, st.dt * SLOW_EVERY)
@@ -53,14 +56,16 @@ class WindowedTrapDetector:
         self.v_hist = np.zeros((n, self.window, 3))
         self.v_sum = np.zeros((n, 3))
         self.mask = np.zeros(n, dtype=bool)
-        self.kernel = st.kernel(windowed_trap)
+        self.count = np.zeros(n, dtype=np.int64)  # samples in each UAV's window since its restart
+        self.params = np.array([cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed])
+        self.kernel = st.kernel(window_step)
 
     def reset(self, st: PlanState) -> None:
         self.d_hist[:] = 0.0
         self.v_hist[:] = 0.0
         self.v_sum[:] = 0.0
         self.head = 0
-        self.count = np.zeros(self.d_hist.shape[0], dtype=int)
+        self.count[:] = 0
 
     def restart(self, i: int) -> None:
         """UAV i's window starts afresh (its virtual target was just placed or released)."""
@@ -68,13 +73,25 @@ class WindowedTrapDetector:
 
     def candidates(self, st: PlanState, v_cmd: np.ndarray) -> np.ndarray:
         """Push this sample into the ring; the mask of UAVs whose full window shows no progress."""
-        cfg = self.cfg
-        self.kernel(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.head, self.count,
-                    cfg.trap_min_dist, cfg.trap_progress, cfg.trap_speed, self.mask)
-        if st.column_blend > 0.0:  # the followers' windows hold samples of the V only (module docstring)
-            self.count[1:] = 0
-        self.head = (self.head + 1) % self.window
+        self.kernel(st.d_target, v_cmd, self.d_hist, self.v_hist, self.v_sum, self.count, self.params, st.rec,
+                    self.mask)
         return self.mask.copy()
+
+
+# the windowed detector's parameter record `WindowedTrapDetector.params`: indices of its slots
+W_MIN_DIST, W_PROGRESS, W_SPEED = 0, 1, 2
+
+
+@njit(cache=True)
+def window_step(d_now, v_cmd, d_hist, v_hist, v_sum, count, P, R, out):
+    """WindowedTrapDetector.candidates: the sample pushed at the ring's head R[R_TRAP_HEAD] (state.py),
+    out = the candidates (`windowed_trap`); in single file (R[R_BLEND] > 0) the followers' windows
+    restart (they hold samples of the V only, module docstring); the head advanced."""
+    head = int(R[R_TRAP_HEAD])
+    windowed_trap(d_now, v_cmd, d_hist, v_hist, v_sum, head, count, P[W_MIN_DIST], P[W_PROGRESS], P[W_SPEED], out)
+    if R[R_BLEND] > 0.0:
+        count[1:] = 0
+    R[R_TRAP_HEAD] = (head + 1) % d_hist.shape[1]
 
 
 @njit(cache=True)

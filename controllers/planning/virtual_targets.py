@@ -95,8 +95,12 @@ class VirtualTargets:
         """10 Hz: the detector, placement and release (take effect from the next tick)."""
         if st.tick % SLOW_EVERY != PHASE:
             return
+        self.act(t, st, self.detector.candidates(st, st.v_des))
+
+    def act(self, t: float, st: PlanState, candidates: np.ndarray) -> None:
+        """Release the virtual targets that are done, place new ones for the trapped UAVs among the
+        detector's `candidates` (n,) bool (the fused tick calls this only when one is engaged or trapped)."""
         cfg, X, targets = self.cfg, st.p_ref, st.targets
-        candidates = self.detector.candidates(st, st.v_des)
         if self.engaged.any():
             for i in np.flatnonzero(self.engaged):
                 on_for = t - self.t_on[i]
