@@ -113,3 +113,23 @@ def test_replaced_hooks_and_uncompiled_stages_run_the_composed_path() -> None:
     assert paper.fused is None and not any(isinstance(s, KhatibPairRepulsion) for s in paper.stages)
     assert SwarmPlanner(PlannerConfig(jerk_limit=True), SPEC, FIELD, 0.02).fused is None
     assert SwarmPlanner(PlannerConfig(), SPEC, FIELD, 0.02, compiled=False).fused is None
+
+
+def test_a_copied_planner_flies_its_own_arrays() -> None:
+    """copy.deepcopy of a fused planner: the copy's tick rebuilds its table (never the original's arrays)."""
+    import copy
+
+    cfg = PlannerConfig()
+    a = SwarmPlanner(cfg, SPEC, FIELD, 0.02)
+    pos, vel = START + V_OFFSETS, np.zeros((5, 3))
+    for k in range(20):
+        a.step(k * 0.02, pos, vel)
+    b = copy.deepcopy(a)
+    ref = SwarmPlanner(cfg, SPEC, FIELD, 0.02, fused=False)
+    for k in range(20):
+        ref.step(k * 0.02, pos, vel)
+    before = a.st.p_ref.copy()
+    for k in range(20, 60):
+        ob, orf = b.step(k * 0.02, pos, vel), ref.step(k * 0.02, pos, vel)
+        assert np.array_equal(ob.pos_sp, orf.pos_sp)
+    assert np.array_equal(a.st.p_ref, before)  # the original untouched

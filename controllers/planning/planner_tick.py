@@ -432,8 +432,13 @@ class FusedTick:
         pf = planner.position_filter
         self.pos = pf.filtered if pf is not None else np.zeros((st.n, 3))
         self.params = self._params()
-        self.table = np.zeros((TABLE_SIZE, 4), dtype=np.int64)
         self.refresh()
+
+    def __getstate__(self) -> dict:
+        """A copy (copy.deepcopy, pickle) holds its own arrays: its table is rebuilt at its first tick."""
+        state = dict(self.__dict__)
+        state["table"], state["_keep"] = None, []
+        return state
 
     def _params(self) -> np.ndarray:
         pl, st = self.planner, self.st
@@ -553,8 +558,7 @@ class FusedTick:
         kept referenced (a slot without an array: an empty placeholder, never read)."""
         arrays = self._arrays()
         self._keep = []
-        T = self.table
-        T[:] = 0
+        T = np.zeros((TABLE_SIZE, 4), dtype=np.int64)
         for i in range(TABLE_SIZE):
             arr = arrays.get(i)
             if arr is None:
@@ -565,6 +569,7 @@ class FusedTick:
             self._keep.append(arr)
             T[i, 0] = arr.ctypes.data
             T[i, 1:1 + arr.ndim] = arr.shape
+        self.table = T
         self.st.pos = self.pos
         self._selected()
 
@@ -578,6 +583,8 @@ class FusedTick:
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray):
         st = self.st
+        if self.table is None:  # a copy's first tick
+            self.refresh()
         T, P, R = self.table, self.params, st.rec
         ev = planner_tick(T, P, R, t, pos, vel)
         if ev:
