@@ -5,7 +5,7 @@ flying the composed planner's setpoints, with position noise), one on the fused 
 call per tick), one composing its stages in Python (``fused=False``): every output within 1e-12 at
 every tick, the same state record, the same virtual-target and formation-break events. Cases: the
 default planner through a wall's gap, the traditional one, a concave trap that fires virtual
-targets (both virtual-target laws), the governor, the safety filter's override with the re-form
+targets (both virtual-target laws), the governor, binding climb and descent rates, the safety filter's override with the re-form
 guard, no obstacles. And a planner with a user's Python stage, a replaced hook or a stage without a
 compiled kernel runs the composed path, the user's stage included.
 """
@@ -40,6 +40,7 @@ CASES = {
     "override-guard": ({"limit_override": True, "reform_guard": True, "brake_first": False}, FIELD, 700,
                        (True, False)),
     "no-obstacles": ({}, ObstacleField.empty(), 300, (False, False)),
+    "vertical-rates": ({"climb_rate": 0.02, "descent_rate": 0.02}, FIELD, 500, (True, False)),
 }
 
 

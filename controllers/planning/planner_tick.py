@@ -106,6 +106,7 @@ from controllers.planning.state import (
 )
 from controllers.planning.stopping_governor import StoppingGovernor, governed_speed
 from controllers.planning.uav_repulsion import KhatibPairRepulsion, khatib_pair_repulsion
+from controllers.planning.vertical_rates import VerticalRates, vertical_rate_limit
 from controllers.planning.virtual_targets import ACTIVE_GAIN
 from controllers.planning.virtual_targets import PHASE as VT_PHASE
 from controllers.planning.virtual_targets import VirtualTargets, virtual_target_force
@@ -118,7 +119,8 @@ EV_VT_MONITOR = 8  # the virtual targets' 10 Hz monitor is due and its detector 
 
 # the built-in stages in the order `build_stages` lists them (the fused tick composes them in this order)
 STAGE_ORDER = (LeaderFollower, GoalFit, GoalBraking, SingleFile, AttractiveField, ReformGuard, RouteGuidance,
-               VirtualTargets, (KhatibRepulsion, GeCuiRepulsion), KhatibPairRepulsion, StoppingGovernor, SafetyFilter)
+               VirtualTargets, (KhatibRepulsion, GeCuiRepulsion), KhatibPairRepulsion, VerticalRates, StoppingGovernor,
+               SafetyFilter)
 HOOKS = ("targets", "force", "limit_speed", "limit_command", "limit_reference", "monitor")
 
 # the parameter record: switches (0/1) and the stages' constants
@@ -128,8 +130,8 @@ HOOKS = ("targets", "force", "limit_speed", "limit_command", "limit_reference", 
  P_VT_REPLACE, P_REP_REACH, P_FILTER_REACH, P_PAIR_INFLUENCE2, P_GOV_HOLD, P_GOV_PAIR_HOLD, P_GOV_A, P_GOV_TR,
  P_OBS_STOP, P_TWO_A, P_OBS_RT, P_OBS_RT2, P_OBS_REACH, P_PAIR_STOP, P_FOUR_A, P_PAIR_RT, P_PAIR_RT2,
  P_TRACK_GAIN, P_BODY_STOP, P_GUARD_ON, P_OVERRIDE, P_BRAKE_FIRST, P_LEASH, P_Z_MIN, P_Z_REACH, P_BRAKE_ACCEL,
- P_INV_DT, P_FF_ALPHA, P_HAS_PAIR, P_BREAK_CLEARANCE, P_VT_WINDOW) = range(59)
-PARAMS_SIZE = 59
+ P_INV_DT, P_FF_ALPHA, P_HAS_PAIR, P_BREAK_CLEARANCE, P_VT_WINDOW, P_HAS_VRATES, P_CLIMB, P_DESCENT) = range(62)
+PARAMS_SIZE = 62
 
 # the array table: one row (address, shape...) per slot; the dtype of each slot is fixed by its accessor
 (A_POS, A_P_REF, A_V_REF, A_A_REF, A_FORCE, A_FF, A_V_DES, A_LIM, A_SLOT_V, A_SLOT_ERROR, A_TO_TARGET,
@@ -274,7 +276,7 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
         obstacle_repulsion(dist, normal, _f1(T, A_REP_PARAMS), d_goal_slot, to_goal_slot, force)
     if P[P_HAS_PAIR] > 0.0 and n > 1 and R[R_MIN_DIST2] < P[P_PAIR_INFLUENCE2]:
         khatib_pair_repulsion(pair_diff, pair_dist2, _f1(T, A_PAIR_PARAMS), force)
-    # 4. v_des and the speed limits: LeaderFollower, GoalBraking, StoppingGovernor
+    # 4. v_des and the speed limits: LeaderFollower, GoalBraking, VerticalRates, StoppingGovernor
     command(force, P[P_SPF], ff, P[P_CRUISE], v_des, lim)
     if n > 1:
         errors = d_target
@@ -284,6 +286,8 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
         R[R_LEADER_LIMIT] = leader_speed(errors, _f1(T, A_LF_PARAMS), R[R_LEADER_LIMIT], lim)
     if P[P_HAS_BRAKING] > 0.0:
         goal_braking(d_goal_slot, P[P_TWO_A_GOAL], lim)
+    if P[P_HAS_VRATES] > 0.0:
+        vertical_rate_limit(v_des, P[P_CLIMB], P[P_DESCENT], lim)
     if P[P_HAS_GOV] > 0.0:
         if has_dist:
             governed_speed(v_des, v_ref, p_ref, dist, normal, pair_diff, P[P_GOV_HOLD], P[P_GOV_PAIR_HOLD], P[P_GOV_A],
@@ -474,6 +478,9 @@ class FusedTick:
         pair = pl.stage(KhatibPairRepulsion)
         if pair is not None:
             P[P_HAS_PAIR], P[P_PAIR_INFLUENCE2] = 1.0, pair.influence2
+        vr = pl.stage(VerticalRates)
+        if vr is not None:
+            P[P_HAS_VRATES], P[P_CLIMB], P[P_DESCENT] = 1.0, vr.climb, vr.descent
         gov = pl.stage(StoppingGovernor)
         if gov is not None:
             P[P_HAS_GOV], P[P_GOV_HOLD], P[P_GOV_PAIR_HOLD], P[P_GOV_A], P[P_GOV_TR] = (1.0, gov.hold, gov.pair_hold,
