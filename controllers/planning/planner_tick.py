@@ -175,6 +175,24 @@ def _f3(T, i):
 
 
 @njit(cache=True, inline="always")
+def _f2_as(T, i, rows, cols):
+    """Slot i's buffer as a (rows, cols) array of its first rows x cols values."""
+    return carray(_pointer(T[i, 0]), (rows, cols), np.float64)
+
+
+@njit(cache=True, inline="always")
+def _f3_as(T, i, rows, cols):
+    """Slot i's buffer as a (rows, cols, 3) array of its first values."""
+    return carray(_pointer(T[i, 0]), (rows, cols, 3), np.float64)
+
+
+@njit(cache=True, inline="always")
+def _i1_as(T, i, size):
+    """Slot i's int64 buffer's first `size` values."""
+    return carray(_pointer(T[i, 0]), (size,), np.int64)
+
+
+@njit(cache=True, inline="always")
 def _i1(T, i):
     return carray(_pointer(T[i, 0]), (T[i, 1],), np.int64)
 
@@ -253,13 +271,11 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
             x_filtered[:] = p_ref
             R[R_REFILTER] = 0.0
     k = int(R[R_K])
-    cols, dist_all, normal_all, buf_all = _i1(T, A_COLS), _f1(T, A_DIST), _f1(T, A_NORMAL), _f1(T, A_BUF_A)
-    dist, normal, buf_a = dist_all[:n * k].reshape((n, k)), normal_all[:n * k * 3].reshape((n, k, 3)), \
-        buf_all[:n * k].reshape((n, k))
+    dist, normal, buf_a = _f2_as(T, A_DIST, n, k), _f3_as(T, A_NORMAL, n, k), _f2_as(T, A_BUF_A, n, k)
     has_dist = has_obstacles and k > 0
     near = False
     if has_dist:
-        R[R_DMIN] = surface_distance(p_ref, kind, par, cols[:k], dist, normal)
+        R[R_DMIN] = surface_distance(p_ref, kind, par, _i1_as(T, A_COLS, k), dist, normal)
         near = R[R_DMIN] < P[P_REP_REACH]
     R[R_NEAR] = 1.0 if near else 0.0
     if n > 1:
@@ -302,7 +318,7 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
     if safety:
         R[R_IN_REACH] = 1.0 if in_reach else 0.0
         if in_reach:
-            limit_obstacles(v_des, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], _f2(T, A_BUF_A))
+            limit_obstacles(v_des, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], buf_a)
         if n > 1:
             _pairs(T, P, v_des, pos, p_ref, pair_diff, pair_dist2)
         if P[P_GUARD_ON] > 0.0:
@@ -328,9 +344,9 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
                 _pairs(T, P, v_ref, pos, p_ref, pair_diff, pair_dist2)
             if in_reach:
                 limit_obstacles(v_ref, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2],
-                                _f2(T, A_BUF_A))
+                                buf_a)
         elif in_reach and R[R_DMIN] < P[P_OBS_STOP]:
-            limit_obstacles(v_ref, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], _f2(T, A_BUF_A))
+            limit_obstacles(v_ref, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], buf_a)
     reference_integrate(p_ref, v_ref, v_old, pos, dt, P[P_LEASH], P[P_Z_MIN], P[P_Z_REACH], P[P_BRAKE_ACCEL], True,
                         da, pos_sp, vel_sp, acc_sp)
     reference_accel(v_ref, v_slew, v_old, dv_lim, P[P_INV_DT], P[P_FF_ALPHA], _f2(T, A_REF_ACC_F), acc_sp,
