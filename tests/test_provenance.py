@@ -102,6 +102,33 @@ def test_folder_names_say_what_flew_and_a_run_never_replaces_another_configurati
                                "--overwrite"]
 
 
+def test_another_map_under_the_same_name_is_another_configuration(tmp_path, monkeypatch, capsys):
+    """Two files that both say name = "gate" share the default folder runs/gate-improved-seed0: the
+    second (its column at y = -3.5 m, not +3.5 m) is refused, exit 2, nothing written; the folder's own
+    scenario.toml re-flown into it is the same configuration; --overwrite replaces."""
+    from swarm_mj import cli
+
+    monkeypatch.chdir(tmp_path)
+    gate = ('name = "gate"\nduration_s = 0.5\n[swarm]\nstart = [0.0, 0.0, 2.0]\ngoal = [24.0, 0.0, 2.0]\n'
+            '[[obstacles]]\nshape = "cylinder"\ncenter = [12.0, {y}]\nradius = 1.0\nheight = 5.0\n')
+    for name, y in (("a", "3.5"), ("b", "-3.5")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "gate.toml").write_text(gate.format(y=y))
+    fast = ["--no-video", "--no-plots", "--quiet"]
+    out = tmp_path / "runs" / "gate-improved-seed0"
+    assert cli.main(["run", "a/gate.toml", *fast]) == 1
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    capsys.readouterr()
+    assert cli.main(["run", "b/gate.toml", *fast]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "scenario_tables_sha256" in err and "--overwrite" in err, err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert cli.main(["run", str(out / "scenario.toml"), "--seed", "0", *fast]) == 1  # the folder's own map
+    assert "center = [12.0, 3.5]" in (out / "scenario.toml").read_text()
+    assert cli.main(["run", "b/gate.toml", *fast, "--overwrite"]) == 1
+    assert "center = [12.0, -3.5]" in (out / "scenario.toml").read_text()
+
+
 @pytest.mark.slow
 def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     """dense_gap (a [randomize] map) at seed 4 with the paper variant: the folder's scenario.toml
@@ -118,6 +145,14 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     assert prov["swarm_mj_version"] and prov["versions"]["mujoco"] and prov["versions"]["numba"]
     assert prov["git"] is None or re.fullmatch(r"[0-9a-f]{40}", prov["git"]["commit"])
     second = tmp_path / "second"
+    assert _refly(first, second) == refly
+    assert (second / "scenario.toml").read_text() == text
+
+
+def _refly(first: Path, second: Path) -> list[str]:
+    """Fly the command in the header of the first run folder's scenario.toml into `second`; its log must be first's to the
+    last bit. Returns the command."""
+    refly = re.search(r"^#   (swarm-mj run .*)$", (first / "scenario.toml").read_text(), re.M).group(1).split()
     r = swarm_mj("run", str(first / "scenario.toml"), *refly[3:], "--no-video", "--no-plots", "--quiet",
                  "--out", str(second))
     assert r.returncode in (0, 1), r.stderr
@@ -125,7 +160,61 @@ def test_a_run_folder_re_flies_the_identical_run(tmp_path):
     assert sorted(a.files) == sorted(b.files)
     for k in a.files:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    assert (second / "scenario.toml").read_text() == text
+    return refly
+
+
+@pytest.mark.slow
+def test_options_that_are_no_scenario_key_re_fly_too(tmp_path):
+    """An airframe parameter file (its name is no shipped airframe: the file's [airframe] model, its path,
+    flies it), the CBF safety filter, and flying on after a contact (--keep-going: 5 contacts in 3.5 s,
+    not 1) are each in the header's command, and it flies the identical run."""
+    quad = tmp_path / "my_quad.toml"
+    quad.write_text((ROOT / "models" / "crazyflie2.toml").read_text().replace('name = "crazyflie2"', 'name = "myquad"'))
+    fast = ["--no-video", "--no-plots", "--quiet"]
+    cases = [(["open_field", "--airframe", str(quad), "--duration", "1"], ["--seed", "0"]),
+             (["dense_gap", "--safety", "cbf", "--duration", "3"], ["--seed", "0", "--safety", "cbf"]),
+             (["dense_gap", "--planner", "traditional", "--variant", "paper", "--keep-going", "--duration", "3.5"],
+              ["--seed", "0", "--variant", "paper", "--keep-going"])]
+    for k, (args, tail) in enumerate(cases):
+        first = tmp_path / f"first{k}"
+        r = swarm_mj("run", *args, *fast, "--out", str(first))
+        assert r.returncode in (0, 1), r.stderr
+        assert _refly(first, tmp_path / f"again{k}")[3:] == tail
+    assert json.loads((tmp_path / "again1" / "metrics.json").read_text())["safety"] == "cbf"
+    assert json.loads((tmp_path / "first0" / "provenance.json").read_text())["run"]["identity"]["airframe"] == "myquad"
+    m = json.loads((tmp_path / "again2" / "metrics.json").read_text())
+    assert m["contacts"] == 5 and m["sim_time_s"] == pytest.approx(3.5)
+
+
+@pytest.mark.slow
+def test_a_baseline_re_flies_and_an_object_says_it_cannot(tmp_path):
+    """ORCA (no [planner] kind: the file says improved) is named in the header's command, which flies
+    the identical run; a planner object given to swarm_mj.fly, or a plug-in controller whose reference
+    the run did not record, gets a header saying no command line re-flies it, not a command that flies
+    the built-in planner or is refused."""
+    import swarm_mj as pkg
+    from examples.custom_planner import StraightLinePlanner
+    from swarm_mj.run import runner
+    from swarm_mj.run.outputs import refly_command
+
+    first = tmp_path / "orca"
+    r = swarm_mj("run", "open_field", "--planner", "orca", "--duration", "1", "--no-video", "--no-plots", "--quiet",
+                 "--out", str(first))
+    assert r.returncode in (0, 1), r.stderr
+    assert _refly(first, tmp_path / "orca_again")[3:] == ["--seed", "0", "--planner", "orca"]
+    assert json.loads((tmp_path / "orca_again" / "metrics.json").read_text())["planner"] == "orca"
+    run = pkg.fly("open_field", planner=StraightLinePlanner([40.0, 0.0, 0.0]), duration_s=0.5)
+    out = run.write(tmp_path / "object", video=False, plots=False)
+    assert "# No command line re-flies this run: the planner straight_line was a Python object" in (
+        out / "scenario.toml").read_text()
+    prov = json.loads((out / "provenance.json").read_text())["run"]
+    assert prov["refly"] is None and "straight_line" in prov["not_reflown"]
+    ref = "examples.custom_controller:SmallAnglePD"
+    prep = runner.prepare("open_field", controller=ref, duration_s=0.5)
+    prep.controller_ref = None  # not recorded (a Python object)
+    assert refly_command(prep) is None
+    prep.controller_ref = ref  # recorded, as runner.prepare does with a name
+    assert refly_command(prep)[3:] == ["--seed", "0", "--controller", ref]
 
 
 def test_a_sweep_folder_keeps_its_scenarios_and_provenance(tmp_path):
