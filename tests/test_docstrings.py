@@ -26,7 +26,7 @@ REPO_FILES = {p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*")
 #: what runs and sweeps write (a docstring naming them names an output, not a file of the repository)
 OUTPUTS = {"metrics.json", "video.mp4", "scenario.toml", "provenance.json", "log.npz", "runs.jsonl", "sweep.json",
            "summary.csv", "summary.md", "trajectory.png", "speed.png", "distances.png", "clearance.png",
-           "formation_error.png", "compare.mp4", "out.mp4", "bench.json"}
+           "formation_error.png", "compare.mp4", "out.mp4", "bench.json", "robustness.md", "robustness.png"}
 FILE = re.compile(r"(?<![\w/.-])((?:[\w-]+/)*[\w-]+\.(?:py|md|toml|json|csv|png|mp4|xml|ipynb|cff))\b")
 PLACEHOLDER = re.compile(r"\b[A-Z]{2,}\b|^(runs|bench|maps|path/to)/|^file\.py$")
 DOTTED = re.compile(r"`((?:controllers|swarm_mj)(?:\.\w+)+)")
