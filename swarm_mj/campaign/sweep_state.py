@@ -111,7 +111,7 @@ def load_records(path: Path) -> list[dict]:
 
 @functools.lru_cache(maxsize=1)
 def _numeric_fields() -> frozenset[str]:
-    """The fields the summaries average (summary.md's indices; robustness.md's time on the barrier)."""
+    """The fields the summaries average (the indices of the summary; the robustness table's time on the barrier)."""
     from swarm_mj.campaign.summary import INDICES
 
     return frozenset(name for name, *_ in INDICES) | {"cbf_time_on_barrier_s"}
