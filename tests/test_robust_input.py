@@ -226,3 +226,44 @@ def test_every_shape_size_that_is_not_positive_is_exit_2_naming_it(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"key '{key}'" in err[0], err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_seed_beyond_the_files_bound_is_refused_before_anything_is_built():
+    from swarm_mj.errors import InputError
+    from swarm_mj.run import runner
+
+    with pytest.raises(InputError, match=r"--seed must be a whole number from 0 to 2\*\*63 - 1"):
+        runner.prepare("open_field", seed=2**70)
+    assert runner.prepare("open_field", seed=2**63 - 1, duration_s=0.1).sim is not None  # the bound itself flies
+
+
+class _ListPlanner:
+    """A user's planner that hovers every UAV where it started, its setpoints given as lists (or complex)."""
+
+    def __init__(self, kind=float):
+        self.kind = kind
+
+    def reset(self, pos):
+        self.p0 = pos.copy()
+
+    def step(self, t, pos, vel):
+        from swarm_mj import Setpoints
+
+        n = len(self.p0)
+        sp = Setpoints.zeros(n, overlays=False)
+        return type(sp)(pos_sp=[[self.kind(c) for c in p] for p in self.p0], vel_sp=[[0, 0, 0]] * n,
+                        acc_sp=[[0, 0, 0]] * n, yaw_sp=[0] * n)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_setpoints_as_lists_fly_and_complex_ones_are_one_planner_error(engine):
+    import numpy as np
+
+    import swarm_mj
+    from swarm_mj.errors import PlannerError
+
+    run = swarm_mj.fly("open_field", _ListPlanner(), duration_s=1.0, engine=engine)
+    drift = np.abs(run.log.pos[-1] - run.log.pos[0]).max()
+    assert run.status == "timeout" and drift < 0.05, (run.status, drift)  # hovers where it started
+    with pytest.raises(PlannerError, match="not real numbers"):
+        swarm_mj.fly("open_field", _ListPlanner(complex), duration_s=1.0, engine=engine)

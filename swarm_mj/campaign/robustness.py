@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from swarm_mj.loop.disturbances import LEVEL_NAMES, LEVELS
-from swarm_mj.campaign.summary import mean_interval, proportion_interval
+from swarm_mj.campaign.summary import index_interval, proportion_interval
 
 
 def label(r: dict) -> str:
@@ -47,9 +47,10 @@ def rows(records: list[dict]) -> list[dict]:
                    "errors": sum(1 for r in records if r.get("status") == "error" and r["scenario"] == sc
                                  and label(r) == lab and r.get("disturbance") == lvl)}
             for name in ("min_obstacle_clearance_m", "min_inter_uav_distance_flight_m"):
-                row[name] = mean_interval([r.get(name) for r in mine])
-            row["time_to_goal_s"] = mean_interval([r.get("time_to_goal_s") for r in reached])
-            row["cbf_time_on_barrier_s"] = mean_interval([r.get("cbf_time_on_barrier_s") for r in mine])
+                row[name] = index_interval(name, [r.get(name) for r in mine])
+            row["time_to_goal_s"] = index_interval("time_to_goal_s", [r.get("time_to_goal_s") for r in reached])
+            row["cbf_time_on_barrier_s"] = index_interval("cbf_time_on_barrier_s",
+                                                         [r.get("cbf_time_on_barrier_s") for r in mine])
             out.append(row)
     return out
 

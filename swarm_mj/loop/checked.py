@@ -10,6 +10,7 @@ shape and finiteness tests per call.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,8 @@ import numpy as np
 from swarm_mj.errors import ControllerError, PlannerError
 
 _SETPOINT_SHAPES = (("pos_sp", 3), ("vel_sp", 3), ("acc_sp", 3), ("yaw_sp", 0))
+#: The optional overlay fields (None: not shown), each of this shape when given.
+_OVERLAY_SHAPES = (("slots", 3), ("virtual_target", 3), ("vt_active", 0), ("formation_error", 0))
 
 
 def _describe(v: Any) -> str:
@@ -27,6 +30,8 @@ def _describe(v: Any) -> str:
 
 def _finite_array(v: Any, shape: tuple[int, ...]) -> str:
     """'' if v is a finite numeric array of `shape`, else what is wrong with it."""
+    if np.iscomplexobj(v):
+        return f"{_describe(v)}, not real numbers"
     try:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
@@ -74,7 +79,15 @@ class CheckedPlanner:
             bad = _finite_array(getattr(sp, field), (self.n, width) if width else (self.n,))
             if bad:
                 raise self._fail(call, f"returned Setpoints whose {field} is {bad}")
-        return sp
+        for field, width in _OVERLAY_SHAPES:
+            v = getattr(sp, field, None)
+            shape = (self.n, width) if width else (self.n,)
+            if v is not None and (np.iscomplexobj(v) or np.shape(v) != shape):
+                raise self._fail(call, f"returned Setpoints whose {field} is {_describe(v)}, expected None or "
+                                       f"real numbers of shape {shape}")
+        fix = {f: np.asarray(getattr(sp, f), dtype=np.float64) for f, _ in _SETPOINT_SHAPES
+               if not (isinstance(getattr(sp, f), np.ndarray) and getattr(sp, f).dtype == np.float64)}
+        return dataclasses.replace(sp, **fix) if fix else sp  # lists and ints as the loops' float64 arrays
 
 
 class CheckedController:
@@ -115,4 +128,4 @@ class CheckedController:
         bad = _finite_array(u, (self.n, 4))
         if bad:
             raise self._fail(call, f"returned {bad}")
-        return u
+        return np.asarray(u, dtype=np.float64)

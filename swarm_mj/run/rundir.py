@@ -11,6 +11,7 @@ whose process died (`kill -9`, a power cut) is removed by the next run that stag
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import re
@@ -74,6 +75,9 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
         raise InputError(f"{what} is empty (expected a folder name)")
     shown = Path(os.path.abspath(out))  # what the messages name: the path as given
     _check_names(shown.parts, 255, what)  # before any stat: a name too long fails every system call
+    loop = _symlink_loop(shown)
+    if loop is not None:  # realpath stops at a loop and mkdir says "File exists" (after the flight)
+        raise InputError(f"{what} {shown}: {loop} is a symlink that loops (it leads back to itself)")
     out = real_path(out)  # a symlink: the folder it names (maybe on another file system) is what gets written
     try:
         if out.exists() and not out.is_dir():
@@ -97,6 +101,18 @@ def check_output_dir(out: Path, what: str = "--out", *, staged: bool = True) -> 
     _probe(anchor, what, shown)
     if out.is_dir() and anchor != out:
         _probe(out, what, shown)
+
+
+def _symlink_loop(path: Path) -> Path | None:
+    """The first of `path` and its parents that is a symlink loop (stat says ELOOP), or None."""
+    for p in (path, *path.parents):
+        try:
+            os.stat(p)
+            return None  # it resolves, and so do its parents
+        except OSError as e:
+            if e.errno == errno.ELOOP and os.path.islink(p):
+                return p
+    return None
 
 
 def real_path(out: Path) -> Path:

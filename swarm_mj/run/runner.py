@@ -122,8 +122,8 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     numba_start.defer_blas_probe()  # numba's first load then imports no SciPy
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     _check_arguments(planner, duration_s, engine)
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise InputError(f"--seed must be a whole number >= 0, got {seed!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2**63 - 1):
+        raise InputError(f"--seed must be a whole number from 0 to 2**63 - 1 (as a file's seed), got {seed!r}")
     if duration_s is not None and not (MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise InputError(f"--duration must be between {MIN_DURATION_S:g} and {MAX_DURATION_S:g} s, got {duration_s!r}")
     kind = planner or sc.planner_kind
