@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_mj.controllers.planning.distance_kernel import DistanceKernel
-from swarm_mj.controllers.planning.obstacles import ObstacleField
-from swarm_mj.controllers.planning.rows import saturate_rows
+from controllers.planning.distance_kernel import DistanceKernel
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.rows import saturate_rows
 from oracles import apf
 
 ETA, RHO0, L, MARGIN = 50.0, 5.0, 5.0, 0.4

@@ -1,5 +1,4 @@
-"""The flight software (controllers/, installed as swarm_mj.controllers) runs without the simulator: it
-never imports MuJoCo, dm_control or any of swarm_mj outside swarm_mj.controllers."""
+"""The flight software (controllers/) runs without the simulator: it never imports MuJoCo or swarm_mj."""
 
 from __future__ import annotations
 
@@ -10,11 +9,6 @@ from pathlib import Path
 
 CONTROLLERS = Path(__file__).resolve().parents[1] / "controllers"
 FORBIDDEN = ("mujoco", "dm_control", "swarm_mj")
-OWN = "swarm_mj.controllers"  # the flight software's own package: the one part of swarm_mj it may import
-
-
-def _forbidden(name: str) -> bool:
-    return name.split(".")[0] in FORBIDDEN and not (name == OWN or name.startswith(OWN + "."))
 
 
 def test_no_forbidden_import_statements():
@@ -26,15 +20,14 @@ def test_no_forbidden_import_statements():
             elif isinstance(node, ast.ImportFrom) and node.module:
                 names = [node.module]
             for name in names:
-                assert not _forbidden(name), f"{path.name} imports {name}"
+                assert name.split(".")[0] not in FORBIDDEN, f"{path.name} imports {name}"
 
 
 def test_importing_every_controller_module_loads_no_simulator():
-    mods = [".".join((OWN,) + p.relative_to(CONTROLLERS).with_suffix("").parts)
+    mods = [".".join(("controllers",) + p.relative_to(CONTROLLERS).with_suffix("").parts)
             for p in sorted(CONTROLLERS.rglob("*.py")) if p.stem != "__init__"]
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in mods) + (
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')\n"
-        f"       and m != 'swarm_mj' and not m.startswith({OWN + '.'!r}) and m != {OWN!r}]\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')]\n"
         "assert not bad, bad\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

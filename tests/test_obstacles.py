@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from swarm_mj.controllers.planning.obstacles import ObstacleField
+from controllers.planning.obstacles import ObstacleField
 
 
 def _field(cyl=(), box=(), sph=()) -> ObstacleField:

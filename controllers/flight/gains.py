@@ -31,12 +31,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from swarm_mj.controllers.flight.attitude import AttitudeGains
-from swarm_mj.controllers.flight.cascade import ControllerGains
-from swarm_mj.controllers.flight.position import PositionGains
-from swarm_mj.controllers.flight.rate import RateGains
-from swarm_mj.controllers.flight.se3 import SE3Gains
-from swarm_mj.controllers.flight.vehicle import GRAVITY, VehicleParams
+from controllers.flight.attitude import AttitudeGains
+from controllers.flight.cascade import ControllerGains
+from controllers.flight.position import PositionGains
+from controllers.flight.rate import RateGains
+from controllers.flight.se3 import SE3Gains
+from controllers.flight.vehicle import GRAVITY, VehicleParams
 
 
 @dataclass(frozen=True)

@@ -37,11 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarm_mj.controllers.flight.position import PositionGains
-from swarm_mj.controllers.planning.cbf_kernel import cbf_filter
-from swarm_mj.controllers.planning.compiled_sdf import pack
-from swarm_mj.controllers.planning.obstacles import ObstacleField
-from swarm_mj.controllers.protocols import Setpoints
+from controllers.flight.position import PositionGains
+from controllers.planning.cbf_kernel import cbf_filter
+from controllers.planning.compiled_sdf import pack
+from controllers.planning.obstacles import ObstacleField
+from controllers.protocols import Setpoints
 
 SAFETY_FILTERS = ("none", "cbf")  # --safety
 

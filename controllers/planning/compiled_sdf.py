@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from swarm_mj.controllers.planning.obstacles import ObstacleField
+from controllers.planning.obstacles import ObstacleField
 
 CYLINDER, BOX, SPHERE = 0, 1, 2
 _EPS = 1e-12

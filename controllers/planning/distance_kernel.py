@@ -1,13 +1,13 @@
 """`DistanceKernel`: exact surface distances and normals from a fixed number of points, fast.
 
-The planner's per-tick obstacle geometry (`swarm_mj.controllers.planning.geometry`). NumPy only.
+The planner's per-tick obstacle geometry (`controllers.planning.geometry`). NumPy only.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from swarm_mj.controllers.planning.obstacles import ObstacleField
+from controllers.planning.obstacles import ObstacleField
 
 try:  # the C entry point of np.einsum: the Python wrapper costs ~1 us per call on tiny arrays
     from numpy._core.multiarray import c_einsum as _einsum

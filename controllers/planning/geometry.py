@@ -22,9 +22,9 @@ import numpy as np
 
 from numba import njit
 
-from swarm_mj.controllers.planning import compiled_grid, compiled_sdf
-from swarm_mj.controllers.planning.distance_kernel import DistanceKernel
-from swarm_mj.controllers.planning.state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
+from controllers.planning import compiled_grid, compiled_sdf
+from controllers.planning.distance_kernel import DistanceKernel
+from controllers.planning.state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 

@@ -35,12 +35,12 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from swarm_mj.controllers.planning import safety_filter as sf_mod
-from swarm_mj.controllers.planning import stopping_governor as gov_mod
-from swarm_mj.controllers.planning.attraction import AttractiveField, attraction
-from swarm_mj.controllers.planning.compiled_route import route_remaining, route_target
-from swarm_mj.controllers.planning.compiled_sdf import surface_distance
-from swarm_mj.controllers.planning.geometry import (
+from controllers.planning import safety_filter as sf_mod
+from controllers.planning import stopping_governor as gov_mod
+from controllers.planning.attraction import AttractiveField, attraction
+from controllers.planning.compiled_route import route_remaining, route_target
+from controllers.planning.compiled_sdf import surface_distance
+from controllers.planning.geometry import (
     REACH_MOVE_M,
     ObstacleGeometry,
     PairGeometry,
@@ -48,8 +48,8 @@ from swarm_mj.controllers.planning.geometry import (
     pair_geometry,
     select_in_reach,
 )
-from swarm_mj.controllers.planning.compiled_grid import grid_nearest_over_points
-from swarm_mj.controllers.planning.leader_follower import (
+from controllers.planning.compiled_grid import grid_nearest_over_points
+from controllers.planning.leader_follower import (
     FIT_REACH_M,
     FIT_SPAN_M,
     GoalBraking,
@@ -60,21 +60,21 @@ from swarm_mj.controllers.planning.leader_follower import (
     leader_follower_targets,
     leader_speed,
 )
-from swarm_mj.controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion, obstacle_repulsion
-from swarm_mj.controllers.planning.position_filter import PositionFilter, position_filter
-from swarm_mj.controllers.planning.reference import (
+from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion, obstacle_repulsion
+from controllers.planning.position_filter import PositionFilter, position_filter
+from controllers.planning.reference import (
     AccelLimitedReference,
     reference_accel,
     reference_integrate,
     reference_slew,
     uniform_slew,
 )
-from swarm_mj.controllers.planning.route_follower import MIN_AHEAD_M
-from swarm_mj.controllers.planning.route_guidance import ReformGuard, RouteGuidance
-from swarm_mj.controllers.planning.rows import command, saturate_rows
-from swarm_mj.controllers.planning.safety_filter import SafetyFilter, guard, limit_obstacles, limit_pairs
-from swarm_mj.controllers.planning.single_file import PHASE as SF_PHASE
-from swarm_mj.controllers.planning.single_file import (
+from controllers.planning.route_follower import MIN_AHEAD_M
+from controllers.planning.route_guidance import ReformGuard, RouteGuidance
+from controllers.planning.rows import command, saturate_rows
+from controllers.planning.safety_filter import SafetyFilter, guard, limit_obstacles, limit_pairs
+from controllers.planning.single_file import PHASE as SF_PHASE
+from controllers.planning.single_file import (
     SingleFile,
     break_decide,
     narrow_ahead,
@@ -82,8 +82,8 @@ from swarm_mj.controllers.planning.single_file import (
     single_file_targets,
     trail_pursuit,
 )
-from swarm_mj.controllers.planning.trap_detection import WindowedTrapDetector, window_step
-from swarm_mj.controllers.planning.state import (
+from controllers.planning.trap_detection import WindowedTrapDetector, window_step
+from controllers.planning.state import (
     R_BLEND,
     R_DMIN,
     R_FIT_W,
@@ -104,12 +104,12 @@ from swarm_mj.controllers.planning.state import (
     PlanState,
     measure_targets,
 )
-from swarm_mj.controllers.planning.stopping_governor import StoppingGovernor, governed_speed
-from swarm_mj.controllers.planning.uav_repulsion import KhatibPairRepulsion, khatib_pair_repulsion
-from swarm_mj.controllers.planning.vertical_rates import VerticalRates, vertical_rate_limit
-from swarm_mj.controllers.planning.virtual_targets import ACTIVE_GAIN
-from swarm_mj.controllers.planning.virtual_targets import PHASE as VT_PHASE
-from swarm_mj.controllers.planning.virtual_targets import VirtualTargets, virtual_target_force
+from controllers.planning.stopping_governor import StoppingGovernor, governed_speed
+from controllers.planning.uav_repulsion import KhatibPairRepulsion, khatib_pair_repulsion
+from controllers.planning.vertical_rates import VerticalRates, vertical_rate_limit
+from controllers.planning.virtual_targets import ACTIVE_GAIN
+from controllers.planning.virtual_targets import PHASE as VT_PHASE
+from controllers.planning.virtual_targets import VirtualTargets, virtual_target_force
 
 # what `planner_tick` returns: bit flags of the events Python handles after it
 EV_NONE, EV_SELECTED = 0, 1  # EV_SELECTED: the reach pre-filter selected other obstacles (the Python views follow)

@@ -42,10 +42,10 @@ from typing import Callable
 
 import numpy as np
 
-from swarm_mj.controllers.planning import compiled_grid, compiled_route_search
-from swarm_mj.controllers.planning.compiled_sdf import pack
-from swarm_mj.controllers.planning.budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
-from swarm_mj.controllers.planning.obstacles import ObstacleField
+from controllers.planning import compiled_grid, compiled_route_search
+from controllers.planning.compiled_sdf import pack
+from controllers.planning.budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
+from controllers.planning.obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
 _SAMPLE_STEP = 0.1  # m, spacing of the exact clearance samples along the final polyline

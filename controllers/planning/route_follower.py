@@ -26,9 +26,9 @@ import math
 
 import numpy as np
 
-from swarm_mj.controllers.planning import compiled_route
-from swarm_mj.controllers.planning.obstacles import ObstacleField
-from swarm_mj.controllers.planning.route import Route
+from controllers.planning import compiled_route
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.route import Route
 
 _LOS_SAMPLES = 10  # samples of the leader -> carrot segment in the line-of-sight check
 MIN_AHEAD_M = 1.0  # m, the carrot is never nearer than this along the route

@@ -45,9 +45,9 @@ import math
 import numpy as np
 from numba import njit
 
-from swarm_mj.controllers.planning.geometry import ObstacleGeometry, PairGeometry
-from swarm_mj.controllers.planning.rows import EPS
-from swarm_mj.controllers.planning.state import R_GUARD_COUNT, R_IN_REACH, PlanState, Slot
+from controllers.planning.geometry import ObstacleGeometry, PairGeometry
+from controllers.planning.rows import EPS
+from controllers.planning.state import R_GUARD_COUNT, R_IN_REACH, PlanState, Slot
 
 
 class SafetyFilter:

@@ -27,11 +27,11 @@ import math
 import numpy as np
 from numba import njit
 
-from swarm_mj.controllers.planning import compiled_grid
-from swarm_mj.controllers.planning.compiled_grid import point_min_distance
-from swarm_mj.controllers.planning.geometry import DistanceQueries
-from swarm_mj.controllers.planning.rows import EPS
-from swarm_mj.controllers.planning.state import (
+from controllers.planning import compiled_grid
+from controllers.planning.compiled_grid import point_min_distance
+from controllers.planning.geometry import DistanceQueries
+from controllers.planning.rows import EPS
+from controllers.planning.state import (
     R_BLEND,
     R_BROKEN,
     R_FIT_W,

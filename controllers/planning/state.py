@@ -29,16 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from swarm_mj.controllers.planning.formation import (
+from controllers.planning.formation import (
     column_order,
     formation_heading,
     formation_slots,
     relative_offsets,
     validate_topology,
 )
-from swarm_mj.controllers.planning.obstacles import ObstacleField
-from swarm_mj.controllers.planning.planner_config import PlannerConfig
-from swarm_mj.controllers.protocols import Setpoints
+from controllers.planning.obstacles import ObstacleField
+from controllers.planning.planner_config import PlannerConfig
+from controllers.protocols import Setpoints
 
 SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap detector): 10 Hz at 50 Hz
 

@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-from swarm_mj.controllers.planning.state import PlanState
+from controllers.planning.state import PlanState
 
 
 class StoppingGovernor:

@@ -23,9 +23,9 @@ import math
 
 from numba import njit
 
-from swarm_mj.controllers.planning.geometry import PairGeometry
-from swarm_mj.controllers.planning.rows import EPS, RHO_FLOOR, cap3
-from swarm_mj.controllers.planning.state import PlanState
+from controllers.planning.geometry import PairGeometry
+from controllers.planning.rows import EPS, RHO_FLOOR, cap3
+from controllers.planning.state import PlanState
 
 # the parameter record `KhatibPairRepulsion.params`: indices of its slots
 P_INFLUENCE2, P_CORE, P_INV_L0E, P_ETA, P_KAPPA, P_CAP = range(6)

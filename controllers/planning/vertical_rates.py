@@ -21,7 +21,7 @@ import math
 
 from numba import njit
 
-from swarm_mj.controllers.planning.state import PlanState
+from controllers.planning.state import PlanState
 
 
 class VerticalRates:

@@ -3,7 +3,7 @@
 `CompiledSteps` is the default engine of `swarm_mj.loop.inner_steps` (the seam between the loop's policy,
 `swarm_mj.loop.sim.Simulation.step`, and its engine): `run_steps` runs, for each physics step k of one
 planner period, what `InterpretedSteps` does in Python: the controller's compiled fused tick (the
-built-in cascade: `swarm_mj.controllers.flight.cascade.cascade_tick`, on the controller's own arrays), the
+built-in cascade: `controllers.flight.cascade.cascade_tick`, on the controller's own arrays), the
 100 Hz log row and divergence test, the rotor wrenches and motor lag (`_rotor_step`, the formulas of
 `swarm_mj.loop.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C library
 from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python per
@@ -33,7 +33,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from swarm_mj.controllers.flight.cascade import S_TARGET, cascade_tick
+from controllers.flight.cascade import S_TARGET, cascade_tick
 from swarm_mj.loop.health import INSTABILITY
 from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
