@@ -347,3 +347,15 @@ def test_planner_table_checked_at_load(tmp_path, line: str, fragment: str) -> No
 def test_planner_switches_accepted(tmp_path) -> None:
     s = load_scenario(_write(tmp_path, HEAD + "[planner]\nsafety_filter = false\ntrap_detector = \"force\"\n"))
     assert dict(s.planner_params) == {"safety_filter": False, "trap_detector": "force"}
+
+
+def test_a_shipped_family_is_found_by_its_place_from_any_folder(tmp_path, monkeypatch):
+    """`swarm-mj run scenarios/families/funnel.toml` (the README's) works outside a checkout too."""
+    from swarm_mj.scenario.load import SCENARIO_DIR, locate
+
+    monkeypatch.chdir(tmp_path)  # no scenarios/ folder here
+    for ref in ("scenarios/families/funnel.toml", "families/funnel.toml", "families/funnel", "open_field.toml"):
+        assert locate(ref) == SCENARIO_DIR / (ref.removeprefix("scenarios/").removesuffix(".toml") + ".toml"), ref
+    for bad in ("families/../../etc/passwd", "/families/funnel.toml", "families/nope"):
+        with pytest.raises(InputError):
+            locate(bad)

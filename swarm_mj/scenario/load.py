@@ -103,8 +103,11 @@ def locate(ref: str | Path) -> Path:
             key="scenario",
         )
     path = Path(ref)
-    if not path.exists() and isinstance(ref, str) and path.name == text and (SCENARIO_DIR / text).is_file():
-        return SCENARIO_DIR / text  # a shipped name given with its extension: open_field.toml
+    if not path.exists() and isinstance(ref, str):  # a shipped file by its place: open_field.toml, families/funnel
+        rel = Path(text.removeprefix("scenarios/"))
+        shipped = SCENARIO_DIR / (rel if rel.suffix == ".toml" else rel.with_name(rel.name + ".toml"))
+        if ".." not in rel.parts and not rel.is_absolute() and shipped.is_file():
+            return shipped
     if path.is_dir():
         raise InputError("is a directory; expected a scenario file (.toml)", file=path)
     if not path.is_file():
