@@ -136,11 +136,11 @@ def bench(frames: int, keep: Path | None) -> dict:
         spec = render.VideoSpec(fps=fps, width=640, height=480, quality=quality)
         # render only (frames discarded), then render + encode into an MP4
         t0 = time.perf_counter()
-        n_r = sum(1 for _ in render.iter_frames(model, log, spec, overlay, "bench | render only"))
+        n_r = sum(1 for _ in render.iter_frames(render.Footage(model, log, spec, overlay, "bench | render only")))
         t_render = time.perf_counter() - t0
         out = (keep or tmpdir) / f"{name.split()[0]}.mp4"
         t0 = time.perf_counter()
-        n_v = render.render_video(model, log, out, spec, overlay, "bench | render + encode")
+        n_v = render.render_video(render.Footage(model, log, spec, overlay, "bench | render + encode"), out)
         t_video = time.perf_counter() - t0
         row = {
             "case": name,

@@ -32,7 +32,7 @@ from swarm_mj.video.annotate import RunEvents  # noqa: E402
 from swarm_mj.run.outputs import title_of  # noqa: E402
 from swarm_mj.video.overlays import OverlayData  # noqa: E402
 from swarm_mj.plot.plots import write_plots  # noqa: E402
-from swarm_mj.video.render import VideoSpec, iter_frames, write_mp4  # noqa: E402
+from swarm_mj.video.render import Footage, VideoSpec, iter_frames, write_mp4  # noqa: E402
 from swarm_mj.video.samples import frame_samples, interp_rows  # noqa: E402
 
 PLANNERS = ("traditional", "improved")
@@ -88,10 +88,10 @@ def main(argv: list[str] | None = None) -> int:
 
     spec = VideoSpec(fps=args.fps, width=w, height=h, camera="overview" if args.camera == "area" else args.camera)
     path = shared_camera(runs, spec, args.camera)
-    streams = [iter_frames(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float),
-                                                             trail_seconds=None, trail_segments=80),
-                           text=f"{p.planner_config.kind} {p.planner_config.variant}", events=RunEvents.from_result(r),
-                           camera_path=path)
+    streams = [iter_frames(Footage(p.model, r.log, spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float),
+                                                                     trail_seconds=None, trail_segments=80),
+                                   text=f"{p.planner_config.kind} {p.planner_config.variant}",
+                                   events=RunEvents.from_result(r), camera_path=path))
                for p, r, _ in runs]
 
     def side_by_side():

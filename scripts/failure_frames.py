@@ -45,7 +45,7 @@ def main() -> None:
     from swarm_mj.run import runner
     from swarm_mj.video.annotate import RunEvents
     from swarm_mj.video.overlays import OverlayData
-    from swarm_mj.video.render import VideoSpec, iter_frames
+    from swarm_mj.video.render import Footage, VideoSpec, iter_frames
     import mediapy
 
     a.out.mkdir(parents=True, exist_ok=True)
@@ -58,8 +58,8 @@ def main() -> None:
         r = runner.fly(p)
         spec = VideoSpec(fps=FPS, width=w, height=h, camera="overview", hold_s=0.1)  # the held last frame carries the final status
         frame = None
-        for frame in iter_frames(p.model, r.log.trimmed(), spec, overlay=OverlayData(goal=np.asarray(p.scenario.swarm.goal, float)),
-                                 text=f"{m['scenario']} seed {m['seed']}", events=RunEvents.from_result(r)):
+        for frame in iter_frames(Footage(p.model, r.log.trimmed(), spec, OverlayData(goal=np.asarray(p.scenario.swarm.goal, float)),
+                                         text=f"{m['scenario']} seed {m['seed']}", events=RunEvents.from_result(r))):
             pass
         path = a.out / f"{m['scenario']}-seed{m['seed']}.png"
         mediapy.write_image(path, frame)

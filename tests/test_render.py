@@ -92,7 +92,7 @@ OVERLAY = OverlayData(goal=np.array([8.0, 0.0, 1.5]))
 
 def test_video_decodes_with_expected_frames_and_content(model: mujoco.MjModel, log: RunLog, tmp_path: Path) -> None:
     out = tmp_path / "sub" / "video.mp4"
-    n = render.render_video(model, log, out, SPEC, OVERLAY, text="improved | reached")
+    n = render.render_video(render.Footage(model, log, SPEC, OVERLAY, text="improved | reached"), out)
     assert n == round(DURATION * FPS)
     assert out.is_file() and not list(out.parent.glob(".*partial*"))
     video = _decode(out)
@@ -104,8 +104,8 @@ def test_video_decodes_with_expected_frames_and_content(model: mujoco.MjModel, l
 
 
 def test_overlays_change_the_picture(model: mujoco.MjModel, log: RunLog) -> None:
-    plain = render.render_frames(model, log, SPEC)
-    marked = render.render_frames(model, log, SPEC, OVERLAY)
+    plain = render.render_frames(render.Footage(model, log, SPEC))
+    marked = render.render_frames(render.Footage(model, log, SPEC, OVERLAY))
     assert plain.shape == marked.shape == (round(DURATION * FPS), H, W, 3)
     diff = np.abs(marked[-1].astype(int) - plain[-1].astype(int)).max(axis=2)
     assert (diff > 30).mean() > 0.003, "trails/markers not visible in the last frame"
@@ -119,8 +119,8 @@ def test_frames_deterministic_and_model_untouched(model: mujoco.MjModel, log: Ru
 
     before = settings()
     spec = render.VideoSpec(fps=10, width=W, height=H, camera="chase")
-    a = render.render_frames(model, log, spec, OVERLAY)
-    b = render.render_frames(model, log, spec, OVERLAY)
+    a = render.render_frames(render.Footage(model, log, spec, OVERLAY))
+    b = render.render_frames(render.Footage(model, log, spec, OVERLAY))
     assert np.array_equal(a, b)
     assert settings() == before
 
@@ -134,7 +134,7 @@ def test_video_quality_looks_like_mujocos_grid_and_facets(model: mujoco.MjModel,
     spec = render.VideoSpec(fps=5, width=W, height=H)
 
     def frames(quality: render.RenderQuality) -> np.ndarray:
-        return render.render_frames(model, log, dataclasses.replace(spec, quality=quality), OVERLAY).astype(int)
+        return render.render_frames(render.Footage(model, log, dataclasses.replace(spec, quality=quality), OVERLAY)).astype(int)
 
     reference = frames(fine)
     grid = np.abs(frames(dataclasses.replace(fine, plane_grid_m=render.QUALITY_VIDEO.plane_grid_m)) - reference)
@@ -150,10 +150,10 @@ def test_pipelined_writer_hands_on_the_serial_frames(model: mujoco.MjModel, log:
 
     events = RunEvents("reached", end_t=2.0, goal_t=1.2)
     spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
-    serial = render.render_frames(model, log, spec, OVERLAY, text="pipe", events=events)
+    serial = render.render_frames(render.Footage(model, log, spec, OVERLAY, text="pipe", events=events))
     got: list[np.ndarray] = []
     times = render.FrameTimes()
-    n = render.stream_frames(lambda f: got.append(f.copy()), model, log, spec, OVERLAY, text="pipe", events=events,
+    n = render.stream_frames(lambda f: got.append(f.copy()), render.Footage(model, log, spec, OVERLAY, text="pipe", events=events),
                              times=times, pipelined=True)
     assert n == len(got) == len(serial) == 25
     assert all(np.array_equal(a, b) for a, b in zip(got, serial))
@@ -174,7 +174,7 @@ def test_an_encoder_failure_in_the_pipeline_is_raised_not_hung(model: mujoco.MjM
 
     t0 = time.monotonic()
     with pytest.raises(OSError) as info:
-        render.stream_frames(sink, model, log, render.VideoSpec(fps=FPS, width=W, height=H), OVERLAY)
+        render.stream_frames(sink, render.Footage(model, log, render.VideoSpec(fps=FPS, width=W, height=H), OVERLAY))
     assert info.value.errno == errno.ENOSPC
     assert calls[0] == 7  # nothing was handed on after the failure
     assert time.monotonic() - t0 < 30.0
@@ -186,7 +186,7 @@ def test_cameras_are_smooth_and_see_the_swarm(model: mujoco.MjModel, log: RunLog
     cam = render.plan_camera(model, log, spec)
     assert np.abs(np.diff(cam.lookat, axis=0)).max() < 0.2  # m per frame: no jumps
     assert np.abs(np.diff(cam.distance)).max() < 0.1
-    frame = render.render_frames(model, log, render.VideoSpec(fps=2, width=W, height=H, camera=camera))[-1]
+    frame = render.render_frames(render.Footage(model, log, render.VideoSpec(fps=2, width=W, height=H, camera=camera)))[-1]
     # the UAVs (saturated red/blue/green) are in view
     px = frame.astype(int)
     saturated = (px.max(axis=2) - px.min(axis=2)) > 80
@@ -255,7 +255,7 @@ def test_status_text_changes_during_the_video(model: mujoco.MjModel, log: RunLog
 
     events = RunEvents("reached", end_t=2.0, goal_t=1.2)
     spec = render.VideoSpec(fps=10, width=W, height=H, hold_s=0.5)
-    frames = render.render_frames(model, log, spec, OVERLAY, text="test", events=events)
+    frames = render.render_frames(render.Footage(model, log, spec, OVERLAY, text="test", events=events))
     assert len(frames) == 20 + 5
     box = frames[:, 2:10, 2:150].astype(int)  # inside the status box (top left)
     green_excess = (box[..., 1] - box[..., [0, 2]].max(axis=-1)).mean(axis=(1, 2))  # (F,)
@@ -269,7 +269,7 @@ def test_legend_strip_names_the_markers(model: mujoco.MjModel, log: RunLog) -> N
     assert [label for _, label, _ in legend_items(OVERLAY)] == [
         "goal", "formation slot", "virtual target", "recent path", "shadow (below UAV)"]
     spec = render.VideoSpec(fps=2, width=W, height=H)
-    plain, marked = render.render_frames(model, log, spec)[-1], render.render_frames(model, log, spec, OVERLAY)[-1]
+    plain, marked = render.render_frames(render.Footage(model, log, spec))[-1], render.render_frames(render.Footage(model, log, spec, OVERLAY))[-1]
     strip = np.abs(marked[-14:, :120].astype(int) - plain[-14:, :120]).max(axis=2)
     assert (strip > 40).mean() > 0.1  # the strip is there, bottom left
     gold = (marked[-14:, :20, 0] > 200) & (marked[-14:, :20, 1] > 160) & (marked[-14:, :20, 2] < 80)

@@ -153,13 +153,12 @@ def write_run_video(prep: runner.Prepared, result: RunResult, out: Path, spec: O
     """`out`/video.mp4; `times` (a `render.FrameTimes`) gets where the time went (the bench's row)."""
     from swarm_mj.video.annotate import RunEvents
     from swarm_mj.video.overlays import OverlayData, halo_for
-    from swarm_mj.video.render import VideoSpec, render_video
+    from swarm_mj.video.render import Footage, VideoSpec, render_video
 
     w, h = spec.size
     path = out / "video.mp4"
     overlay = OverlayData(goal=np.asarray(prep.scenario.swarm.goal, float), uav_halo_radius=halo_for(prep.airframe.radius))
-    render_video(prep.model, result.log, path, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera),
-                 overlay=overlay,
-                 text=label_of(prep), events=RunEvents.from_result(result),
-                 progress=spec.progress, times=times)
+    film = Footage(prep.model, result.log, VideoSpec(fps=spec.fps, width=w, height=h, camera=spec.camera), overlay,
+                   label_of(prep), RunEvents.from_result(result))
+    render_video(film, path, progress=spec.progress, times=times)
     return path

@@ -114,6 +114,23 @@ class VideoSpec:
                 raise InputError(f"video {name} must be an even number of pixels in {VIDEO_MIN_PX}..{hi}, got {v}", key=name)
 
 
+@dataclass(frozen=True)
+class Footage:
+    """What one video shows: the model replayed from the run's log, filmed as `spec` says, with the
+    overlay's markers, the corner line's fixed `text` (e.g. "dense_gap | improved"), the status of each
+    frame from `events` (with them, the last frame is held `spec.hold_s` with the final status) and,
+    if given, a `camera_path` (at least one frame; frames past its end hold its last) in place of the
+    planned camera. `iter_frames`, `render_frames`, `stream_frames` and `render_video` take one."""
+
+    model: mujoco.MjModel
+    log: RunLog
+    spec: VideoSpec = field(default_factory=VideoSpec)
+    overlay: OverlayData | None = None
+    text: str = ""
+    events: RunEvents | None = None
+    camera_path: CameraPath | None = None
+
+
 # ----------------------------------------------------------------------------------------------
 # Camera planning (swarm_mj/video/camera.py)
 
@@ -195,20 +212,20 @@ class _Replay:
     the last picture); `annotate(buf, j)` adds the legend strip and the status line of frame j.
     A context manager: the OpenGL context lives inside the `with` block."""
 
-    def __init__(self, model: mujoco.MjModel, log: RunLog, spec: VideoSpec, overlay: OverlayData | None,
-                 text: str, events: RunEvents | None, camera_path: CameraPath | None,
-                 times: FrameTimes | None = None) -> None:
+    def __init__(self, footage: Footage, times: FrameTimes | None = None) -> None:
+        model, log, spec, overlay, events = footage.model, footage.log, footage.spec, footage.overlay, footage.events
         n = log.samples
         if n and (log.nq != model.nq or log.qpos.shape[1] != model.nq):
             raise ValueError(f"the log holds qpos of size {log.qpos.shape[1]} but the model has nq = {model.nq}")
-        self.model, self.log, self.spec, self.overlay, self.text, self.events = model, log, spec, overlay, text, events
+        self.model, self.log, self.spec, self.overlay, self.text, self.events = (
+            model, log, spec, overlay, footage.text, events)
         self.shape = (spec.height, spec.width, 3)
         self.total = video_frame_count(log, spec, events) if n else 0
         self.times = times if times is not None else FrameTimes()
         if not self.total:
             return
         self.fs = frame_samples(log, spec.fps)
-        self.cams = camera_path if camera_path is not None else plan_camera(model, log, spec)
+        self.cams = footage.camera_path if footage.camera_path is not None else plan_camera(model, log, spec)
         self.quats = quat_slices(model)
         self.qpos = log.qpos[:n]
         self.data = mujoco.MjData(model)
@@ -277,27 +294,15 @@ def _progress(frames: range, progress: bool):
     return tqdm(frames, desc="video", unit="frame")
 
 
-def iter_frames(
-    model: mujoco.MjModel,
-    log: RunLog,
-    spec: VideoSpec,
-    overlay: OverlayData | None = None,
-    text: str = "",
-    progress: bool = False,
-    out: np.ndarray | None = None,
-    events: RunEvents | None = None,
-    camera_path: CameraPath | None = None,
-) -> Iterator[np.ndarray]:
-    """Yield the video's frames, (H, W, 3) uint8 each, in order.
+def iter_frames(footage: Footage, out: np.ndarray | None = None, progress: bool = False) -> Iterator[np.ndarray]:
+    """Yield the frames of `footage`'s video, (H, W, 3) uint8 each, in order.
 
     The corner line is "t = ... s | `text` | status", the status true at that frame (`events`:
-    flying, goal reached at t, contact at t, ...); with `events`, the last frame is held
-    `spec.hold_s` at the end with the final status. A legend strip names the overlay's markers.
-    `camera_path` (at least one frame; frames past its end hold its last) replaces the planned camera.
+    flying, goal reached at t, contact at t, ...). A legend strip names the overlay's markers.
     `out` None or (H, W, 3): every frame is rendered into that one buffer (allocated here if None);
     consume it (encode or copy) before asking for the next. `out` (F, H, W, 3): frame j goes to out[j].
     """
-    replay = _Replay(model, log, spec, overlay, text, events, camera_path)
+    replay = _Replay(footage)
     if not replay.total:
         return
     shape, total = replay.shape, replay.total
@@ -314,42 +319,24 @@ def iter_frames(
             yield buf
 
 
-def render_frames(
-    model: mujoco.MjModel,
-    log: RunLog,
-    spec: VideoSpec,
-    overlay: OverlayData | None = None,
-    text: str = "",
-    progress: bool = False,
-    events: RunEvents | None = None,
-) -> np.ndarray:
-    """All frames of the video of `log` in one preallocated (F, H, W, 3) uint8 array (short clips only)."""
-    frames = np.empty((video_frame_count(log, spec, events), spec.height, spec.width, 3), np.uint8)
-    for _ in iter_frames(model, log, spec, overlay, text, progress, out=frames, events=events):
+def render_frames(footage: Footage, progress: bool = False) -> np.ndarray:
+    """All frames of `footage`'s video in one preallocated (F, H, W, 3) uint8 array (short clips only)."""
+    spec = footage.spec
+    frames = np.empty((video_frame_count(footage.log, spec, footage.events), spec.height, spec.width, 3), np.uint8)
+    for _ in iter_frames(footage, out=frames, progress=progress):
         pass
     return frames
 
 
-def stream_frames(
-    sink: Callable[[np.ndarray], None],
-    model: mujoco.MjModel,
-    log: RunLog,
-    spec: VideoSpec,
-    overlay: OverlayData | None = None,
-    text: str = "",
-    progress: bool = False,
-    events: RunEvents | None = None,
-    camera_path: CameraPath | None = None,
-    times: FrameTimes | None = None,
-    pipelined: bool = True,
-) -> int:
+def stream_frames(sink: Callable[[np.ndarray], None], footage: Footage, progress: bool = False,
+                  times: FrameTimes | None = None, pipelined: bool = True) -> int:
     """Call `sink(frame)` on every frame `iter_frames` would yield, in order; return the count.
 
     `pipelined`: this thread renders frame j while a second one (`frame_pipe.FramePipe`) draws the
     legend and status line of frame j - 1 and hands it to `sink`; the frames are the same as
     `iter_frames`'. An exception in `sink` is raised here. `times` adds up where the time went.
     """
-    replay = _Replay(model, log, spec, overlay, text, events, camera_path, times)
+    replay = _Replay(footage, times)
     times = replay.times
     t0, c0 = time.perf_counter(), _cpu_s()
 
@@ -382,23 +369,12 @@ def _cpu_s(who: int = resource.RUSAGE_SELF) -> float:
     return r.ru_utime + r.ru_stime
 
 
-def render_video(
-    model: mujoco.MjModel,
-    log: RunLog,
-    out_path: Path,
-    spec: VideoSpec = VideoSpec(),
-    overlay: OverlayData | None = None,
-    text: str = "",
-    progress: bool = False,
-    events: RunEvents | None = None,
-    times: FrameTimes | None = None,
-    pipelined: bool | None = None,
-) -> int:
-    """Replay `log` into an H.264 MP4 at `out_path`; return the number of frames written.
+def render_video(footage: Footage, out_path: Path, progress: bool = False, times: FrameTimes | None = None,
+                 pipelined: bool | None = None) -> int:
+    """Replay `footage`'s log into an H.264 MP4 at `out_path`; return the number of frames written.
 
     Frames: round((t[-1] - t[0]) * fps), plus `spec.hold_s` of end hold when `events` are given.
-    `text` is the fixed part of the corner line (e.g. "dense_gap | improved"); the time is
-    prepended, the status at each frame (from `events`) appended. The file appears only when
+    The corner line: the time, `text`, the status at each frame (from `events`). The file appears only when
     complete (written under a temporary name, then renamed). Raises InputError if off-screen
     rendering is impossible. Rendering, annotation and encoding overlap (`stream_frames`);
     `times` (a FrameTimes) gets the split. `pipelined` None: `PIPELINED`.
@@ -407,8 +383,8 @@ def render_video(
     out_path.parent.mkdir(parents=True, exist_ok=True)
     times = times if times is not None else FrameTimes()
     c0 = _cpu_s(resource.RUSAGE_CHILDREN)
+    spec = footage.spec
     with Mp4Writer(out_path, spec.height, spec.width, spec.fps, spec.crf) as writer:
-        stream_frames(writer.write, model, log, spec, overlay, text, progress, events, times=times,
-                      pipelined=PIPELINED if pipelined is None else pipelined)
+        stream_frames(writer.write, footage, progress, times, PIPELINED if pipelined is None else pipelined)
     times.encoder_cpu_s += _cpu_s(resource.RUSAGE_CHILDREN) - c0  # ffmpeg, reaped by close()
     return writer.frames
