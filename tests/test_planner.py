@@ -15,6 +15,7 @@ from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner import FormationSpec, SwarmPlanner
 from controllers.protocols import Setpoints
 from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.loop.goal import GoalCheck
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 START = np.array([0.0, 0.0, 2.0])
@@ -44,6 +45,7 @@ def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 
     pos = START + V_OFFSETS
     vel = np.zeros_like(pos)
     planner.reset(pos)
+    goal_check = GoalCheck(planner.goal_slots, spec.goal_tolerance)  # the simulator's goal test
     ts, ps, vs, vts = [], [], [], []
     reached = None
     t = 0.0
@@ -60,7 +62,7 @@ def fly(kind: str, obstacles: ObstacleField, goal, duration: float, parents=(0, 
         ps.append(pos.copy())
         vs.append(vel.copy())
         vts.append(out.vt_active.copy())
-        if planner.goal_reached(pos):
+        if goal_check(pos):
             reached = t
             break
     return Flight(np.array(ts), np.array(ps), np.array(vs), np.array(vts), reached, planner)

@@ -173,10 +173,11 @@ class SwarmPlanner:
             self.fused.refresh()
         self._reset_done = True
 
-    def goal_reached(self, pos: np.ndarray) -> bool:
-        """Leader within tolerance of the goal and every follower of its slot in the goal formation."""
-        d = np.asarray(pos, dtype=float) - self.goal_slots
-        return bool((d * d).sum(axis=1).max() <= self.st.formation.goal_tolerance**2)
+    def fused_tick(self):
+        """The fused tick (`planner_tick.FusedTick`) a compiled simulation loop may run itself after this
+        planner's first `step` of a flight, or None (the composed path, or Python every tick)."""
+        f = self.fused
+        return f if f is not None and f.coasts else None
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:
         """One planner tick from measured states pos (n, 3) m and vel (n, 3) m/s; returns `out`."""

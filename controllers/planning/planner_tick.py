@@ -608,13 +608,22 @@ class FusedTick:
         st = self.st
         if self.table is None:  # a copy's first tick
             self.refresh()
-        T, P, R = self.table, self.params, st.rec
-        ev = planner_tick(T, P, R, t, pos, vel)
+        self.after(t, planner_tick(self.table, self.params, st.rec, t, pos, vel))
+        return st.out
+
+    @property
+    def coasts(self) -> bool:
+        """Whether a compiled loop may run `planner_tick` on this tick's arrays itself (after a first
+        `step`, which builds the table), calling `after` with the events it returns: no Python runs
+        every tick."""
+        return self.guard_stage is None
+
+    def after(self, t: float, ev: int) -> None:
+        """What Python does after `planner_tick` (here, or inside the simulator's compiled loop) returned ev."""
         if ev:
             self.events(t, ev)
         if self.guard_stage is not None:  # the re-form guard (NumPy) at its phase
-            self.guard_stage.monitor(t, st)
-        return st.out
+            self.guard_stage.monitor(t, self.st)
 
     def events(self, t: float, ev: int) -> None:
         """What Python does after a tick that returned the events ev (the monitors' order)."""

@@ -12,6 +12,15 @@ to the policy when it is non-zero, which classifies them and resumes the kernel.
 what needs Python: the planner, faults, the goal check, contacts, the setpoint columns of the log,
 progress callbacks and the reasons written into the result.
 
+`run_ticks` goes one step further when the planner offers its fused tick (the built-in planner with
+built-in stages: `controllers.planning.planner_tick`): after a flight's first tick, whole planner
+periods, each opened by the planner's compiled tick and flown by `run_steps`, run in one call for as
+long as the policy has nothing to do; it returns at a planner event (Python's part of the tick), a
+contact, divergence, a motor fault due, the goal (`swarm_mj.loop.goal.within_goal`, the one body of
+the test), a progress report or the time limit, and the policy acts as it does after any tick
+(`Simulation._coast`). Writing the setpoint columns of the log rows is the one policy step it does
+itself (`_fill_setpoints`, what `RunLog.fill_setpoints` does in Python).
+
 What it cannot fly runs in the interpreted steps (`Simulation.engine` says which one runs and why):
 a controller without a compiled fused tick, and sensor noise (the estimator's NumPy random stream).
 
@@ -35,7 +44,9 @@ from numba.extending import intrinsic
 
 from controllers.flight.cascade import S_TARGET, cascade_tick
 from swarm_mj.loop.health import INSTABILITY
-from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE
+from controllers.planning.planner_tick import planner_tick
+from swarm_mj.loop.goal import within_goal
+from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE, EVENT, TAIL
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
 
 
@@ -164,6 +175,66 @@ def run_steps(k0, k1, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel
     return DONE, k1
 
 
+@njit(cache=True)
+def _fill_setpoints(c0, c1, S3, L3, S1, L1, active, l_active):
+    """Log rows c0..c1-1 get the planner's setpoint columns (`RunLog.fill_setpoints`): S3 = (vel_sp,
+    slots, virtual_target) (n, 3) into L3 (rows, n, 3), S1 = (yaw_sp, formation_error) (n,) into L1."""
+    for i in range(c0, c1):
+        for j in range(len(S3)):
+            src, dst = S3[j], L3[j]
+            for u in range(src.shape[0]):
+                for c in range(3):
+                    dst[i, u, c] = src[u, c]
+        for j in range(len(S1)):
+            src1, dst1 = S1[j], L1[j]
+            for u in range(src1.shape[0]):
+                dst1[i, u] = src1[u]
+        for u in range(active.shape[0]):
+            l_active[i, u] = active[u]
+
+
+@njit(cache=True)
+def run_ticks(k0, n_steps, F, G, PT, PP, PR, SP, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl,
+              act, n, pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R, W):
+    """Planner periods from the period boundary k0, each opened by the planner's fused tick
+    (`controllers.planning.planner_tick.planner_tick` on its table PT, parameters PP and state PR) and
+    flown by `run_steps`, for as long as the policy (`Simulation`) would have nothing to do between
+    them -> (code, k, events).
+
+    EVENT, k, ev: the tick at k returned the events ev (Python handles them; the period is not flown).
+    CONTACT or DIVERGED, kr, 0: as `run_steps` returns them, inside the period that began at count[1]'s
+    log row. TAIL, k, 0: the period ending at k is flown and its setpoint columns written, and the
+    policy has work at k: the time limit (k >= n_steps), a motor fault due (time >= F[0]), the goal
+    (`within_goal` of the true positions and G = (goal slots, tolerance^2), when tolerance^2 >= 0) or a
+    simulated second's progress report (F[1] > 0: the log's rows crossed a multiple of F[1]).
+    SP = ((vel_sp, slots, virtual_target), (yaw_sp, formation_error), vt_active): the planner's output
+    arrays, with the log's columns of each in L's tail (see `CompiledSteps.ticks`)."""
+    q2 = qpos.reshape(n, 7)
+    v2 = qvel.reshape(n, 6)
+    pos, vel = q2[:, 0:3], v2[:, 0:3]
+    plan_every = every[0]
+    S3, S1, active, L3, L1, l_active = SP
+    slots, tol2 = G
+    k = k0
+    while k < n_steps:
+        ev = planner_tick(PT, PP, PR, tnow[0], pos, vel)
+        if ev != 0:
+            return EVENT, k, ev
+        k_end = min(k + plan_every, n_steps)
+        c0 = count[0]
+        count[1] = c0
+        code, kr = run_steps(k, k_end, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl, act, n,
+                             pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R, W)
+        if code != DONE:
+            return code, kr, 0
+        _fill_setpoints(c0, count[0], S3, L3, S1, L1, active, l_active)
+        k = k_end
+        if (k >= n_steps or tnow[0] >= F[0] - 1e-9 or (tol2 >= 0.0 and within_goal(pos, slots, tol2))
+                or (F[1] > 0.0 and count[0] // int(F[1]) > c0 // int(F[1]))):
+            return TAIL, k, 0
+    return TAIL, k, 0
+
+
 @lru_cache(maxsize=1)
 def _mj_step_address() -> int:
     here = os.path.dirname(mujoco.__file__)
@@ -225,7 +296,7 @@ class CompiledSteps:
         self.warn_idx = np.asarray([int(w) for w in INSTABILITY], np.int64)
         self.every = np.array([sim.plan_every, sim.log_every, sim.ctl_every], np.int64)
         self.limits = np.array([MAX_SPEED_MPS, MAX_ALTITUDE_M])
-        self.count = np.zeros(1, np.int64)
+        self.count = np.zeros(2, np.int64)  # the log's row count; [1]: the row `run_ticks`' last period began at
 
         self._call = run_steps  # the dispatcher; `warm` swaps in the compiled entry point
         self._log = None
@@ -273,6 +344,46 @@ class CompiledSteps:
         code, k = self._call(*self._args(k0, k1, sp, log))
         log.count = int(self.count[0])
         return code, k
+
+    def warm_ticks(self, log) -> None:
+        """Load (or compile) `run_ticks` for this run's argument types, on stand-ins of the planner's
+        arrays (their types are fixed), without flying a step."""
+        n = self.sim.n
+        f3, f1 = np.zeros((n, 3)), np.zeros(n)
+        sp = ((f3, f3, f3), (f1, f1), np.zeros(n, np.bool_), (log.vel_sp, log.slots, log.virtual_target),
+              (log.yaw_sp, log.formation_error), log.vt_active)
+        args = self._args(0, 0, _Stand(f3, f1), log)[2:]
+        run_ticks(0, 0, np.zeros(2), (np.zeros((n, 3)), -1.0), np.zeros((1, 4), np.int64), np.zeros(1), np.zeros(1),
+                  sp, *args)
+        self._src = None  # the stand-in setpoints are not the flight's
+
+    def ticks(self, k0: int, n_steps: int, tick, reached, progress_rows: int, faults, log) -> tuple[int, int, int, int]:
+        """`run_ticks` from the period boundary k0: planner periods opened by the fused planner tick
+        `tick` (a `controllers.planning.planner_tick.FusedTick`: its table, parameters and state record),
+        until the policy has work -> (code, k, events, the log row its last period began at).
+        reached: a `swarm_mj.loop.goal.GoalCheck` or None; progress_rows: the log rows between two progress
+        reports (0: none); faults: the pending (t, rotor, efficiency) list, in time order."""
+        out = tick.st.out
+        args = self._args(k0, k0, out, log)[2:]
+        if reached is None:
+            goal = (np.zeros((0, 3)), -1.0)
+        else:
+            goal = (reached.slots, reached.tol2)
+        F = np.array([faults[0][0] if faults else np.inf, float(progress_rows)])
+        sp = ((out.vel_sp, out.slots, out.virtual_target), (out.yaw_sp, out.formation_error), out.vt_active,
+              (log.vel_sp, log.slots, log.virtual_target), (log.yaw_sp, log.formation_error), log.vt_active)
+        self.count[0] = log.count
+        code, k, ev = run_ticks(k0, n_steps, F, goal, tick.table, tick.params, tick.st.rec, sp, *args)
+        log.count = int(self.count[0])
+        return code, k, ev, int(self.count[1])
+
+
+class _Stand:
+    """Setpoint arrays of the right types, for `warm_ticks`."""
+
+    def __init__(self, f3: np.ndarray, f1: np.ndarray) -> None:
+        self.pos_sp = self.vel_sp = self.acc_sp = f3
+        self.yaw_sp = f1
 
 
 def _f64(a) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 from swarm_mj.loop.health import diverged_reason
 
 DONE, DIVERGED, CONTACT = 0, 1, 2  # the codes `steps` returns
+EVENT, TAIL = 3, 4  # and those of the compiled engine's `ticks` (swarm_mj.loop.engine.run_ticks)
 
 
 class InterpretedSteps:

@@ -5,7 +5,10 @@ flies the command until the next tick (the physics steps between two ticks go to
 object, `swarm_mj.loop.inner_steps`: compiled by default, `swarm_mj.loop.engine`, or interpreted), then the
 policy judges what happened: contacts (classified, recorded once per touch), divergence, the time
 limit, motor faults due by now, the goal. `Simulation.run(source, ...)` is a loop over `step` that
-asks `source` for each command; `reset` / `step` / `result` give the same flight tick by tick.
+asks `source` for each command; `reset` / `step` / `result` give the same flight tick by tick. When
+the source offers a fused planner tick and the compiled engine runs, `run` flies the ticks after the
+first in the compiled loop (`_coast`: `swarm_mj.loop.engine.run_ticks`), which returns to the same
+policy whenever it has work; the flight is the same bit for bit (tests/test_coast.py).
 
 Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
 of one physics step: the controller at its `rate_hz`, the planner at `planner_hz` and the log at
@@ -38,7 +41,8 @@ from swarm_mj import jit_notice
 from swarm_mj.loop.drives import check_controller, drive_for
 from swarm_mj.loop.estimator import Estimator
 from swarm_mj.loop.health import ContactTracker, diverged_reason
-from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE
+from swarm_mj.loop.goal import GoalCheck
+from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE, EVENT, TAIL
 from swarm_mj.loop.log import ContactEvent, RunLog
 from swarm_mj.plugins import BUILT_IN_CONTROLLERS  # the built-in controllers' names (swarm_mj.names)
 from swarm_mj.loop.rotors import RotorLoop, RotorSet
@@ -281,16 +285,24 @@ class Simulation:
                             stop_on_contact=self.flight["stop_on_contact"])
         if ep.status is not None:
             raise RuntimeError(f"the flight has ended ({ep.status}: {ep.reason}); reset() or begin() first")
-        d, log, inner = self.data, ep.log, ep.inner
         if ep.t0 is None:
-            inner.warm(command, log)
+            ep.inner.warm(command, ep.log)
             ep.t0, ep.jit0 = time.perf_counter(), jit_notice.compiled()[1]
+        return self._period(ep, command)
+
+    def _period(self, ep: Episode, command: Setpoints, first: tuple[int, int] | None = None,
+                c0: int | None = None) -> str | None:
+        """The physics steps of the planner period that begins at ep.k, flying `command`, then the policy's
+        checks. first: what the compiled loop's `ticks` already flew of this period (its code and step,
+        the log row c0 the period began at), which the policy takes over from there."""
+        d, log, inner = self.data, ep.log, ep.inner
         ep.sp = command
         k = ep.k
         k_end = min((k // self.plan_every + 1) * self.plan_every, ep.n_steps)
-        c0 = log.count
+        c0 = log.count if c0 is None else c0
         while k < k_end:
-            code, kr = inner.steps(k, k_end, command, log)
+            code, kr = inner.steps(k, k_end, command, log) if first is None else first
+            first = None
             if code == DIVERGED:
                 self._finish(ep, "diverged", self._diverged() or f"diverged at t = {d.time:.3f} s")
                 break
@@ -331,11 +343,47 @@ class Simulation:
         reached: optional callable(pos) -> bool, checked at the planner rate; True ends the run ("reached").
         progress: optional callable(sim_time_s) called about once per simulated second.
         """
-        self.begin(duration_s, reached=reached, stop_on_contact=stop_on_contact, progress=progress)
+        ep = self.begin(duration_s, reached=reached, stop_on_contact=stop_on_contact, progress=progress)
         d, pos, vel = self.data, self.estimator.pos, self.estimator.vel
-        while self.step(source.step(d.time, pos, vel)) is None:
-            pass
+        tick = self._coasting(source, ep)
+        status = self.step(source.step(d.time, pos, vel))
+        if tick is not None and status is None:
+            status = self._coast(ep, tick)
+        while status is None:
+            status = self.step(source.step(d.time, pos, vel))
         return self.result()
+
+    def _coasting(self, source: SetpointSource, ep: Episode):
+        """The planner's fused tick when the compiled loop can fly the flight after its first tick itself,
+        planner ticks included (`_coast`), else None: it needs the compiled inner steps, the built-in
+        goal check (or none), and a planner whose `fused_tick()` offers one."""
+        offer = getattr(source, "fused_tick", None)
+        if not callable(offer) or not hasattr(ep.inner, "ticks"):
+            return None
+        if ep.reached is not None and not isinstance(ep.reached, GoalCheck):
+            return None
+        tick = offer()
+        if tick is not None:
+            ep.inner.warm_ticks(ep.log)  # before the flight's clock starts, as the inner steps' own `warm`
+        return tick
+
+    def _coast(self, ep: Episode, tick) -> str | None:
+        """The flight from ep.k on through the compiled loop's `ticks`: planner periods, each opened by
+        the planner's fused tick, in one numba call for as long as the policy has nothing to do; at
+        each return the policy acts exactly as `step` would (`_period`)."""
+        d, out = self.data, tick.st.out
+        rows = self.rates.log_hz if ep.progress is not None else 0
+        status = None
+        while status is None:
+            code, k, ev, c0 = ep.inner.ticks(ep.k, ep.n_steps, tick, ep.reached, rows, ep.faults, ep.log)
+            if code == EVENT:  # the tick at k returned events: Python's part of the tick, then the period
+                ep.k = k
+                tick.after(d.time, ev)
+                status = self._period(ep, out)
+            else:  # inside (CONTACT, DIVERGED) or at the end (TAIL: flown) of the period that began at row c0
+                ep.k = ((k - 1 if code == TAIL else k) // self.plan_every) * self.plan_every
+                status = self._period(ep, out, first=(DONE, k) if code == TAIL else (code, k), c0=c0)
+        return status
 
     def result(self) -> RunResult:
         """The flight's result (a flight still in progress reads as a timeout at the current time)."""

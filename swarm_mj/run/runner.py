@@ -33,6 +33,7 @@ from swarm_mj.loop.point import DYNAMICS, PointSimulation
 from swarm_mj.run.rundir import (RUN_ARTEFACTS, check_output_dir, save_log, staged_output,  # noqa: F401
                             write_json_atomic, write_text_atomic)
 from swarm_mj.scenario import MAX_DURATION_S, MIN_DURATION_S, Layout, Scenario, load_scenario, resolve
+from swarm_mj.loop.goal import GoalCheck
 from swarm_mj.loop.sim import RunResult, Simulation
 
 
@@ -272,18 +273,10 @@ def _check_arguments(planner, duration_s, engine) -> None:
         raise InputError(f"engine must be 'compiled' or 'numpy', got {engine!r}", key="engine")
 
 
-def goal_check(goal_slots: np.ndarray, tolerance: float) -> Callable[[np.ndarray], bool]:
-    """The contract's "reached", judged by the simulator (not by the planner under test): the leader
-    within `tolerance` of the goal and every follower within it of its slot at the goal."""
-    slots = np.asarray(goal_slots, float).copy()
-    diff = np.zeros_like(slots)
-    tol2 = tolerance * tolerance
-
-    def reached(pos: np.ndarray) -> bool:
-        np.subtract(pos, slots, out=diff)
-        return bool(np.einsum("ij,ij->i", diff, diff).max() <= tol2)
-
-    return reached
+def goal_check(goal_slots: np.ndarray, tolerance: float) -> GoalCheck:
+    """The contract's "reached" (`swarm_mj.loop.goal`): the leader within `tolerance` of the goal and
+    every follower within it of its slot at the goal."""
+    return GoalCheck(goal_slots, tolerance)
 
 
 def fly(p: Prepared, progress: Callable[[float], None] | None = None, stop_on_contact: bool = True) -> RunResult:
