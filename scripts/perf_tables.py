@@ -16,7 +16,9 @@ from pathlib import Path
 LOOP_ROWS = [("raw", "raw `mj_step` (Python loop, hover thrust, contacts on)"),
              ("raw_flight", "raw `mj_step` from the flight's own logged states"),
              ("ctrl", "controller only, compiled"), ("ctrl_numpy", "controller only, NumPy"),
-             ("full", "**full closed loop, compiled**"), ("no_planner", "full loop without the planner's own time"),
+             ("full", "**full closed loop, compiled**"),
+             ("full_per_tick", "full loop, compiled, the planner a Python call per tick"),
+             ("no_planner", "the same without the planner's own time"),
              ("full_numpy", "full closed loop, NumPy (loop and planner)")]
 
 
@@ -52,11 +54,13 @@ def planner_tables(p: dict) -> list[str]:
 
 
 def scaling_table(rows: list[dict], what: str) -> list[str]:
-    out = [f"| {what} | obstacles | raw × real time | full × real time | full / raw | without planner / raw | "
-           "planner µs / tick | transmission / raw physics | peak MB |", "|---|---|---|---|---|---|---|---|---|"]
+    out = [f"| {what} | obstacles | raw × real time | full × real time | full / raw | a Python tick / raw | "
+           "that without planner / raw | planner µs / tick | transmission / raw physics | peak MB |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for s in rows:
         out.append(f"| {s['n_uav']} | {s['n_obstacles']} | {s['raw_realtime_factor']} | {s['full_realtime_factor']} | "
-                   f"{s['ratio_full_to_raw']:.2f} | {s['no_planner_ratio_to_raw']:.2f} | {s['planner_us_per_tick']:,} | "
+                   f"{s['ratio_full_to_raw']:.2f} | {s.get('per_tick_ratio_to_raw', float('nan')):.2f} | "
+                   f"{s['no_planner_ratio_to_raw']:.2f} | {s['planner_us_per_tick']:,} | "
                    f"{100 * s.get('transmission_share_of_raw', 0):.0f} % | {s['peak_traced_mb']} |")
     return out + [""]
 

@@ -83,3 +83,20 @@ def test_a_fault_a_contact_and_the_time_limit_return_to_the_policy(monkeypatch):
     assert r.contacts and r.contacts[0].t > 2.37
     assert r.status == "collision" and "the run went on" in r.reason
     assert r.steps == 3000  # 6 s at 500 Hz: the time limit ended it
+
+
+@pytest.mark.parametrize("wrapper", ["cbf", "comms"])
+def test_a_wrapped_planner_is_called_every_tick(wrapper, monkeypatch):
+    """The CBF safety filter and the comms link wrap the built-in planner (and pass its attributes on):
+    their own step must run at every tick, so the compiled loop never flies the inner fused tick."""
+    from controllers.planning.cbf_filter import CbfSafety
+    from swarm_mj.loop.comms import CommsLink
+
+    cls = CbfSafety if wrapper == "cbf" else CommsLink
+    calls = []
+    step = cls.step
+    monkeypatch.setattr(cls, "step", lambda self, t, pos, vel: calls.append(t) or step(self, t, pos, vel))
+    p = prepare("random_forest", duration_s=2.0, **({"safety": "cbf"} if wrapper == "cbf" else {"disturbance": "light"}))
+    assert isinstance(p.planner, cls)
+    r = fly(p)
+    assert len(calls) == r.steps // p.sim.plan_every  # every tick went through the wrapper

@@ -256,7 +256,8 @@ def print_tables(r: dict) -> None:
         print(f"\n{row['scenario']} ({row['n_uav']} UAVs, {row['n_obstacles']} obstacles), best of {row['repeat']}, one process")
         print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}  (best; ratio: median over repeats)")
         names = {"raw": "raw mj_step", "raw_flight": "raw mj_step along the flight", "ctrl": "controller only (compiled)", "ctrl_numpy": "controller only (numpy)",
-                 "full": "full closed loop (compiled)", "no_planner": "full loop without planner time",
+                 "full": "full closed loop (compiled)", "full_per_tick": "full loop, a Python call per tick",
+                 "no_planner": "the same without planner time",
                  "full_numpy": "full closed loop (numpy)"}
         for key, label in names.items():
             if key in row["rows"]:
@@ -272,11 +273,12 @@ def print_tables(r: dict) -> None:
         print(f"\ncompiled kernel per step: {r['kernel']['kernel_us_per_step']} us; logging {r['kernel']['logging_us_per_step']} us")
     for key in ("scaling_uavs", "scaling_obstacles"):
         if key in r:
-            print(f"\n{key}: {'UAVs':>5}{'obst':>6}{'raw x rt':>10}{'full x rt':>11}{'full/raw':>10}{'no plan/raw':>13}"
+            print(f"\n{key}: {'UAVs':>5}{'obst':>6}{'raw x rt':>10}{'full x rt':>11}{'full/raw':>10}{'per tick/raw':>14}{'no plan/raw':>13}"
                   f"{'planner us':>12}{'peak MB':>9}{'transmission':>14}")
             for s in r[key]:
                 print(f"{'':<{len(key) + 2}}{s['n_uav']:>5}{s['n_obstacles']:>6}{s['raw_realtime_factor']:>10}"
-                      f"{s['full_realtime_factor']:>11}{s['ratio_full_to_raw']:>10}{s['no_planner_ratio_to_raw']:>13}"
+                      f"{s['full_realtime_factor']:>11}{s['ratio_full_to_raw']:>10}{s.get('per_tick_ratio_to_raw', '-'):>14}"
+                      f"{s['no_planner_ratio_to_raw']:>13}"
                       f"{s['planner_us_per_tick']:>12}{s['peak_traced_mb']:>9}{s['transmission_share_of_raw']:>14}")
     v = r.get("video", {})
     if "pipelined" in v:

@@ -18,10 +18,15 @@ from swarm_mj.run.runner import goal_check, prepare
 
 
 class TimedPlanner:
-    """Wraps a planner; adds up the wall time of its `step` calls."""
+    """Wraps a planner; adds up the wall time of its `step` calls. coast False: the planner's fused tick
+    is not offered to the compiled loop (`Simulation._coast`), so that every tick is a timed `step`."""
 
-    def __init__(self, inner) -> None:
-        self.inner, self.ns, self.ticks, self.calls = inner, 0, 0, 0
+    def __init__(self, inner, coast: bool = True) -> None:
+        self.inner, self.ns, self.ticks, self.calls, self.coast = inner, 0, 0, 0, coast
+
+    def fused_tick(self):
+        offer = getattr(self.inner, "fused_tick", None)
+        return offer() if self.coast and callable(offer) else None
 
     def reset(self, pos):
         return self.inner.reset(pos)
@@ -92,9 +97,11 @@ def _hover_run(p, duration_s: float):
     return p.sim.run(StepReference(starts, starts, p.layout.heading), duration_s)
 
 
-def _flight(p, duration_s: float | None, stop_on_contact: bool = True):
-    """The closed loop with a timed planner -> (result, planner seconds, planner ticks)."""
-    timed = TimedPlanner(p.planner)
+def _flight(p, duration_s: float | None, stop_on_contact: bool = True, coast: bool = True):
+    """The closed loop with a timed planner -> (result, planner seconds, planner ticks). coast: the planner's
+    ticks after the first inside the compiled loop when it can (then they are not timed), else each one
+    a timed Python call."""
+    timed = TimedPlanner(p.planner, coast)
     reached = goal_check(p.layout.goal_slots, p.scenario.swarm.goal_tolerance_m)
     r = p.sim.run(timed, duration_s or p.duration_s, reached=reached, stop_on_contact=stop_on_contact)
     return r, timed.ns * 1e-9, timed.ticks
@@ -126,16 +133,18 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
         raw = raw_now()
         r = _hover_run(p, ctrl_s)
         keep("ctrl", r.steps / r.wall_time_s, raw)
-        for engine in ("compiled", "numpy") if numpy_too else ("compiled",):
+        for engine, coast in (("compiled", True), ("compiled", False), ("numpy", False))[:3 if numpy_too else 2]:
             raw = raw_now()
             q = prepare(scenario, planner=planner, seed=0, engine=engine)
-            r, plan_s, ticks = _flight(q, duration_s)
-            key = "full" if engine == "compiled" else "full_numpy"
+            r, plan_s, ticks = _flight(q, duration_s, coast=coast)
+            key = "full_numpy" if engine == "numpy" else ("full" if coast else "full_per_tick")
             if r.steps / r.wall_time_s > best.get(key, 0.0):
                 info[key] = {"status": r.status, "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
-                             "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1), "engine": q.sim.engine}
+                             "engine": q.sim.engine, "planner_calls_from_python": ticks + 1}
+                if key != "full":  # with the ticks in the compiled loop, Python times only the first and the events'
+                    info[key]["planner_us_per_tick"] = round(plan_s / max(ticks, 1) * 1e6, 1)
             keep(key, r.steps / r.wall_time_s, raw)
-            if engine == "compiled":
+            if key == "full_per_tick":  # every tick a timed Python call: the planner's own cost, and the loop without it
                 keep("no_planner", r.steps / max(r.wall_time_s - plan_s, 1e-9), raw)
                 keep("raw_flight", raw_along_flight(q.model, r.log, q.sim.log_every), raw)
         if numpy_too:
@@ -145,12 +154,13 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
             keep("ctrl_numpy", r.steps / r.wall_time_s, raw)
     n = p.scenario.swarm.n_uav
     us = {k: 1e6 / v for k, v in best.items()}
-    plan_us_tick = info["full"]["planner_us_per_tick"]
-    per_step = {
+    plan_us_tick = info["full_per_tick"]["planner_us_per_tick"]  # the fused tick's call from Python, kernel included
+    per_step = {  # of the loop with a Python call per tick (where the planner's time can be taken apart)
         "physics": us["raw"],
         "controller": us["ctrl"] - us["raw"],
         "planner": plan_us_tick / p.sim.plan_every,
-        "contact_checks_logging_and_tick_overhead": us["full"] - us["ctrl"] - plan_us_tick / p.sim.plan_every,
+        "contact_checks_logging_and_tick_overhead": us["full_per_tick"] - us["ctrl"] - plan_us_tick / p.sim.plan_every,
+        "saved_by_the_ticks_in_the_compiled_loop": us["full_per_tick"] - us["full"],
     }
     rows = {k: {"steps_per_s": round(v), "realtime_factor": round(v / hz, 1),
                 "ratio_to_raw": round(float(np.median(ratios[k])), 3) if k in ratios else 1.0}
@@ -230,8 +240,10 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
     hz = p.sim.rates.physics_hz
     raw = raw_steps_per_s(p.model, p.airframe.vehicle.hover_thrust, int(duration_s * hz))
     trans = transmission_us(p.model, p.airframe.vehicle.hover_thrust)
-    r, plan_s, ticks = _flight(p, duration_s, stop_on_contact=False)
+    r, _, _ = _flight(p, duration_s, stop_on_contact=False)
     full = r.steps / r.wall_time_s
+    q = prepare(sc, seed=0)  # the same flight with a timed Python call per tick: the planner's cost
+    r_tick, plan_s, ticks = _flight(q, duration_s, stop_on_contact=False, coast=False)
     tracemalloc.start()
     q = prepare(sc, seed=0)
     _flight(q, duration_s, stop_on_contact=False)
@@ -241,7 +253,8 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
             "build_s": round(build_s, 2), "raw_steps_per_s": round(raw), "raw_realtime_factor": round(raw / hz, 2),
             "full_steps_per_s": round(full), "full_realtime_factor": round(full / hz, 2),
             "ratio_full_to_raw": round(full / raw, 3),
-            "no_planner_ratio_to_raw": round(r.steps / max(r.wall_time_s - plan_s, 1e-9) / raw, 3),
+            "per_tick_ratio_to_raw": round(r_tick.steps / r_tick.wall_time_s / raw, 3),
+            "no_planner_ratio_to_raw": round(r_tick.steps / max(r_tick.wall_time_s - plan_s, 1e-9) / raw, 3),
             "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1),
             "transmission_share_of_raw": round(trans * 1e-6 * raw, 3),
             "peak_traced_mb": round(peak / 2**20, 2), "mjdata_mb": round(p.sim.data.nbuffer / 2**20 + p.sim.data.narena / 2**20, 2),

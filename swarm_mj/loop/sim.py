@@ -357,12 +357,12 @@ class Simulation:
         """The planner's fused tick when the compiled loop can fly the flight after its first tick itself,
         planner ticks included (`_coast`), else None: it needs the compiled inner steps, the built-in
         goal check (or none), and a planner whose `fused_tick()` offers one."""
-        offer = getattr(source, "fused_tick", None)
-        if not callable(offer) or not hasattr(ep.inner, "ticks"):
+        offer = getattr(type(source), "fused_tick", None)  # its class's own: a wrapper's __getattr__ (the safety
+        if not callable(offer) or not hasattr(ep.inner, "ticks"):  # filter, the comms link) must not skip its step
             return None
         if ep.reached is not None and not isinstance(ep.reached, GoalCheck):
             return None
-        tick = offer()
+        tick = offer(source)
         if tick is not None:
             ep.inner.warm_ticks(ep.log)  # before the flight's clock starts, as the inner steps' own `warm`
         return tick
