@@ -10,8 +10,15 @@ the pool is rebuilt and the unfinished items are submitted again, up to MAX_POOL
 Items are submitted a few per worker at a time (WINDOW_PER_JOB), so a long sweep is never queued whole.
 
 Dask (`distributed`): `address` 'local' starts a LocalCluster of `jobs` single-threaded worker
-processes; anything else is a scheduler address. A worker lost mid-run has its tasks rescheduled by
-Dask itself; a task that keeps killing workers ends as an error record.
+processes; anything else is a scheduler address. Runs go to Dask a batch at a time (`batch_size`: a
+few batches per worker thread, at most MAX_BATCH runs each), so the scheduler and this process handle
+one task per batch, not per run; a batch's records are emitted when it ends. Each future is dropped
+as soon as its records are in: Dask keeps a finished task's result on its worker while a future holds
+it, and recomputes it if that worker dies, so a kept future made a lost worker's finished runs fly
+again. A worker lost mid-run has its batches in hand rescheduled by Dask itself (at most one batch of
+work lost); a batch that fails as a whole (KilledWorker: it kept taking down workers) is split and
+its runs sent again one per task, so only a run that keeps killing workers ends as an error record.
+
 """
 
 from __future__ import annotations
@@ -31,6 +38,8 @@ from swarm_mj.campaign.sweep import WorkItem, error_record, run_item
 
 MAX_POOL_RESTARTS = 3
 WINDOW_PER_JOB = 4  # runs submitted to the local pool per worker at a time (a long sweep is not queued whole)
+BATCHES_PER_THREAD = 8  # Dask tasks per worker thread at least (the last batches keep every worker busy)
+MAX_BATCH = 8  # runs per Dask task at most: what a killed worker's batch in hand can cost
 Emit = Callable[[dict], None]
 
 
@@ -141,23 +150,48 @@ def check_scheduler(address: str) -> None:
         _client(address, 1)[0].close()
 
 
-def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit) -> None:
+def batch_size(runs: int, threads: int) -> int:
+    """Runs per Dask task: BATCHES_PER_THREAD or more tasks per worker thread, 1 to MAX_BATCH runs each."""
+    return max(1, min(MAX_BATCH, runs // (max(1, threads) * BATCHES_PER_THREAD)))
+
+
+def run_batch(items: list[WorkItem]) -> list[dict]:
+    """One Dask task: the items flown one after another, one record each (run_item never raises)."""
+    return [run_item(it) for it in items]
+
+
+def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit, batch: int | None = None) -> None:
     from distributed import as_completed
 
     client, cluster = _client(address, jobs)
-    futs = []
+    live: dict = {}  # key -> (future, its items): only the futures not yet answered
+
+    def submit(part: list[WorkItem]):
+        key = f"swarm-mj-{part[0].key}" + ("" if len(part) == 1 else f"+{len(part) - 1}")
+        fut = client.submit(run_batch, part, key=key, pure=False)
+        live[fut.key] = (fut, part)
+        return fut
+
     try:
-        by_key = {f"swarm-mj-{it.key}": it for it in items}
-        futs = client.map(run_item, items, key=list(by_key), pure=False)
-        for fut, res in as_completed(futs, with_results=True, raise_errors=False):
-            if isinstance(res, dict):
-                emit(res)
-            else:  # the task itself failed (e.g. KilledWorker: it took down workers repeatedly)
-                emit(error_record(by_key[fut.key], res))
+        threads = sum(client.nthreads().values()) or jobs
+        size = batch or batch_size(len(items), threads)
+        done = as_completed([submit(items[i:i + size]) for i in range(0, len(items), size)],
+                            with_results=True, raise_errors=False)
+        for fut, res in done:
+            part = live.pop(fut.key)[1]
+            del fut  # the last reference: Dask forgets the result, a lost worker's finished batches stay done
+            if isinstance(res, list):
+                for rec in res:
+                    emit(rec)
+            elif len(part) > 1:  # the batch failed as a whole (KilledWorker): its runs again, one per task
+                for it in part:
+                    done.add(submit([it]))
+            else:  # the run itself took down workers repeatedly
+                emit(error_record(part[0], res))
     finally:
         logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its shutdown notes: not the user's news
-        if futs:
-            client.cancel(futs)
+        if live:
+            client.cancel([f for f, _ in live.values()])
         client.close()
         if cluster is not None:
             cluster.close()
