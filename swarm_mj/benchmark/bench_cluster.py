@@ -5,7 +5,9 @@
 What it does, in this order:
 
 1. starts `dask scheduler` and two `dask worker` processes (`--no-nanny`, one thread each: each worker
-   is one process, as on two machines) on this machine's loopback;
+   is one process, as on two machines) on this machine's loopback, with `--preload
+   swarm_mj.campaign.executors` (the documented way: the imports and numba's kernels loaded before a
+   worker joins; `--no-preload` leaves it out);
 2. runs `swarm-mj sweep SCENARIOS --planners traditional,improved --variants paper,engineered
    --scheduler tcp://...` (the command a user types for a cluster), and once a third of the runs are
    recorded kills one worker with SIGKILL and starts a new one in its place (a machine lost and
@@ -46,9 +48,10 @@ def _records(path: Path) -> list[dict]:
     return [json.loads(ln) for ln in path.read_text().splitlines() if ln.strip()]
 
 
-def _start_worker(address: str, env: dict, log: Path) -> subprocess.Popen:
+def _start_worker(address: str, env: dict, log: Path, preload: bool) -> subprocess.Popen:
     return subprocess.Popen(["dask", "worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard",
-                             "--memory-limit", "0"], env=env, stdout=subprocess.DEVNULL, stderr=log.open("ab"))
+                             "--memory-limit", "0", *(["--preload", "swarm_mj.campaign.executors"] if preload else [])],
+                            env=env, stdout=subprocess.DEVNULL, stderr=log.open("ab"))
 
 
 def _sweep_cmd(seeds: str, out: Path, extra: list[str], duration: float | None) -> list[str]:
@@ -65,7 +68,8 @@ def _check(out: Path, planned: int) -> dict:
             "reached": sum(r["status"] == "reached" for r in recs)}
 
 
-def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, duration: float | None = None) -> dict:
+def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, duration: float | None = None,
+                     preload: bool = True) -> dict:
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL") or "egl", DASK_LOGGING__DISTRIBUTED="error")
@@ -74,7 +78,7 @@ def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, dur
         ["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], env=env,
         stdout=subprocess.DEVNULL, stderr=log.open("ab"))]
     try:
-        workers = [_start_worker(address, env, log) for _ in range(WORKERS)]
+        workers = [_start_worker(address, env, log, preload) for _ in range(WORKERS)]
         procs += workers
         from distributed import Client
 
@@ -92,11 +96,12 @@ def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, dur
                 killed_at = len(_records(out / "runs.jsonl"))
                 workers[0].send_signal(signal.SIGKILL)  # a machine lost mid-run ...
                 workers[0].wait()
-                procs.append(_start_worker(address, env, log))  # ... and one started in its place
+                procs.append(_start_worker(address, env, log, preload))  # ... and one started in its place
         wall = time.perf_counter() - t0
         r = _check(out, planned)
         r.update({"command": "swarm-mj " + " ".join(_sweep_cmd(seeds, Path("DIR"), ["--scheduler", "tcp://HOST:PORT"], duration)[3:]),
                   "exit_status": sweep.returncode, "wall_s": round(wall, 1), "killed_after_records": killed_at,
+                  "preload": preload,
                   "flights_per_minute_per_core": round(60.0 * r["recorded"] / wall / WORKERS, 2)})
         return r
     finally:
@@ -128,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="JSON report (default: print only)")
     ap.add_argument("--no-kill", action="store_true", help="no worker killed (the cluster's own cost)")
     ap.add_argument("--duration", type=float, default=None, help="the sweeps' --duration (default: each scenario's)")
+    ap.add_argument("--no-preload", action="store_true", help="workers started without --preload swarm_mj.campaign.executors")
     a = ap.parse_args(argv)
     from swarm_mj.campaign.sweep_state import parse_seeds
 
@@ -135,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         report = {"scenarios": SCENARIOS, "seeds": a.seeds, "duration_s": a.duration, "planned": planned,
                   "load_avg_1min_before": round(os.getloadavg()[0], 2),
-                  "cluster": cluster_campaign(a.seeds, planned, Path(tmp), not a.no_kill, a.duration),
+                  "cluster": cluster_campaign(a.seeds, planned, Path(tmp), not a.no_kill, a.duration, not a.no_preload),
                   "local": local_campaign(a.seeds, planned, Path(tmp), a.duration)}
     c, lo = report["cluster"], report["local"]
     report["cluster_over_local"] = round(c["flights_per_minute_per_core"] / lo["flights_per_minute_per_core"], 3)

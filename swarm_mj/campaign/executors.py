@@ -19,6 +19,9 @@ again. A worker lost mid-run has its batches in hand rescheduled by Dask itself 
 work lost); a batch that fails as a whole (KilledWorker: it kept taking down workers) is split and
 its runs sent again one per task, so only a run that keeps killing workers ends as an error record.
 
+Workers started with `dask worker ADDRESS --nthreads 1 --preload swarm_mj.campaign.executors` run
+`dask_setup` below before they join: the imports, and numba's kernels loaded by two short flights,
+so a new or replacement worker's first runs fly at full speed.
 """
 
 from __future__ import annotations
@@ -158,6 +161,17 @@ def batch_size(runs: int, threads: int) -> int:
 def run_batch(items: list[WorkItem]) -> list[dict]:
     """One Dask task: the items flown one after another, one record each (run_item never raises)."""
     return [run_item(it) for it in items]
+
+
+def dask_setup(worker=None) -> None:
+    """`dask worker --preload swarm_mj.campaign.executors`: before the worker joins, import the
+    simulator and load numba's kernels by flying a short run of each planner (its tasks then start
+    warm). A failure here is the first task's to report, not the worker's: it is not raised."""
+    os.environ["MUJOCO_GL"] = os.environ.get("MUJOCO_GL") or "egl"
+    from swarm_mj.campaign.sweep import PLANNERS
+
+    for planner in PLANNERS:
+        run_item(WorkItem("open_field", "open_field", planner, None, 0, 0.5))
 
 
 def run_dask(items: list[WorkItem], address: str, jobs: int, emit: Emit, batch: int | None = None) -> None:
