@@ -25,9 +25,8 @@ def test_a_cluster_of_separate_processes_records_every_run_once_with_a_worker_ki
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     r = json.loads(out.read_text())
     assert r["planned"] == 12  # 3 scenarios x 2 planners x 2 variants x 1 seed
-    for engine in ("cluster", "local"):
-        row = r[engine]
-        assert row["recorded"] == row["unique"] == 12 and row["errors"] == 0, (engine, row)
+    for row in (r["cluster"], r["local"], r["local"]["before"]):  # the local pool swept before and after the cluster
+        assert row["recorded"] == row["unique"] == 12 and row["errors"] == 0, row
         assert row["exit_status"] == 0
     assert r["cluster"]["killed_after_records"] is not None and r["cluster"]["killed_after_records"] >= 4
     assert r["cluster"]["reached"] == r["local"]["reached"]  # the same flights, wherever they ran

@@ -13,8 +13,10 @@ What it does, in this order:
    recorded kills one worker with SIGKILL and starts a new one in its place (a machine lost and
    replaced; Dask reschedules what the dead worker held);
 3. checks DIR/runs.jsonl: every planned run recorded exactly once, none an error;
-4. runs the same sweep on the local pool (`--jobs 2`) into another folder;
-5. reports flights per minute per core of both (wall clock of the sweep command; two cores each).
+4. runs the same sweep on the local pool (`--jobs 2`) into another folder, once before the cluster's
+   and once after it (other work on a shared machine comes and goes: the two bracket the cluster's);
+5. reports flights per minute per core of both (wall clock of the sweep command; two cores each; the
+   local pool's the mean of its two sweeps).
 
 The cluster's processes are ended (by their pid) whatever happens. Nothing is asserted about speed.
 """
@@ -116,8 +118,8 @@ def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, dur
                 p.wait()
 
 
-def local_campaign(seeds: str, planned: int, tmp: Path, duration: float | None = None) -> dict:
-    out = tmp / "local"
+def local_campaign(seeds: str, planned: int, tmp: Path, duration: float | None = None, name: str = "local") -> dict:
+    out = tmp / name
     t0 = time.perf_counter()
     p = subprocess.run(_sweep_cmd(seeds, out, ["--jobs", str(WORKERS)], duration), capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -140,17 +142,20 @@ def main(argv: list[str] | None = None) -> int:
     planned = len(SCENARIOS) * 2 * 2 * len(parse_seeds(a.seeds))
     with tempfile.TemporaryDirectory() as tmp:
         report = {"scenarios": SCENARIOS, "seeds": a.seeds, "duration_s": a.duration, "planned": planned,
-                  "load_avg_1min_before": round(os.getloadavg()[0], 2),
-                  "cluster": cluster_campaign(a.seeds, planned, Path(tmp), not a.no_kill, a.duration, not a.no_preload),
-                  "local": local_campaign(a.seeds, planned, Path(tmp), a.duration)}
-    c, lo = report["cluster"], report["local"]
+                  "load_avg_1min_before": round(os.getloadavg()[0], 2)}
+        before = local_campaign(a.seeds, planned, Path(tmp), a.duration, "local_before")
+        report["cluster"] = cluster_campaign(a.seeds, planned, Path(tmp), not a.no_kill, a.duration, not a.no_preload)
+        after = local_campaign(a.seeds, planned, Path(tmp), a.duration, "local_after")
+    c = report["cluster"]
+    lo = report["local"] = after | {"before": before, "flights_per_minute_per_core": round(
+        (before["flights_per_minute_per_core"] + after["flights_per_minute_per_core"]) / 2, 2)}
     report["cluster_over_local"] = round(c["flights_per_minute_per_core"] / lo["flights_per_minute_per_core"], 3)
     report["load_avg_1min_after"] = round(os.getloadavg()[0], 2)
     print(json.dumps(report, indent=2))
     if a.out:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         a.out.write_text(json.dumps(report, indent=2) + "\n")
-    ok = all(x["recorded"] == x["unique"] == planned and x["errors"] == 0 for x in (c, lo))
+    ok = all(x["recorded"] == x["unique"] == planned and x["errors"] == 0 for x in (c, before, after))
     return 0 if ok else 1
 
 
