@@ -7,7 +7,7 @@ parallel, resumable.
 Each run is one `WorkItem` (plain, picklable data) flown by `run_item` in a worker: a local process
 pool by default (`concurrent.futures`, spawned interpreters, `--jobs` of them), or a Dask cluster
 with `--scheduler ADDRESS` (`--scheduler local` starts a `LocalCluster`; `pip install
-'swarm-mj[cluster]'`). Only the parent process writes: one JSON line per finished run, appended to
+'swarm-mj[cluster]'`; start workers with `--preload swarm_mj.campaign.executors`, `executors.dask_setup`). Only the parent process writes: one JSON line per finished run, appended to
 DIR/runs.jsonl, flushed and fsynced as each run finishes, so Ctrl-C or a crash loses no finished
 run, and a rerun with the same DIR skips every key already there. A run that raises is recorded
 with its error (`"status": "error"`) and the sweep goes on. At the end (also after Ctrl-C) the
