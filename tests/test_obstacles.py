@@ -1,4 +1,6 @@
-"""ObstacleField: exact signed distances and normals, against analytic cases and brute force."""
+"""ObstacleField and the one body of its distances (controllers/planning/sdf.py, compiled and
+interpreted): exact signed distances and normals, against analytic cases, brute-force surface
+sampling and the vectorised NumPy oracle (tests/oracles/sdf_numpy.py)."""
 
 from __future__ import annotations
 
@@ -185,3 +187,103 @@ def test_validation_and_immutability() -> None:
     f = _field(cyl=[[0, 0, 1, 2]])
     with pytest.raises(ValueError):
         f.cylinders[0, 0] = 5.0  # read-only
+
+
+# -- the one body (sdf.py, compiled and interpreted) against the NumPy oracle -----------------------
+def _edge_points(f: ObstacleField, rng: np.random.Generator) -> np.ndarray:
+    """Random points round every obstacle plus the edge cases of each shape's branches."""
+    cyl, box, sph = f.cylinders, f.boxes, f.spheres
+    pts = [rng.uniform([-6, -6, -1.0], [6, 6, 8.0], size=(600, 3))]
+    for x, y, r, h in cyl:
+        pts += [[x, y, 0.5 * h], [x, y, h + 1.0], [x, y, h], [x + r, y, 0.5 * h], [x + r, y, h],  # axis, top, rim
+                [x + 0.5 * r, y, h - 0.5 * r], [x, y - 0.3 * r, h - 0.7 * r], [x + 2 * r, y, h + 2 * r],  # side = top tie
+                [x + 0.3, y - 0.2, -0.5]]  # below the ground, inside the radius (no base cap)
+        pts += list(np.c_[x + rng.uniform(-r, r, (40, 2)) * [1, 1], rng.uniform(h, h + 3, 40)])  # above the top
+    for cx, cy, cz, hx, hy, hz, yaw in box:
+        c, s = np.cos(yaw), np.sin(yaw)
+        local = np.vstack([rng.uniform(-1, 1, (60, 3)) * [hx, hy, hz],  # inside
+                           [[0, 0, 0], [hx, 0, 0], [hx, hy, hz], [-hx, -hy, -hz], [0.5 * hx, 0.5 * hx, 0],
+                            [hx - 0.1, hy - 0.1, hz - 0.1], [2 * hx, 2 * hy, 2 * hz]]])  # centre, faces, corners, ties
+        pts += list(local @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) + [cx, cy, cz])
+    for cx, cy, cz, r in sph:
+        pts += [[cx, cy, cz], [cx, cy, cz + r], [cx + r, cy, cz], [cx + 0.1 * r, cy, cz]]  # centre, surface, inside
+    return np.vstack(pts).astype(float)
+
+
+@pytest.mark.parametrize("run", ["compiled", "interpreted"])
+def test_one_body_matches_the_numpy_oracle(mixed, run: str) -> None:
+    """sdf.py's kernels, compiled (the flight) and interpreted (the engine "numpy", a scenario's load),
+    against the vectorised derivation of tests/oracles/sdf_numpy.py on random and edge-case points:
+    inside boxes, above cylinder tops, on axes and at sphere centres, on faces, rims and ties."""
+    from controllers.planning import compiled_sdf
+    from oracles import sdf_numpy
+
+    f, _ = mixed
+    p = _edge_points(f, np.random.default_rng(5))
+    kern = compiled_sdf.surface_distance if run == "compiled" else compiled_sdf.surface_distance.py_func
+    d, n = np.zeros((len(p), f.count)), np.zeros((len(p), f.count, 3))
+    best = kern(p, *compiled_sdf.pack(f), np.arange(f.count), d, n)
+    d0, n0 = sdf_numpy.surface_distance(f, p)
+    assert (d0 < 0).sum() > 100 and (d0 > 1).sum() > 1000  # inside and outside both exercised
+    np.testing.assert_allclose(d, d0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(n, n0, rtol=0, atol=1e-12)
+    assert best == d0.min()
+    out = np.zeros(len(p))
+    (compiled_sdf.min_distance if run == "compiled" else compiled_sdf.min_distance.py_func)(p, *compiled_sdf.pack(f), out)
+    np.testing.assert_allclose(out, d0.min(axis=1), rtol=0, atol=1e-12)
+    df, nf = f.surface_distance(p)  # the field's queries run the same body
+    np.testing.assert_array_equal(df, d)
+    np.testing.assert_array_equal(nf, n)
+    np.testing.assert_array_equal(f.min_distance(p), out)
+
+
+def test_compiled_and_interpreted_agree_bit_for_bit(mixed) -> None:
+    """The two executions of the one body give the same bits (np.hypot: the C library's in both)."""
+    from controllers.planning import compiled_sdf
+
+    f, _ = mixed
+    p = _edge_points(f, np.random.default_rng(6))
+    out = []
+    for kern in (compiled_sdf.surface_distance, compiled_sdf.surface_distance.py_func):
+        d, n = np.zeros((len(p), f.count)), np.zeros((len(p), f.count, 3))
+        kern(p, *compiled_sdf.pack(f), np.arange(f.count), d, n)
+        out.append((d, n))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+
+
+def test_a_query_before_numba_loads_imports_none() -> None:
+    """A field queried in a process without numba (loading a scenario: `swarm-mj list`) runs the
+    interpreted body and loads no numba; its numbers are the compiled body's."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys, numpy as np\nfrom controllers.planning.obstacles import ObstacleField\n"
+            "f = ObstacleField(np.array([[0, 0, 1, 2.0]]), np.array([[3, 0, 1, 0.5, 0.5, 1, 0.3]]),"
+            " np.array([[0, 3, 1, 0.5]]), ('c', 'b', 's'))\n"
+            "p = np.random.default_rng(0).uniform(-2, 4, (50, 3))\n"
+            "print(json.dumps(f.surface_distance(p)[0].tolist()), 'numba' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    values, loaded = r.stdout.rsplit(" ", 1)
+    assert loaded.strip() == "False"
+    f = ObstacleField(np.array([[0, 0, 1, 2.0]]), np.array([[3, 0, 1, 0.5, 0.5, 1, 0.3]]), np.array([[0, 3, 1, 0.5]]),
+                      ("c", "b", "s"))
+    p = np.random.default_rng(0).uniform(-2, 4, (50, 3))
+    assert json.loads(values) == f.surface_distance(p)[0].tolist()  # this process has numba: the compiled body
+
+
+def test_box_face_ties_take_the_first_axis() -> None:
+    """Inside an axis-aligned box, equally near faces: the first axis (x before y before z), as the
+    oracle's np.argmax; the distance is the same either way."""
+    from oracles import sdf_numpy
+
+    f = _field(box=[[0.0, 0.0, 2.0, 1.0, 1.0, 1.0, 0.0]])
+    pts = np.array([[0.5, 0.5, 2.2], [0.0, 0.5, 2.5], [-0.5, 0.0, 1.5], [0.0, 0.0, 2.0]])
+    d, n = f.surface_distance(pts)
+    np.testing.assert_array_equal(d[:, 0], [-0.5, -0.5, -0.5, -1.0])
+    np.testing.assert_array_equal(n[:, 0], [[1, 0, 0], [0, 1, 0], [-1, 0, 0], [1, 0, 0]])
+    d0, n0 = sdf_numpy.surface_distance(f, pts)
+    np.testing.assert_array_equal(d, d0)
+    np.testing.assert_array_equal(n, n0)

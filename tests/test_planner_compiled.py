@@ -1,7 +1,7 @@
 """The planner's compiled kernels against the NumPy oracle (tests/oracles/planner_numpy.py) and
 against their own interpreted body (``SwarmPlanner(compiled=False)``, the engine "numpy").
 
-The exact surface distances to 1e-12, the route pursuit to 1e-12, and whole planners fed the same
+The exact surface distances to 1e-12 of the NumPy oracle (tests/oracles/sdf_numpy.py), the route pursuit to 1e-12, and whole planners fed the same
 recorded inputs tick by tick to 1e-9 in every output (setpoints, targets, virtual targets), with the
 same virtual-target and formation-break events; and a closed-loop flight with either engine to 1e-6 m.
 """
@@ -20,6 +20,7 @@ from controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
 from controllers.planning.route import RouteParams, plan_route
 from controllers.planning.route_follower import RouteFollower
 from controllers.planning.state import FormationSpec
+from oracles import sdf_numpy
 from oracles.planner_numpy import numpy_planner
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
@@ -46,9 +47,11 @@ def _random_points(rng: np.random.Generator, field: ObstacleField, m: int) -> np
 
 
 def test_surface_distance_matches_reference() -> None:
+    """The packed kernels on the planner's field against the NumPy oracle (tests/oracles/sdf_numpy.py),
+    also on a selection of columns (the reach pre-filter's)."""
     rng = np.random.default_rng(3)
     p = _random_points(rng, FIELD, 4000)
-    d_ref, n_ref = FIELD.surface_distance(p)
+    d_ref, n_ref = sdf_numpy.surface_distance(FIELD, p)
     kind, par = compiled_sdf.pack(FIELD)
     cols = np.arange(FIELD.count)
     d, nrm = np.zeros_like(d_ref), np.zeros_like(n_ref)
@@ -59,10 +62,7 @@ def test_surface_distance_matches_reference() -> None:
     assert dmin == pytest.approx(d_ref.min(), abs=1e-12)
     out = np.zeros(len(p))
     compiled_sdf.min_distance(p, kind, par, out)
-    np.testing.assert_allclose(out, FIELD.min_distance(p), rtol=0, atol=1e-12)
-    per_obstacle = np.zeros(FIELD.count)
-    compiled_sdf.nearest_over_points(p[:7], kind, par, per_obstacle)
-    np.testing.assert_allclose(per_obstacle, d_ref[:7].min(axis=0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out, d_ref.min(axis=1), rtol=0, atol=1e-12)
     sub = np.array([1, 4, 6])  # a selection (the reach pre-filter's columns)
     ds, ns = np.zeros((len(p), 3)), np.zeros((len(p), 3, 3))
     compiled_sdf.surface_distance(p, kind, par, sub, ds, ns)
@@ -91,10 +91,10 @@ def test_grid_queries_equal_brute_force(k: int) -> None:
     compiled_sdf.min_distance(p, kind, par, ref)
     compiled_grid.grid_min_distance(p, kind, par, grid, out)
     np.testing.assert_array_equal(out, ref)
-    np.testing.assert_array_equal(out, field.min_distance(p))  # the NumPy reference, bit for bit
+    oracle = sdf_numpy.surface_distance(field, p[:500])[0].min(axis=1)
+    np.testing.assert_array_equal(out[:500], oracle)  # the NumPy oracle, bit for bit
     pts = p[:100] * 0.1 + np.array([50.0, 0.0, 0.0])  # a compact swarm in the middle of the field
-    near_ref, near = np.empty(k), np.empty(k)
-    compiled_sdf.nearest_over_points(pts, kind, par, near_ref)
+    near_ref, near = sdf_numpy.surface_distance(field, pts)[0].min(axis=0), np.empty(k)  # brute force
     compiled_grid.grid_nearest_over_points(pts, 10.0, kind, par, grid, near)
     inside = near_ref < 10.0
     np.testing.assert_array_equal(near[inside], near_ref[inside])

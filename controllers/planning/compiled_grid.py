@@ -2,8 +2,9 @@
 
 Built once per field (`ObstacleGrid`, NumPy): every obstacle is listed in each cell its xy bounding
 box overlaps (cylinder and sphere: centre +- r; yawed box: the box's rotated corners), in CSR form
-(``start`` (cells + 1,), ``items``). The queries (numba) give exactly what the brute-force kernels of
-compiled_sdf.py give (tests/test_planner_compiled.py compares them on random fields):
+(``start`` (cells + 1,), ``items``). The queries (numba, calling sdf.py's `sdf_one`) give exactly
+what the brute-force kernels of compiled_sdf.py give (tests/test_planner_compiled.py compares them on
+random fields):
 
 - `grid_min_distance`: per point, rings of cells round the point's cell, nearest first; it stops
   once the best distance found is no more than the xy distance from the point to any cell not yet
@@ -43,7 +44,7 @@ def _packed_cached(field) -> tuple:
 
 def nearest_surface(field, points: np.ndarray) -> np.ndarray:
     """(m, 3) -> (m,) m: `ObstacleField.min_distance` (the same values, bit for bit; +inf without
-    obstacles) in O(1) per point and without its (m, k, 3) temporaries: for whole flight logs."""
+    obstacles) in O(1) per point rather than O(k): for whole flight logs."""
     p = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
     if field.count == 0:
         return np.full(len(p), np.inf)
