@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.rows import saturate_rows
 from oracles import apf
@@ -225,24 +224,6 @@ def test_bounded_weight_vanishes_at_goal_and_tends_to_one() -> None:
         d, n = field.surface_distance(p[None, :])
         f = apf.repulsion_improved(p[None, :], goal, d, n, ETA, RHO0, 2.0, L, MARGIN, bounded=True)
         assert np.linalg.norm(f) < 200.0 * r  # both terms -> 0 at the goal, linearly for m = 2
-
-
-def test_distance_kernel_matches_obstacle_field() -> None:
-    rng = np.random.default_rng(3)
-    for field in FIELDS.values():
-        for _ in range(3):
-            pts = rng.uniform([-6, -6, 0.2], [6, 6, 7.5], size=(7, 3))  # some above the 6 m tops
-            ker = DistanceKernel(field, 7)
-            d, n = ker(pts)
-            d0, n0 = field.surface_distance(pts)
-            np.testing.assert_allclose(d, d0, atol=1e-12)
-            np.testing.assert_allclose(n, n0, atol=1e-12)
-            low = pts.copy()
-            low[:, 2] = 2.0  # the cylinder fast path
-            d, n = ker(low)
-            d0, n0 = field.surface_distance(low)
-            np.testing.assert_allclose(d, d0, atol=1e-12)
-            np.testing.assert_allclose(n, n0, atol=1e-12)
 
 
 @pytest.mark.parametrize("run", ["compiled", "interpreted"])

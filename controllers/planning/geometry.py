@@ -1,17 +1,17 @@
 """Per-tick geometry the force and safety stages share: obstacle distances at p_ref, UAV pair distances.
 
 `ObstacleGeometry` evaluates the exact surface distances and normals from every reference point to
-the obstacles once per tick (`DistanceKernel`), behind a 10 Hz reach pre-filter: an obstacle
+the obstacles once per tick (`compiled_sdf.surface_distance`), behind a 10 Hz reach pre-filter: an obstacle
 farther than `reach_keep` from every reference point neither repels (rho_e > rho0) nor binds the
 safety filter's stopping limit for an approach speed up to 1.25 x cruise; a margin `reach_move`
 covers the motion until the next filter (re-filtered at once if any reference point moved farther:
 distances are 1-Lipschitz, so the filter stays exact). `PairGeometry` forms x_i - x_j and the squared
 distances from the (filtered) measured positions. `DistanceQueries` answers the slow monitors'
-nearest-surface queries with a cached kernel per point count.
+nearest-surface queries.
 
 The pair geometry and the reach filter's motion test are kernels here (`pair_geometry`, `moved_sq`);
-the surface distances are the shapes' (compiled_sdf.py, compiled_grid.py; on the engine "numpy"
-`DistanceKernel`).
+the surface distances are the shapes' (sdf.py, compiled in compiled_sdf.py, and the grid's queries of
+compiled_grid.py). On the engine "numpy" every one of them runs interpreted (its ``py_func``).
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ import numpy as np
 from numba import njit
 
 from controllers.planning import compiled_grid, compiled_sdf
-from controllers.planning.distance_kernel import DistanceKernel
 from controllers.planning.state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
@@ -40,16 +39,15 @@ class ObstacleGeometry:
         self.field = st.obstacles
         n = st.n
         self.compiled = st.compiled
-        if self.compiled:  # numba (compiled_sdf.py); the NumPy DistanceKernel is the reference
-            if packed is None and st.obstacles.count:
-                packed = compiled_grid.packed_field(st.obstacles)
-            self.kind, self.par, self.grid = packed if packed is not None else (*compiled_sdf.pack(st.obstacles), None)
-            self.reach_d = np.zeros(st.obstacles.count)
-            self.buf_a_all = np.zeros(n * st.obstacles.count)
-            self.kernel = _CompiledSelection(self.kind, self.par, n, st.rec)
-        else:
-            self.kernel = DistanceKernel(st.obstacles, n)  # per tick, on the pre-filtered obstacles
-            self.kernel_all = DistanceKernel(st.obstacles, n)  # the 10 Hz filter's exact distances
+        if packed is None and st.obstacles.count:
+            packed = compiled_grid.packed_field(st.obstacles)
+        self.kind, self.par, self.grid = packed if packed is not None else (*compiled_sdf.pack(st.obstacles), None)
+        self.reach_d = np.zeros(st.obstacles.count)
+        self.buf_a_all = np.zeros(n * st.obstacles.count)
+        self.kernel = _Selection(self.kind, self.par, n, st.rec)
+        self.surface_distance = st.kernel(compiled_sdf.surface_distance)
+        self.nearest_over_points = st.kernel(compiled_grid.grid_nearest_over_points)
+        self.select_in_reach = st.kernel(select_in_reach)
         self.repulsion_reach = cfg.rho0 + cfg.obstacle_margin  # m, surface distance where repulsion starts
         stop = cfg.obstacle_safe + cfg.stop_margin
         rt = cfg.brake_accel * cfg.reaction_time
@@ -63,7 +61,7 @@ class ObstacleGeometry:
     def alloc(self, st: PlanState) -> None:
         """(n, k) scratch for the force and safety stages, sized to the selected obstacles."""
         k = self.kernel.k
-        self.buf_a = self.buf_a_all[:st.n * k].reshape(st.n, k) if self.compiled else np.zeros((st.n, k))
+        self.buf_a = self.buf_a_all[:st.n * k].reshape(st.n, k)
 
     def reset(self, st: PlanState) -> None:
         self.refilter = True
@@ -78,14 +76,10 @@ class ObstacleGeometry:
         X = st.p_ref
         if self.refilter or st.tick % SLOW_EVERY == 0 or self._moved(X):
             self._filter(st, X)
-        if self.compiled and self.kernel.k:
+        if self.kernel.k:
             ker = self.kernel
-            st.dmin = compiled_sdf.surface_distance(X, ker.kind, ker.par, ker.cols, ker.dist, ker.normal)
+            st.dmin = self.surface_distance(X, ker.kind, ker.par, ker.cols, ker.dist, ker.normal)
             st.dist, st.normal = ker.dist, ker.normal
-            self.near = st.dmin < self.repulsion_reach
-        elif self.kernel.k:
-            st.dist, st.normal = self.kernel(X)
-            st.dmin = float(st.dist.min())
             self.near = st.dmin < self.repulsion_reach
 
     def _moved(self, X: np.ndarray) -> bool:
@@ -94,23 +88,16 @@ class ObstacleGeometry:
 
     def _filter(self, st: PlanState, X: np.ndarray) -> None:
         reach = self.reach_keep + REACH_MOVE_M
-        if self.compiled:
-            compiled_grid.grid_nearest_over_points(X, reach, self.kind, self.par, self.grid, self.reach_d)
-            k = select_in_reach(self.reach_d, reach, self.kernel.cols_all, self.kernel.k)
-            if k >= 0:
-                self.kernel.k = k
-                self.selected(st)
-        else:
-            keep = np.flatnonzero(self.kernel_all(X)[0].min(axis=0) < reach)
-            if keep.shape != self.kernel.cols.shape or not np.array_equal(keep, self.kernel.cols):
-                self.kernel.select(keep)
-                self.alloc(st)
+        self.nearest_over_points(X, reach, self.kind, self.par, self.grid, self.reach_d)
+        k = self.select_in_reach(self.reach_d, reach, self.kernel.cols_all, self.kernel.k)
+        if k >= 0:
+            self.kernel.k = k
+            self.selected(st)
         self.x_filtered[:] = X
         self.refilter = False
 
-
     def selected(self, st: PlanState) -> None:
-        """The views of the selection's arrays after its size kernel.k changed (compiled path)."""
+        """The views of the selection's arrays after its size kernel.k changed."""
         self.kernel.views()
         self.alloc(st)
 
@@ -136,10 +123,10 @@ def select_in_reach(nearest, reach, cols, k):
     return m
 
 
-class _CompiledSelection:
-    """The selected columns and their output arrays for `compiled_sdf.surface_distance` (what
-    `DistanceKernel.select` keeps on the NumPy path): views of the first k of buffers sized for every
-    obstacle, so that a new selection (`select_in_reach`) moves no memory."""
+class _Selection:
+    """The selected columns and their output arrays for `compiled_sdf.surface_distance`: views of the
+    first k of buffers sized for every obstacle, so that a new selection (`select_in_reach`) moves no
+    memory."""
 
     k = Slot(R_K, int)  # obstacles selected
 
@@ -211,24 +198,24 @@ def moved_sq(X, x_filtered):
 
 
 class DistanceQueries:
-    """Nearest-surface distances of arbitrary point sets, one cached `DistanceKernel` per point count."""
+    """Nearest-surface distances of arbitrary point sets: the grid's ring search (compiled), or on the
+    engine "numpy" the brute-force search of the same body interpreted (``compiled_sdf.min_distance``)."""
 
     def __init__(self, field, compiled: bool = False) -> None:
         self.field = field
-        self._kernels: dict[int, DistanceKernel] = {}
         self.compiled = compiled and field.count > 0
         self.packed = None  # (kind, par, grid) of compiled_grid.packed_field for the compiled kernels
         if self.compiled:
             self.kind, self.par, self.grid = self.packed = compiled_grid.packed_field(field)
+        else:
+            self.kind, self.par = compiled_sdf.pack(field)
 
     def min_dist(self, pts: np.ndarray) -> np.ndarray:
-        """(m, 3) -> (m,) m."""
+        """(m, 3) -> (m,) m (+inf without obstacles)."""
+        p = np.ascontiguousarray(pts, dtype=float)
+        out = np.full(p.shape[0], np.inf)
         if self.compiled:
-            out = np.empty(pts.shape[0])
-            compiled_grid.grid_min_distance(np.ascontiguousarray(pts, dtype=float), self.kind, self.par, self.grid, out)
-            return out
-        m = pts.shape[0]
-        ker = self._kernels.get(m)
-        if ker is None:
-            ker = self._kernels[m] = DistanceKernel(self.field, m)
-        return ker.min_distance(pts)
+            compiled_grid.grid_min_distance(p, self.kind, self.par, self.grid, out)
+        elif self.field.count:
+            compiled_sdf.min_distance.py_func(p, self.kind, self.par, out)
+        return out
