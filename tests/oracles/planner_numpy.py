@@ -3,8 +3,8 @@
 `numpy_planner` builds a `SwarmPlanner` and replaces each stage kernel call by a NumPy function
 written from the stage's definition (whole-array operations, matrix products for the parent and
 predecessor selections, einsum reductions), not from the kernel's loops: the position filter, the V
-slots and feed-forward, the column slots, the target distances, the pair geometry and the reach
-filter's motion test, the attraction, both obstacle laws and the engineered pair law, the command and
+slots and feed-forward, the column slots, the target distances, the obstacle surface distances
+(sdf_numpy.py), the pair geometry and the reach filter's motion test, the attraction, both obstacle laws and the engineered pair law, the command and
 its saturation, the goal braking and the leader's formation speed, both safety-filter limits, the
 windowed trap detector, the break detector's lookahead, the uniform slew and the reference's
 integration, leash and ground. What has no second derivation (the brake-first slew, the feed-forward
@@ -34,6 +34,7 @@ from controllers.planning.trap_detection import WindowedTrapDetector
 from controllers.planning.uav_repulsion import KhatibPairRepulsion
 from controllers.planning.virtual_targets import VirtualTargets
 
+from oracles import sdf_numpy
 from oracles.apf import RHO_FLOOR, saturate
 
 EPS = 1e-9
@@ -232,6 +233,16 @@ def single_file_targets(crumb, crumb_s, m, s_leader, rank, trail, heading_u, goa
     ff += b * (v_pred - ff)
 
 
+def surface_distance_of(field):
+    def surface_distance(X, kind, par, cols, dist, normal) -> float:
+        d, n = sdf_numpy.surface_distance(field, X)
+        dist[:] = d[:, cols]
+        normal[:] = n[:, cols]
+        return float(dist.min()) if dist.size else math.inf
+
+    return surface_distance
+
+
 def narrow_ahead_of(field):
     def narrow_ahead(v0, hu, slot_v, goal_slots, look, clearance, kind, par, grid) -> bool:
         sp = math.hypot(v0[0], v0[1])
@@ -290,6 +301,7 @@ def numpy_planner(config, formation, obstacles, dt: float) -> SwarmPlanner:
     p._saturate = saturate_inplace
     p.pair_geometry.update = MethodType(pair_update, p.pair_geometry)
     p.obstacle_geometry._moved = MethodType(moved, p.obstacle_geometry)
+    p.obstacle_geometry.surface_distance = surface_distance_of(obstacles)
     if p.position_filter is not None:
         p.position_filter.kernel = position_filter_of(config, st.dt)
     for stage in p.stages:
