@@ -29,6 +29,9 @@ def compare(a: Path, b: Path) -> list[str]:
 
 
 def main(argv: list[str]) -> int:
+    if len(argv) != 2 or argv[0] in ("-h", "--help"):
+        print(__doc__.strip())
+        return 0 if argv[:1] in (["-h"], ["--help"]) else 2
     base, other = Path(argv[0]), Path(argv[1])
     logs = sorted(base.glob("*/log.npz"))
     if not logs:

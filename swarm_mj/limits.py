@@ -166,7 +166,7 @@ def log_bytes(n_uav: int, duration_s: float) -> int:
     return int((duration_s * RATES.log_hz + 2) * per_sample)
 
 
-def check_memory(cfg, scenario, duration_s: float | None = None, numpy_queries: bool = False) -> None:
+def check_memory(cfg, scenario, duration_s: float | None = None) -> None:
     """Refuse (InputError naming the key) a scenario whose input-sized buffers exceed the memory budget:
     the run log, the route grid, the trap window and the virtual-target probes (their sizes:
     controllers/planning/budget.py). `cfg` is the PlannerConfig the run will fly (None: a plug-in planner,
@@ -178,7 +178,7 @@ def check_memory(cfg, scenario, duration_s: float | None = None, numpy_queries: 
     duration = scenario.duration_s if duration_s is None else duration_s
     count = len(scenario.obstacles) + (scenario.random_obstacles.count if scenario.random_obstacles else 0)
     rows = [] if cfg is None else planner_buffers(cfg, sw.n_uav, getattr(cfg, "planner_dt", RATES.planner_dt),
-                                                  sw.start, sw.goal, count, numpy_queries)
+                                                  sw.start, sw.goal, count)
     rows.append(Buffer("duration_s", f"the run log ({duration:g} s of {sw.n_uav} UAVs at {RATES.log_hz} Hz)",
                        log_bytes(sw.n_uav, duration)))
     budget = memory_budget()

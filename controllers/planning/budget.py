@@ -20,8 +20,6 @@ from dataclasses import dataclass
 
 MEMORY_BUDGET_ENV = "SWARM_MJ_MEMORY_MB"
 DEFAULT_BUDGET_MB = 1024
-#: Bytes a NumPy `ObstacleField.min_distance` query holds per point and obstacle ((m, k, 3) temporaries).
-NUMPY_QUERY_BYTES_PER_PAIR = 320
 
 
 def budget_bytes() -> int:
@@ -94,12 +92,10 @@ def lateral_offsets(max_offset: float, step: float) -> int:
     return int(max_offset / step)
 
 
-def planner_buffers(cfg, n_uav: int, planner_dt: float, start, goal, obstacles: int,
-                    numpy_queries: bool = False) -> list[Buffer]:
+def planner_buffers(cfg, n_uav: int, planner_dt: float, start, goal, obstacles: int) -> list[Buffer]:
     """The buffers `SwarmPlanner(cfg, ...)` will allocate that its parameters size, with their bytes.
 
-    obstacles: how many the field holds (0: no route grid, no probe queries); numpy_queries: the
-    NumPy engine's distance queries (their temporaries grow with the obstacle count)."""
+    obstacles: how many the field holds (0: no route grid, no probe queries)."""
     out: list[Buffer] = []
     if not cfg.improved:
         return out
@@ -114,8 +110,7 @@ def planner_buffers(cfg, n_uav: int, planner_dt: float, start, goal, obstacles: 
                               ticks * n_uav * BYTES_PER_TICK))
         if obstacles:
             pts = VT_SETBACKS * 2 * lateral_offsets(cfg.vt_max_offset, cfg.vt_step) * 2 * VT_PATH_SAMPLES
-            per = BYTES_PER_PROBE_POINT + (NUMPY_QUERY_BYTES_PER_PAIR * obstacles if numpy_queries else 0)
-            out.append(Buffer("vt_step", f"the virtual-target probes ({pts:,} points)", pts * per))
+            out.append(Buffer("vt_step", f"the virtual-target probes ({pts:,} points)", pts * BYTES_PER_PROBE_POINT))
     return out
 
 

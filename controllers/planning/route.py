@@ -113,9 +113,9 @@ class ClearanceGrid:
 
 
 def exact_query(field: ObstacleField, compiled: bool) -> Callable[[np.ndarray], np.ndarray]:
-    """The field's exact nearest-surface query (m, 3) -> (m,): `ObstacleField.min_distance` (NumPy) or
-    the obstacle grid's compiled query (compiled_grid.py; the same values, bit for bit, in O(1) per
-    point and without the (m, k, 3) temporaries)."""
+    """The field's exact nearest-surface query (m, 3) -> (m,): `ObstacleField.min_distance` (every
+    obstacle per point, the one body of sdf.py) or the obstacle grid's compiled query (compiled_grid.py;
+    the same values, bit for bit, in O(1) per point)."""
     if not compiled or field.count == 0:
         return field.min_distance
     kind, par, grid = compiled_grid.packed_field(field)

@@ -169,7 +169,7 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     except (KeyError, TypeError, ValueError) as e:
         msg = e.args[0] if e.args else str(e)
         raise InputError(str(msg), file=sc.path, key="planner") from None
-    check_memory(None if plugin_planner else cfg, sc, duration_s, numpy_queries=engine == Engine.NUMPY)  # this run's
+    check_memory(None if plugin_planner else cfg, sc, duration_s)
     rates = planner_rates(cfg.planner_dt, sc.path)
     layout = resolve(at_level(sc, disturbance), seed)
     sc = layout.scenario  # this seed's map: [randomize] may move obstacles, start, goal, wind
