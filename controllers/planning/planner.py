@@ -31,7 +31,7 @@ reference (e.g. jerk-limited) replaces ``self.reference``. The planner never rea
 
 When every stage is a built-in one with compiled kernels (the default planner and most switches; not
 the paper's inter-UAV law, the jerk-limited reference or the engine "numpy"), ``step`` runs the tick
-as one compiled call (`controllers.planning.planner_tick.FusedTick`: the same kernels in the same
+as one compiled call (`controllers.planning.fused_tick.FusedTick`: the same kernels in the same
 order, bit for bit) and Python only for the slow monitors; a user's stage (or a replaced hook) keeps
 this composition, and ``unfused_reason`` says why a planner runs composed.
 """
@@ -41,12 +41,12 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.planning.attraction import AttractiveField
+from controllers.planning.fused_tick import HOOKS, FusedTick, unfusable
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
 from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
 from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
 from controllers.planning.obstacles import ObstacleField
 from controllers.planning.planner_config import PlannerConfig
-from controllers.planning.planner_tick import FusedTick, unfusable
 from controllers.planning.position_filter import PositionFilter
 from controllers.planning.reference import AccelLimitedReference
 from controllers.planning.rows import command, saturate_rows
@@ -63,8 +63,6 @@ from controllers.planning.virtual_targets import VirtualTargets
 from controllers.protocols import Setpoints
 
 __all__ = ["FormationSpec", "SwarmPlanner", "build_stages"]
-
-HOOKS = ("targets", "force", "limit_speed", "limit_command", "limit_reference", "monitor")
 
 
 def build_stages(st: PlanState, obstacles: ObstacleGeometry, pairs: PairGeometry,
@@ -104,7 +102,7 @@ class SwarmPlanner:
     def __init__(self, config: PlannerConfig, formation: FormationSpec, obstacles: ObstacleField,
                  dt: float, compiled: bool = True, fused: bool = True) -> None:
         """compiled: the stages' numba kernels (default), else the same kernels interpreted (their py_func);
-        fused: one compiled call per tick (planner_tick.py) when every stage is built in, else (or False)
+        fused: one compiled call per tick (fused_tick.py) when every stage is built in, else (or False)
         the composition of the stages in Python (`step`)."""
         self.config = config
         self.compiled = bool(compiled)
