@@ -7,7 +7,8 @@ of the code compiles. `watch()` listens to numba's own "numba:compile" events, w
 cache miss only (a cache load fires none), for any kernel of any module: the first compile of the
 process says at once, in one line, that the one-time compile is running (a first run's progress bar
 would otherwise show an ETA of an hour), and `report()` says once how many functions the run compiled
-and how long that took. `swarm-mj warm` compiles them ahead.
+and how long that took, counting those a helper process compiled alongside for the fused planner tick
+(controllers/planning/tick_warm.py). `swarm-mj warm` compiles them ahead.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def watch() -> None:
 
         class _Watch(event.Listener):
             def __init__(self) -> None:
-                self.depth, self.count, self.seconds, self.told = 0, 0, 0.0, 0
+                self.depth, self.count, self.seconds, self.told, self.told_helped = 0, 0, 0.0, 0, 0
                 self._t0 = 0.0
                 self.announced = False
 
@@ -50,12 +51,18 @@ def watch() -> None:
 
 
 def compiled() -> tuple[int, float]:
-    """(functions compiled, seconds spent compiling) since `watch()`."""
+    """(functions compiled, seconds spent compiling) in this process since `watch()`."""
     return (_watch.count, _watch.seconds) if _watch is not None else (0, 0.0)
 
 
+def _helped() -> int:
+    """Functions the fused tick's helper processes compiled (0 when none ran)."""
+    warm = sys.modules.get("controllers.planning.tick_warm")
+    return warm.helped()[0] if warm is not None else 0
+
+
 START_LINE = ("swarm-mj: compiling the numba kernels this run uses (once after an install or a change of the code; "
-              "a minute or more; the flight follows)")
+              "it takes a while; the flight follows)")
 
 
 def _say(line: str) -> None:
@@ -82,9 +89,14 @@ def silenced(on: bool = True):
 
 def report(file=None) -> None:
     """If functions were compiled since the last report, say so in one line (stderr by default)."""
-    if quiet or _watch is None or _watch.count == _watch.told:
+    if quiet or _watch is None:
         return
-    n, s = _watch.count - _watch.told, _watch.seconds
-    _watch.told, _watch.seconds = _watch.count, 0.0
-    print(f"swarm-mj: compiled {n} numba function{'s' if n != 1 else ''} in {s:.1f} s (the first run after an "
-          "install or a change of the code); later runs load them from numba's cache", file=file or sys.stderr)
+    helped = _helped()
+    if _watch.count == _watch.told and helped == _watch.told_helped:
+        return
+    n, s, h = _watch.count - _watch.told, _watch.seconds, helped - _watch.told_helped
+    _watch.told, _watch.seconds, _watch.told_helped = _watch.count, 0.0, helped
+    alongside = f"{h} of them in a second process alongside; " if h else ""
+    print(f"swarm-mj: compiled {n + h} numba function{'s' if n + h != 1 else ''} in {s:.1f} s ({alongside}the first run "
+          "after an install or a change of the code); later runs load them from numba's cache",
+          file=file or sys.stderr)

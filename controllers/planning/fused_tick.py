@@ -19,6 +19,7 @@ import numpy as np
 
 from controllers.planning import safety_filter as sf_mod
 from controllers.planning import stopping_governor as gov_mod
+from controllers.planning import tick_warm
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.geometry import REACH_MOVE_M, ObstacleGeometry, PairGeometry
 from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
@@ -88,8 +89,10 @@ class FusedTick:
     """`step(t, pos, vel)`: one tick of `planner` (a SwarmPlanner that `unfusable` accepts) through
     `planner_tick`, then the slow monitors due at this tick in Python; returns st.out."""
 
-    def __init__(self, planner) -> None:
+    def __init__(self, planner, helper=None) -> None:
+        """helper: the process compiling part of the tick (tick_warm.start), stopped after the first tick."""
         self.planner = planner
+        self.helper = helper
         st: PlanState = planner.st
         self.st = st
         self.sf = planner.stage(SingleFile)
@@ -105,7 +108,7 @@ class FusedTick:
     def __getstate__(self) -> dict:
         """A copy (copy.deepcopy, pickle) holds its own arrays: its table is rebuilt at its first tick."""
         state = dict(self.__dict__)
-        state["table"], state["_keep"] = None, []
+        state["table"], state["_keep"], state["helper"] = None, [], None
         return state
 
     def _params(self) -> np.ndarray:
@@ -258,6 +261,9 @@ class FusedTick:
             self.refresh()
         T, P, R = self.table, self.params, st.rec
         ev = planner_tick(T, P, R, t, pos, vel)
+        if self.helper is not None:  # the tick is compiled (or loaded): the helper has nothing left to do
+            tick_warm.stop(self.helper)
+            self.helper = None
         if ev:
             self.events(t, ev)
         if self.guard_stage is not None:  # the re-form guard (NumPy) at its phase

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.planning import tick_warm
 from controllers.planning.attraction import AttractiveField
 from controllers.planning.fused_tick import HOOKS, FusedTick, unfusable
 from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
@@ -108,6 +109,8 @@ class SwarmPlanner:
         self.compiled = bool(compiled)
         self.fuse = bool(fused)
         self.fused = None  # the FusedTick, when the tick runs fused (`_bind`)
+        # a first run: a second process compiles part of the fused tick meanwhile (tick_warm.py)
+        self._helper = tick_warm.start() if self.fuse and self.compiled else None
         self.st = st = PlanState(config, formation, obstacles, dt, compiled=self.compiled)
         self.n, self.dt, self.goal_slots = st.n, st.dt, st.goal_slots
         self.out = st.out
@@ -141,7 +144,10 @@ class SwarmPlanner:
         self.fused = None
         self.unfused_reason = unfusable(self) if self.fuse else "fused=False"
         if not self.unfused_reason:
-            self.fused = FusedTick(self)
+            self.fused = FusedTick(self, self._helper)
+        else:
+            tick_warm.stop(self._helper)
+        self._helper = None
 
     def stage(self, cls: type):
         """The first stage that is an instance of cls, or None."""

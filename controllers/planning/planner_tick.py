@@ -86,19 +86,40 @@ from controllers.planning.virtual_targets import virtual_target_force
 @njit(cache=True)
 def planner_tick(T, P, R, t, pos_in, vel_in):
     """One planner tick (SwarmPlanner.step without its slow monitors) on the arrays of table T, the
-    parameter record P and the state record R; returns the events (EV_* bit flags) Python handles."""
-    n = int(P[P_N])
-    dt = P[P_DT]
-    tick = int(R[R_TICK])
-    p_ref = f2(T, A_P_REF)
-    has_obstacles = P[P_OBSTACLES] > 0.0
-    events = EV_NONE
-    v_ref, force, ff, v_des, lim = f2(T, A_V_REF), f2(T, A_FORCE), f2(T, A_FF), f2(T, A_V_DES), f1(T, A_LIM)
-    slot_v, targets, pos = f2(T, A_SLOT_V), f2(T, A_TARGETS), f2(T, A_POS)
-    acc_sp, pos_sp, vel_sp = f2(T, A_ACC_SP), f2(T, A_POS_SP), f2(T, A_VEL_SP)
-    d_target, d_goal_slot, to_goal_slot = f1(T, A_D_TARGET), f1(T, A_D_GOAL_SLOT), f2(T, A_TO_GOAL_SLOT)
-    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
-    # 1. the measured positions (PositionFilter.apply), into st.pos
+    parameter record P and the state record R; returns the events (EV_* bit flags) Python handles.
+    Its steps are the functions below, in SwarmPlanner.step's order (linked into one compiled body)."""
+    measured(T, P, R, pos_in, vel_in)
+    events = targets_and_geometry(T, P, R)
+    forces(T, P, R, t)
+    speed_limits(T, P, R)
+    limit_command(T, P, R)
+    reference(T, P, R)
+    return events | monitors(T, P, R, t)
+
+
+# the tick's steps: each reads what it needs from T, P and R (what one step leaves for the next is in them);
+# compiled on their own, they compile the kernels they call (tick_warm.py does, in a second process)
+
+
+@njit(cache=True, inline="always")
+def _grid(T, P):
+    """The obstacles' uniform grid (compiled_grid.py) as the distance kernels take it."""
+    return (f1(T, A_G_ORIGIN), P[P_GRID_CELL], int(P[P_GRID_NX]), int(P[P_GRID_NY]), i1(T, A_G_START),
+            i1(T, A_G_ITEMS), i1(T, A_G_STAMP))
+
+
+@njit(cache=True, inline="always")
+def _selection(T, P, R):
+    """(k, dist, normal, buf_a, has_dist): the selected obstacles' distance arrays as the geometry left them."""
+    n, k = int(P[P_N]), int(R[R_K])
+    has_dist = P[P_OBSTACLES] > 0.0 and k > 0
+    return k, f2_as(T, A_DIST, n, k), f3_as(T, A_NORMAL, n, k), f2_as(T, A_BUF_A, n, k), has_dist
+
+
+@njit(cache=True)
+def measured(T, P, R, pos_in, vel_in):
+    """1. the measured positions (PositionFilter.apply), into st.pos."""
+    pos = f2(T, A_POS)
     if P[P_HAS_PF] > 0.0:
         if R[R_PRIMED] == 0.0:
             pos[:] = pos_in
@@ -109,8 +130,17 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
                             f1(T, A_PF_STATE))
     else:
         pos[:] = pos_in
-    # 2. targets: LeaderFollower, GoalFit, SingleFile, RouteGuidance
-    leader_follower_targets(i1(T, A_PARENT_IDX), pos, f2(T, A_SLOT_OFFSET), acc_sp, v_ref, dt, slot_v, ff, targets)
+
+
+@njit(cache=True)
+def targets_and_geometry(T, P, R):
+    """2. targets (LeaderFollower, GoalFit, SingleFile, RouteGuidance), measure_targets and the reach
+    pre-filter of the obstacles when due; returns EV_SELECTED when it selected other obstacles."""
+    tick, events = int(R[R_TICK]), EV_NONE
+    p_ref, v_ref, ff, slot_v = f2(T, A_P_REF), f2(T, A_V_REF), f2(T, A_FF), f2(T, A_SLOT_V)
+    targets, pos = f2(T, A_TARGETS), f2(T, A_POS)
+    leader_follower_targets(i1(T, A_PARENT_IDX), pos, f2(T, A_SLOT_OFFSET), f2(T, A_ACC_SP), v_ref, P[P_DT], slot_v,
+                            ff, targets)
     if P[P_HAS_FIT] > 0.0:
         R[R_FIT_W] = fit(pos, f1(T, A_GOAL), f2(T, A_GOAL_SLOTS), FIT_REACH_M, FIT_SPAN_M, slot_v, targets, ff)
     if P[P_HAS_SF] > 0.0:
@@ -128,8 +158,7 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
                                 ff)
             R[R_LAG_MAX] = trail_pursuit(crumb, crumb_s, m, pos, rank, R[R_S_LEADER], P[P_TRAIL], P[P_LOOKAHEAD],
                                          s_prog, slot_v, b, targets)
-    grid = (f1(T, A_G_ORIGIN), P[P_GRID_CELL], int(P[P_GRID_NX]), int(P[P_GRID_NY]), i1(T, A_G_START),
-            i1(T, A_G_ITEMS), i1(T, A_G_STAMP))
+    grid = _grid(T, P)
     kind, par = i1(T, A_KIND), f2(T, A_PAR)
     if P[P_HAS_ROUTE] > 0.0:
         carrot = f1(T, A_RT_CARROT)
@@ -139,8 +168,8 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
             targets[0, c] = carrot[c]
     # measure_targets (PlanState), the obstacle and pair geometry
     measure_targets(pos, slot_v, targets, f2(T, A_GOAL_SLOTS), p_ref, f2(T, A_SLOT_ERROR), f2(T, A_TO_TARGET),
-                    to_goal_slot, f2(T, A_NORMS))
-    if has_obstacles:  # ObstacleGeometry.update: the reach pre-filter (_filter), when due
+                    f2(T, A_TO_GOAL_SLOT), f2(T, A_NORMS))
+    if P[P_OBSTACLES] > 0.0:  # ObstacleGeometry.update: the reach pre-filter (_filter), when due
         x_filtered = f2(T, A_X_FILTERED)
         if R[R_REFILTER] > 0.0 or tick % SLOW_EVERY == 0 or moved_sq(p_ref, x_filtered) > REACH_MOVE_M**2:
             reach_d = f1(T, A_REACH_D)
@@ -151,12 +180,19 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
                 events |= EV_SELECTED
             x_filtered[:] = p_ref
             R[R_REFILTER] = 0.0
-    k = int(R[R_K])
-    dist, normal, buf_a = f2_as(T, A_DIST, n, k), f3_as(T, A_NORMAL, n, k), f2_as(T, A_BUF_A, n, k)
-    has_dist = has_obstacles and k > 0
+    return events
+
+
+@njit(cache=True)
+def forces(T, P, R, t):
+    """The obstacle and pair geometry, then 3. forces: attraction, virtual targets, obstacle repulsion,
+    pair repulsion."""
+    n, p_ref, pos, force, ff = int(P[P_N]), f2(T, A_P_REF), f2(T, A_POS), f2(T, A_FORCE), f2(T, A_FF)
+    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
+    k, dist, normal, _, has_dist = _selection(T, P, R)
     near = False
     if has_dist:
-        R[R_DMIN] = surface_distance(p_ref, kind, par, i1_as(T, A_COLS, k), dist, normal)
+        R[R_DMIN] = surface_distance(p_ref, i1(T, A_KIND), f2(T, A_PAR), i1_as(T, A_COLS, k), dist, normal)
         near = R[R_DMIN] < P[P_REP_REACH]
     R[R_NEAR] = 1.0 if near else 0.0
     if n > 1:
@@ -170,19 +206,26 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
                                       P[P_VT_REPLACE] > 0.0, f2(T, A_VT_F_VIR), force, ff)
         R[R_VT_ANY] = 1.0 if any_vt else 0.0
     if P[P_HAS_REP] > 0.0 and near:
-        obstacle_repulsion(dist, normal, f1(T, A_REP_PARAMS), d_goal_slot, to_goal_slot, force)
+        obstacle_repulsion(dist, normal, f1(T, A_REP_PARAMS), f1(T, A_D_GOAL_SLOT), f2(T, A_TO_GOAL_SLOT), force)
     if P[P_HAS_PAIR] > 0.0 and n > 1 and R[R_MIN_DIST2] < P[P_PAIR_INFLUENCE2]:
         khatib_pair_repulsion(pair_diff, pair_dist2, f1(T, A_PAIR_PARAMS), force)
-    # 4. v_des and the speed limits: LeaderFollower, GoalBraking, VerticalRates, StoppingGovernor
-    command(force, P[P_SPF], ff, P[P_CRUISE], v_des, lim)
+
+
+@njit(cache=True)
+def speed_limits(T, P, R):
+    """4. v_des and the speed limits: LeaderFollower, GoalBraking, VerticalRates, StoppingGovernor."""
+    n, v_des, lim, v_ref, p_ref = int(P[P_N]), f2(T, A_V_DES), f1(T, A_LIM), f2(T, A_V_REF), f2(T, A_P_REF)
+    pair_diff = f3(T, A_PAIR_DIFF)
+    _, dist, normal, _, has_dist = _selection(T, P, R)
+    command(f2(T, A_FORCE), P[P_SPF], f2(T, A_FF), P[P_CRUISE], v_des, lim)
     if n > 1:
-        errors = d_target
+        errors = f1(T, A_D_TARGET)
         if R[R_FIT_W] > 0.0:
             errors = f1(T, A_D_FIT)
             errors[:] = 0.0
         R[R_LEADER_LIMIT] = leader_speed(errors, f1(T, A_LF_PARAMS), R[R_LEADER_LIMIT], lim)
     if P[P_HAS_BRAKING] > 0.0:
-        goal_braking(d_goal_slot, P[P_TWO_A_GOAL], lim)
+        goal_braking(f1(T, A_D_GOAL_SLOT), P[P_TWO_A_GOAL], lim)
     if P[P_HAS_VRATES] > 0.0:
         vertical_rate_limit(v_des, P[P_CLIMB], P[P_DESCENT], lim)
     if P[P_HAS_GOV] > 0.0:
@@ -193,26 +236,44 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
             governed_speed(v_des, v_ref, p_ref, f2(T, A_GOV_NO_DIST), f3(T, A_GOV_NO_NORMAL), pair_diff,
                            P[P_GOV_HOLD], P[P_GOV_PAIR_HOLD], P[P_GOV_A], P[P_GOV_TR], lim)
     saturate_rows(v_des, lim)
-    # 5. limit_command: SafetyFilter
-    safety = P[P_HAS_SAFETY] > 0.0
-    in_reach = safety and has_dist and (near or R[R_DMIN] < P[P_OBS_REACH])
-    if safety:
-        R[R_IN_REACH] = 1.0 if in_reach else 0.0
+
+
+@njit(cache=True)
+def limit_command(T, P, R):
+    """5. limit_command: SafetyFilter on v_des (and R_IN_REACH, which the reference's limit reads)."""
+    if P[P_HAS_SAFETY] <= 0.0:
+        return
+    n, v_des, pos, p_ref = int(P[P_N]), f2(T, A_V_DES), f2(T, A_POS), f2(T, A_P_REF)
+    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
+    _, dist, normal, buf_a, has_dist = _selection(T, P, R)
+    in_reach = has_dist and (R[R_NEAR] > 0.0 or R[R_DMIN] < P[P_OBS_REACH])
+    R[R_IN_REACH] = 1.0 if in_reach else 0.0
+    if in_reach:
+        limit_obstacles(v_des, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], buf_a)
+    if n > 1:
+        _pairs(T, P, v_des, pos, p_ref, pair_diff, pair_dist2)
+    if P[P_GUARD_ON] > 0.0:
         if in_reach:
-            limit_obstacles(v_des, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], buf_a)
-        if n > 1:
-            _pairs(T, P, v_des, pos, p_ref, pair_diff, pair_dist2)
-        if P[P_GUARD_ON] > 0.0:
-            if in_reach:
-                g_dist, g_normal = dist, normal
-            else:
-                g_dist, g_normal = f2(T, A_SF_NO_DIST), f3(T, A_SF_NO_NORMAL)
-            if guard(v_des, pos, p_ref, g_dist, g_normal, P[P_OBS_STOP], P[P_BODY_STOP], P[P_TWO_A], P[P_OBS_RT],
-                     P[P_OBS_RT2], pair_diff, pair_dist2, P[P_PAIR_STOP], P[P_FOUR_A], P[P_PAIR_RT], P[P_PAIR_RT2],
-                     P[P_TRACK_GAIN], f2(T, A_SF_LAG), f2(T, A_SF_GUARD_BUF), f2(T, A_SF_PAIR_VMAX),
-                     f2(T, A_SF_A_CLOSING)):
-                R[R_GUARD_COUNT] += 1.0
-    # 6. the reference (AccelLimitedReference.advance, the slew) with limit_reference (SafetyFilter)
+            g_dist, g_normal = dist, normal
+        else:
+            g_dist, g_normal = f2(T, A_SF_NO_DIST), f3(T, A_SF_NO_NORMAL)
+        if guard(v_des, pos, p_ref, g_dist, g_normal, P[P_OBS_STOP], P[P_BODY_STOP], P[P_TWO_A], P[P_OBS_RT],
+                 P[P_OBS_RT2], pair_diff, pair_dist2, P[P_PAIR_STOP], P[P_FOUR_A], P[P_PAIR_RT], P[P_PAIR_RT2],
+                 P[P_TRACK_GAIN], f2(T, A_SF_LAG), f2(T, A_SF_GUARD_BUF), f2(T, A_SF_PAIR_VMAX),
+                 f2(T, A_SF_A_CLOSING)):
+            R[R_GUARD_COUNT] += 1.0
+
+
+@njit(cache=True)
+def reference(T, P, R):
+    """6. the reference (AccelLimitedReference.advance, the slew) with limit_reference (SafetyFilter);
+    the tick counted."""
+    n, dt, tick, p_ref, pos = int(P[P_N]), P[P_DT], int(R[R_TICK]), f2(T, A_P_REF), f2(T, A_POS)
+    v_ref, v_des, acc_sp = f2(T, A_V_REF), f2(T, A_V_DES), f2(T, A_ACC_SP)
+    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
+    _, dist, normal, buf_a, has_dist = _selection(T, P, R)
+    safety = P[P_HAS_SAFETY] > 0.0
+    in_reach = safety and has_dist and R[R_IN_REACH] > 0.0
     v_old, dv_lim, v_slew, da = f2(T, A_REF_V_OLD), f1(T, A_REF_DV_LIM), f2(T, A_REF_V_SLEW), f2(T, A_TMP)
     if P[P_BRAKE_FIRST] > 0.0:
         reference_slew(v_ref, v_des, v_old, dv_lim, da)
@@ -229,11 +290,19 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
         elif in_reach and R[R_DMIN] < P[P_OBS_STOP]:
             limit_obstacles(v_ref, dist, normal, P[P_OBS_STOP], P[P_TWO_A], P[P_OBS_RT], P[P_OBS_RT2], buf_a)
     reference_integrate(p_ref, v_ref, v_old, pos, dt, P[P_LEASH], P[P_Z_MIN], P[P_Z_REACH], P[P_BRAKE_ACCEL], True,
-                        da, pos_sp, vel_sp, acc_sp)
+                        da, f2(T, A_POS_SP), f2(T, A_VEL_SP), acc_sp)
     reference_accel(v_ref, v_slew, v_old, dv_lim, P[P_INV_DT], P[P_FF_ALPHA], f2(T, A_REF_ACC_F), acc_sp,
                     f2(T, A_A_REF))
     R[R_TICK] = tick + 1
-    # 7. the monitors of every tick: SingleFile's breadcrumbs, RouteGuidance's distance to fly
+
+
+@njit(cache=True)
+def monitors(T, P, R, t):
+    """7. the monitors of every tick: SingleFile's breadcrumbs and break detector, RouteGuidance's distance
+    to fly, the virtual targets' windowed trap detector; returns EV_BREAK, EV_VT, EV_VT_MONITOR."""
+    n, tick, events = int(P[P_N]), int(R[R_TICK]) - 1, EV_NONE
+    p_ref, v_ref, v_des, slot_v = f2(T, A_P_REF), f2(T, A_V_REF), f2(T, A_V_DES), f2(T, A_SLOT_V)
+    d_target = f1(T, A_D_TARGET)
     if P[P_HAS_SF] > 0.0:
         crumb_s = f1(T, A_CRUMB_S)
         m = int(R[R_N_CRUMB])
@@ -247,9 +316,9 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
             else:  # near a fitted goal formation: only the way toward each goal slot (single_file.py)
                 v0, hu = np.zeros(3), np.zeros(3)
             blocked = False
-            if has_obstacles:
+            if P[P_OBSTACLES] > 0.0:
                 blocked = narrow_ahead(v0, hu, slot_v, f2(T, A_GOAL_SLOTS), f1(T, A_SF_LOOK), P[P_BREAK_CLEARANCE],
-                                       kind, par, grid)
+                                       i1(T, A_KIND), f2(T, A_PAR), _grid(T, P))
             if break_decide(t, blocked, b1(T, A_VT_ENGAGED), f1(T, A_SF_BREAK_PARAMS), R):
                 events |= EV_BREAK
     if P[P_HAS_ROUTE] > 0.0:
