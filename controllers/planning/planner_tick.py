@@ -90,6 +90,7 @@ def planner_tick(T, P, R, t, pos_in, vel_in):
     Its steps are the functions below, in SwarmPlanner.step's order (linked into one compiled body)."""
     measured(T, P, R, pos_in, vel_in)
     events = targets_and_geometry(T, P, R)
+    distances(T, P, R)
     forces(T, P, R, t)
     speed_limits(T, P, R)
     limit_command(T, P, R)
@@ -184,11 +185,9 @@ def targets_and_geometry(T, P, R):
 
 
 @njit(cache=True)
-def forces(T, P, R, t):
-    """The obstacle and pair geometry, then 3. forces: attraction, virtual targets, obstacle repulsion,
-    pair repulsion."""
-    n, p_ref, pos, force, ff = int(P[P_N]), f2(T, A_P_REF), f2(T, A_POS), f2(T, A_FORCE), f2(T, A_FF)
-    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
+def distances(T, P, R):
+    """The obstacle and pair geometry: the selected obstacles' distances and normals, the pairs'."""
+    n, p_ref = int(P[P_N]), f2(T, A_P_REF)
     k, dist, normal, _, has_dist = _selection(T, P, R)
     near = False
     if has_dist:
@@ -196,8 +195,16 @@ def forces(T, P, R, t):
         near = R[R_DMIN] < P[P_REP_REACH]
     R[R_NEAR] = 1.0 if near else 0.0
     if n > 1:
-        R[R_MIN_DIST2] = pair_geometry(pos, pair_diff, pair_dist2)
-    # 3. forces: attraction, virtual targets, obstacle repulsion, pair repulsion
+        R[R_MIN_DIST2] = pair_geometry(f2(T, A_POS), f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2))
+
+
+@njit(cache=True)
+def forces(T, P, R, t):
+    """3. forces: attraction, virtual targets, obstacle repulsion, pair repulsion."""
+    n, p_ref, force, ff = int(P[P_N]), f2(T, A_P_REF), f2(T, A_FORCE), f2(T, A_FF)
+    pair_diff, pair_dist2 = f3(T, A_PAIR_DIFF), f2(T, A_PAIR_DIST2)
+    _, dist, normal, _, _ = _selection(T, P, R)
+    near = R[R_NEAR] > 0.0
     attraction(f2(T, A_TO_TARGET), f1(T, A_ATT_PARAMS), force)
     if P[P_HAS_VT] > 0.0 and R[R_VT_ANY] > 0.0:
         any_vt = virtual_target_force(t, b1(T, A_VT_ENGAGED), f1(T, A_VT_T_RELEASE), P[P_VT_TAU], ACTIVE_GAIN,

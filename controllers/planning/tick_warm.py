@@ -18,6 +18,7 @@ the shapes) compiles nothing. Applied in this process by `start()` and in the he
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import subprocess
@@ -35,7 +36,8 @@ _REC = types.Array(types.float64, 1, "C")
 # the steps the helper compiles, from the tick's end backward, with their signatures
 HELPER_STEPS = ((tick.monitors, (_T, _REC, _REC, types.float64)), (tick.reference, (_T, _REC, _REC)),
                 (tick.limit_command, (_T, _REC, _REC)), (tick.speed_limits, (_T, _REC, _REC)),
-                (tick.forces, (_T, _REC, _REC, types.float64)), (tick.targets_and_geometry, (_T, _REC, _REC)))
+                (tick.forces, (_T, _REC, _REC, types.float64)), (tick.distances, (_T, _REC, _REC)),
+                (tick.targets_and_geometry, (_T, _REC, _REC)))
 
 _helped = [0, 0.0]  # functions the helpers of this process compiled, their compile seconds
 _running: list = []  # the helper started and not yet stopped (one at a time)
@@ -85,6 +87,7 @@ def start():
     except OSError:
         return None
     _running.append(helper)
+    atexit.register(stop, helper)  # a process that ends before its first tick ends its helper too
     return helper
 
 
