@@ -94,7 +94,7 @@ def report(file=None) -> None:
     helped = _helped()
     if _watch.count == _watch.told and helped == _watch.told_helped:
         return
-    n, s, h = _watch.count - _watch.told, _watch.seconds, helped - _watch.told_helped
+    n, s, h = _watch.count - _watch.told, _watch.seconds, max(helped - _watch.told_helped, 0)
     _watch.told, _watch.seconds, _watch.told_helped = _watch.count, 0.0, helped
     alongside = f"{h} of them in a second process alongside; " if h else ""
     print(f"swarm-mj: compiled {n + h} numba function{'s' if n + h != 1 else ''} in {s:.1f} s ({alongside}the first run "

@@ -9,8 +9,10 @@
 - `run`: `swarm-mj run random_forest --no-video --quiet` as a process, with its plots and with
   `--no-plots`: the process's wall time, the flight's own (metrics.json) and what is left; the
   plots' cost after the flight is the difference of the two (best of `repeat` each, interleaved).
-- `first_run` (its own section: a minute of compiling): the same run into an empty numba cache
-  (`NUMBA_CACHE_DIR` a new folder), the process's wall time and the compile notice's count.
+- `first_run` (its own section: a minute or two of compiling): the same run into an empty numba cache
+  (`NUMBA_CACHE_DIR` a new folder), the process's wall time and the compile notice's count; then the
+  same with the fused tick's helper process off (`SWARM_MJ_JIT_HELPER=0`, controllers/planning/tick_warm.py:
+  everything compiled in the one process), its wall time as `one_process_s`.
 
 The targets (issue 19) ride along in the JSON (`target_*`) and in the printed table; nothing here
 asserts them.
@@ -142,15 +144,23 @@ def waits(repeat: int, seeds_20: int, seeds_500: int, duration: float | None) ->
 
 
 def first_run(duration: float | None) -> dict:
-    """`swarm-mj run random_forest --no-video` into an empty numba cache (every kernel compiled)."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        wall, flight, cpu, err = _run_once(["--no-plots"], duration, env)
-    notice = next((ln.strip() for ln in err.replace("\r", "\n").splitlines()[::-1] if "numba functions" in ln), None)
+    """`swarm-mj run random_forest --no-video` into an empty numba cache (every kernel compiled), with the
+    fused tick's helper process and without it."""
+    def once(**extra):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache, **extra)
+            wall, flight, cpu, err = _run_once(["--no-plots"], duration, env)
+        notice = next((ln.strip() for ln in err.replace("\r", "\n").splitlines()[::-1] if "numba functions" in ln),
+                      None)
+        return wall, flight, cpu, notice
+
+    wall, flight, cpu, notice = once()
+    wall1, _, cpu1, notice1 = once(SWARM_MJ_JIT_HELPER="0")
     return {"command": "NUMBA_CACHE_DIR=<empty> swarm-mj run random_forest --no-video --no-plots"
             + (f" --duration {duration}" if duration else ""), "process_s": round(wall, 2), "cpu_s": round(cpu, 2),
-            "flight_s": flight, "load_avg_1min": round(os.getloadavg()[0], 2),
-            "notice": notice, "target_s": TARGETS["first_run_s"]}
+            "flight_s": flight, "one_process_s": round(wall1, 2), "one_process_cpu_s": round(cpu1, 2),
+            "load_avg_1min": round(os.getloadavg()[0], 2), "notice": notice, "one_process_notice": notice1,
+            "target_s": TARGETS["first_run_s"]}
 
 
 def print_waits(r: dict) -> None:
@@ -174,3 +184,6 @@ def print_waits(r: dict) -> None:
     if f and "process_s" in f:
         print(f"\nfirst run, empty numba cache: {f['process_s']} s, CPU {f['cpu_s']} s (target {f['target_s']} s, "
               f"load {f['load_avg_1min']}); {f['notice']}")
+        if "one_process_s" in f:
+            print(f"  the same without the tick's helper process: {f['one_process_s']} s, CPU {f['one_process_cpu_s']} s; "
+                  f"{f['one_process_notice']}")

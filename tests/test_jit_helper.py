@@ -1,0 +1,91 @@
+"""The fused tick's first compile shared with a helper process (controllers/planning/tick_warm.py).
+
+A slice assignment of mismatched shapes still raises numba's ValueError with the short message; the
+helper is not started when the tick is in the cache or when switched off; a helper run into an empty
+numba cache saves the kernels of the tick's last step, so that a second process compiling that step
+loads them and compiles only the step itself; and the compile notice counts the helper's functions.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numba import njit
+
+from controllers.planning import tick_warm
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_mismatched_slice_assignment_still_raises():
+    tick_warm.short_slice_error()
+
+    @njit(cache=False)
+    def assign(a, b):
+        a[:] = b
+
+    a = np.zeros(3)
+    assign(a, np.ones(3))
+    assert a.tolist() == [1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="cannot assign slice from input of different size"):
+        assign(a, np.ones(4))
+
+
+def test_no_helper_when_switched_off_or_the_tick_compiled(monkeypatch):
+    monkeypatch.setenv("SWARM_MJ_JIT_HELPER", "0")
+    assert tick_warm.start() is None
+    monkeypatch.delenv("SWARM_MJ_JIT_HELPER")
+    monkeypatch.setattr(tick_warm, "_tick_cached", lambda: True)
+    assert tick_warm.start() is None
+    tick_warm.stop(None)  # nothing to stop
+
+
+_COUNT = """
+import json, sys
+from numba.core import event
+from controllers.planning import tick_warm
+names = []
+class L(event.Listener):
+    def on_start(self, ev):
+        names.append(ev.data["dispatcher"].py_func.__name__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", L())
+tick_warm.short_slice_error()
+step, sig = tick_warm.HELPER_STEPS[0]
+step.compile(sig)
+print(json.dumps(names))
+"""
+
+
+@pytest.mark.slow
+def test_the_helper_saves_the_kernels_of_the_last_step(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT))
+    first = subprocess.run([sys.executable, "-c", _COUNT], env=env, capture_output=True, text=True, cwd=ROOT)
+    assert first.returncode == 0, first.stderr[-2000:]
+    compiled = json.loads(first.stdout.splitlines()[-1])
+    assert "monitors" in compiled and "window_step" in compiled and "record_crumb" in compiled, compiled
+    again = subprocess.run([sys.executable, "-c", _COUNT], env=env, capture_output=True, text=True, cwd=ROOT)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert json.loads(again.stdout.splitlines()[-1]) == [], "everything was in the cache"
+
+
+def test_the_notice_counts_the_helpers_functions(capsys, monkeypatch):
+    from swarm_mj import jit_notice
+
+    monkeypatch.setattr(jit_notice, "quiet", False)
+    jit_notice.watch()
+    jit_notice.report()
+    capsys.readouterr()
+    monkeypatch.setattr(tick_warm, "_helped", [tick_warm._helped[0] + 58, 0.0])
+    jit_notice.report()
+    err = capsys.readouterr().err
+    assert err.startswith("swarm-mj: compiled 58 numba functions in ") and "58 of them in a second process" in err, err
+    jit_notice.report()
+    assert capsys.readouterr().err == ""
