@@ -359,7 +359,7 @@ class CompiledSteps:
 
     def ticks(self, k0: int, n_steps: int, tick, reached, progress_rows: int, faults, log) -> tuple[int, int, int, int]:
         """`run_ticks` from the period boundary k0: planner periods opened by the fused planner tick
-        `tick` (a `controllers.planning.planner_tick.FusedTick`: its table, parameters and state record),
+        `tick` (a `controllers.planning.fused_tick.FusedTick`: its table, parameters and state record),
         until the policy has work -> (code, k, events, the log row its last period began at).
         reached: a `swarm_mj.loop.goal.GoalCheck` or None; progress_rows: the log rows between two progress
         reports (0: none); faults: the pending (t, rotor, efficiency) list, in time order."""
