@@ -182,3 +182,18 @@ def test_two_hundred_uavs_plot_without_a_legend_per_uav(tmp_path: Path) -> None:
             import matplotlib.pyplot as plt
 
             plt.close(fig)
+
+
+def test_a_saved_png_holds_the_figure_pixel_for_pixel(tmp_path: Path) -> None:
+    """The PNG's fast zlib level loses nothing: the file decodes to the canvas the figure was drawn on,
+    8 x 6 in at 100 dpi, with its threshold text chunks, and it is no blank image."""
+    fig = plots.distances_figure(_log(), l_safe=L_SAFE, d_collision=D_COLLISION, title="test")
+    path = plots._save(fig, tmp_path / "distances.png", {"l_safe_m": f"{L_SAFE:g}"})
+    drawn = np.asarray(fig.canvas.buffer_rgba())
+    with Image.open(path) as im:
+        assert im.size == (800, 600) and im.mode == "RGBA"
+        assert float(im.text["l_safe_m"]) == L_SAFE
+        px = np.asarray(im)
+    assert np.array_equal(px, drawn)
+    assert px[..., :3].std() > 10.0  # not blank: lines, text and the grid on white
+    assert (px[..., :3].min(axis=2) < 128).mean() > 0.005  # a good share of dark pixels (text, lines)

@@ -30,6 +30,9 @@ from swarm_mj.plot.plot_style import DPI, MAX_LINES, color, fit_titles, label, n
 PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
 OBSTACLE_FACE = "#9c8f80"
 OBSTACLE_EDGE = "#4d443b"
+# zlib level 1, not Pillow's 6: the same pixels (PNG is lossless), ~10 ms less per 800 x 600 figure
+# (13 against 22 ms of CPU); random_forest's five PNGs 527 kB against 493 kB
+PNG_COMPRESS_LEVEL = 1
 
 
 def _rows(obstacles: Any, name: str, width: int) -> np.ndarray:
@@ -146,7 +149,7 @@ def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Pa
         fig.set_layout_engine(None)
     place_notes(fig)
     fit_titles(fig)
-    fig.savefig(path, dpi=DPI, metadata=metadata)
+    fig.savefig(path, dpi=DPI, metadata=metadata, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
