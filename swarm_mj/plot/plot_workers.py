@@ -4,7 +4,10 @@ Importing matplotlib and drawing the five figures costs several times a short fl
 starts a Python process (or one per share of the figures) when a run begins: it imports matplotlib
 and `swarm_mj.plot.plots` while this process builds the model and flies, then waits for the finished log
 and draws the figures into the run's staging folder with `swarm_mj.plot.plots.write_plots`, the function
-and arguments the in-process path uses, so the PNGs are the same. This module imports nothing heavy.
+and arguments the in-process path uses, so the PNGs are the same. On a machine with two or more cores
+the worker forks when the log arrives and the copy draws the second of the `SHARES` (a fork, its end
+and the wait for it took ~10 ms; a second worker's own start-up, Python, NumPy and matplotlib, cost
+more than it saved). This module imports nothing heavy.
 
 A worker that could not start or that died draws nothing: its figures are drawn in this process
 instead (so a bug in a figure raises here, with its traceback). An OSError while writing (a full
@@ -29,9 +32,11 @@ class PlotWorkers:
     """Processes importing matplotlib now, drawing a run's plots when `submit` hands them the log."""
 
     def __init__(self, n: int = 1) -> None:
-        """n: 1 (every figure in one worker) or 2 (the two `SHARES`). One is the default: on this project's
-        shared two-core machine, in interleaved runs of both, a second worker's own start-up (Python,
-        NumPy, matplotlib) cost more than drawing half the figures saved (docs/PERFORMANCE.md)."""
+        """n: 1 (every figure in one worker, which forks to draw the second of the `SHARES` on two or more
+        cores) or 2 (one worker per share). One is the default: on this project's shared two-core
+        machine, in interleaved runs of both, a second worker's own start-up (Python, NumPy,
+        matplotlib) cost more than drawing half the figures saved (docs/PERFORMANCE.md); a fork cost
+        ~10 ms."""
         shares = SHARES if n >= len(SHARES) else (tuple(p for s in SHARES for p in s),)
         self._workers: list[tuple[tuple[str, ...], subprocess.Popen | None]] = []
         self._job: str | None = None
@@ -68,13 +73,12 @@ class PlotWorkers:
             reply = _reply(proc) if proc is not None else None
             if proc is not None:
                 _stop(proc)
-            if reply is None or "error" in reply:
-                todo += share
-            elif "oserror" in reply:
+            if reply is not None and "oserror" in reply:
                 errno, strerror, filename = reply["oserror"]
                 raise OSError(errno, strerror, filename)
-            else:
-                paths += [Path(p) for p in reply["ok"]]
+            drawn = [Path(p) for p in (reply or {}).get("ok", [])]
+            paths += drawn
+            todo += [name for name in share if name not in {p.name for p in drawn}]
         self._workers = []
         Path(self._job).unlink(missing_ok=True)
         if todo:
@@ -116,21 +120,29 @@ def _stop(proc: subprocess.Popen) -> None:
             f.close()
 
 
-def _serve() -> int:
-    """The worker: import the plotting code, wait for one job on stdin, draw it, answer on stdout."""
+def _end_with_parent() -> bool:
+    """Be killed when the parent process ends, even by kill -9 (Linux; a fork does not inherit it).
+    False if the parent has already gone."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C reaches the whole process group: just end
     parent = os.getppid()
-    try:  # end with the parent, even after its kill -9 (Linux)
+    try:
         import ctypes
 
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-    if os.getppid() != parent:
+    return os.getppid() == parent
+
+
+def _serve() -> int:
+    """The worker: import the plotting code, wait for one job on stdin, draw it, answer on stdout."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C reaches the whole process group: just end
+    if not _end_with_parent():
         return 0
-    from swarm_mj.plot.plots import write_plots
+    import swarm_mj.plot.plots  # noqa: F401 - imported now, while the parent flies
 
     line = sys.stdin.readline()
     if not line:  # the run needed no plots after all (bad input, interrupted)
@@ -139,14 +151,80 @@ def _serve() -> int:
     try:
         with open(req["job"], "rb") as f:
             kwargs = pickle.load(f)
-        reply = {"ok": [str(p) for p in write_plots(out_dir=req["out"], only=req["only"], **kwargs)]}
     except OSError as e:
         reply = {"oserror": [e.errno, e.strerror, e.filename]}
     except Exception as e:  # noqa: BLE001 - the parent draws these figures itself and raises there
         reply = {"error": f"{type(e).__name__}: {e}"}
+    else:
+        mine, theirs = _halves(req["only"])
+        child = _fork_drawer(req["out"], theirs, kwargs) if theirs else None
+        if child is None:
+            mine, theirs = mine + theirs, []
+        reply = _merge(_draw(req["out"], mine, kwargs), _child_reply(child) if child else {"ok": []})
     sys.stdout.write(json.dumps(reply) + "\n")
     sys.stdout.flush()
     return 0
+
+
+def _halves(only: list[str]) -> tuple[list[str], list[str]]:
+    """The figures this worker draws itself and those a forked copy draws (none on one core, or where
+    there is no fork)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if cores < 2 or not hasattr(os, "fork"):
+        return list(only), []
+    return [p for p in only if p not in SHARES[1]], [p for p in only if p in SHARES[1]]
+
+
+def _draw(out: str, only: list[str], kwargs: dict) -> dict:
+    """`write_plots` of `only`, as the worker's reply: {"ok": paths} or {"oserror"} or {"error"}."""
+    from swarm_mj.plot.plots import write_plots
+
+    try:
+        return {"ok": [str(p) for p in write_plots(out_dir=out, only=only, **kwargs)]}
+    except OSError as e:
+        return {"oserror": [e.errno, e.strerror, e.filename]}
+    except Exception as e:  # noqa: BLE001 - the parent draws these figures itself and raises there
+        return {"error": f"{type(e).__name__}: {e}"}
+
+
+def _fork_drawer(out: str, only: list[str], kwargs: dict) -> tuple[int, int] | None:
+    """A forked copy of this worker drawing `only`: (pid, read end of the pipe it answers on), or None
+    if it could not fork."""
+    try:
+        r, w = os.pipe()
+        pid = os.fork()
+    except OSError:
+        return None
+    if pid:
+        os.close(w)
+        return pid, r
+    try:  # the copy: draw, answer on the pipe, end without the interpreter's teardown
+        os.close(r)
+        if _end_with_parent():
+            os.write(w, json.dumps(_draw(out, only, kwargs)).encode())
+    finally:
+        os._exit(0)
+
+
+def _child_reply(child: tuple[int, int]) -> dict:
+    pid, r = child
+    with os.fdopen(r, "rb") as f:
+        data = f.read()
+    os.waitpid(pid, 0)
+    try:
+        return json.loads(data)
+    except ValueError:  # it died without an answer: the parent draws its figures
+        return {"ok": [], "error": "the forked drawer ended without an answer"}
+
+
+def _merge(a: dict, b: dict) -> dict:
+    """One reply for the two halves: an OSError wins, then the figures drawn, with any error beside them."""
+    for reply in (a, b):
+        if "oserror" in reply:
+            return reply
+    merged = {"ok": a.get("ok", []) + b.get("ok", [])}
+    errors = [reply["error"] for reply in (a, b) if "error" in reply]
+    return merged | ({"error": "; ".join(errors)} if errors else {})
 
 
 if __name__ == "__main__":
