@@ -197,3 +197,18 @@ def test_a_saved_png_holds_the_figure_pixel_for_pixel(tmp_path: Path) -> None:
     assert np.array_equal(px, drawn)
     assert px[..., :3].std() > 10.0  # not blank: lines, text and the grid on white
     assert (px[..., :3].min(axis=2) < 128).mean() > 0.005  # a good share of dark pixels (text, lines)
+
+
+def test_a_clearance_series_given_by_the_run_is_the_one_drawn_and_equals_the_workers_own() -> None:
+    """`swarm_mj.run.outputs.plot_kwargs` hands clearance.png the compiled grid's series: it is
+    `ObstacleField.min_distance` bit for bit, so the figure is the same; a series given is the one drawn."""
+    from swarm_mj.plot.plot_distances import CLEARANCE_TOP_M, as_field, clearances
+    from swarm_mj.run.metrics import nearest_surface
+
+    log, field = _log(), as_field(_obstacles())
+    given = nearest_surface(field, log.pos[: log.samples]).reshape(log.samples, log.n_uav)
+    assert np.array_equal(given, clearances(log, field))
+    half = 0.5 * given
+    fig = plots.clearance_figure(log, field, clearance=half)
+    uav2 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "UAV2").get_ydata()
+    np.testing.assert_array_equal(uav2, np.minimum(half[:, 1], CLEARANCE_TOP_M))

@@ -150,9 +150,11 @@ def clearances(log: RunLog, obstacles: Any, samples: np.ndarray | None = None) -
 
 
 def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact: float = 0.36,
-                     title: str = "", contacts: Sequence[Contact] = ()) -> Figure:
+                     title: str = "", contacts: Sequence[Contact] = (), clearance: np.ndarray | None = None) -> Figure:
     """Each UAV centre's distance to the nearest obstacle surface [m] over time [s], with the safe
     distance and the contact distance (the airframe's radius: closer than that, a prop strikes).
+    `clearance`: those distances (T, n) at every log sample if the caller has them (`clearances`
+    computes them otherwise).
 
     The axis ends at CLEARANCE_TOP_M (or lower, when every value is lower), so that the near-miss
     band stays readable; farther values are drawn on the top edge under a hatched band that says so.
@@ -161,7 +163,7 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     # a big swarm at most MAX_POINTS samples per line (the exact minimum is in metrics.json)
     k_idx = np.arange(n_samples(log)) if log.n_uav <= MAX_LINES else thin(n_samples(log))
     t = times(log)[k_idx]
-    c = clearances(log, obstacles, k_idx)
+    c = clearances(log, obstacles, k_idx) if clearance is None else np.asarray(clearance, float)[k_idx]
     top = safe * 3
     if c.size and np.isfinite(c).any():
         top = max(top, min(float(np.nanmax(np.where(np.isfinite(c), c, np.nan))), CLEARANCE_TOP_M))

@@ -167,6 +167,7 @@ def write_plots(
     timings: dict[str, float] | None = None,
     only: Sequence[str] | None = None,
     contacts: Sequence[Contact] = (),
+    clearance: np.ndarray | None = None,
 ) -> list[Path]:
     """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png
     (`only`: just these of `PLOT_NAMES`, in that order).
@@ -177,7 +178,9 @@ def write_plots(
     at which two airframes touch (twice the radius; half of it is the contact distance to an
     obstacle). `title` is prefixed to each figure's title. `timings`, if given, receives the
     seconds each PNG took. `contacts`: (t, geom a, geom b) of every contact, marked on the
-    trajectory, distance and clearance plots. Returns the paths.
+    trajectory, distance and clearance plots. `clearance`: each UAV's distance to the nearest obstacle
+    surface (T, n) at every log sample, if the caller has it (else clearance.png computes it). Returns
+    the paths.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -191,7 +194,8 @@ def write_plots(
                                                    title=pre + "Inter-UAV distances", contacts=contacts),
          {"l_safe_m": f"{l_safe:g}", "d_collision_m": f"{d_collision:g}"}),
         ("clearance.png", lambda: clearance_figure(log, obstacles, safe=obstacle_safe, contact=contact,
-                                                   title=pre + "Obstacle clearance", contacts=contacts),
+                                                   title=pre + "Obstacle clearance", contacts=contacts,
+                                                   clearance=clearance),
          {"obstacle_safe_m": f"{obstacle_safe:g}", "contact_m": f"{contact:g}"}),
         ("formation_error.png", lambda: formation_error_figure(log, title=pre + "Formation error (followers)"), None),
     ]

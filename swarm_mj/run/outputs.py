@@ -136,11 +136,16 @@ def title_of(prep: runner.Prepared, result: RunResult) -> str:
 
 
 def plot_kwargs(prep: runner.Prepared, result: RunResult) -> dict:
-    """`swarm_mj.plot.plots.write_plots`' arguments for this run, but the folder."""
-    sc = prep.scenario
-    return {"log": result.log, "obstacles": prep.layout.field, "start": sc.swarm.start, "goal": sc.swarm.goal,
+    """`swarm_mj.plot.plots.write_plots`' arguments for this run, but the folder. The clearance series
+    comes from the compiled obstacle grid here (~1 ms; `ObstacleField.min_distance` bit for bit): the
+    plot worker, which has no numba, took ~40 ms to compute it with NumPy."""
+    from swarm_mj.run.metrics import nearest_surface
+
+    sc, log, field = prep.scenario, result.log, prep.layout.field
+    clearance = nearest_surface(field, log.pos[:log.samples]).reshape(log.samples, log.n_uav) if field.count else None
+    return {"log": log, "obstacles": field, "start": sc.swarm.start, "goal": sc.swarm.goal,
             "l_safe": runner.L_SAFE_M, "d_collision": 2 * prep.airframe.radius, "title": title_of(prep, result),
-            "contacts": [(float(c.t), str(c.a), str(c.b)) for c in result.contacts]}
+            "contacts": [(float(c.t), str(c.a), str(c.b)) for c in result.contacts], "clearance": clearance}
 
 
 def write_run_plots(prep: runner.Prepared, result: RunResult, out: Path) -> list[Path]:
