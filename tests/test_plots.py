@@ -212,3 +212,42 @@ def test_a_clearance_series_given_by_the_run_is_the_one_drawn_and_equals_the_wor
     fig = plots.clearance_figure(log, field, clearance=half)
     uav2 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "UAV2").get_ydata()
     np.testing.assert_array_equal(uav2, np.minimum(half[:, 1], CLEARANCE_TOP_M))
+
+
+def _far_offset_log() -> RunLog:
+    """The test log 150 m off the origin in x and y: six-character tick labels ('−150.0' at worst)."""
+    log = _log(5)
+    log.pos[..., :2] -= 150.0
+    return log
+
+
+@pytest.mark.parametrize("log_of", [_log, _far_offset_log], ids=["near", "far"])
+def test_the_fixed_layout_keeps_every_text_and_legend_inside_the_figure(log_of) -> None:
+    """Labels, tick labels, the two-line title and the legend are inside the 800 x 600 figure; a legend
+    beside the axes does not overlap them; the axes keep more than half the figure's width."""
+    log = log_of()
+    far = np.array([[-140.0, -150.0, 0.6, 6.0]]) if log.pos[0, 0, 0] < -100 else None
+    obstacles = SimpleNamespace(cylinders=far) if far is not None else _obstacles()
+    title = "random_forest | improved engineered | seed 0 | reached\n"
+    figs = [plots.trajectory_figure(log, obstacles=obstacles, start=log.pos[0, 0], goal=log.pos[-1, 0] + 2,
+                                    title=title + "Trajectories (top view)"),
+            plots.speed_figure(log, title + "UAV speeds"),
+            plots.distances_figure(log, title=title + "Inter-UAV distances"),
+            plots.clearance_figure(log, obstacles, title=title + "Obstacle clearance"),
+            plots.formation_error_figure(log, title + "Formation error (followers)")]
+    for fig in figs:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        texts = [ax.title, ax.xaxis.label, ax.yaxis.label]
+        (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+        texts += [t for t in ax.get_xticklabels() if t.get_text() and x0 <= t.get_position()[0] <= x1]  # drawn ones
+        texts += [t for t in ax.get_yticklabels() if t.get_text() and y0 <= t.get_position()[1] <= y1]
+        boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in texts]
+        legend = ax.get_legend()
+        boxes.append(("legend", legend.get_window_extent(renderer)))
+        for what, box in boxes:
+            assert 0 <= box.x0 and box.x1 <= 800 and 0 <= box.y0 and box.y1 <= 600, (ax.get_title(), what, box)
+        if legend.get_bbox_to_anchor().x0 > ax.bbox.x1:  # beside the axes
+            assert boxes[-1][1].x0 >= ax.bbox.x1, ax.get_title()
+        assert ax.bbox.width > 400, ax.get_title()

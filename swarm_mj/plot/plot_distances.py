@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from swarm_mj.loop.log import RunLog
 from swarm_mj.plot.plot_marks import Contact, clip_top, contact_uavs, mark_contacts, sample_of
-from swarm_mj.plot.plot_style import MAX_LINES, color, label, n_samples, new_axes, thin, times
+from swarm_mj.plot.plot_style import MAX_LINES, color, label, n_samples, new_axes, place_axes, thin, times
 
 PAIR_CMAP = "cividis"
 PAIR_STYLES = ("-", "-.", ":")  # cycled with the shades; "--" is the safe line's
@@ -113,7 +113,7 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
     many = log.n_uav > 1 and len(_pair_index(log.n_uav)[0]) > MAX_LINES
     ax.set_title((title or "Inter-UAV distances") + (f" ({MAX_LINES} closest pairs)" if many else ""))
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -193,5 +193,5 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     ax.set_ylabel("distance to the nearest obstacle [m]")
     ax.set_title(title or "Obstacle clearance (UAV centre to surface)")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig

@@ -31,6 +31,38 @@ def new_axes(figsize: tuple[float, float] = FIGSIZE, dpi: int = DPI):
     return fig, fig.subplots()
 
 
+# The axes' place on the figure, in pixels at DPI (8 x 6 in: 800 x 600): below, room for the tick
+# labels and the axis label; above, for a two-line 12 pt title; on the left, the widest y tick label
+# as measured, with one character more (the draw's ticks may differ), the tick, the rotated axis label
+# and their pads. Instead of `Figure.tight_layout`, which measures every text of the figure once more
+# before the draw measures it again (~20 ms of each figure's ~160 ms of CPU).
+MARGIN_PX = {"bottom": 52, "top": 56, "right": 14}
+LEFT_PADS_PX = 30  # the figure's edge, the axis label's pad, the tick label's pad and the tick
+LEGEND_GAP_PX = 10  # between a legend placed outside the axes (bbox_to_anchor x > 1) and the figure's edge
+
+
+def place_axes(fig: Figure) -> None:
+    """Put the figure's one Axes inside the margins; a legend anchored right of the axes gets its
+    measured width beside them."""
+    renderer = fig.canvas.get_renderer()
+    w, h = fig.bbox.width, fig.bbox.height
+    ax = fig.axes[0]
+    labels = [t for t in ax.get_yticklabels() if t.get_text()]
+    widest = max((t.get_window_extent(renderer).width * (1 + 1 / len(t.get_text())) for t in labels), default=0.0)
+    ylabel = ax.yaxis.label.get_window_extent(renderer).width if ax.yaxis.label.get_text() else 0.0
+    left = (widest + ylabel + LEFT_PADS_PX) / w
+    right = 1 - MARGIN_PX["right"] / w
+    legend = ax.get_legend()
+    anchor = legend.get_bbox_to_anchor() if legend is not None else None
+    if anchor is not None and anchor.x0 > ax.bbox.x1:  # loc="center left", bbox_to_anchor=(f, y), f > 1
+        box = legend.get_window_extent(renderer)
+        f = (anchor.x0 - ax.bbox.x0) / ax.bbox.width  # the anchor, in axes widths from the axes' left edge
+        pad = box.x0 - anchor.x0  # the legend's border pad, px
+        # the legend's right edge, left * w + f * (right - left) * w + pad + box.width, at w - LEGEND_GAP_PX
+        right = max(0.5, left + (w - LEGEND_GAP_PX - pad - box.width - left * w) / (f * w))
+    fig.subplots_adjust(left=left, right=right, bottom=MARGIN_PX["bottom"] / h, top=1 - MARGIN_PX["top"] / h)
+
+
 def n_samples(log: RunLog) -> int:
     return int(log.count) if log.count > 0 else len(log.t)
 

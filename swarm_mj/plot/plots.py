@@ -18,14 +18,14 @@ from typing import Any
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from swarm_mj.loop.log import RunLog
 from swarm_mj.model.palette import GOAL_COLOR, UAV_COLORS
 from swarm_mj.plot.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, place_notes, sample_of
 from swarm_mj.plot.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
 from swarm_mj.shapes import SHAPES
-from swarm_mj.plot.plot_style import DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, thin, times
+from swarm_mj.plot.plot_style import (DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, place_axes,
+                                     thin, times)
 
 PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
 OBSTACLE_FACE = "#9c8f80"
@@ -93,7 +93,7 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
     ax.set_title(title or "Trajectories (top view)")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -112,7 +112,7 @@ def speed_figure(log: RunLog, title: str = "") -> Figure:
     ax.set_ylim(bottom=0)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -138,15 +138,11 @@ def formation_error_figure(log: RunLog, title: str = "") -> Figure:
     ax.grid(True, alpha=0.3)
     if log.n_uav > 1:
         ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
 def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Path:
-    # `tight_layout` leaves a placeholder layout engine behind, for which `savefig` draws the whole
-    # figure once more before drawing it for real; the layout is done, so drop it (same pixels)
-    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
-        fig.set_layout_engine(None)
     place_notes(fig)
     fit_titles(fig)
     fig.savefig(path, dpi=DPI, metadata=metadata, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
