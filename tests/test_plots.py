@@ -215,9 +215,11 @@ def test_a_clearance_series_given_by_the_run_is_the_one_drawn_and_equals_the_wor
 
 
 def _far_offset_log() -> RunLog:
-    """The test log 150 m off the origin in x and y: six-character tick labels ('−150.0' at worst)."""
+    """The test log 150 m off the origin in x and 1,500 m in y, spread 10x in y: five-character tick
+    labels ('−1600', '−1400', ...)."""
     log = _log(5)
-    log.pos[..., :2] -= 150.0
+    log.pos[..., 0] -= 150.0
+    log.pos[..., 1] = 10.0 * (log.pos[..., 1] - 150.0)
     return log
 
 
@@ -226,7 +228,7 @@ def test_the_fixed_layout_keeps_every_text_and_legend_inside_the_figure(log_of) 
     """Labels, tick labels, the two-line title and the legend are inside the 800 x 600 figure; a legend
     beside the axes does not overlap them; the axes keep more than half the figure's width."""
     log = log_of()
-    far = np.array([[-140.0, -150.0, 0.6, 6.0]]) if log.pos[0, 0, 0] < -100 else None
+    far = np.array([[-140.0, -1500.0, 0.6, 6.0]]) if log.pos[0, 0, 0] < -100 else None
     obstacles = SimpleNamespace(cylinders=far) if far is not None else _obstacles()
     title = "random_forest | improved engineered | seed 0 | reached\n"
     figs = [plots.trajectory_figure(log, obstacles=obstacles, start=log.pos[0, 0], goal=log.pos[-1, 0] + 2,
@@ -248,6 +250,10 @@ def test_the_fixed_layout_keeps_every_text_and_legend_inside_the_figure(log_of) 
         boxes.append(("legend", legend.get_window_extent(renderer)))
         for what, box in boxes:
             assert 0 <= box.x0 and box.x1 <= 800 and 0 <= box.y0 and box.y1 <= 600, (ax.get_title(), what, box)
+        yticks = [box for what, box in boxes[3:-1] if box.x1 <= ax.bbox.x0]  # y tick labels, left of the axes
+        xticks = [box for what, box in boxes[3:-1] if box.y1 <= ax.bbox.y0]
+        assert boxes[2][1].x1 <= min(b.x0 for b in yticks), ax.get_title()  # the y label overlaps none of them
+        assert boxes[1][1].y1 <= min(b.y0 for b in xticks), ax.get_title()  # the x label is under its tick labels
         if legend.get_bbox_to_anchor().x0 > ax.bbox.x1:  # beside the axes
             assert boxes[-1][1].x0 >= ax.bbox.x1, ax.get_title()
         assert ax.bbox.width > 400, ax.get_title()
