@@ -182,3 +182,78 @@ def test_two_hundred_uavs_plot_without_a_legend_per_uav(tmp_path: Path) -> None:
             import matplotlib.pyplot as plt
 
             plt.close(fig)
+
+
+def test_a_saved_png_holds_the_figure_pixel_for_pixel(tmp_path: Path) -> None:
+    """The PNG's fast zlib level loses nothing: the file decodes to the canvas the figure was drawn on,
+    8 x 6 in at 100 dpi, with its threshold text chunks, and it is no blank image."""
+    fig = plots.distances_figure(_log(), l_safe=L_SAFE, d_collision=D_COLLISION, title="test")
+    path = plots._save(fig, tmp_path / "distances.png", {"l_safe_m": f"{L_SAFE:g}"})
+    drawn = np.asarray(fig.canvas.buffer_rgba())
+    with Image.open(path) as im:
+        assert im.size == (800, 600) and im.mode == "RGBA"
+        assert float(im.text["l_safe_m"]) == L_SAFE
+        px = np.asarray(im)
+    assert np.array_equal(px, drawn)
+    assert px[..., :3].std() > 10.0  # not blank: lines, text and the grid on white
+    assert (px[..., :3].min(axis=2) < 128).mean() > 0.005  # a good share of dark pixels (text, lines)
+
+
+def test_a_clearance_series_given_by_the_run_is_the_one_drawn_and_equals_the_workers_own() -> None:
+    """`swarm_mj.run.outputs.plot_kwargs` hands clearance.png the compiled grid's series: it is
+    `ObstacleField.min_distance` bit for bit, so the figure is the same; a series given is the one drawn."""
+    from swarm_mj.plot.plot_distances import CLEARANCE_TOP_M, as_field, clearances
+    from swarm_mj.run.metrics import nearest_surface
+
+    log, field = _log(), as_field(_obstacles())
+    given = nearest_surface(field, log.pos[: log.samples]).reshape(log.samples, log.n_uav)
+    assert np.array_equal(given, clearances(log, field))
+    half = 0.5 * given
+    fig = plots.clearance_figure(log, field, clearance=half)
+    uav2 = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "UAV2").get_ydata()
+    np.testing.assert_array_equal(uav2, np.minimum(half[:, 1], CLEARANCE_TOP_M))
+
+
+def _far_offset_log() -> RunLog:
+    """The test log 150 m off the origin in x and 1,500 m in y, spread 10x in y: five-character tick
+    labels ('−1600', '−1400', ...)."""
+    log = _log(5)
+    log.pos[..., 0] -= 150.0
+    log.pos[..., 1] = 10.0 * (log.pos[..., 1] - 150.0)
+    return log
+
+
+@pytest.mark.parametrize("log_of", [_log, _far_offset_log], ids=["near", "far"])
+def test_the_fixed_layout_keeps_every_text_and_legend_inside_the_figure(log_of) -> None:
+    """Labels, tick labels, the two-line title and the legend are inside the 800 x 600 figure; a legend
+    beside the axes does not overlap them; the axes keep more than half the figure's width."""
+    log = log_of()
+    far = np.array([[-140.0, -1500.0, 0.6, 6.0]]) if log.pos[0, 0, 0] < -100 else None
+    obstacles = SimpleNamespace(cylinders=far) if far is not None else _obstacles()
+    title = "random_forest | improved engineered | seed 0 | reached\n"
+    figs = [plots.trajectory_figure(log, obstacles=obstacles, start=log.pos[0, 0], goal=log.pos[-1, 0] + 2,
+                                    title=title + "Trajectories (top view)"),
+            plots.speed_figure(log, title + "UAV speeds"),
+            plots.distances_figure(log, title=title + "Inter-UAV distances"),
+            plots.clearance_figure(log, obstacles, title=title + "Obstacle clearance"),
+            plots.formation_error_figure(log, title + "Formation error (followers)")]
+    for fig in figs:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        ax = fig.axes[0]
+        texts = [ax.title, ax.xaxis.label, ax.yaxis.label]
+        (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+        texts += [t for t in ax.get_xticklabels() if t.get_text() and x0 <= t.get_position()[0] <= x1]  # drawn ones
+        texts += [t for t in ax.get_yticklabels() if t.get_text() and y0 <= t.get_position()[1] <= y1]
+        boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in texts]
+        legend = ax.get_legend()
+        boxes.append(("legend", legend.get_window_extent(renderer)))
+        for what, box in boxes:
+            assert 0 <= box.x0 and box.x1 <= 800 and 0 <= box.y0 and box.y1 <= 600, (ax.get_title(), what, box)
+        yticks = [box for what, box in boxes[3:-1] if box.x1 <= ax.bbox.x0]  # y tick labels, left of the axes
+        xticks = [box for what, box in boxes[3:-1] if box.y1 <= ax.bbox.y0]
+        assert boxes[2][1].x1 <= min(b.x0 for b in yticks), ax.get_title()  # the y label overlaps none of them
+        assert boxes[1][1].y1 <= min(b.y0 for b in xticks), ax.get_title()  # the x label is under its tick labels
+        if legend.get_bbox_to_anchor().x0 > ax.bbox.x1:  # beside the axes
+            assert boxes[-1][1].x0 >= ax.bbox.x1, ax.get_title()
+        assert ax.bbox.width > 400, ax.get_title()

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from swarm_mj.loop.log import RunLog
 from swarm_mj.plot.plot_marks import Contact, clip_top, contact_uavs, mark_contacts, sample_of
-from swarm_mj.plot.plot_style import MAX_LINES, color, label, n_samples, new_axes, thin, times
+from swarm_mj.plot.plot_style import MAX_LINES, color, label, n_samples, new_axes, place_axes, thin, times
 
 PAIR_CMAP = "cividis"
 PAIR_STYLES = ("-", "-.", ":")  # cycled with the shades; "--" is the safe line's
@@ -113,7 +113,7 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
     many = log.n_uav > 1 and len(_pair_index(log.n_uav)[0]) > MAX_LINES
     ax.set_title((title or "Inter-UAV distances") + (f" ({MAX_LINES} closest pairs)" if many else ""))
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -150,9 +150,11 @@ def clearances(log: RunLog, obstacles: Any, samples: np.ndarray | None = None) -
 
 
 def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact: float = 0.36,
-                     title: str = "", contacts: Sequence[Contact] = ()) -> Figure:
+                     title: str = "", contacts: Sequence[Contact] = (), clearance: np.ndarray | None = None) -> Figure:
     """Each UAV centre's distance to the nearest obstacle surface [m] over time [s], with the safe
     distance and the contact distance (the airframe's radius: closer than that, a prop strikes).
+    `clearance`: those distances (T, n) at every log sample if the caller has them (`clearances`
+    computes them otherwise).
 
     The axis ends at CLEARANCE_TOP_M (or lower, when every value is lower), so that the near-miss
     band stays readable; farther values are drawn on the top edge under a hatched band that says so.
@@ -161,7 +163,7 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     # a big swarm at most MAX_POINTS samples per line (the exact minimum is in metrics.json)
     k_idx = np.arange(n_samples(log)) if log.n_uav <= MAX_LINES else thin(n_samples(log))
     t = times(log)[k_idx]
-    c = clearances(log, obstacles, k_idx)
+    c = clearances(log, obstacles, k_idx) if clearance is None else np.asarray(clearance, float)[k_idx]
     top = safe * 3
     if c.size and np.isfinite(c).any():
         top = max(top, min(float(np.nanmax(np.where(np.isfinite(c), c, np.nan))), CLEARANCE_TOP_M))
@@ -191,5 +193,5 @@ def clearance_figure(log: RunLog, obstacles: Any, *, safe: float = 0.5, contact:
     ax.set_ylabel("distance to the nearest obstacle [m]")
     ax.set_title(title or "Obstacle clearance (UAV centre to surface)")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig

@@ -18,18 +18,21 @@ from typing import Any
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from swarm_mj.loop.log import RunLog
 from swarm_mj.model.palette import GOAL_COLOR, UAV_COLORS
 from swarm_mj.plot.plot_marks import Contact, contact_uavs, mark_contacts, mark_formation, place_notes, sample_of
 from swarm_mj.plot.plot_distances import clearance_figure, distances_figure, pair_distances  # noqa: F401 (API)
 from swarm_mj.shapes import SHAPES
-from swarm_mj.plot.plot_style import DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, thin, times
+from swarm_mj.plot.plot_style import (DPI, MAX_LINES, color, fit_titles, label, n_samples, new_axes, place_axes,
+                                     thin, times)
 
 PLOT_NAMES = ("trajectory.png", "speed.png", "distances.png", "clearance.png", "formation_error.png")
 OBSTACLE_FACE = "#9c8f80"
 OBSTACLE_EDGE = "#4d443b"
+# zlib level 1, not Pillow's 6: the same pixels (PNG is lossless), ~10 ms less per 800 x 600 figure
+# (13 against 22 ms of CPU); random_forest's five PNGs 527 kB against 493 kB
+PNG_COMPRESS_LEVEL = 1
 
 
 def _rows(obstacles: Any, name: str, width: int) -> np.ndarray:
@@ -90,7 +93,7 @@ def trajectory_figure(log: RunLog, *, obstacles: Any, start: np.ndarray, goal: n
     ax.set_title(title or "Trajectories (top view)")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -109,7 +112,7 @@ def speed_figure(log: RunLog, title: str = "") -> Figure:
     ax.set_ylim(bottom=0)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
@@ -135,18 +138,14 @@ def formation_error_figure(log: RunLog, title: str = "") -> Figure:
     ax.grid(True, alpha=0.3)
     if log.n_uav > 1:
         ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-    fig.tight_layout()
+    place_axes(fig)
     return fig
 
 
 def _save(fig: Figure, path: Path, metadata: dict[str, str] | None = None) -> Path:
-    # `tight_layout` leaves a placeholder layout engine behind, for which `savefig` draws the whole
-    # figure once more before drawing it for real; the layout is done, so drop it (same pixels)
-    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
-        fig.set_layout_engine(None)
     place_notes(fig)
     fit_titles(fig)
-    fig.savefig(path, dpi=DPI, metadata=metadata)
+    fig.savefig(path, dpi=DPI, metadata=metadata, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
@@ -164,6 +163,7 @@ def write_plots(
     timings: dict[str, float] | None = None,
     only: Sequence[str] | None = None,
     contacts: Sequence[Contact] = (),
+    clearance: np.ndarray | None = None,
 ) -> list[Path]:
     """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png
     (`only`: just these of `PLOT_NAMES`, in that order).
@@ -174,7 +174,9 @@ def write_plots(
     at which two airframes touch (twice the radius; half of it is the contact distance to an
     obstacle). `title` is prefixed to each figure's title. `timings`, if given, receives the
     seconds each PNG took. `contacts`: (t, geom a, geom b) of every contact, marked on the
-    trajectory, distance and clearance plots. Returns the paths.
+    trajectory, distance and clearance plots. `clearance`: each UAV's distance to the nearest obstacle
+    surface (T, n) at every log sample, if the caller has it (else clearance.png computes it). Returns
+    the paths.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -188,7 +190,8 @@ def write_plots(
                                                    title=pre + "Inter-UAV distances", contacts=contacts),
          {"l_safe_m": f"{l_safe:g}", "d_collision_m": f"{d_collision:g}"}),
         ("clearance.png", lambda: clearance_figure(log, obstacles, safe=obstacle_safe, contact=contact,
-                                                   title=pre + "Obstacle clearance", contacts=contacts),
+                                                   title=pre + "Obstacle clearance", contacts=contacts,
+                                                   clearance=clearance),
          {"obstacle_safe_m": f"{obstacle_safe:g}", "contact_m": f"{contact:g}"}),
         ("formation_error.png", lambda: formation_error_figure(log, title=pre + "Formation error (followers)"), None),
     ]
