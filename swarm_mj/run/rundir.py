@@ -195,11 +195,12 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 
 def save_log(path: Path, log) -> None:
-    """The run's time series (a RunLog) as a compressed .npz (arrays named as RunLog's fields)."""
+    """The run's time series (a RunLog) as an .npz (arrays named as RunLog's fields), not compressed:
+    zlib cost 77 ms of CPU after a random_forest flight against 3 ms, for 1.6 against 2.2 MB."""
     arrays = {k: v for k, v in log.__dict__.items() if isinstance(v, np.ndarray)}
     tmp = path.with_name(f".{path.name}.tmp.npz")
     try:
-        np.savez_compressed(tmp, **arrays, dt=log.dt)
+        np.savez(tmp, **arrays, dt=log.dt)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
