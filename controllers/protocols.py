@@ -8,8 +8,8 @@ reference trajectories of the flight tests are two implementations among many.
 `StateEstimate`, `Controller`: a controller is any object that declares the rate it runs at
 (``rate_hz``) and what it outputs (``output``: rotor thrusts, or collective thrust and body torques
 that the project's mixer allocates), and maps the state estimate and the setpoints to that output
-(``compute``). The built-in cascade (`controllers.flight.cascade`) and the geometric SE(3)
-controller (`controllers.flight.se3`) are two of them. A controller may also offer a fused tick
+(``compute``). The built-in cascade (`swarm_mj.controllers.flight.cascade`) and the geometric SE(3)
+controller (`swarm_mj.controllers.flight.se3`) are two of them. A controller may also offer a fused tick
 (`FusedController`: the cascade does), which the simulator then calls in place of ``compute``.
 docs/api.md documents the protocols. NumPy only: this module never imports MuJoCo.
 """
@@ -21,7 +21,7 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from controllers.flight.vehicle import VehicleParams
+from .flight.vehicle import VehicleParams
 
 
 @dataclass

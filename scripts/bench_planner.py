@@ -27,9 +27,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from controllers.planning.obstacles import ObstacleField  # noqa: E402
-from controllers.planning.planner import FormationSpec, SwarmPlanner  # noqa: E402
-from controllers.planning.planner_config import PlannerConfig  # noqa: E402
+from swarm_mj.controllers.planning.obstacles import ObstacleField  # noqa: E402
+from swarm_mj.controllers.planning.planner import FormationSpec, SwarmPlanner  # noqa: E402
+from swarm_mj.controllers.planning.planner_config import PlannerConfig  # noqa: E402
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 DT = 0.02

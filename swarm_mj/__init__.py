@@ -7,7 +7,7 @@ imports neither MuJoCo nor any GL library and prints nothing:
     load_scenario, list_scenarios  shipped name or .toml path -> Scenario; the shipped ones
     Scenario                       Scenario.from_dict({...}): a scenario built in Python
     Setpoints, Planner, StateEstimate, Controller, ROTOR_THRUSTS, THRUST_TORQUES
-                                   the planner and controller protocols (controllers.protocols)
+                                   the planner and controller protocols (swarm_mj.controllers.protocols)
     InputError                     bad input: the message names the file, key and problem
     __version__                    the installed distribution's version (pyproject.toml's, one source)
 """
@@ -15,13 +15,22 @@ imports neither MuJoCo nor any GL library and prints nothing:
 from __future__ import annotations
 
 import importlib
+import os
+
+# The flight software is the repository's top-level controllers/ folder, installed as swarm_mj.controllers
+# (pyproject.toml's package-dir mapping). Run from a checkout, this package's path also holds the
+# repository root so that swarm_mj.controllers is that folder; an installed wheel has it in place.
+_here = os.path.dirname(__file__)
+if not os.path.isdir(os.path.join(_here, "controllers")) and os.path.isfile(
+        os.path.join(_here, os.pardir, "controllers", "__init__.py")):
+    __path__.append(os.path.dirname(_here))  # noqa: F821 - a package's own __path__
 
 _LAZY = {
     "fly": "swarm_mj.api", "Run": "swarm_mj.api",
     "load_scenario": "swarm_mj.scenario", "list_scenarios": "swarm_mj.scenario", "Scenario": "swarm_mj.scenario",
-    "Setpoints": "controllers.protocols", "Planner": "controllers.protocols",
-    "StateEstimate": "controllers.protocols", "Controller": "controllers.protocols",
-    "ROTOR_THRUSTS": "controllers.protocols", "THRUST_TORQUES": "controllers.protocols",
+    "Setpoints": "swarm_mj.controllers.protocols", "Planner": "swarm_mj.controllers.protocols",
+    "StateEstimate": "swarm_mj.controllers.protocols", "Controller": "swarm_mj.controllers.protocols",
+    "ROTOR_THRUSTS": "swarm_mj.controllers.protocols", "THRUST_TORQUES": "swarm_mj.controllers.protocols",
     "InputError": "swarm_mj.errors",
 }
 

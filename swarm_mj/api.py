@@ -7,8 +7,8 @@
 
 `planner` is "improved", "traditional" (the built-in APF planners), an installed plug-in's name,
 "package.module:Name" (`swarm_mj.plugins`) or any object with ``reset(pos)`` and
-``step(t, pos, vel) -> Setpoints`` (`controllers.protocols.Planner`). `controller` is "cascade",
-"se3", a plug-in's name or "package.module:Name", or any `controllers.protocols.Controller`.
+``step(t, pos, vel) -> Setpoints`` (`swarm_mj.controllers.protocols.Planner`). `controller` is "cascade",
+"se3", a plug-in's name or "package.module:Name", or any `swarm_mj.controllers.protocols.Controller`.
 docs/api.md documents both protocols. Bad input raises `swarm_mj.InputError` naming the file (or dict), key and problem.
 """
 
@@ -34,7 +34,7 @@ if "mujoco" not in sys.modules:  # MuJoCo binds its GL backend at import: choose
     except InputError:
         pass  # a MUJOCO_GL value MuJoCo rejects: its own import error will say so
 
-from controllers.protocols import Controller, Planner  # noqa: E402
+from swarm_mj.controllers.protocols import Controller, Planner  # noqa: E402
 from swarm_mj.run import runner  # noqa: E402
 from swarm_mj.loop.log import ContactEvent, RunLog  # noqa: E402
 from swarm_mj.run.outputs import OutputSpec, write_run  # noqa: E402

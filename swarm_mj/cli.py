@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
+from swarm_mj.controllers.planning.planner_config import KINDS, VARIANTS  # names only: no NumPy
 from swarm_mj.cli_args import Parser, Version, fps, out_path, topology, positive_int, video_size
 from swarm_mj.names import Camera, Dynamics, exit_status, values
 
@@ -339,7 +339,7 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
         if sc.swarm.n_uav != 5:
             raise InputError("--topology tree is the paper's five-UAV tree; this scenario has "
                              f"{sc.swarm.n_uav} UAVs (give parents like 0,1,1,...)")
-        from controllers.planning.formation import PAPER_TREE
+        from swarm_mj.controllers.planning.formation import PAPER_TREE
 
         parents = PAPER_TREE
     elif args.topology == "leader":

@@ -27,9 +27,9 @@ class InputError(ValueError):
 
 class PlannerError(InputError):
     """A user's planner object failed: a call raised, or returned what the protocol does not allow.
-    The message names the object, the call and what came back (controllers.protocols.Planner)."""
+    The message names the object, the call and what came back (swarm_mj.controllers.protocols.Planner)."""
 
 
 class ControllerError(InputError):
     """A user's controller object failed: a call raised, or returned what the protocol does not allow.
-    The message names the object, the call and what came back (controllers.protocols.Controller)."""
+    The message names the object, the call and what came back (swarm_mj.controllers.protocols.Controller)."""

@@ -12,8 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from controllers.flight.rotations import tilt_of, yaw_of
-from controllers.flight.trajectories import CircleReference, LineReference, StepReference
+from swarm_mj.controllers.flight.rotations import tilt_of, yaw_of
+from swarm_mj.controllers.flight.trajectories import CircleReference, LineReference, StepReference
 from swarm_mj.loop.log import RunLog
 from swarm_mj.loop.sim import RunResult, Simulation
 

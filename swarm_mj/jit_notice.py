@@ -57,7 +57,7 @@ def compiled() -> tuple[int, float]:
 
 def _helped() -> int:
     """Functions the fused tick's helper processes compiled (0 when none ran)."""
-    warm = sys.modules.get("controllers.planning.tick_warm")
+    warm = sys.modules.get("swarm_mj.controllers.planning.tick_warm")
     return warm.helped()[0] if warm is not None else 0
 
 

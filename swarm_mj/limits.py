@@ -148,7 +148,7 @@ _BUDGET_EXPONENT = {"route_cell": -2.0, "trap_window_s": 1.0, "vt_step": -1.0, "
 
 def memory_budget() -> int:
     """The memory budget in bytes: SWARM_MJ_MEMORY_MB (default 1024 MB); InputError if it is not a number > 0."""
-    from controllers.planning.budget import budget_bytes
+    from swarm_mj.controllers.planning.budget import budget_bytes
 
     try:
         return budget_bytes()
@@ -158,7 +158,7 @@ def memory_budget() -> int:
 
 def log_bytes(n_uav: int, duration_s: float) -> int:
     """Bytes of the run log `Simulation.run` allocates up front for `duration_s` (swarm_mj.loop.log.RunLog)."""
-    from controllers.flight.rates import RATES
+    from swarm_mj.controllers.flight.rates import RATES
     from swarm_mj.loop.log import RunLog
 
     one = RunLog(n_uav=n_uav, nq=7 * n_uav, dt=RATES.log_dt, capacity=1)
@@ -171,8 +171,8 @@ def check_memory(cfg, scenario, duration_s: float | None = None) -> None:
     the run log, the route grid, the trap window and the virtual-target probes (their sizes:
     controllers/planning/budget.py). `cfg` is the PlannerConfig the run will fly (None: a plug-in planner,
     whose buffers are its own)."""
-    from controllers.flight.rates import RATES
-    from controllers.planning.budget import MEMORY_BUDGET_ENV, Buffer, over_budget, planner_buffers, size_text
+    from swarm_mj.controllers.flight.rates import RATES
+    from swarm_mj.controllers.planning.budget import MEMORY_BUDGET_ENV, Buffer, over_budget, planner_buffers, size_text
 
     sw = scenario.swarm
     duration = scenario.duration_s if duration_s is None else duration_s

@@ -55,7 +55,7 @@ class Controller(StrEnum):
 class Planner(StrEnum):
     """The built-in planner kinds (--planner, [planner] kind); plug-ins add their own names.
 
-    = controllers.planning.planner_config.KINDS, which the flight software keeps itself (it never
+    = swarm_mj.controllers.planning.planner_config.KINDS, which the flight software keeps itself (it never
     imports swarm_mj); tests/test_names.py holds the two equal."""
 
     IMPROVED = "improved"

@@ -14,7 +14,7 @@ The object named is a planner or controller itself, or a class or function that 
 A planner factory is called with the keyword arguments it declares among `scenario` (this seed's
 `swarm_mj.Scenario`) and the other keys of the scenario's `[planner]` table; a controller factory
 is called with no arguments (its `reset(vehicle, state)` gives it the airframe). What comes back must
-satisfy the protocol (`controllers.protocols`): every failure is one `InputError` naming the
+satisfy the protocol (`swarm_mj.controllers.protocols`): every failure is one `InputError` naming the
 argument, the name and what is wrong.
 
 This module imports neither NumPy nor MuJoCo: `swarm-mj list` and `--help` stay light.

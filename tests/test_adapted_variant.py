@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from controllers.planning.planner_config import OBSTACLE_SAFE_M
+from swarm_mj.controllers.planning.planner_config import OBSTACLE_SAFE_M
 from swarm_mj.run.runner import fly, metrics_of, prepare
 
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.cascade import ControllerGains
-from controllers.flight.gains import cascade_gains, se3_gains, time_scales
-from controllers.flight.se3 import SE3Controller, SE3Gains
+from swarm_mj.controllers.flight.cascade import ControllerGains
+from swarm_mj.controllers.flight.gains import cascade_gains, se3_gains, time_scales
+from swarm_mj.controllers.flight.se3 import SE3Controller, SE3Gains
 from swarm_mj import flight_tests as ft
 from swarm_mj.run import runner
 from swarm_mj.model.airframe import airframe_named, controller_for, shipped_airframes

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.rows import saturate_rows
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.rows import saturate_rows
 from oracles import apf
 
 ETA, RHO0, L, MARGIN = 50.0, 5.0, 5.0, 0.4

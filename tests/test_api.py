@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import swarm_mj
-from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Setpoints
+from swarm_mj.controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, Setpoints
 from swarm_mj.testing import assert_flies
 
 ROOT = Path(__file__).resolve().parents[1]

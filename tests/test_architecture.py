@@ -1,4 +1,6 @@
-"""The flight software (controllers/) runs without the simulator: it never imports MuJoCo or swarm_mj."""
+"""The flight software (controllers/, installed as swarm_mj.controllers) runs without the simulator: it
+never imports MuJoCo, dm_control or any of swarm_mj, and reaches its own modules by relative imports
+(an absolute `swarm_mj.controllers` import would read as the simulator's to a reader and to a grep)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,8 @@ import sys
 from pathlib import Path
 
 CONTROLLERS = Path(__file__).resolve().parents[1] / "controllers"
-FORBIDDEN = ("mujoco", "dm_control", "swarm_mj")
+FORBIDDEN = ("mujoco", "dm_control", "swarm_mj", "controllers")  # "controllers": no such top-level package
+OWN = "swarm_mj.controllers"  # the name the flight software is imported by, from outside
 
 
 def test_no_forbidden_import_statements():
@@ -17,17 +20,18 @@ def test_no_forbidden_import_statements():
             names = []
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module]
             for name in names:
                 assert name.split(".")[0] not in FORBIDDEN, f"{path.name} imports {name}"
 
 
 def test_importing_every_controller_module_loads_no_simulator():
-    mods = [".".join(("controllers",) + p.relative_to(CONTROLLERS).with_suffix("").parts)
+    mods = [".".join((OWN,) + p.relative_to(CONTROLLERS).with_suffix("").parts)
             for p in sorted(CONTROLLERS.rglob("*.py")) if p.stem != "__init__"]
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in mods) + (
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')]\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'swarm_mj')\n"
+        f"       and m != 'swarm_mj' and not m.startswith({OWN + '.'!r}) and m != {OWN!r}]\n"
         "assert not bad, bad\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

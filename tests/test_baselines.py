@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from controllers.planning.cbf_kernel import cbf_filter, project_qp
-from controllers.planning.compiled_sdf import pack
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.orca_kernel import orca_velocities
+from swarm_mj.controllers.planning.cbf_kernel import cbf_filter, project_qp
+from swarm_mj.controllers.planning.compiled_sdf import pack
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.orca_kernel import orca_velocities
 
 EMPTY = pack(ObstacleField.empty())
 # agent radius, obstacle radius, tau, tau_obstacle, dt, v_max, neighbour dist, obstacle reach
@@ -236,8 +236,8 @@ def test_cbf_commands_v_safe_without_the_planners_acceleration_feed_forward():
     """A UAV the filter changes flies v_safe: its acceleration feed-forward is dropped, also the part
     orthogonal to the change (here 8 m/s^2 down beside a column the QP slows it for: the filter once
     kept that part, and such parts drove UAVs into columns); an unchanged UAV keeps the planner's setpoints."""
-    from controllers.planning.cbf_filter import CbfSafety
-    from controllers.protocols import Setpoints
+    from swarm_mj.controllers.planning.cbf_filter import CbfSafety
+    from swarm_mj.controllers.protocols import Setpoints
 
     class Straight:  # a planner that flies both UAVs at 3 m/s along +x, accelerating down
         def reset(self, pos):

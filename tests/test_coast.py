@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner import SwarmPlanner
 from swarm_mj.loop.log import SETPOINT_COLUMNS
 from swarm_mj.run.runner import fly, prepare
 
@@ -89,7 +89,7 @@ def test_a_fault_a_contact_and_the_time_limit_return_to_the_policy(monkeypatch):
 def test_a_wrapped_planner_is_called_every_tick(wrapper, monkeypatch):
     """The CBF safety filter and the comms link wrap the built-in planner (and pass its attributes on):
     their own step must run at every tick, so the compiled loop never flies the inner fused tick."""
-    from controllers.planning.cbf_filter import CbfSafety
+    from swarm_mj.controllers.planning.cbf_filter import CbfSafety
     from swarm_mj.loop.comms import CommsLink
 
     cls = CbfSafety if wrapper == "cbf" else CommsLink

@@ -1,4 +1,4 @@
-"""The cascade's one body (`controllers.flight.cascade.cascade_tick` and its loops' kernels) against its
+"""The cascade's one body (`swarm_mj.controllers.flight.cascade.cascade_tick` and its loops' kernels) against its
 independent NumPy derivation (tests/oracles/cascade_numpy.py): the same rotor commands to 1e-9 N on
 inputs recorded in flight (hover, steps, a saturating manoeuvre, a swarm run) and on random states far
 from hover (every limit and the mixer's priorities); then the compiled closed loop against the
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.cascade import CascadedController
-from controllers.protocols import ROTOR_THRUSTS, StateEstimate
+from swarm_mj.controllers.flight.cascade import CascadedController
+from swarm_mj.controllers.protocols import ROTOR_THRUSTS, StateEstimate
 from swarm_mj import flight_tests as ft
 from swarm_mj.model.airframe import load_airframe
 from swarm_mj.loop.arena import arena_simulation
@@ -144,7 +144,7 @@ def _both_engines(starts, ref, duration, obstacles=(), faults=(), **kw):
 
 @pytest.mark.parametrize("case", ["column", "ground_keep_going", "two_uavs", "fault", "nan"])
 def test_compiled_loop_flies_the_same_run(case):
-    from controllers.flight.trajectories import LineReference, StepReference
+    from swarm_mj.controllers.flight.trajectories import LineReference, StepReference
     from swarm_mj.scenario import CylinderSpec
     p = [[0.0, 0.0, 2.0]]
     if case == "column":  # a contact that ends the run

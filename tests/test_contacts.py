@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.trajectories import LineReference, StepReference
+from swarm_mj.controllers.flight.trajectories import LineReference, StepReference
 from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.scenario import BoxSpec, CylinderSpec
 

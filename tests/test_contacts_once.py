@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import swarm_mj
-from controllers.protocols import Setpoints
+from swarm_mj.controllers.protocols import Setpoints
 from swarm_mj.video.annotate import RunEvents
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.mixer import Mixer
+from swarm_mj.controllers.flight.mixer import Mixer
 from swarm_mj import flight_tests as ft
 from swarm_mj.model.airframe import load_airframe
 from swarm_mj.loop.arena import arena_simulation

@@ -7,7 +7,7 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
-from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
 from swarm_mj.scenario import parse_obstacles, parse_swarm, parse_tables, randomize, readers
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -107,8 +107,8 @@ def test_every_function_a_docstring_calls_exists():
 
 
 def test_the_docstring_checks_catch_what_they_are_for():
-    assert not _resolves("controllers.flight.cascade.rate_and_mixer")
-    assert _resolves("controllers.flight.cascade.cascade_tick") and _resolves("swarm_mj.fly")
+    assert not _resolves("swarm_mj.controllers.flight.cascade.rate_and_mixer")
+    assert _resolves("swarm_mj.controllers.flight.cascade.cascade_tick") and _resolves("swarm_mj.fly")
     gone = "contracts" + ".md"
     assert FILE.findall(f"see {gone} section 3 and docs/api.md") == [gone, "docs/api.md"]
     assert gone not in {Path(f).name for f in REPO_FILES}

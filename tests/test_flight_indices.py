@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.loop.log import RunLog
 from swarm_mj.run.metrics import AIR_DENSITY_KGPM3, flight_indices
 

@@ -17,13 +17,13 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.planner_config import PlannerConfig
-from controllers.planning.safety_filter import limit_obstacles
-from controllers.planning.state import FormationSpec
-from controllers.planning.virtual_targets import VirtualTargets
+from swarm_mj.controllers.planning.formation import PAPER_TREE
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.safety_filter import limit_obstacles
+from swarm_mj.controllers.planning.state import FormationSpec
+from swarm_mj.controllers.planning.virtual_targets import VirtualTargets
 
 A, T_R, STOP = 2.0, 0.25, 0.8  # brake_accel, reaction_time, obstacle_safe + stop_margin (the defaults)
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from controllers.planning import tick_warm
+from swarm_mj.controllers.planning import tick_warm
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +49,7 @@ def test_no_helper_when_switched_off_or_the_tick_compiled(monkeypatch):
 _COUNT = """
 import json, sys
 from numba.core import event
-from controllers.planning import tick_warm
+from swarm_mj.controllers.planning import tick_warm
 names = []
 class L(event.Listener):
     def on_start(self, ev):

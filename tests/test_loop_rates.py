@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.trajectories import StepReference
+from swarm_mj.controllers.flight.trajectories import StepReference
 from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
 

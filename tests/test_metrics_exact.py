@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.loop.log import ContactEvent, RunLog
 from swarm_mj.run.metrics import RunIdentity, compute_metrics, pair_distances
 from swarm_mj.run.runner import metrics_of, prepare

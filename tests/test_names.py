@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from controllers.planning.planner_config import KINDS
+from swarm_mj.controllers.planning.planner_config import KINDS
 from swarm_mj import limits, names
 from swarm_mj.names import Baseline, Camera, Controller, Dynamics, Engine, Planner, RunStatus, exit_status, run_ok
 

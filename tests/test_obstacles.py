@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 
 
 def _field(cyl=(), box=(), sph=()) -> ObstacleField:
@@ -215,7 +215,7 @@ def test_one_body_matches_the_numpy_oracle(mixed, run: str) -> None:
     """sdf.py's kernels, compiled (the flight) and interpreted (the engine "numpy", a scenario's load),
     against the vectorised derivation of tests/oracles/sdf_numpy.py on random and edge-case points:
     inside boxes, above cylinder tops, on axes and at sphere centres, on faces, rims and ties."""
-    from controllers.planning import compiled_sdf
+    from swarm_mj.controllers.planning import compiled_sdf
     from oracles import sdf_numpy
 
     f, _ = mixed
@@ -239,7 +239,7 @@ def test_one_body_matches_the_numpy_oracle(mixed, run: str) -> None:
 
 def test_compiled_and_interpreted_agree_bit_for_bit(mixed) -> None:
     """The two executions of the one body give the same bits (np.hypot: the C library's in both)."""
-    from controllers.planning import compiled_sdf
+    from swarm_mj.controllers.planning import compiled_sdf
 
     f, _ = mixed
     p = _edge_points(f, np.random.default_rng(6))
@@ -259,7 +259,7 @@ def test_a_query_before_numba_loads_imports_none() -> None:
     import subprocess
     import sys
 
-    code = ("import json, sys, numpy as np\nfrom controllers.planning.obstacles import ObstacleField\n"
+    code = ("import json, sys, numpy as np\nfrom swarm_mj.controllers.planning.obstacles import ObstacleField\n"
             "f = ObstacleField(np.array([[0, 0, 1, 2.0]]), np.array([[3, 0, 1, 0.5, 0.5, 1, 0.3]]),"
             " np.array([[0, 3, 1, 0.5]]), ('c', 'b', 's'))\n"
             "p = np.random.default_rng(0).uniform(-2, 4, (50, 3))\n"

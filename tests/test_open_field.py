@@ -57,7 +57,7 @@ def test_crosswind_open_field_still_reaches(tmp_path):
     assert m["min_inter_uav_distance_m"] >= 1.0
     assert m["tracking_error_rms_m"] < 0.2
     # the air moves toward +y, so drag pushes +y and the swarm leans into the wind: thrust axis toward -y
-    from controllers.flight.rotations import quat_to_body_z
+    from swarm_mj.controllers.flight.rotations import quat_to_body_z
 
     bz = quat_to_body_z(r.log.quat[len(r.log.t) // 2:, 0])
     assert bz[:, 1].mean() < -0.01

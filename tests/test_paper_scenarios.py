@@ -18,7 +18,7 @@ import pytest  # noqa: E402
 
 from swarm_mj.run.runner import fly, metrics_of, prepare  # noqa: E402
 from swarm_mj.scenario import load_scenario  # noqa: E402
-from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M  # noqa: E402
+from swarm_mj.controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M  # noqa: E402
 
 SCENARIOS = (
     "open_field",

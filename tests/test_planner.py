@@ -11,10 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.protocols import Setpoints
-from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import FormationSpec, SwarmPlanner
+from swarm_mj.controllers.protocols import Setpoints
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
 from swarm_mj.loop.goal import GoalCheck
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)

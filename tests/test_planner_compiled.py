@@ -13,13 +13,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.planning import compiled_grid, compiled_sdf
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
-from controllers.planning.route import RouteParams, plan_route
-from controllers.planning.route_follower import RouteFollower
-from controllers.planning.state import FormationSpec
+from swarm_mj.controllers.planning import compiled_grid, compiled_sdf
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
+from swarm_mj.controllers.planning.route import RouteParams, plan_route
+from swarm_mj.controllers.planning.route_follower import RouteFollower
+from swarm_mj.controllers.planning.state import FormationSpec
 from oracles import sdf_numpy
 from oracles.planner_numpy import numpy_planner
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.planner_config import ADAPTED_VARIANT, PlannerConfig
-from controllers.planning.state import FormationSpec
-from controllers.planning.uav_repulsion import KhatibPairRepulsion
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import ADAPTED_VARIANT, PlannerConfig
+from swarm_mj.controllers.planning.state import FormationSpec
+from swarm_mj.controllers.planning.uav_repulsion import KhatibPairRepulsion
 from test_planner_compiled import FIELD, GOAL, PARENTS, START, V_OFFSETS
 
 _ANG = np.linspace(-1.2, 1.2, 9)  # an arc of columns across the straight line, open toward the start

@@ -12,16 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.attraction import AttractiveField
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
-from controllers.planning.state import FormationSpec
-from controllers.planning.trap_detection import ForceTrapDetector
-from controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
-from controllers.planning.virtual_targets import VirtualTargets
+from swarm_mj.controllers.planning.attraction import AttractiveField
+from swarm_mj.controllers.planning.formation import PAPER_TREE
+from swarm_mj.controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import PAPER_VARIANT, PlannerConfig
+from swarm_mj.controllers.planning.state import FormationSpec
+from swarm_mj.controllers.planning.trap_detection import ForceTrapDetector
+from swarm_mj.controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
+from swarm_mj.controllers.planning.virtual_targets import VirtualTargets
 from oracles import apf
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)

@@ -38,7 +38,7 @@ def _obstacles() -> object:
         spheres=np.array([[10.0, 2.0, 2.0, 0.5]]),
     )
     try:
-        from controllers.planning.obstacles import ObstacleField
+        from swarm_mj.controllers.planning.obstacles import ObstacleField
 
         return ObstacleField(**arrays, names=("c0", "c1", "b0", "s0"))
     except (ImportError, TypeError):  # not there yet, or a different constructor: same attributes

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from controllers.protocols import Setpoints
+from swarm_mj.controllers.protocols import Setpoints
 from swarm_mj.errors import InputError
 from swarm_mj.run.runner import fly, metrics_of, prepare
 

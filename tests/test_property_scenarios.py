@@ -120,7 +120,7 @@ from dataclasses import fields as _fields  # noqa: E402
 
 import pytest  # noqa: E402
 
-from controllers.planning.planner_config import CHOICES, SWITCHES, PlannerConfig  # noqa: E402
+from swarm_mj.controllers.planning.planner_config import CHOICES, SWITCHES, PlannerConfig  # noqa: E402
 
 PLANNER_BASES = [tomllib.loads((SCENARIO_DIR / f"{n}.toml").read_text())
                  for n in ("u_trap", "target_behind_obstacle", "long_wall")]

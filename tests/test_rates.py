@@ -1,12 +1,12 @@
 """One source for the loop rates: the model timestep, the simulator's decimations and the cascade's
-loop periods all come from `controllers.flight.rates`, and a rate that does not divide its base is refused."""
+loop periods all come from `swarm_mj.controllers.flight.rates`, and a rate that does not divide its base is refused."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from controllers.flight.rates import RATES, LoopRates
+from swarm_mj.controllers.flight.rates import RATES, LoopRates
 from swarm_mj import flight_tests as ft
 from swarm_mj.loop.arena import arena_simulation
 from swarm_mj.model.world import TIMESTEP_S
@@ -57,7 +57,7 @@ def test_a_model_with_another_timestep_is_refused():
 
 def test_slower_outer_loops_still_hover():
     """The cascade at other (valid) rates: position 50 Hz, attitude 100 Hz still holds a hover to 5 cm."""
-    from controllers.flight.trajectories import StepReference
+    from swarm_mj.controllers.flight.trajectories import StepReference
     from swarm_mj.loop.sim import Simulation
     base = arena_simulation([ft.P0])
     rates = LoopRates(attitude_hz=100, position_hz=50)

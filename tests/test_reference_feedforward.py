@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.planner_config import PlannerConfig
-from controllers.planning.reference import reference_accel, reference_slew
-from controllers.planning.state import FormationSpec
+from swarm_mj.controllers.planning.formation import PAPER_TREE
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.reference import reference_accel, reference_slew
+from swarm_mj.controllers.planning.state import FormationSpec
 
 V_OFFSETS = np.array([[0, 0, 0], [-1, 1, 0], [-1, -1, 0], [-2, 2, 0], [-2, -2, 0]], float)
 DV = 4.375 * 0.02  # m/s per tick: a follower's slew (accel_max 3.5 x 1.25) at the planner's 50 Hz

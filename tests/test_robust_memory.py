@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import scenario_edit as se
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.route import RouteParams, corridors, grid_cells, plan_route
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.route import RouteParams, corridors, grid_cells, plan_route
 from swarm_mj.cli import main
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import load_scenario, resolve
@@ -128,7 +128,7 @@ def test_a_corridor_is_widened_until_the_route_is_found_and_no_further():
 
 def test_the_shipped_routes_are_the_whole_field_routes(monkeypatch):
     """The corridor changes no shipped map's route: each equals the search over every obstacle's box."""
-    from controllers.planning import route
+    from swarm_mj.controllers.planning import route
 
     for name in ("u_trap", "long_wall", "target_behind_obstacle", "dense_gap"):
         layout = resolve(load_scenario(name))
@@ -190,7 +190,7 @@ def test_explicit_and_random_obstacles_together_are_bounded(tmp_path):
 
 
 def test_the_budget_mirrors_the_planner_constants_it_sizes_with():
-    from controllers.planning import budget, route, state, virtual_targets
+    from swarm_mj.controllers.planning import budget, route, state, virtual_targets
 
     assert budget.SLOW_EVERY == state.SLOW_EVERY and budget.ROUTE_PAD_M == RouteParams().pad
     assert budget.VT_SETBACKS == len(virtual_targets.SETBACKS)

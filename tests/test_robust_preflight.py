@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import swarm_mj
-from controllers.protocols import Setpoints
+from swarm_mj.controllers.protocols import Setpoints
 from swarm_mj import cli
 from swarm_mj.run import runner
 from swarm_mj.errors import ControllerError, InputError, PlannerError

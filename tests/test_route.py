@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.route import RouteParams, plan_route, polyline_clearance
-from controllers.planning.route_follower import RouteFollower
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.route import RouteParams, plan_route, polyline_clearance
+from swarm_mj.controllers.planning.route_follower import RouteFollower
 from swarm_mj.scenario import load_scenario, resolve
 
 P = RouteParams()

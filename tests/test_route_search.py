@@ -12,9 +12,9 @@ import pytest
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 
-from controllers.planning import compiled_route_search as crs
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.route import ClearanceGrid, RouteParams, _grid_graph, _shortcut, clearance_grid, plan_route
+from swarm_mj.controllers.planning import compiled_route_search as crs
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.route import ClearanceGrid, RouteParams, _grid_graph, _shortcut, clearance_grid, plan_route
 
 
 def _field(rng, n_cyl=12, n_box=4, n_sph=3) -> ObstacleField:

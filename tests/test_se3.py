@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.flight.se3 import SE3Controller
-from controllers.protocols import Setpoints, StateEstimate
+from swarm_mj.controllers.flight.se3 import SE3Controller
+from swarm_mj.controllers.protocols import Setpoints, StateEstimate
 from swarm_mj import flight_tests as ft
 from swarm_mj.run import runner
 from swarm_mj.model.airframe import load_airframe

@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from controllers.flight.se3 import SE3Controller, SE3Gains
-from controllers.protocols import Setpoints, StateEstimate
+from swarm_mj.controllers.flight.se3 import SE3Controller, SE3Gains
+from swarm_mj.controllers.protocols import Setpoints, StateEstimate
 from swarm_mj.model.airframe import load_airframe
 
 P0 = (0.0, 0.0, 2.0)

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.scenario import obstacle_field, scenario_from_dict
 from swarm_mj.shapes import SHAPES, BoxSpec, CylinderSpec, SphereSpec, shape_of
 

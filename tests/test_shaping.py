@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.planning.shaping import JerkLimitedShaper
+from swarm_mj.controllers.planning.shaping import JerkLimitedShaper
 
 DT = 0.02  # the planner period (50 Hz)
 

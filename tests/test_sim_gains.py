@@ -4,8 +4,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from controllers.flight.cascade import ControllerGains
-from controllers.flight.se3 import SE3Gains
+from swarm_mj.controllers.flight.cascade import ControllerGains
+from swarm_mj.controllers.flight.se3 import SE3Gains
 from swarm_mj import flight_tests as ft
 from swarm_mj.model.airframe import airframe_named
 from swarm_mj.loop.arena import arena_simulation

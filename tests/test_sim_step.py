@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.flight.trajectories import LineReference
+from swarm_mj.controllers.flight.trajectories import LineReference
 from swarm_mj.run.runner import prepare
 from swarm_mj.scenario import load_scenario
 from swarm_mj.loop.sensor_noise import SensorNoise
@@ -97,8 +97,8 @@ class _ComputeOnly:
 def test_the_cascade_is_a_controller_whose_fused_tick_flies_as_its_compute():
     """Through `compute` the simulator extrapolates the setpoints and clips the output; through the fused
     tick the cascade does both itself: the same 3 s line flight, bit for bit."""
-    from controllers.flight.cascade import CascadedController
-    from controllers.protocols import Controller, FusedController
+    from swarm_mj.controllers.flight.cascade import CascadedController
+    from swarm_mj.controllers.protocols import Controller, FusedController
     from swarm_mj.loop.arena import arena_simulation
     from swarm_mj.model.airframe import load_airframe
 

@@ -160,7 +160,7 @@ def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys, monkeyp
 
 @pytest.mark.slow
 def test_warm_flies_every_shipped_scenario_with_each_planner():
-    from controllers.planning.planner_config import KINDS
+    from swarm_mj.controllers.planning.planner_config import KINDS
     from swarm_mj.scenario import list_scenarios
 
     r = subprocess.run([sys.executable, "-m", "swarm_mj.cli", "warm"], capture_output=True, text=True, timeout=900,

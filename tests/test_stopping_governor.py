@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.stopping_governor import governed_speed
+from swarm_mj.controllers.planning.stopping_governor import governed_speed
 
 A, TR, HOLD, PAIR_HOLD = 2.0, 0.25, 0.45, 0.8
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from controllers.planning.vertical_rates import vertical_rate_limit
+from swarm_mj.controllers.planning.vertical_rates import vertical_rate_limit
 from swarm_mj.model.airframe import airframe_named
 from swarm_mj.run import runner
 

@@ -25,10 +25,13 @@ def test_every_package_and_data_folder_is_in_the_wheel_configuration():
     """A new subpackage (a folder with an __init__.py) that pyproject.toml does not list would be
     missing from the wheel: this test names it."""
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for top in ("swarm_mj", "controllers")
-               for p in (ROOT / top).rglob("__init__.py")}
+    # the top-level controllers/ folder is the package swarm_mj.controllers (the distribution's one import name)
+    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "swarm_mj").rglob("__init__.py")}
+    on_disk |= {".".join(("swarm_mj",) + p.parent.relative_to(ROOT).parts) for p in (ROOT / "controllers").rglob("__init__.py")}
     assert on_disk - set(cfg["packages"]) == set()
-    assert cfg["package-dir"] == {"swarm_mj.scenarios": "scenarios", "swarm_mj.models": "models"}
+    assert cfg["package-dir"] == {"swarm_mj.controllers": "controllers", "swarm_mj.scenarios": "scenarios",
+                                  "swarm_mj.models": "models"}
+    assert not {p.split(".")[0] for p in cfg["packages"]} - {"swarm_mj"}  # one top-level import name
     assert {"swarm_mj.scenarios", "swarm_mj.models"} <= set(cfg["packages"])
     from swarm_mj.resources import data_dir
 
@@ -97,9 +100,9 @@ def _reuse_numba_cache(site: Path) -> None:
     numba accepts a cached kernel when its source file has the same size and mtime; the installed
     files are the checkout's bytes, so giving them the checkout's mtimes saves the 30-100 s first
     compile (a cold checkout cache: the installed package compiles, as a user's first run does)."""
-    for top in ("swarm_mj", "controllers"):
+    for top, installed in (("swarm_mj", Path()), ("controllers", Path("swarm_mj"))):  # controllers/: swarm_mj.controllers
         for cache in (ROOT / top).rglob("__pycache__"):
-            rel = cache.parent.relative_to(ROOT)
+            rel = installed / cache.parent.relative_to(ROOT)
             for f in cache.glob("*.nb[ic]"):
                 (site / rel / "__pycache__").mkdir(exist_ok=True)
                 shutil.copy2(f, site / rel / "__pycache__" / f.name)

@@ -1,6 +1,6 @@
 """Thrust vector and yaw -> attitude setpoint -> attitude P on the quaternion error -> body rates.
 
-Runs at `LoopRates.attitude_hz` (`controllers.flight.rates`). The desired attitude is the yaw rotation followed by the smallest tilt that
+Runs at `LoopRates.attitude_hz` (`swarm_mj.controllers.flight.rates`). The desired attitude is the yaw rotation followed by the smallest tilt that
 points the body z axis along the thrust vector (singular only upside down, which the position
 stage's tilt limit excludes):
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from controllers.flight.mixer import mn, mx
+from .mixer import mn, mx
 
 # the parameter record `AttitudeController.params`: indices of its float slots
 P_KRED, P_RMAX, P_KP2Z = 0, 2, 5  # (-2 K_roll, 2 K_pitch), the rate limits (3,), 2 K_yaw

@@ -1,7 +1,7 @@
 """The cascaded flight controller: position -> velocity -> attitude -> body rate -> rotor thrusts.
 
-A `controllers.protocols.Controller` (``rate_hz``, ``output``, ``reset``, ``compute``) that also
-offers the fused tick of `controllers.protocols.FusedController`: the simulator calls `tick` with
+A `swarm_mj.controllers.protocols.Controller` (``rate_hz``, ``output``, ``reset``, ``compute``) that also
+offers the fused tick of `swarm_mj.controllers.protocols.FusedController`: the simulator calls `tick` with
 the planner's own setpoints and their age, the rotor thrusts go straight into its rotor commands
 (`bind`), and `compiled()` hands the same arrays to the simulator's compiled loop.
 
@@ -11,7 +11,7 @@ loops' own arrays and public parameter records; `tick` calls it, and so does `sw
 inside its compiled physics loop. The independent derivation the tests check it against (vectorised
 NumPy, matrix products) is tests/oracles/cascade_numpy.py.
 
-Loop rates come from `controllers.flight.rates` (`RATES` unless a `LoopRates` is handed in) and are
+Loop rates come from `swarm_mj.controllers.flight.rates` (`RATES` unless a `LoopRates` is handed in) and are
 set by decimation of the rate loop, which runs every physics step by default:
 
     rate_hz = 500       body-rate PID and mixer (every step)
@@ -24,7 +24,7 @@ the rotor commands, a range check, and the integrator update (one more small pro
 rotor limit is hit are the roll/pitch + collective and yaw shares formed separately for the mixer's
 priorities. The attitude setpoint (thrust direction
 and yaw) is formed with the position loop; the attitude loop only closes the quaternion error. The saturation priority runs only when a rotor limit
-is hit (`controllers.flight.mixer`).
+is hit (`swarm_mj.controllers.flight.mixer`).
 """
 
 from __future__ import annotations
@@ -34,13 +34,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from controllers.flight.attitude import AttitudeController, AttitudeGains, attitude_compute, attitude_target
-from controllers.flight.mixer import Mixer
-from controllers.flight.position import PositionController, PositionGains, position_compute
-from controllers.flight.rate import RateController, RateGains, rate_step
-from controllers.flight.rates import RATES, LoopRates
-from controllers.flight.vehicle import VehicleParams
-from controllers.protocols import ROTOR_THRUSTS, Setpoints, StateEstimate
+from .attitude import AttitudeController, AttitudeGains, attitude_compute, attitude_target
+from .mixer import Mixer
+from .position import PositionController, PositionGains, position_compute
+from .rate import RateController, RateGains, rate_step
+from .rates import RATES, LoopRates
+from .vehicle import VehicleParams
+from ..protocols import ROTOR_THRUSTS, Setpoints, StateEstimate
 
 
 # the cascade's own parameter record (`CompiledCascade.params[2]`): indices of its float slots

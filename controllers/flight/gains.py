@@ -31,12 +31,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from controllers.flight.attitude import AttitudeGains
-from controllers.flight.cascade import ControllerGains
-from controllers.flight.position import PositionGains
-from controllers.flight.rate import RateGains
-from controllers.flight.se3 import SE3Gains
-from controllers.flight.vehicle import GRAVITY, VehicleParams
+from .attitude import AttitudeGains
+from .cascade import ControllerGains
+from .position import PositionGains
+from .rate import RateGains
+from .se3 import SE3Gains
+from .vehicle import GRAVITY, VehicleParams
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ thrust (shifted into the range that keeps roll/pitch), yaw last (scaled into the
 The result is always finite and within [0, thrust_max].
 
 `combine` is the one body of the priority rule (numba, in place); the cascade's fused tick
-(`controllers.flight.cascade.cascade_tick`, through `controllers.flight.rate.rate_step`) calls it too. Its independent derivation, vectorised
+(`swarm_mj.controllers.flight.cascade.cascade_tick`, through `swarm_mj.controllers.flight.rate.rate_step`) calls it too. Its independent derivation, vectorised
 NumPy, is in tests/oracles/cascade_numpy.py.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.flight.vehicle import VehicleParams
+from .vehicle import VehicleParams
 
 
 @njit(cache=True, inline="always")

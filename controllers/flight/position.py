@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from controllers.flight.mixer import mn, mx
-from controllers.flight.vehicle import GRAVITY, VehicleParams
+from .mixer import mn, mx
+from .vehicle import GRAVITY, VehicleParams
 
 # the parameter record `PositionController.params`: indices of its float slots
 P_KP, P_KV, P_KI = 0, 3, 6

@@ -8,7 +8,7 @@ The PID is linear in its feature vector X = [rate_sp, omega, integral, omega_pre
 (n, 13), so `torque = X @ K` with a constant (13, 3) matrix K. The cascade folds K and the
 collective thrust into the mixer's matrices and computes rotor thrusts with two small matrix
 products a step: `rate_step` (numba, in place) is the one body of that step, the mixer's priorities
-(`controllers.flight.mixer.combine`) and the integrator update included. Its independent derivation,
+(`swarm_mj.controllers.flight.mixer.combine`) and the integrator update included. Its independent derivation,
 vectorised NumPy, is in tests/oracles/cascade_numpy.py.
 """
 
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from controllers.flight.mixer import combine, mn, mx
-from controllers.flight.vehicle import VehicleParams
+from .mixer import combine, mn, mx
+from .vehicle import VehicleParams
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Everything else derives from `RATES` (or a `LoopRates` handed in): the MuJoCo model's timestep
 (`swarm_mj.model.world`), the simulator's decimations (`swarm_mj.loop.sim`) and the cascade's loop periods
-(`controllers.flight.cascade`). Every loop runs by decimation of the physics step, so each rate
+(`swarm_mj.controllers.flight.cascade`). Every loop runs by decimation of the physics step, so each rate
 must divide the physics rate exactly; the attitude and position loops are decimated from the rate
 loop, so they must divide the rate loop's rate too. Anything else is refused when the object is made.
 """

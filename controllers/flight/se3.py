@@ -16,7 +16,7 @@ acceleration units (1/s^2, 1/s) and are multiplied by the mass and the inertia, 
 to an airframe of the same agility. Practical additions to the paper's law, the first two as the
 cascade's: the position error is clipped per axis so that it alone asks for at most `v_max` of
 approach speed, and the thrust vector is limited in tilt and total thrust before the attitude is
-formed (`controllers.flight.position.limit_thrust_vector`); the desired heading is kept within
+formed (`swarm_mj.controllers.flight.position.limit_thrust_vector`); the desired heading is kept within
 `yaw_error_max_deg` of the current one (a large yaw and a tilt at once otherwise follow a geodesic
 that tilts far beyond the limit); and an integral of the position error
 (as in Lee et al.'s later robust version), integrated only within `i_zone_m` of the setpoint so that
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.flight.position import limit_thrust_vector
-from controllers.flight.vehicle import GRAVITY, VehicleParams
-from controllers.protocols import THRUST_TORQUES, Setpoints, StateEstimate
+from .position import limit_thrust_vector
+from .vehicle import GRAVITY, VehicleParams
+from ..protocols import THRUST_TORQUES, Setpoints, StateEstimate
 
 RATE_HZ = 500
 
@@ -56,7 +56,7 @@ class SE3Gains:
 
 
 class SE3Controller:
-    """`controllers.protocols.Controller`: rate_hz 500, output collective thrust + body torques."""
+    """`swarm_mj.controllers.protocols.Controller`: rate_hz 500, output collective thrust + body torques."""
 
     name = "se3"
     rate_hz = RATE_HZ

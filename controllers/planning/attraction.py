@@ -15,8 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.rows import EPS
-from controllers.planning.state import PlanState
+from .rows import EPS
+from .state import PlanState
 
 # the parameter record `AttractiveField.params`: indices of its slots
 P_K, P_SATURATE, P_CAP = 0, 1, 2

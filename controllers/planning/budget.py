@@ -48,10 +48,10 @@ class Buffer:
 # -- the sizes, one body each (used by the code that allocates and by the check) ---------------------
 #: The constants the sizes need, mirrored here so the check imports no numba (`swarm-mj list` loads
 #: every scenario); tests/test_robust_memory.py holds each equal to its module's.
-SLOW_EVERY = 5  # controllers.planning.state.SLOW_EVERY: planner ticks per trap-detector tick
-VT_SETBACKS = 4  # len(controllers.planning.virtual_targets.SETBACKS)
-VT_PATH_SAMPLES = 12  # controllers.planning.virtual_targets.PATH_SAMPLES
-ROUTE_PAD_M = 6.0  # controllers.planning.route.RouteParams().pad
+SLOW_EVERY = 5  # swarm_mj.controllers.planning.state.SLOW_EVERY: planner ticks per trap-detector tick
+VT_SETBACKS = 4  # len(swarm_mj.controllers.planning.virtual_targets.SETBACKS)
+VT_PATH_SAMPLES = 12  # swarm_mj.controllers.planning.virtual_targets.PATH_SAMPLES
+ROUTE_PAD_M = 6.0  # swarm_mj.controllers.planning.route.RouteParams().pad
 
 #: Peak memory of a route search per grid cell, bytes: 522-594 B measured with tracemalloc on a wall
 #: with an off-line gap (0.4 and 1.5 million cells, compiled and NumPy queries), rounded up.

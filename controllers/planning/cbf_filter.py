@@ -37,11 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.flight.position import PositionGains
-from controllers.planning.cbf_kernel import cbf_filter
-from controllers.planning.compiled_sdf import pack
-from controllers.planning.obstacles import ObstacleField
-from controllers.protocols import Setpoints
+from ..flight.position import PositionGains
+from .cbf_kernel import cbf_filter
+from .compiled_sdf import pack
+from .obstacles import ObstacleField
+from ..protocols import Setpoints
 
 SAFETY_FILTERS = ("none", "cbf")  # --safety
 

@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.compiled_sdf import sdf_one
+from .compiled_sdf import sdf_one
 
 
 @njit(cache=True, inline="always")

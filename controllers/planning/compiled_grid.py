@@ -25,7 +25,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from controllers.planning.compiled_sdf import BOX, pack, sdf_one
+from .compiled_sdf import BOX, pack, sdf_one
 
 GRID_MIN_OBSTACLES = 48  # below this one cell holds every obstacle (a brute-force search)
 TARGET_PER_CELL = 1.0  # obstacles per cell the cell size aims at

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.compiled_grid import point_min_distance
+from .compiled_grid import point_min_distance
 
 
 @njit(cache=True)

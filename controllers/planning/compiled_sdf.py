@@ -14,8 +14,8 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from controllers.planning import sdf
-from controllers.planning.sdf import BOX, CYLINDER, SPHERE  # noqa: F401  (the kinds, for the kernels)
+from . import sdf
+from .sdf import BOX, CYLINDER, SPHERE  # noqa: F401  (the kinds, for the kernels)
 
 sdf_one = register_jitable(inline="always")(sdf.sdf_one)  # returns sdf.sdf_one, now callable from kernels
 surface_distance = njit(cache=True)(sdf.surface_distance)

@@ -17,26 +17,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning import safety_filter as sf_mod
-from controllers.planning import stopping_governor as gov_mod
-from controllers.planning import tick_warm
-from controllers.planning.attraction import AttractiveField
-from controllers.planning.geometry import REACH_MOVE_M, ObstacleGeometry, PairGeometry
-from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
-from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
-from controllers.planning.planner_tick import planner_tick
-from controllers.planning.position_filter import PositionFilter
-from controllers.planning.reference import AccelLimitedReference
-from controllers.planning.route_guidance import ReformGuard, RouteGuidance
-from controllers.planning.safety_filter import SafetyFilter
-from controllers.planning.single_file import SingleFile
-from controllers.planning.state import PlanState
-from controllers.planning.stopping_governor import StoppingGovernor
-from controllers.planning.tick_slots import *  # noqa: F403 (the records' slots and the events)
-from controllers.planning.trap_detection import WindowedTrapDetector
-from controllers.planning.uav_repulsion import KhatibPairRepulsion
-from controllers.planning.vertical_rates import VerticalRates
-from controllers.planning.virtual_targets import VirtualTargets
+from . import safety_filter as sf_mod
+from . import stopping_governor as gov_mod
+from . import tick_warm
+from .attraction import AttractiveField
+from .geometry import REACH_MOVE_M, ObstacleGeometry, PairGeometry
+from .leader_follower import GoalBraking, GoalFit, LeaderFollower
+from .obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
+from .planner_tick import planner_tick
+from .position_filter import PositionFilter
+from .reference import AccelLimitedReference
+from .route_guidance import ReformGuard, RouteGuidance
+from .safety_filter import SafetyFilter
+from .single_file import SingleFile
+from .state import PlanState
+from .stopping_governor import StoppingGovernor
+from .tick_slots import *  # noqa: F403 (the records' slots and the events)
+from .trap_detection import WindowedTrapDetector
+from .uav_repulsion import KhatibPairRepulsion
+from .vertical_rates import VerticalRates
+from .virtual_targets import VirtualTargets
 
 # the built-in stages in the order `build_stages` lists them (the fused tick composes them in this order)
 STAGE_ORDER = (LeaderFollower, GoalFit, GoalBraking, SingleFile, AttractiveField, ReformGuard, RouteGuidance,

@@ -22,8 +22,8 @@ import numpy as np
 
 from numba import njit
 
-from controllers.planning import compiled_grid, compiled_sdf
-from controllers.planning.state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
+from . import compiled_grid, compiled_sdf
+from .state import R_K, R_MIN_DIST2, R_NEAR, R_REFILTER, SLOW_EVERY, PlanState, Slot
 
 REACH_MOVE_M = 1.0  # m, motion allowed between two reach pre-filters
 

@@ -19,8 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.formation import formation_slots
-from controllers.planning.state import R_LEADER_LIMIT, PlanState, Slot
+from .formation import formation_slots
+from .state import R_LEADER_LIMIT, PlanState, Slot
 
 # the parameter record `LeaderFollower.params`: indices of its slots
 P_SLOW_START, P_SLOW_SPAN, P_MIN_FRAC, P_CRUISE, P_BRAKE_DV = 0, 1, 2, 3, 4

@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.planning.geometry import ObstacleGeometry
-from controllers.planning.rows import EPS, RHO_FLOOR, cap3
-from controllers.planning.state import PlanState
+from .geometry import ObstacleGeometry
+from .rows import EPS, RHO_FLOOR, cap3
+from .state import PlanState
 
 # the parameter record `KhatibRepulsion.params`: indices of its slots
 P_MARGIN, P_INV_RHO0, P_ETA, P_IMPROVED, P_INV_L, P_M, P_BOUNDED, P_CAP = range(8)

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.planning import sdf
-from controllers.planning.sdf import pack_table
+from . import sdf
+from .sdf import pack_table
 
 
 def _as_table(value: object, width: int, label: str) -> np.ndarray:
@@ -125,7 +125,7 @@ def _kernels():
     metrics); before that (loading and checking scenarios) the same functions interpreted, so that
     importing or querying a field loads no numba. Both give the same numbers (tests/test_obstacles.py)."""
     if "numba" in sys.modules:
-        from controllers.planning import compiled_sdf
+        from . import compiled_sdf
 
         return compiled_sdf
     return sdf

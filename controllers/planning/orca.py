@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.planning.compiled_sdf import pack
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.orca_kernel import orca_velocities
-from controllers.protocols import Setpoints
+from .compiled_sdf import pack
+from .obstacles import ObstacleField
+from .orca_kernel import orca_velocities
+from ..protocols import Setpoints
 
 
 @dataclass(frozen=True)
@@ -134,7 +134,7 @@ def orca_for(layout, dt: float, compiled: bool = True, params: OrcaParams = Orca
     sw = layout.scenario.swarm
     routes = None
     if params.route:
-        from controllers.planning.route import plan_route
+        from .route import plan_route
 
         routes = [plan_route(layout.field, s, g, compiled=compiled).waypoints
                   for s, g in zip(layout.start_positions, layout.goal_slots)]

@@ -9,7 +9,7 @@ van den Berg, Guy, Lin and Manocha, "Reciprocal n-body collision avoidance", Rob
    ORCA_ij = {v : (v - (v_i + u/2)) . n >= 0}, n the outward normal of the VO at v_i - v_j + u.
    Already overlapping agents take the disc scaled by 1/dt (the paper's "one time step") instead.
 2. one half-plane per obstacle within reach, from its exact surface distance d and outward normal n
-   (controllers.planning.compiled_sdf): the agent alone is responsible (no 1/2) and may not reach
+   (swarm_mj.controllers.planning.compiled_sdf): the agent alone is responsible (no 1/2) and may not reach
    the obstacle's supporting plane within ``tau_obstacle``: n . v >= -(d - r_obstacle) / tau_obstacle.
    The supporting plane contains the convex obstacle, so this half-plane lies inside the exact
    velocity obstacle's complement: conservative for cylinders, exact for a flat wall face.
@@ -32,7 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.compiled_sdf import sdf_one
+from .compiled_sdf import sdf_one
 
 RVO_EPS = 1e-5  # the paper's epsilon for parallel lines
 

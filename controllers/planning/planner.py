@@ -1,8 +1,8 @@
 """SwarmPlanner: APF stages composed into one 50 Hz planner for the whole swarm -> `Setpoints`.
 
-The planner is a short composition of stage objects (the way `controllers.flight.cascade` composes
+The planner is a short composition of stage objects (the way `swarm_mj.controllers.flight.cascade` composes
 the flight loop); each stage has its own state and ``reset(st)``, and they share one `PlanState`
-(``controllers.planning.state``: the per-tick arrays, allocated once). The formulas are written out
+(``swarm_mj.controllers.planning.state``: the per-tick arrays, allocated once). The formulas are written out
 in docs/apf_math.md; every stage, its switch and every deviation from the paper in docs/planner.md.
 
 One tick (``step``), for every UAV at once (each stage one call of its numba kernel, no Python loop
@@ -31,7 +31,7 @@ reference (e.g. jerk-limited) replaces ``self.reference``. The planner never rea
 
 When every stage is a built-in one with compiled kernels (the default planner and most switches; not
 the paper's inter-UAV law, the jerk-limited reference or the engine "numpy"), ``step`` runs the tick
-as one compiled call (`controllers.planning.fused_tick.FusedTick`: the same kernels in the same
+as one compiled call (`swarm_mj.controllers.planning.fused_tick.FusedTick`: the same kernels in the same
 order, bit for bit) and Python only for the slow monitors; a user's stage (or a replaced hook) keeps
 this composition, and ``unfused_reason`` says why a planner runs composed.
 """
@@ -40,28 +40,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning import tick_warm
-from controllers.planning.attraction import AttractiveField
-from controllers.planning.fused_tick import HOOKS, FusedTick, unfusable
-from controllers.planning.geometry import DistanceQueries, ObstacleGeometry, PairGeometry
-from controllers.planning.leader_follower import GoalBraking, GoalFit, LeaderFollower
-from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner_config import PlannerConfig
-from controllers.planning.position_filter import PositionFilter
-from controllers.planning.reference import AccelLimitedReference
-from controllers.planning.rows import command, saturate_rows
-from controllers.planning.route_guidance import ReformGuard, RouteGuidance
-from controllers.planning.safety_filter import SafetyFilter
-from controllers.planning.shaping import JerkLimitedShaper
-from controllers.planning.single_file import SingleFile
-from controllers.planning.state import FormationSpec, PlanState
-from controllers.planning.stopping_governor import StoppingGovernor
-from controllers.planning.trap_detection import ForceTrapDetector, WindowedTrapDetector
-from controllers.planning.uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
-from controllers.planning.vertical_rates import VerticalRates
-from controllers.planning.virtual_targets import VirtualTargets
-from controllers.protocols import Setpoints
+from . import tick_warm
+from .attraction import AttractiveField
+from .fused_tick import HOOKS, FusedTick, unfusable
+from .geometry import DistanceQueries, ObstacleGeometry, PairGeometry
+from .leader_follower import GoalBraking, GoalFit, LeaderFollower
+from .obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
+from .obstacles import ObstacleField
+from .planner_config import PlannerConfig
+from .position_filter import PositionFilter
+from .reference import AccelLimitedReference
+from .rows import command, saturate_rows
+from .route_guidance import ReformGuard, RouteGuidance
+from .safety_filter import SafetyFilter
+from .shaping import JerkLimitedShaper
+from .single_file import SingleFile
+from .state import FormationSpec, PlanState
+from .stopping_governor import StoppingGovernor
+from .trap_detection import ForceTrapDetector, WindowedTrapDetector
+from .uav_repulsion import KhatibPairRepulsion, PaperPairRepulsion
+from .vertical_rates import VerticalRates
+from .virtual_targets import VirtualTargets
+from ..protocols import Setpoints
 
 __all__ = ["FormationSpec", "SwarmPlanner", "build_stages"]
 

@@ -145,7 +145,7 @@ class PlannerConfig:
     pair_reach: float = 4.0  # m, UAV pairs nearer than this get the closing-speed limit
     leash: float = 0.5  # m, the reference never leads the measured position by more
     accel_ff_tau: float = 0.1  # s, low-pass of the acceleration feed-forward (the reference's own; 0: the slew's raw)
-    track_gain: float = 1.8  # 1/s, the position loop's position gain (controllers.flight.position kp) the limits assume
+    track_gain: float = 1.8  # 1/s, the position loop's position gain (swarm_mj.controllers.flight.position kp) the limits assume
     position_filter_tau: float = 0.1  # s, complementary filter of the measured positions (0: raw measurements)
     position_noise_floor: float = 0.003  # m, the filter engages while the estimated position noise exceeds this
 

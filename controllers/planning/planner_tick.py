@@ -26,12 +26,12 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.attraction import attraction
-from controllers.planning.compiled_grid import grid_nearest_over_points
-from controllers.planning.compiled_route import route_remaining, route_target
-from controllers.planning.compiled_sdf import surface_distance
-from controllers.planning.geometry import REACH_MOVE_M, moved_sq, pair_geometry, select_in_reach
-from controllers.planning.leader_follower import (
+from .attraction import attraction
+from .compiled_grid import grid_nearest_over_points
+from .compiled_route import route_remaining, route_target
+from .compiled_sdf import surface_distance
+from .geometry import REACH_MOVE_M, moved_sq, pair_geometry, select_in_reach
+from .leader_follower import (
     FIT_REACH_M,
     FIT_SPAN_M,
     fit,
@@ -39,21 +39,21 @@ from controllers.planning.leader_follower import (
     leader_follower_targets,
     leader_speed,
 )
-from controllers.planning.obstacle_repulsion import obstacle_repulsion
-from controllers.planning.position_filter import position_filter
-from controllers.planning.reference import reference_accel, reference_integrate, reference_slew, uniform_slew
-from controllers.planning.route_follower import MIN_AHEAD_M
-from controllers.planning.rows import command, saturate_rows
-from controllers.planning.safety_filter import guard, limit_obstacles, limit_pairs
-from controllers.planning.single_file import PHASE as SF_PHASE
-from controllers.planning.single_file import (
+from .obstacle_repulsion import obstacle_repulsion
+from .position_filter import position_filter
+from .reference import reference_accel, reference_integrate, reference_slew, uniform_slew
+from .route_follower import MIN_AHEAD_M
+from .rows import command, saturate_rows
+from .safety_filter import guard, limit_obstacles, limit_pairs
+from .single_file import PHASE as SF_PHASE
+from .single_file import (
     break_decide,
     narrow_ahead,
     record_crumb,
     single_file_targets,
     trail_pursuit,
 )
-from controllers.planning.state import (
+from .state import (
     R_BLEND,
     R_DMIN,
     R_FIT_W,
@@ -73,14 +73,14 @@ from controllers.planning.state import (
     SLOW_EVERY,
     measure_targets,
 )
-from controllers.planning.stopping_governor import governed_speed
-from controllers.planning.tick_slots import *  # noqa: F403 (the records' slots, the events and the accessors)
-from controllers.planning.trap_detection import window_step
-from controllers.planning.uav_repulsion import khatib_pair_repulsion
-from controllers.planning.vertical_rates import vertical_rate_limit
-from controllers.planning.virtual_targets import ACTIVE_GAIN
-from controllers.planning.virtual_targets import PHASE as VT_PHASE
-from controllers.planning.virtual_targets import virtual_target_force
+from .stopping_governor import governed_speed
+from .tick_slots import *  # noqa: F403 (the records' slots, the events and the accessors)
+from .trap_detection import window_step
+from .uav_repulsion import khatib_pair_repulsion
+from .vertical_rates import vertical_rate_limit
+from .virtual_targets import ACTIVE_GAIN
+from .virtual_targets import PHASE as VT_PHASE
+from .virtual_targets import virtual_target_force
 
 
 @njit(cache=True)

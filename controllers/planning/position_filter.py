@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.planning.state import R_PRIMED, PlanState, Slot
+from .state import R_PRIMED, PlanState, Slot
 
 NOISE_EST_TAU_S = 1.0  # s, time constant of the online position-noise estimate (filter gate)
 # the parameter record `PositionFilter.params`: indices of its slots

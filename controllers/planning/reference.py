@@ -8,7 +8,7 @@ within `leash` of the measured position (engineered); it is floored at `z_min` w
 stopping-speed limit (the paper's world has no ground). Setpoints: p_ref, v_ref, the slew's own
 acceleration, yaw = the formation heading.
 
-With `jerk_limit` (engineered) the slew is replaced by `controllers.planning.shaping.JerkLimitedShaper`
+With `jerk_limit` (engineered) the slew is replaced by `swarm_mj.controllers.planning.shaping.JerkLimitedShaper`
 (|a| <= accel_max, |da/dt| <= jerk_max, the feed-forward's own acceleration passed as a_ff); its
 acceleration is the acceleration feed-forward, less any part a velocity limit has just cut. A
 replacement of the whole reference is any object with ``reset(st)`` and
@@ -23,13 +23,13 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.rows import cap3, saturate_row
-from controllers.planning.state import PlanState
+from .rows import cap3, saturate_row
+from .state import PlanState
 
 
 class AccelLimitedReference:
     def __init__(self, st: PlanState, shaper=None) -> None:
-        """shaper: optional replacement of the slew (`controllers.planning.shaping.JerkLimitedShaper`)."""
+        """shaper: optional replacement of the slew (`swarm_mj.controllers.planning.shaping.JerkLimitedShaper`)."""
         self.shaper = shaper
         cfg = self.cfg = st.config
         n = st.n

@@ -42,10 +42,10 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.planning import compiled_grid, compiled_route_search
-from controllers.planning.compiled_sdf import pack
-from controllers.planning.budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
-from controllers.planning.obstacles import ObstacleField
+from . import compiled_grid, compiled_route_search
+from .compiled_sdf import pack
+from .budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
+from .obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
 _SAMPLE_STEP = 0.1  # m, spacing of the exact clearance samples along the final polyline

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.route import (Route, RouteParams, _bounds, _grid_graph, _shortcut, clearance_grid,
+from .obstacles import ObstacleField
+from .route import (Route, RouteParams, _bounds, _grid_graph, _shortcut, clearance_grid,
                                         clearance_grid_points, exact_query, open_ends, polyline_clearance)
 
 Z_STEP_M = 0.25  # m, altitude steps of the height map

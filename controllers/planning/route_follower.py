@@ -26,9 +26,9 @@ import math
 
 import numpy as np
 
-from controllers.planning import compiled_route
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.route import Route
+from . import compiled_route
+from .obstacles import ObstacleField
+from .route import Route
 
 _LOS_SAMPLES = 10  # samples of the leader -> carrot segment in the line-of-sight check
 MIN_AHEAD_M = 1.0  # m, the carrot is never nearer than this along the route

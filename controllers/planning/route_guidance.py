@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning.geometry import DistanceQueries
-from controllers.planning.route import RouteParams, plan_route
-from controllers.planning.route_climb import plan_climbing_route
-from controllers.planning.route_follower import RouteFollower
-from controllers.planning.state import SLOW_EVERY, PlanState
+from .geometry import DistanceQueries
+from .route import RouteParams, plan_route
+from .route_climb import plan_climbing_route
+from .route_follower import RouteFollower
+from .state import SLOW_EVERY, PlanState
 
 GUARD_SAMPLES = 8  # points per follower segment (position -> V slot), ends included
 GUARD_TOLERANCE_M = 0.05  # m, a segment must dip this far below its ends' clearance to count

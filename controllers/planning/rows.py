@@ -1,5 +1,5 @@
-"""Row helpers the planner's stage kernels share (numba, inlined): one row's norm cap, per-row saturation,
-and the command v_des = speed_per_force F + feed-forward.
+"""Row helpers the planner's stage kernels share (numba, inlined into their callers): one row's norm
+cap, per-row saturation, and the command v_des = speed_per_force F + feed-forward.
 
 Every stage's kernel is the one body of its formula; ``PlanState.kernel(fn)`` picks the compiled
 function or, on the engine "numpy", its interpreted ``fn.py_func`` (the same code, for a debugger).

@@ -45,9 +45,9 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.geometry import ObstacleGeometry, PairGeometry
-from controllers.planning.rows import EPS
-from controllers.planning.state import R_GUARD_COUNT, R_IN_REACH, PlanState, Slot
+from .geometry import ObstacleGeometry, PairGeometry
+from .rows import EPS
+from .state import R_GUARD_COUNT, R_IN_REACH, PlanState, Slot
 
 
 class SafetyFilter:

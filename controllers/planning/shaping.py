@@ -21,7 +21,7 @@ the leader's is 0): without it a follower chasing an accelerating parent lags by
 in velocity, 0.2 m in position at the start. Vector form: the direction of the acceleration turns
 toward the error at the jerk limit too, so a turn is a smooth arc.
 
-The planner's reference (`controllers.planning.reference.AccelLimitedReference`) uses it in place
+The planner's reference (`swarm_mj.controllers.planning.reference.AccelLimitedReference`) uses it in place
 of its slew (acceleration-limited only, infinite jerk; the paper variant and the ablation's
 baseline) when `jerk_limit` is on: ``step(v_ref, v_des)`` updates v_ref in place and returns the
 reference acceleration (the acceleration feed-forward); ``after_limits(v_before, v_after)`` drops

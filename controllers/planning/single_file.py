@@ -27,11 +27,11 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning import compiled_grid
-from controllers.planning.compiled_grid import point_min_distance
-from controllers.planning.geometry import DistanceQueries
-from controllers.planning.rows import EPS
-from controllers.planning.state import (
+from . import compiled_grid
+from .compiled_grid import point_min_distance
+from .geometry import DistanceQueries
+from .rows import EPS
+from .state import (
     R_BLEND,
     R_BROKEN,
     R_FIT_W,

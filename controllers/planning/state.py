@@ -29,16 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from controllers.planning.formation import (
+from .formation import (
     column_order,
     formation_heading,
     formation_slots,
     relative_offsets,
     validate_topology,
 )
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner_config import PlannerConfig
-from controllers.protocols import Setpoints
+from .obstacles import ObstacleField
+from .planner_config import PlannerConfig
+from ..protocols import Setpoints
 
 SLOW_EVERY = 5  # ticks between runs of the slow monitors (break detector, trap detector): 10 Hz at 50 Hz
 

@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.state import PlanState
+from .state import PlanState
 
 
 class StoppingGovernor:

@@ -103,6 +103,6 @@ def b1(T, i):
     return carray(pointer(T[i, 0]), (T[i, 1],), np.bool_)
 
 
-# what the tick and its builder import (`from controllers.planning.tick_slots import *`)
+# what the tick and its builder import (`from swarm_mj.controllers.planning.tick_slots import *`)
 __all__ = [name for name in dict(globals()) if name.startswith(("P_", "A_", "EV_"))] + [
     "PARAMS_SIZE", "TABLE_SIZE", "f1", "f2", "f3", "f2_as", "f3_as", "i1", "i1_as", "b1"]

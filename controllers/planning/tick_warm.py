@@ -29,7 +29,7 @@ from pathlib import Path
 from numba import types
 from numba.extending import overload
 
-from controllers.planning import planner_tick as tick
+from . import planner_tick as tick
 
 _T = types.Array(types.int64, 2, "C")
 _REC = types.Array(types.float64, 1, "C")
@@ -79,7 +79,8 @@ def start():
     short_slice_error()
     if _running or os.environ.get("SWARM_MJ_JIT_HELPER", "1") == "0" or config.DISABLE_JIT or _tick_cached():
         return None
-    root = Path(__file__).resolve().parents[len(__name__.split(".")) - 1]  # the folder holding `controllers`
+    top = sys.modules[__name__.split(".")[0]]  # the top-level package this module is installed under
+    root = Path(top.__file__).resolve().parents[1]  # the folder holding it, for a checkout that is not installed
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), *filter(None, [os.environ.get("PYTHONPATH")])]))
     try:
         helper = subprocess.Popen([sys.executable, "-m", __name__], stdout=subprocess.PIPE,

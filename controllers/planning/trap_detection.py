@@ -24,8 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.budget import window_ticks
-from controllers.planning.state import R_BLEND, R_TRAP_HEAD, SLOW_EVERY, PlanState, Slot
+from .budget import window_ticks
+from .state import R_BLEND, R_TRAP_HEAD, SLOW_EVERY, PlanState, Slot
 
 
 class ForceTrapDetector:

@@ -23,9 +23,9 @@ import math
 
 from numba import njit
 
-from controllers.planning.geometry import PairGeometry
-from controllers.planning.rows import EPS, RHO_FLOOR, cap3
-from controllers.planning.state import PlanState
+from .geometry import PairGeometry
+from .rows import EPS, RHO_FLOOR, cap3
+from .state import PlanState
 
 # the parameter record `KhatibPairRepulsion.params`: indices of its slots
 P_INFLUENCE2, P_CORE, P_INV_L0E, P_ETA, P_KAPPA, P_CAP = range(6)

@@ -21,7 +21,7 @@ import math
 
 from numba import njit
 
-from controllers.planning.state import PlanState
+from .state import PlanState
 
 
 class VerticalRates:

@@ -1,6 +1,6 @@
 """Stage: virtual target points, the improved planner's escape from local minima (docs/apf_math.md).
 
-When the trap detector (`controllers.planning.trap_detection`) flags UAV i, a virtual target X_v is
+When the trap detector (`swarm_mj.controllers.planning.trap_detection`) flags UAV i, a virtual target X_v is
 placed (`place`) and its attraction acts with gain g. Its law (`vt_law`, a reading of the printed
 "F_vir = 1/2 phi D^2"): "potential", F_vir = phi phi_scale (X_v - X), the gradient of the potential
 1/2 phi d^2; or "force", the printed expression taken as the force itself, 1/2 phi phi_scale d^2
@@ -36,10 +36,10 @@ import math
 import numpy as np
 from numba import njit
 
-from controllers.planning.budget import lateral_offsets
-from controllers.planning.geometry import DistanceQueries
-from controllers.planning.rows import EPS
-from controllers.planning.state import R_VT_ANY, SLOW_EVERY, PlanState, Slot
+from .budget import lateral_offsets
+from .geometry import DistanceQueries
+from .rows import EPS
+from .state import R_VT_ANY, SLOW_EVERY, PlanState, Slot
 
 SETBACKS = (0.0, 2.0, 4.0, 6.0)  # m, candidate set-backs against the target direction
 PATH_SAMPLES = 12  # samples per straight path in the clearance checks

@@ -11,7 +11,7 @@ import tracemalloc
 import mujoco
 import numpy as np
 
-from controllers.flight.trajectories import StepReference
+from swarm_mj.controllers.flight.trajectories import StepReference
 from swarm_mj.benchmark.formations import formation
 from swarm_mj.loop.log import RunLog
 from swarm_mj.run.runner import goal_check, prepare
@@ -263,7 +263,7 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
 
 def log_memory(n_uav: int = 5, duration_s: float = 60.0, nq: int | None = None) -> dict:
     """Bytes of the preallocated RunLog of a `duration_s` run of n UAVs."""
-    from controllers.flight.rates import RATES
+    from swarm_mj.controllers.flight.rates import RATES
 
     cap = int(round(duration_s * RATES.physics_hz)) // RATES.steps("log") + 2
     log = RunLog(n_uav=n_uav, nq=nq or 7 * n_uav, dt=RATES.log_dt, capacity=cap)

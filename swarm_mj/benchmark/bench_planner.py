@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from controllers.planning.obstacles import ObstacleField
-from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.planner import FormationSpec, SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
 
 TAU_S = 0.1  # s, the kinematic stand-in's lag
 WARMUP_TICKS = 50

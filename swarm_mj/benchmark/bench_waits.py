@@ -50,7 +50,7 @@ def forest(n_columns: int, side_m: float):
 @contextmanager
 def _route_timer(spent: list[float]):
     """Adds to `spent` the seconds of each route search the route stage runs while inside."""
-    from controllers.planning import route_guidance
+    from swarm_mj.controllers.planning import route_guidance
 
     names = ("plan_route", "plan_climbing_route")
     saved = {n: getattr(route_guidance, n) for n in names}

@@ -14,7 +14,7 @@ BASELINES = values(Baseline)  # --planner names that are not SwarmPlanner kinds
 def baseline_planner(name: str, layout, dt: float, compiled: bool):
     """The planner object of a baseline name (see BASELINES)."""
     if name == "orca":
-        from controllers.planning.orca import orca_for
+        from swarm_mj.controllers.planning.orca import orca_for
 
         return orca_for(layout, dt, compiled=compiled)
     raise ValueError(f"unknown baseline planner {name!r} (one of {', '.join(BASELINES)})")
@@ -22,7 +22,7 @@ def baseline_planner(name: str, layout, dt: float, compiled: bool):
 
 def check_safety(safety: str | None) -> str:
     """--safety's value, checked (None: "none")."""
-    from controllers.planning.cbf_filter import SAFETY_FILTERS
+    from swarm_mj.controllers.planning.cbf_filter import SAFETY_FILTERS
     from swarm_mj.errors import InputError
 
     safety = safety or "none"
@@ -33,7 +33,7 @@ def check_safety(safety: str | None) -> str:
 
 def wrap_safety(planner, prep):
     """`planner` inside the run's safety filter (prep.safety) and behind its [comms] board, or unchanged."""
-    from controllers.planning.cbf_filter import CbfSafety
+    from swarm_mj.controllers.planning.cbf_filter import CbfSafety
     from swarm_mj.loop.comms import CommsBoard, CommsLink
 
     sim = prep.sim

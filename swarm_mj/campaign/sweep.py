@@ -145,7 +145,7 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
     if any(v is not None for v in variants) and param is None:
         raise InputError("--variants: this version of swarm-mj has no planner variants (leave --variants out)")
     if variants == [None] and param is not None:  # name the default variant in every record
-        from controllers.planning.planner_config import PlannerConfig
+        from swarm_mj.controllers.planning.planner_config import PlannerConfig
 
         variants = [param.default if isinstance(param.default, str) else PlannerConfig.__dataclass_fields__["variant"].default]
     dynamics = dynamics or ["rigid"]
@@ -181,7 +181,7 @@ def plan(scenarios: list[str], seeds: list[int], planners: list[str], variants: 
 def _pinned_variants(planners: list[str], has_variants: bool) -> dict[str, str | None]:
     """--planners entries NAME or NAME@VARIANT (that planner flown in that variant only, whatever
     --variants says): {name: variant or None}, in the given order."""
-    from controllers.planning.planner_config import VARIANTS
+    from swarm_mj.controllers.planning.planner_config import VARIANTS
     from swarm_mj.campaign.baselines import BASELINES
 
     out: dict[str, str | None] = {}

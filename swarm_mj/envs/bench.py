@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from controllers.flight.trajectories import StepReference
+from swarm_mj.controllers.flight.trajectories import StepReference
 from swarm_mj.envs.parallel import SwarmParallelEnv
 from swarm_mj.envs.swarm_env import SwarmEnv
 from swarm_mj.run.runner import prepare

@@ -21,8 +21,8 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from controllers.planning.compiled_sdf import pack, sdf_one
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.compiled_sdf import pack, sdf_one
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 
 PARTS = ("own", "goal", "obstacles", "neighbours")
 OWN, GOAL, OBSTACLE_COLS, NEIGHBOUR_COLS = 13, 3, 4, 7

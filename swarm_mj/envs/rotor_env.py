@@ -23,8 +23,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from controllers.flight.rates import LoopRates
-from controllers.protocols import ROTOR_THRUSTS, Setpoints
+from swarm_mj.controllers.flight.rates import LoopRates
+from swarm_mj.controllers.protocols import ROTOR_THRUSTS, Setpoints
 from swarm_mj.model.airframe import airframe_named
 from swarm_mj.model.compile import compile_model
 from swarm_mj.envs.frames import FrameRenderer
@@ -36,7 +36,7 @@ EARLY_END_PENALTY = 10.0
 
 
 class HeldThrusts:
-    """A `controllers.protocols.Controller` that outputs the rotor thrusts it was last given."""
+    """A `swarm_mj.controllers.protocols.Controller` that outputs the rotor thrusts it was last given."""
 
     name = "rotor_control_env"
     output = ROTOR_THRUSTS

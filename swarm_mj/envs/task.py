@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M
-from controllers.protocols import Setpoints
+from swarm_mj.controllers.planning.planner_config import L_SAFE_M, OBSTACLE_SAFE_M
+from swarm_mj.controllers.protocols import Setpoints
 from swarm_mj.envs.observe import Observer
 from swarm_mj.run.runner import Prepared, prepare
 from swarm_mj.scenario import Scenario, load_scenario

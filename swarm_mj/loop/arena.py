@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.flight.cascade import ControllerGains
+from swarm_mj.controllers.flight.cascade import ControllerGains
 from swarm_mj.model.airframe import Airframe, load_airframe
 from swarm_mj.model.compile import compile_model
 from swarm_mj.loop.sim import Simulation

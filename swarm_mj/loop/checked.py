@@ -44,14 +44,14 @@ def _finite_array(v: Any, shape: tuple[int, ...]) -> str:
 
 
 class CheckedPlanner:
-    """`controllers.protocols.Planner` around a user's object; other attributes are the object's."""
+    """`swarm_mj.controllers.protocols.Planner` around a user's object; other attributes are the object's."""
 
     def __init__(self, planner: Any, n: int) -> None:
         who = type(planner).__name__
         for name in ("reset", "step"):
             if not callable(getattr(planner, name, None)):
                 raise PlannerError(f"the planner {who} has no method {name}() (a planner needs reset(pos) and "
-                                   "step(t, pos, vel) -> Setpoints; see controllers.protocols.Planner)", key="planner")
+                                   "step(t, pos, vel) -> Setpoints; see swarm_mj.controllers.protocols.Planner)", key="planner")
         self.planner, self.n, self.who = planner, n, who
         self.name = str(getattr(planner, "name", who))
 
@@ -59,7 +59,7 @@ class CheckedPlanner:
         return getattr(self.__dict__["planner"], name)
 
     def _fail(self, call: str, what: str) -> PlannerError:
-        return PlannerError(f"the planner {self.who}: {call} {what} (see controllers.protocols.Planner)", key="planner")
+        return PlannerError(f"the planner {self.who}: {call} {what} (see swarm_mj.controllers.protocols.Planner)", key="planner")
 
     def reset(self, pos: np.ndarray) -> None:
         try:
@@ -91,7 +91,7 @@ class CheckedPlanner:
 
 
 class CheckedController:
-    """`controllers.protocols.Controller` around a user's object (its rate and output checked by the
+    """`swarm_mj.controllers.protocols.Controller` around a user's object (its rate and output checked by the
     simulation when it is set)."""
 
     def __init__(self, controller: Any, n: int) -> None:
@@ -100,7 +100,7 @@ class CheckedController:
         missing += [a for a in ("reset", "compute") if a not in missing and not callable(getattr(controller, a))]
         if missing:
             raise ControllerError(f"the controller {who} lacks {', '.join(missing)} (a controller has rate_hz, output, "
-                                  "reset(vehicle, state) and compute(t, state, sp); see controllers.protocols.Controller)",
+                                  "reset(vehicle, state) and compute(t, state, sp); see swarm_mj.controllers.protocols.Controller)",
                                   key="controller")
         self.controller, self.n, self.who = controller, n, who
         self.rate_hz, self.output = controller.rate_hz, controller.output
@@ -110,7 +110,7 @@ class CheckedController:
         return getattr(self.__dict__["controller"], name)
 
     def _fail(self, call: str, what: str) -> ControllerError:
-        return ControllerError(f"the controller {self.who}: {call} {what} (see controllers.protocols.Controller)",
+        return ControllerError(f"the controller {self.who}: {call} {what} (see swarm_mj.controllers.protocols.Controller)",
                                key="controller")
 
     def reset(self, vehicle, state) -> None:

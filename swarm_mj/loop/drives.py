@@ -4,9 +4,9 @@ A drive is chosen once, when the simulation is made, so the loop itself has one 
 `drive.tick(i, t, sp, age)` at the controller's rate writes the rotor commands, and `drive.target`
 is the position setpoint being tracked (the log's `pos_sp`).
 
-- `FusedDrive`: a `controllers.protocols.FusedController` (the built-in cascade) gets the planner's
+- `FusedDrive`: a `swarm_mj.controllers.protocols.FusedController` (the built-in cascade) gets the planner's
   own setpoints and their age, extrapolates them itself and writes the rotor commands in place.
-- `ComputeDrive`: any `controllers.protocols.Controller` gets the setpoints extrapolated to t, and
+- `ComputeDrive`: any `swarm_mj.controllers.protocols.Controller` gets the setpoints extrapolated to t, and
   its output is clipped to the rotor range or allocated by the mixer.
 """
 
@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.flight.mixer import Mixer
-from controllers.flight.vehicle import VehicleParams
-from controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, FusedController, Setpoints, StateEstimate
+from swarm_mj.controllers.flight.mixer import Mixer
+from swarm_mj.controllers.flight.vehicle import VehicleParams
+from swarm_mj.controllers.protocols import ROTOR_THRUSTS, THRUST_TORQUES, FusedController, Setpoints, StateEstimate
 
 
 class FusedDrive:
@@ -66,7 +66,7 @@ def check_controller(controller, physics_hz: int) -> int:
     missing = [a for a in ("rate_hz", "output", "reset", "compute") if not hasattr(controller, a)]
     if missing:
         raise ValueError(f"the controller {type(controller).__name__} lacks {', '.join(missing)} "
-                         "(see controllers.protocols.Controller)")
+                         "(see swarm_mj.controllers.protocols.Controller)")
     rate = controller.rate_hz
     if not (isinstance(rate, (int, float)) and rate > 0 and abs(physics_hz / rate - round(physics_hz / rate)) < 1e-9):
         raise ValueError(f"controller rate_hz = {rate!r} must divide the physics rate {physics_hz} Hz")

@@ -3,7 +3,7 @@
 `CompiledSteps` is the default engine of `swarm_mj.loop.inner_steps` (the seam between the loop's policy,
 `swarm_mj.loop.sim.Simulation.step`, and its engine): `run_steps` runs, for each physics step k of one
 planner period, what `InterpretedSteps` does in Python: the controller's compiled fused tick (the
-built-in cascade: `controllers.flight.cascade.cascade_tick`, on the controller's own arrays), the
+built-in cascade: `swarm_mj.controllers.flight.cascade.cascade_tick`, on the controller's own arrays), the
 100 Hz log row and divergence test, the rotor wrenches and motor lag (`_rotor_step`, the formulas of
 `swarm_mj.loop.rotors`, on the simulation's arrays) and MuJoCo's `mj_step`, called through its C library
 from inside the compiled function with MjModel/MjData's own addresses (no copy, no Python per
@@ -13,7 +13,7 @@ what needs Python: the planner, faults, the goal check, contacts, the setpoint c
 progress callbacks and the reasons written into the result.
 
 `run_ticks` goes one step further when the planner offers its fused tick (the built-in planner with
-built-in stages: `controllers.planning.planner_tick`): after a flight's first tick, whole planner
+built-in stages: `swarm_mj.controllers.planning.planner_tick`): after a flight's first tick, whole planner
 periods, each opened by the planner's compiled tick and flown by `run_steps`, run in one call for as
 long as the policy has nothing to do; it returns at a planner event (Python's part of the tick), a
 contact, divergence, a motor fault due, the goal (`swarm_mj.loop.goal.within_goal`, the one body of
@@ -42,9 +42,9 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from controllers.flight.cascade import S_TARGET, cascade_tick
+from swarm_mj.controllers.flight.cascade import S_TARGET, cascade_tick
 from swarm_mj.loop.health import INSTABILITY
-from controllers.planning.planner_tick import planner_tick
+from swarm_mj.controllers.planning.planner_tick import planner_tick
 from swarm_mj.loop.goal import within_goal
 from swarm_mj.loop.inner_steps import CONTACT, DIVERGED, DONE, EVENT, TAIL
 from swarm_mj.limits import MAX_ALTITUDE_M, MAX_SPEED_MPS
@@ -197,7 +197,7 @@ def _fill_setpoints(c0, c1, S3, L3, S1, L1, active, l_active):
 def run_ticks(k0, n_steps, F, G, PT, PP, PR, SP, fn, m_addr, d_addr, ncon, warn, warn_idx, tnow, qpos, qvel, ctrl,
               act, n, pos_sp, vel_sp, acc_sp, yaw_sp, P, I, S, L, count, every, dt, limits, R, W):
     """Planner periods from the period boundary k0, each opened by the planner's fused tick
-    (`controllers.planning.planner_tick.planner_tick` on its table PT, parameters PP and state PR) and
+    (`swarm_mj.controllers.planning.planner_tick.planner_tick` on its table PT, parameters PP and state PR) and
     flown by `run_steps`, for as long as the policy (`Simulation`) would have nothing to do between
     them -> (code, k, events).
 
@@ -359,7 +359,7 @@ class CompiledSteps:
 
     def ticks(self, k0: int, n_steps: int, tick, reached, progress_rows: int, faults, log) -> tuple[int, int, int, int]:
         """`run_ticks` from the period boundary k0: planner periods opened by the fused planner tick
-        `tick` (a `controllers.planning.fused_tick.FusedTick`: its table, parameters and state record),
+        `tick` (a `swarm_mj.controllers.planning.fused_tick.FusedTick`: its table, parameters and state record),
         until the policy has work -> (code, k, events, the log row its last period began at).
         reached: a `swarm_mj.loop.goal.GoalCheck` or None; progress_rows: the log rows between two progress
         reports (0: none); faults: the pending (t, rotor, efficiency) list, in time order."""

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.flight.rotations import quat_mul
+from swarm_mj.controllers.flight.rotations import quat_mul
 from swarm_mj.loop.sensor_noise import SensorNoise
 
 

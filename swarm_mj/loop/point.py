@@ -25,10 +25,10 @@ import time
 import numpy as np
 from numba import njit
 
-from controllers.flight.position import PositionGains
-from controllers.flight.rates import LoopRates
-from controllers.flight.vehicle import GRAVITY, VehicleParams
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.flight.position import PositionGains
+from swarm_mj.controllers.flight.rates import LoopRates
+from swarm_mj.controllers.flight.vehicle import GRAVITY, VehicleParams
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.loop.log import ContactEvent, RunLog
 from swarm_mj.names import Dynamics, values
 from swarm_mj.loop.sim import RunResult

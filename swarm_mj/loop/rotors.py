@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from controllers.flight.vehicle import VehicleParams
+from swarm_mj.controllers.flight.vehicle import VehicleParams
 
 THRUST_SITE = "thrust_"  # the rotor sites' name stem (swarm_mj.model.airframe): uav<i>/thrust_<rotor>
 

@@ -10,12 +10,12 @@ the source offers a fused planner tick and the compiled engine runs, `run` flies
 first in the compiled loop (`_coast`: `swarm_mj.loop.engine.run_ticks`), which returns to the same
 policy whenever it has work; the flight is the same bit for bit (tests/test_coast.py).
 
-Rates come from one `controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
+Rates come from one `swarm_mj.controllers.flight.rates.LoopRates` (`RATES` by default) and are set by decimation
 of one physics step: the controller at its `rate_hz`, the planner at `planner_hz` and the log at
 `log_hz`. State is read through (n, k) views of MjData's arrays, so the loop copies nothing; the
 planner and the controller see it through `swarm_mj.loop.estimator` (the truth, or the truth plus noise).
 
-The controller is any `controllers.protocols.Controller` (the built-in "cascade", "se3", or a user's
+The controller is any `swarm_mj.controllers.protocols.Controller` (the built-in "cascade", "se3", or a user's
 object), called through `swarm_mj.loop.drives`: its fused tick when it offers one (the cascade: the
 planner's own setpoints, rotor commands written in place; its compiled form runs in the compiled
 engine), else `compute` with the setpoints extrapolated to the tick. The rotors are not MuJoCo
@@ -33,10 +33,10 @@ from typing import Callable, Protocol
 import mujoco
 import numpy as np
 
-from controllers.flight.cascade import CascadedController, ControllerGains
-from controllers.flight.rates import RATES, LoopRates
-from controllers.flight.vehicle import VehicleParams
-from controllers.protocols import Controller, Setpoints, StateEstimate
+from swarm_mj.controllers.flight.cascade import CascadedController, ControllerGains
+from swarm_mj.controllers.flight.rates import RATES, LoopRates
+from swarm_mj.controllers.flight.vehicle import VehicleParams
+from swarm_mj.controllers.protocols import Controller, Setpoints, StateEstimate
 from swarm_mj import jit_notice
 from swarm_mj.loop.drives import check_controller, drive_for
 from swarm_mj.loop.estimator import Estimator

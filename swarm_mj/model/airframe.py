@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.flight.vehicle import VehicleParams
+from swarm_mj.controllers.flight.vehicle import VehicleParams
 from swarm_mj.video.gl import import_mjcf
 from swarm_mj.resources import data_dir
 
@@ -168,7 +168,7 @@ def _parse(p: dict, path: Path) -> Airframe:
 
 def controller_for(airframe: Airframe, controller):
     """(controller, cascade gains) for `Simulation`: the gains derived from the airframe
-    (`controllers.flight.gains`, the X2 the reference), and "se3" as an SE3Controller with its derived gains."""
+    (`swarm_mj.controllers.flight.gains`, the X2 the reference), and "se3" as an SE3Controller with its derived gains."""
     gains = derived_gains(airframe.vehicle)
     if isinstance(controller, str) and controller == "se3":
         controller = derived_se3(airframe.vehicle)
@@ -176,16 +176,16 @@ def controller_for(airframe: Airframe, controller):
 
 
 def derived_gains(vehicle: VehicleParams):
-    """The cascade's gains for `vehicle`, scaled from the X2's design (`controllers.flight.gains`)."""
-    from controllers.flight.gains import cascade_gains
+    """The cascade's gains for `vehicle`, scaled from the X2's design (`swarm_mj.controllers.flight.gains`)."""
+    from swarm_mj.controllers.flight.gains import cascade_gains
 
     return cascade_gains(vehicle, load_airframe(AIRFRAME_FILE).vehicle)
 
 
 def derived_se3(vehicle: VehicleParams):
     """An SE3Controller with its gains for `vehicle`, scaled from the X2's design."""
-    from controllers.flight.gains import se3_gains
-    from controllers.flight.se3 import SE3Controller
+    from swarm_mj.controllers.flight.gains import se3_gains
+    from swarm_mj.controllers.flight.se3 import SE3Controller
 
     return SE3Controller(se3_gains(vehicle, load_airframe(AIRFRAME_FILE).vehicle))
 

@@ -42,8 +42,14 @@ def _code_digest() -> bytes:
     from swarm_mj.resources import data_dir
 
     models = data_dir("models")
+    import swarm_mj.controllers
+
+    # the flight software: the checkout's controllers/ folder, or inside the installed package (then the
+    # swarm_mj glob has it already)
+    ctl = Path(swarm_mj.controllers.__file__).resolve().parent
+    inside = ctl.is_relative_to(_ROOT / "swarm_mj")
     files = [*((f, f.relative_to(_ROOT)) for f in sorted((_ROOT / "swarm_mj").rglob("*.py"))),
-             *((f, f.relative_to(_ROOT)) for f in sorted((_ROOT / "controllers").rglob("*.py"))),
+             *((f, Path("controllers") / f.relative_to(ctl)) for f in ([] if inside else sorted(ctl.rglob("*.py")))),
              *((f, Path("models") / f.relative_to(models)) for f in sorted(models.rglob("*")) if f.is_file())]
     for f, name in files:
         h.update(str(name).encode() + b"\0" + f.read_bytes() + b"\0")

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.flight.rates import RATES
+from swarm_mj.controllers.flight.rates import RATES
 from swarm_mj.model.airframe import Airframe, build_quadrotor, load_airframe
 from swarm_mj.model.palette import UAV_COLORS
 from swarm_mj.scenario import Layout, ObstacleSpec

@@ -119,7 +119,7 @@ def distances_figure(log: RunLog, *, l_safe: float = 1.0, d_collision: float = 0
 
 def as_field(obstacles: Any):
     """An ObstacleField for `obstacles` (one already, or anything with cylinders/boxes/spheres arrays)."""
-    from controllers.planning.obstacles import ObstacleField
+    from swarm_mj.controllers.planning.obstacles import ObstacleField
     from swarm_mj.shapes import SHAPES
 
     if obstacles is None:

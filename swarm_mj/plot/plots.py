@@ -168,7 +168,7 @@ def write_plots(
     """Write trajectory.png, speed.png, distances.png, clearance.png and formation_error.png
     (`only`: just these of `PLOT_NAMES`, in that order).
 
-    `obstacles`: an ObstacleField (controllers.planning.obstacles) or anything with `cylinders`
+    `obstacles`: an ObstacleField (swarm_mj.controllers.planning.obstacles) or anything with `cylinders`
     (kc, 4) [x, y, r, h], `boxes` (kb, 7) [cx, cy, cz, hx, hy, hz, yaw_rad], `spheres` (ks, 4)
     [cx, cy, cz, r] (missing attributes count as none). `d_collision` is the UAV centre distance
     at which two airframes touch (twice the radius; half of it is the contact distance to an

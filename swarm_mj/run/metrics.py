@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.loop.log import RunLog
 from swarm_mj.names import RunStatus
 
@@ -18,7 +18,7 @@ from swarm_mj.names import RunStatus
 def nearest_surface(field: ObstacleField, pts: np.ndarray) -> np.ndarray:
     """`field.min_distance` over a whole log's positions, bit for bit, through the compiled obstacle
     grid (no (points, obstacles, 3) temporaries: a 60 s log of 100 UAVs among 500 obstacles fits)."""
-    from controllers.planning.compiled_grid import nearest_surface as grid_nearest  # numba: imported when used
+    from swarm_mj.controllers.planning.compiled_grid import nearest_surface as grid_nearest  # numba: imported when used
 
     return grid_nearest(field, pts)
 

@@ -15,10 +15,10 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from controllers.flight.rates import RATES, LoopRates
-from controllers.planning.planner import FormationSpec, SwarmPlanner
-from controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
-from controllers.protocols import Controller, Planner
+from swarm_mj.controllers.flight.rates import RATES, LoopRates
+from swarm_mj.controllers.planning.planner import FormationSpec, SwarmPlanner
+from swarm_mj.controllers.planning.planner_config import KINDS, L_SAFE_M, OBSTACLE_SAFE_M, VARIANTS, PlannerConfig
+from swarm_mj.controllers.protocols import Controller, Planner
 from swarm_mj import jit_notice, numba_start, plugins
 from swarm_mj.loop.disturbances import at_level, prepare_disturbances
 from swarm_mj.campaign.baselines import BASELINES, baseline_planner, check_safety, extra_metrics, wrap_safety
@@ -83,7 +83,7 @@ class Prepared:
         return RunIdentity(self.scenario.name, self.planner_name, self.seed, self.planner_config.variant)
 
     def use_planner(self, planner: Planner) -> None:
-        """Fly `planner` (any `controllers.protocols.Planner`) instead of the built-in one, held to the
+        """Fly `planner` (any `swarm_mj.controllers.protocols.Planner`) instead of the built-in one, held to the
         protocol at every call (swarm_mj/loop/checked.py: PlannerError naming the object and the call)."""
         self.planner = wrap_safety(CheckedPlanner(planner, self.scenario.swarm.n_uav), self)  # swarm_mj.campaign.baselines
         self.planner.reset(self.sim.pos.copy())
@@ -101,10 +101,10 @@ def prepare(scenario: str | Path | Scenario, planner: str | None = None, seed: i
     planner_params: overrides of the scenario's [planner] table (for parameter sweeps; stage
     switches such as ``safety_filter=False`` included).
     planner, controller: a built-in name, an installed plug-in's name, ``package.module:Name``
-    (`swarm_mj.plugins`), or (controller) a `controllers.protocols.Controller` object; None: the
+    (`swarm_mj.plugins`), or (controller) a `swarm_mj.controllers.protocols.Controller` object; None: the
     scenario's `[planner] kind` / `[controller] kind` (default cascade).
     airframe: a shipped airframe's name (x2, crazyflie2) or a parameter file; None: the scenario's
-    `[airframe] model`. The controllers' gains are derived from it (`controllers.flight.gains`) and the
+    `[airframe] model`. The controllers' gains are derived from it (`swarm_mj.controllers.flight.gains`) and the
     planner's cruise speed is capped to its `[flight] cruise_speed_max_mps`.
     arg_names: how bad planner and controller names are called in messages (sweep: --planners, --controllers).
     variant: "engineered" (the default) or "paper" (the paper's method as printed: docs/planner.md);

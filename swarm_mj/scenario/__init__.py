@@ -23,7 +23,7 @@ Units are SI (m, s, m/s); the world frame is x east, y north, z up, ground at z 
 
 from __future__ import annotations
 
-from controllers.planning.formation import formation_slots
+from swarm_mj.controllers.planning.formation import formation_slots
 from swarm_mj.scenario.layout import resolve
 from swarm_mj.scenario.load import SCENARIO_DIR, list_scenarios, load_scenario, locate, scenario_from_dict
 from swarm_mj.limits import MAX_WIND_MPS

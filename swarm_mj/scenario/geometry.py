@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from controllers.planning.formation import formation_slots
+from swarm_mj.controllers.planning.formation import formation_slots
 from swarm_mj.limits import CEILING_MARGIN_M, MAX_ALTITUDE_M
 from swarm_mj.scenario.readers import Reader, fmt
 from swarm_mj.scenario.specs import UAV_RADIUS_M, Scenario, obstacle_field

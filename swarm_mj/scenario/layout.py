@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from controllers.planning.formation import (GOAL_SLOT_CLEARANCE_M, GOAL_SLOT_SPACING_M, fit_goal_slots,
+from swarm_mj.controllers.planning.formation import (GOAL_SLOT_CLEARANCE_M, GOAL_SLOT_SPACING_M, fit_goal_slots,
                                            formation_slots)
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.errors import InputError
 from swarm_mj.scenario import randomize
 from swarm_mj.scenario.placement import place_random

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
+from swarm_mj.controllers.planning.planner_config import L_SAFE_M as SAFE_SEPARATION_M
 from swarm_mj.limits import MAX_UAVS
 from swarm_mj.scenario.readers import MISSING, Reader, describe, fmt
 from swarm_mj.scenario.specs import DEFAULT_FORMATION, DEFAULT_PARENTS, UAV_RADIUS_M, SwarmSpec

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from controllers.planning.planner_config import KINDS as PLANNER_KINDS
-from controllers.planning.planner_config import PlannerConfig
+from swarm_mj.controllers.planning.planner_config import KINDS as PLANNER_KINDS
+from swarm_mj.controllers.planning.planner_config import PlannerConfig
 from swarm_mj.limits import MAX_WIND_MPS
 from swarm_mj.names import Controller, values
 from swarm_mj.scenario.readers import MISSING, Reader, describe

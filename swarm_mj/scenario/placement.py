@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.errors import InputError
 from swarm_mj.scenario.specs import ObstacleSpec, RandomObstaclesSpec, Scenario
 from swarm_mj.shapes import SHAPES, shape_of

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.planning.formation import PAPER_TREE
-from controllers.planning.obstacles import ObstacleField
+from swarm_mj.controllers.planning.formation import PAPER_TREE
+from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.limits import RANGES
 from swarm_mj.loop.sensor_noise import SensorNoise
 # the obstacle specs are the shapes' own (swarm_mj.shapes: one module per shape)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.planning.rows import RHO_FLOOR
+from swarm_mj.controllers.planning.rows import RHO_FLOOR
 
 _EPS = 1e-9
 

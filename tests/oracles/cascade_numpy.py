@@ -1,5 +1,5 @@
 """The cascade derived again, vectorised NumPy, as the tests' oracle for the one body the simulator
-flies (`controllers.flight.cascade.cascade_tick` and the loops' kernels).
+flies (`swarm_mj.controllers.flight.cascade.cascade_tick` and the loops' kernels).
 
 Written from the loops' definitions, not from the kernels: the rate PID as J (kp (sp - w) + I - kd (w -
 w_prev) / dt) rather than the feature-buffer matrices, the allocation through `allocation_inv`, the
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.flight.cascade import ControllerGains
-from controllers.flight.rates import RATES, LoopRates
-from controllers.flight.vehicle import GRAVITY, VehicleParams
+from swarm_mj.controllers.flight.cascade import ControllerGains
+from swarm_mj.controllers.flight.rates import RATES, LoopRates
+from swarm_mj.controllers.flight.vehicle import GRAVITY, VehicleParams
 
 
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -20,19 +20,19 @@ from types import MethodType
 
 import numpy as np
 
-from controllers.planning.attraction import AttractiveField
-from controllers.planning.geometry import ObstacleGeometry, PairGeometry
-from controllers.planning.leader_follower import GoalBraking, LeaderFollower
-from controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
-from controllers.planning.planner import SwarmPlanner
-from controllers.planning.position_filter import NOISE_EST_TAU_S, S_ENGAGED, S_NOISE_VAR
-from controllers.planning.reference import AccelLimitedReference
-from controllers.planning.safety_filter import SafetyFilter
-from controllers.planning.single_file import SingleFile
-from controllers.planning.state import PlanState
-from controllers.planning.trap_detection import WindowedTrapDetector
-from controllers.planning.uav_repulsion import KhatibPairRepulsion
-from controllers.planning.virtual_targets import VirtualTargets
+from swarm_mj.controllers.planning.attraction import AttractiveField
+from swarm_mj.controllers.planning.geometry import ObstacleGeometry, PairGeometry
+from swarm_mj.controllers.planning.leader_follower import GoalBraking, LeaderFollower
+from swarm_mj.controllers.planning.obstacle_repulsion import GeCuiRepulsion, KhatibRepulsion
+from swarm_mj.controllers.planning.planner import SwarmPlanner
+from swarm_mj.controllers.planning.position_filter import NOISE_EST_TAU_S, S_ENGAGED, S_NOISE_VAR
+from swarm_mj.controllers.planning.reference import AccelLimitedReference
+from swarm_mj.controllers.planning.safety_filter import SafetyFilter
+from swarm_mj.controllers.planning.single_file import SingleFile
+from swarm_mj.controllers.planning.state import PlanState
+from swarm_mj.controllers.planning.trap_detection import WindowedTrapDetector
+from swarm_mj.controllers.planning.uav_repulsion import KhatibPairRepulsion
+from swarm_mj.controllers.planning.virtual_targets import VirtualTargets
 
 from oracles import sdf_numpy
 from oracles.apf import RHO_FLOOR, saturate
