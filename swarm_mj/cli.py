@@ -374,19 +374,10 @@ def _fly_and_write(args: argparse.Namespace, workers) -> int:
 
     bar = None
     if not args.quiet and prep.duration_s >= 3.0:
-        from tqdm import tqdm
+        from swarm_mj.run.progress import FlightBar
 
-        bar = tqdm(total=round(prep.duration_s), unit="sim s", desc=f"{sc.name} {prep.planner_config.kind}",
-                   leave=False, file=sys.stderr)
-    last = [0]
-
-    def progress(t: float) -> None:
-        k = int(t)
-        if bar is not None and k > last[0]:
-            bar.update(k - last[0])
-            last[0] = k
-
-    result = runner.fly(prep, progress if bar else None, stop_on_contact=not args.keep_going)
+        bar = FlightBar(prep.duration_s, f"{sc.name} {prep.planner_config.kind}")
+    result = runner.fly(prep, bar, stop_on_contact=not args.keep_going)
     if bar is not None:
         bar.close()
     metrics = runner.metrics_of(prep, result)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 
 _watch = None
@@ -45,9 +46,21 @@ def watch() -> None:
                 self.depth -= 1
                 if self.depth == 0:
                     self.seconds += time.perf_counter() - self._t0
+                    for fn in list(_listeners):
+                        fn(self.count - self.told, self.seconds)
 
         _watch = _Watch()
         event.register("numba:compile", _watch)
+
+
+_listeners: list = []
+
+
+def on_compiled(fn) -> Callable[[], None]:
+    """Call fn(functions, seconds) after each compile this process finishes (counted since the last
+    `report`), e.g. for a progress bar to show how far the one-time compile is; returns the remover."""
+    _listeners.append(fn)
+    return lambda: _listeners.remove(fn) if fn in _listeners else None
 
 
 def compiled() -> tuple[int, float]:

@@ -158,6 +158,38 @@ def test_a_compile_is_reported_once_and_a_cached_call_not_at_all(capsys, monkeyp
     assert capsys.readouterr().err.startswith("swarm-mj: compiled 1 numba function in ")
 
 
+
+def test_the_progress_bar_shows_a_compile_and_leaves_it_out_of_its_clock(capsys, monkeypatch):
+    """A first run's bar says the compile is running and how far, and its elapsed time, rate and ETA
+    exclude it (the bar once showed an hour's ETA after a first second of tens of seconds of compiling)."""
+    import io
+    import time
+
+    import numba
+
+    from swarm_mj import jit_notice
+    from swarm_mj.run.progress import FlightBar
+
+    monkeypatch.setattr(jit_notice, "quiet", True)  # the notice line is the other test's
+    jit_notice.watch()
+    out = io.StringIO()
+    bar = FlightBar(10.0, "flight", file=out)
+
+    @numba.njit(cache=False)
+    def slow_to_compile(x):
+        return x * 3
+
+    assert slow_to_compile(2) == 6  # one compile: the bar says so
+    assert "compiling numba kernels: " in bar.bar.postfix and " function" in bar.bar.postfix, bar.bar.postfix
+    time.sleep(0.4)  # as if the compile had lasted longer
+    bar(1.2)  # the flight moves on: the compile leaves the bar's clock
+    assert bar.done == 1 and bar.bar.n == 1 and not bar.bar.postfix
+    assert bar.bar.format_dict["elapsed"] < 0.2, bar.bar.format_dict["elapsed"]
+    bar(0.9)  # time never runs back on the bar
+    assert bar.bar.n == 1
+    bar.close()
+    assert bar._compiled not in jit_notice._listeners
+
 @pytest.mark.slow
 def test_warm_flies_every_shipped_scenario_with_each_planner():
     from swarm_mj.controllers.planning.planner_config import KINDS
