@@ -12,6 +12,7 @@ have its own entry (`swarm.start[2]` is the altitude), else the vector's `[]` en
 
 from __future__ import annotations
 
+import math
 import re
 
 from swarm_mj.errors import InputError
@@ -166,6 +167,31 @@ def log_bytes(n_uav: int, duration_s: float) -> int:
     return int((duration_s * RATES.log_hz + 2) * per_sample)
 
 
+def footprint_box(scenario) -> tuple[list[float], list[float]] | None:
+    """The xy box (lo, hi) m holding every obstacle footprint of the scenario as its file places them: its
+    obstacles and its random region grown by the largest random footprint (None without obstacles).
+    `[randomize]` shifts (metres) may move a few beyond it; the route search caps its grid at the budget
+    regardless (`route.corridors`)."""
+    from swarm_mj.shapes import SHAPES, shape_of
+
+    lo, hi = [math.inf, math.inf], [-math.inf, -math.inf]
+
+    def add(x: float, y: float, r: float) -> None:
+        lo[:] = [min(lo[0], x - r), min(lo[1], y - r)]
+        hi[:] = [max(hi[0], x + r), max(hi[1], y + r)]
+
+    for o in scenario.obstacles:
+        m = shape_of(o)
+        row = m.field_row(o)
+        add(row[0], row[1], m.footprint_radius(o))
+    ro = scenario.random_obstacles
+    if ro is not None and ro.count:
+        r = SHAPES[ro.shape].least_footprint(ro.radius[1])  # at the top of the drawn range: the largest
+        for x, y in ro.region:
+            add(x, y, r)
+    return None if lo[0] > hi[0] else (lo, hi)
+
+
 def check_memory(cfg, scenario, duration_s: float | None = None) -> None:
     """Refuse (InputError naming the key) a scenario whose input-sized buffers exceed the memory budget:
     the run log, the route grid, the trap window and the virtual-target probes (their sizes:
@@ -178,7 +204,7 @@ def check_memory(cfg, scenario, duration_s: float | None = None) -> None:
     duration = scenario.duration_s if duration_s is None else duration_s
     count = len(scenario.obstacles) + (scenario.random_obstacles.count if scenario.random_obstacles else 0)
     rows = [] if cfg is None else planner_buffers(cfg, sw.n_uav, getattr(cfg, "planner_dt", RATES.planner_dt),
-                                                  sw.start, sw.goal, count)
+                                                  sw.start, sw.goal, count, footprint_box(scenario))
     rows.append(Buffer("duration_s", f"the run log ({duration:g} s of {sw.n_uav} UAVs at {RATES.log_hz} Hz)",
                        log_bytes(sw.n_uav, duration)))
     budget = memory_budget()

@@ -114,6 +114,28 @@ def test_far_obstacles_do_not_widen_the_route_grid():
     assert route.found and route.clearance >= 0.9 and time.perf_counter() - t0 < 10.0
 
 
+
+def test_a_long_map_with_its_obstacles_in_a_band_is_not_refused_and_its_row_is_the_first_grid():
+    """The budget's route row is the route's first grid, clipped to the obstacles as the route clips it:
+    5 UAVs 270 m through 200 columns in a 25 m band (the bench's scaling case) once asked for a 540 m x
+    270 m corridor, 2.3 million cells, 1.39 GB, and was refused; the route's first grid there is 282 m x
+    37 m, 169,350 cells, and the row 170,483."""
+    from swarm_mj.benchmark.bench_cases import scaled_scenario
+    from swarm_mj.controllers.planning.budget import corridor_cells
+    from swarm_mj.limits import footprint_box
+    from swarm_mj.run.runner import prepare
+
+    sc = scaled_scenario(5, 200, 2.0)
+    box = footprint_box(sc)
+    assert corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25) * 640 > 2**30  # unclipped: over the budget
+    prepare(sc)  # not refused
+    obstacles = resolve(sc, 0).field  # the map of seed 0
+    assert obstacles.count == 200
+    lo, hi = next(corridors(obstacles, np.array(sc.swarm.start), np.array(sc.swarm.goal), RouteParams()))
+    bound = corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25, footprints=box)
+    assert grid_cells(lo, hi, 0.25) <= bound <= 1.1 * grid_cells(lo, hi, 0.25) + 4, (grid_cells(lo, hi, 0.25), bound)
+    assert bound * 640 < 2**27  # about 80 MB, not 1.39 GB
+
 def test_a_corridor_is_widened_until_the_route_is_found_and_no_further():
     # a 60 m wall whose gap is 25 m off the line: outside the first corridor (half-width 20 m)
     field = _field(box=[(20.0, -5.0, 3.0, 0.5, 28.0, 3.0, 0.0), (20.0, 35.0, 3.0, 0.5, 8.0, 3.0, 0.0)])

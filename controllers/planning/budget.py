@@ -73,13 +73,28 @@ def grid_cells(lo, hi, cell: float) -> int:
     return math.prod(int(math.ceil((float(h) - float(l)) / cell)) + 1 for l, h in zip(lo[:2], hi[:2]))
 
 
-def corridor_cells(start, goal, cell: float, pad: float = ROUTE_PAD_M) -> int:
-    """An upper bound on the cells of the first (smallest) route grid: the corridor before it is
-    clipped to the obstacles."""
+def corridor(start, goal, margin: float, full_lo, full_hi, cell: float) -> tuple[list[float], list[float]]:
+    """A rectangle the route is searched on, (lo, hi) xy m: the start-goal box grown by `margin`, clipped
+    to [full_lo, full_hi] (the obstacles' box with the start and the goal, grown by the route's pad);
+    lo puts the start on a cell centre (`route.corridors`)."""
+    a, b = [float(v) for v in start[:2]], [float(v) for v in goal[:2]]
+    lo = [max(min(a[i], b[i]) - margin, float(full_lo[i])) for i in (0, 1)]
+    hi = [min(max(a[i], b[i]) + margin, float(full_hi[i])) for i in (0, 1)]
+    return [math.floor((lo[i] - a[i]) / cell) * cell + a[i] for i in (0, 1)], hi
+
+
+def corridor_cells(start, goal, cell: float, pad: float = ROUTE_PAD_M, footprints=None) -> int:
+    """An upper bound on the cells of the first (smallest) route grid. footprints: the xy box (lo, hi)
+    holding every obstacle footprint, to which the route clips its grids (with the start and the goal,
+    grown by `pad`); None: unclipped."""
     m = corridor_margin(start, goal, pad)
-    lo = [min(float(start[i]), float(goal[i])) - m for i in (0, 1)]
-    hi = [max(float(start[i]), float(goal[i])) + m for i in (0, 1)]
-    return grid_cells(lo, hi, cell) + 4
+    if footprints is None:
+        full_lo, full_hi = [-math.inf] * 2, [math.inf] * 2
+    else:
+        ends = [[float(start[i]), float(goal[i])] for i in (0, 1)]
+        full_lo = [min(float(footprints[0][i]), *ends[i]) - pad for i in (0, 1)]
+        full_hi = [max(float(footprints[1][i]), *ends[i]) + pad for i in (0, 1)]
+    return grid_cells(*corridor(start, goal, m, full_lo, full_hi, cell), cell) + 4
 
 
 def window_ticks(window_s: float, tick_s: float) -> int:
@@ -92,15 +107,17 @@ def lateral_offsets(max_offset: float, step: float) -> int:
     return int(max_offset / step)
 
 
-def planner_buffers(cfg, n_uav: int, planner_dt: float, start, goal, obstacles: int) -> list[Buffer]:
+def planner_buffers(cfg, n_uav: int, planner_dt: float, start, goal, obstacles: int,
+                    footprints=None) -> list[Buffer]:
     """The buffers `SwarmPlanner(cfg, ...)` will allocate that its parameters size, with their bytes.
 
-    obstacles: how many the field holds (0: no route grid, no probe queries)."""
+    obstacles: how many the field holds (0: no route grid, no probe queries); footprints: the xy box
+    (lo, hi) of their footprints, which clips the route grid (`corridor_cells`; None: unclipped)."""
     out: list[Buffer] = []
     if not cfg.improved:
         return out
     if cfg.route and obstacles:
-        cells = corridor_cells(start, goal, cfg.route_cell)
+        cells = corridor_cells(start, goal, cfg.route_cell, footprints=footprints)
         out.append(Buffer("route_cell", f"the route grid ({cells:,} cells of {cfg.route_cell:g} m)",
                           cells * BYTES_PER_CELL))
     if cfg.virtual_targets:

@@ -44,7 +44,7 @@ import numpy as np
 
 from . import compiled_grid, compiled_route_search
 from .compiled_sdf import pack
-from .budget import BYTES_PER_CELL, budget_bytes, corridor_margin, grid_cells
+from .budget import BYTES_PER_CELL, budget_bytes, corridor, corridor_margin, grid_cells
 from .obstacles import ObstacleField
 
 _CHUNK = 20000  # grid points per exact-distance query (bounds the (n, k, 3) normal array)
@@ -211,9 +211,7 @@ def corridors(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params:
     full_lo, full_hi = _bounds(field, start, goal, params.pad)
     margin = corridor_margin(start, goal, params.pad)
     while True:
-        lo = np.maximum(np.minimum(a, b) - margin, full_lo)
-        hi = np.minimum(np.maximum(a, b) + margin, full_hi)
-        lo = np.floor((lo - a) / params.cell) * params.cell + a  # the start on a cell centre
+        lo, hi = (np.array(v) for v in corridor(a, b, margin, full_lo, full_hi, params.cell))
         if max_cells is not None and grid_cells(lo, hi, params.cell) > max_cells:
             return
         yield lo, hi
