@@ -14,6 +14,7 @@ numbers that failed. It returns the `Run` for further checks. The `swarm_run` py
 from __future__ import annotations
 
 from swarm_mj.api import Run, fly
+from swarm_mj.names import RunStatus
 
 
 def describe(run: Run) -> str:
@@ -32,7 +33,7 @@ def assert_flies(scenario, planner=None, controller=None, *, seed: int | None = 
         c = run.contacts[0]
         raise AssertionError(f"{who}: contact at t = {c.t:.3f} s between {c.a} and {c.b} "
                              f"({m['contacts']} contact(s); status {run.status}: {m['end_reason']})")
-    if run.status == "diverged" or (reach_goal and run.status != "reached"):
+    if run.status == RunStatus.DIVERGED or (reach_goal and run.status != RunStatus.REACHED):
         raise AssertionError(f"{who}: status {run.status}: {m['end_reason']} "
                              f"(final goal distance {m['final_goal_distance_m']} m)")
     for key, least, what in (("min_obstacle_clearance_m", min_clearance_m, "obstacle clearance"),

@@ -34,6 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from swarm_mj.names import RunStatus
+
 SCENARIOS = ("target_behind_obstacle", "dense_gap", "random_forest")
 WORKERS = 2
 
@@ -67,7 +69,7 @@ def _check(out: Path, planned: int) -> dict:
     keys = [r["key"] for r in recs]
     return {"planned": planned, "recorded": len(recs), "unique": len(set(keys)),
             "errors": sum(r["status"] == "error" for r in recs),
-            "reached": sum(r["status"] == "reached" for r in recs)}
+            "reached": sum(r["status"] == RunStatus.REACHED for r in recs)}
 
 
 def cluster_campaign(seeds: str, planned: int, tmp: Path, kill: bool = True, duration: float | None = None,

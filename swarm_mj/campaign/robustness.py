@@ -14,6 +14,7 @@ from pathlib import Path
 
 from swarm_mj.loop.disturbances import LEVEL_NAMES, LEVELS
 from swarm_mj.campaign.summary import index_interval, proportion_interval
+from swarm_mj.names import RunStatus
 
 
 def label(r: dict) -> str:
@@ -40,7 +41,7 @@ def rows(records: list[dict]) -> list[dict]:
             mine = [r for r in ok if r["scenario"] == sc and label(r) == lab and r.get("disturbance") == lvl]
             if not mine:
                 continue
-            reached = [r for r in mine if r["status"] == "reached"]
+            reached = [r for r in mine if r["status"] == RunStatus.REACHED]
             row = {"scenario": sc, "planner": lab, "level": lvl, "runs": len(mine),
                    "attainment": proportion_interval(len(reached), len(mine), "wilson"),
                    "contact_runs": sum(1 for r in mine if r.get("contacts")),

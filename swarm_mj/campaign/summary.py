@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from swarm_mj.names import RunStatus
+
 # (record key, label, unit, reached-only): the continuous indices, in table order
 INDICES: tuple[tuple[str, str, str, bool], ...] = (
     ("min_obstacle_clearance_m", "mean of min UAV-obstacle distance", "m", False),
@@ -116,7 +118,7 @@ def summarise(records: list[dict]) -> list[dict]:
     for key in keys:
         mine = [r for r in runs if group_key(r) == key]
         errors = sum(1 for r in records if group_key(r) == key and r.get("status") == "error")
-        reached = [r for r in mine if r["status"] == "reached"]
+        reached = [r for r in mine if r["status"] == RunStatus.REACHED]
         row: dict = {"scenario": key[0], "planner": key[1], "variant": key[2], "controller": key[3],
                      "airframe": key[4], "disturbance": key[5], "runs": len(mine), "errors": errors}
         att = proportion_interval(len(reached), len(mine))

@@ -33,6 +33,7 @@ from swarm_mj.cli_args import out_path
 from swarm_mj.errors import InputError
 from swarm_mj.campaign.sweep_state import (RecordFile, code_version, load_records, parse_seeds, read_config,  # noqa: F401
                                   refuse_stale, scenario_hash, stale)
+from swarm_mj.names import RunStatus
 
 PLANNERS = ("traditional", "improved")
 
@@ -233,7 +234,7 @@ def run_sweep(items: list[WorkItem], out: Path, jobs: int, scheduler: str | None
         if rec["status"] == "error":
             counts["errors"] += 1
             bar.write(f"  error {rec['key']}: {rec['error']}")
-        elif rec["status"] != "reached":
+        elif rec["status"] != RunStatus.REACHED:
             counts["not_reached"] += 1
         bar.set_postfix(not_reached=counts["not_reached"], errors=counts["errors"], refresh=False)
         bar.update(1)

@@ -28,6 +28,7 @@ from swarm_mj.controllers.protocols import Setpoints
 from swarm_mj.envs.observe import Observer
 from swarm_mj.run.runner import Prepared, prepare
 from swarm_mj.scenario import Scenario, load_scenario
+from swarm_mj.names import RunStatus
 
 
 @dataclass(frozen=True)
@@ -122,17 +123,17 @@ class SwarmTask:
                 u = self.geom_uav.get(name, -1)
                 if u >= 0:
                     r[u] -= w.contact
-        if self.status == "reached":
+        if self.status == RunStatus.REACHED:
             r += w.arrival
         return r
 
     @property
     def terminated(self) -> bool:
-        return self.status in ("reached", "collision", "diverged")
+        return self.status in (RunStatus.REACHED, RunStatus.COLLISION, RunStatus.DIVERGED)
 
     @property
     def truncated(self) -> bool:
-        return self.status == "timeout"
+        return self.status == RunStatus.TIMEOUT
 
     def info(self, new_contacts=()) -> dict:
         """t (s), status ("flying" or the flight's), contacts so far, the touches that started this step,

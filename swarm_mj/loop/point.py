@@ -30,7 +30,7 @@ from swarm_mj.controllers.flight.rates import LoopRates
 from swarm_mj.controllers.flight.vehicle import GRAVITY, VehicleParams
 from swarm_mj.controllers.planning.obstacles import ObstacleField
 from swarm_mj.loop.log import ContactEvent, RunLog
-from swarm_mj.names import Dynamics, values
+from swarm_mj.names import Dynamics, RunStatus, values
 from swarm_mj.loop.sim import RunResult
 
 DYNAMICS = values(Dynamics)  # rigid, then the points: first order; second order, limited; + motor lag
@@ -80,7 +80,7 @@ class PointSimulation:
         n_ticks = int(round(duration_s * r.planner_hz))
         log = RunLog(n_uav=self.n, nq=self.nq, dt=r.log_dt, capacity=n_ticks * per_tick // per_log + 2)
         contacts: list[ContactEvent] = []
-        status, reason, t_goal = "timeout", f"goal not reached within {duration_s:g} s", None
+        status, reason, t_goal = RunStatus.TIMEOUT, f"goal not reached within {duration_s:g} s", None
         sp = source.step(0.0, self.pos, self.vel)
         self._record(log, sp)
         t0 = time.perf_counter()
@@ -102,18 +102,18 @@ class PointSimulation:
                 if hit is not None:
                     contacts.append(ContactEvent(t=self.time, a=f"uav{hit[0] + 1}/centre", b=hit[1]))
                     if stop_on_contact:
-                        status, reason = "collision", f"uav{hit[0] + 1}'s centre entered {hit[1]} at t = {self.time:.3f} s"
+                        status, reason = RunStatus.COLLISION, f"uav{hit[0] + 1}'s centre entered {hit[1]} at t = {self.time:.3f} s"
                         break
-            if status == "collision":
+            if status == RunStatus.COLLISION:
                 break
             if progress is not None and (k + 1) % r.planner_hz == 0:
                 progress(self.time)
             if reached is not None and reached(self.pos):
-                status, reason, t_goal = "reached", "goal reached", self.time
+                status, reason, t_goal = RunStatus.REACHED, "goal reached", self.time
                 break
             sp = source.step(self.time, self.pos, self.vel)
-        if contacts and status != "collision":
-            status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
+        if contacts and status != RunStatus.COLLISION:
+            status, reason = RunStatus.COLLISION, f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
                 f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
         return RunResult(status=status, sim_time_s=self.time, wall_time_s=time.perf_counter() - t0,
                          time_to_goal_s=t_goal, contacts=contacts, log=log.trimmed(), steps=done, reason=reason)

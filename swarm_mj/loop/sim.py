@@ -47,13 +47,15 @@ from swarm_mj.loop.log import ContactEvent, RunLog
 from swarm_mj.plugins import BUILT_IN_CONTROLLERS  # the built-in controllers' names (swarm_mj.names)
 from swarm_mj.loop.rotors import RotorLoop, RotorSet
 from swarm_mj.loop.sensor_noise import SensorNoise
+from swarm_mj.names import Engine, RunStatus
 
 PHYSICS_HZ = RATES.physics_hz  # the default rates, for scripts; a Simulation uses its own `rates`
 PLANNER_HZ = RATES.planner_hz
 LOG_HZ = RATES.log_hz
 
 # engine name -> "module:class" of its inner steps (imported when a run asks for it: numba loads only then)
-INNER_STEPS = {"compiled": "swarm_mj.loop.engine:CompiledSteps", "numpy": "swarm_mj.loop.inner_steps:InterpretedSteps"}
+INNER_STEPS = {Engine.COMPILED: "swarm_mj.loop.engine:CompiledSteps",
+               Engine.NUMPY: "swarm_mj.loop.inner_steps:InterpretedSteps"}
 
 
 class SetpointSource(Protocol):
@@ -106,7 +108,7 @@ class Simulation:
     def __init__(self, model: mujoco.MjModel, n_uav: int, vehicle: VehicleParams,
                  gains: ControllerGains | None = None, noise: SensorNoise = SensorNoise(),
                  seed: int = 0, rates: LoopRates = RATES, controller: str | Controller = "cascade",
-                 engine: str = "compiled") -> None:
+                 engine: str = Engine.COMPILED) -> None:
         """controller: "cascade" (with `gains` and `rates`), "se3", or any `Controller` object. The
         built-ins' gains default to those derived from `vehicle` (`swarm_mj.model.airframe.derived_gains`,
         `derived_se3`: the X2's design scaled by time-scale similarity), so a Crazyflie's `vehicle`
@@ -174,16 +176,16 @@ class Simulation:
         """(engine that runs, why the compiled one does not, or '')."""
         if engine not in INNER_STEPS:
             raise ValueError(f"engine = {engine!r}: 'compiled' or 'numpy'")
-        if engine != "compiled":
+        if engine != Engine.COMPILED:
             return engine, ""
         if not callable(getattr(self.controller, "compiled", None)):
-            return "numpy", (f"the compiled loop flies controllers with a compiled fused tick (the built-in cascade): "
+            return Engine.NUMPY, (f"the compiled loop flies controllers with a compiled fused tick (the built-in cascade): "
                              f"{self.controller_name} runs in the NumPy loop")
         if self.estimator.enabled:
-            return "numpy", "sensor noise is drawn by the estimator's NumPy stream: the NumPy loop runs"
+            return Engine.NUMPY, "sensor noise is drawn by the estimator's NumPy stream: the NumPy loop runs"
         from swarm_mj.loop.engine import availability  # numba is imported only when the compiled loop is wanted
         why = availability()
-        return ("numpy", f"compiled loop unavailable ({why}): the NumPy loop runs") if why else ("compiled", "")
+        return (Engine.NUMPY, f"compiled loop unavailable ({why}): the NumPy loop runs") if why else (Engine.COMPILED, "")
 
     def _check_layout(self) -> None:
         m, n = self.model, self.n
@@ -304,7 +306,7 @@ class Simulation:
             code, kr = inner.steps(k, k_end, command, log) if first is None else first
             first = None
             if code == DIVERGED:
-                self._finish(ep, "diverged", self._diverged() or f"diverged at t = {d.time:.3f} s")
+                self._finish(ep, RunStatus.DIVERGED, self._diverged() or f"diverged at t = {d.time:.3f} s")
                 break
             if (kr if code == CONTACT else k_end) > k:  # the steps before were free of contacts
                 self.contact_tracker.clear()
@@ -313,11 +315,11 @@ class Simulation:
                 break
             bad = self._diverged()  # a NaN state makes contacts of its own: diverged wins
             if bad:
-                self._finish(ep, "diverged", bad)
+                self._finish(ep, RunStatus.DIVERGED, bad)
                 break
             if self.contact_tracker.check(d, ep.contacts) and ep.stop_on_contact:
                 c = ep.contacts[0]  # the first event, as the video names it (several may start in one step)
-                self._finish(ep, "collision", f"contact {c.a} / {c.b} at t = {d.time:.3f} s")
+                self._finish(ep, RunStatus.COLLISION, f"contact {c.a} / {c.b} at t = {d.time:.3f} s")
                 self._record_row(log)
                 break
             k = kr + 1
@@ -327,12 +329,12 @@ class Simulation:
             ep.progress(d.time)
         if ep.status is None:
             if k >= ep.n_steps:
-                self._finish(ep, "timeout", ep.reason)
+                self._finish(ep, RunStatus.TIMEOUT, ep.reason)
             else:
                 self._apply_faults(ep.faults)
                 if ep.reached is not None and ep.reached(self.pos):  # judged on the truth
                     ep.t_goal = float(d.time)
-                    self._finish(ep, "reached", "goal reached")
+                    self._finish(ep, RunStatus.REACHED, "goal reached")
         return ep.status
 
     def run(self, source: SetpointSource, duration_s: float, *, reached=None, stop_on_contact: bool = True,
@@ -393,11 +395,11 @@ class Simulation:
         status, reason = ep.status, ep.reason
         wall, jit = ep.wall_s, ep.compile_s
         if status is None:
-            status, reason = "timeout", f"stopped by the caller at t = {d.time:.3f} s"
+            status, reason = RunStatus.TIMEOUT, f"stopped by the caller at t = {d.time:.3f} s"
             wall, jit = self._flight_wall(ep) if ep.t0 is not None else (0.0, 0.0)
         contacts = ep.contacts
-        if contacts and status in ("reached", "timeout"):  # only with stop_on_contact=False
-            status, reason = "collision", f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
+        if contacts and status in (RunStatus.REACHED, RunStatus.TIMEOUT):  # only with stop_on_contact=False
+            status, reason = RunStatus.COLLISION, f"{len(contacts)} contact(s), the first {contacts[0].a} / {contacts[0].b} " \
                 f"at t = {contacts[0].t:.3f} s (the run went on: {reason})"
         log, c = ep.log, ep.log.count
         if c == 0 or log.t[c - 1] < d.time - 1e-9:  # the final state, once

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from swarm_mj.video.overlays import GOAL_COLOR, HALO_ALPHA, SHADOW_RGBA, SLOT_ALPHA, UAV_COLORS, VT_COLOR, OverlayData
+from swarm_mj.names import RunStatus
 
 NEUTRAL, GOOD, BAD = "neutral", "good", "bad"
 _TINT = {NEUTRAL: (0, 0, 0), GOOD: (0, 90, 20), BAD: (150, 0, 0)}  # box colour mixed in behind the text
@@ -56,9 +57,9 @@ class RunEvents:
         if self.goal_t is not None and t >= self.goal_t - END_EPS_S:
             return f"goal reached at {self.goal_t:.1f} s", GOOD
         if t >= self.end_t - END_EPS_S:
-            if self.status == "timeout":
+            if self.status == RunStatus.TIMEOUT:
                 return f"timeout: goal not reached in {self.end_t:.0f} s", BAD
-            if self.status == "diverged":
+            if self.status == RunStatus.DIVERGED:
                 return f"diverged at {self.end_t:.2f} s", BAD
         return "flying", NEUTRAL
 
