@@ -129,6 +129,7 @@ def test_a_long_map_with_its_obstacles_in_a_band_is_not_refused_and_its_row_is_t
     box = footprint_box(sc)
     assert corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25) * 640 > 2**30  # unclipped: over the budget
     prepare(sc)  # not refused
+    prepare(scaled_scenario(5, 500, 2.0))  # nor the bench's largest field (625 m long)
     obstacles = resolve(sc, 0).field  # the map of seed 0
     assert obstacles.count == 200
     lo, hi = next(corridors(obstacles, np.array(sc.swarm.start), np.array(sc.swarm.goal), RouteParams()))
