@@ -100,3 +100,62 @@ def test_a_wrapped_planner_is_called_every_tick(wrapper, monkeypatch):
     assert isinstance(p.planner, cls)
     r = fly(p)
     assert len(calls) == r.steps // p.sim.plan_every  # every tick went through the wrapper
+
+
+def test_periods_flown_inside_the_compiled_ticks_end_every_touch(monkeypatch):
+    """Per tick, every period without a contact clears the contact tracker (a touch has ended), so a
+    new touch of the same pair is a new event. The periods the compiled loop flies in one call had no
+    contact either: at its next return the tracker must be as clear as the per-tick path leaves it. A
+    pair left in the tracker at the start of the coasting (as a touch lasting to a period's last step
+    leaves it) is gone at every return after whole periods were flown."""
+    from swarm_mj.loop.sim import Simulation
+
+    seen = []
+    coast, period = Simulation._coast, Simulation._period
+
+    def coast_with_a_touch(self, ep, tick):
+        self.contact_tracker.active.add((-1, -2))
+        return coast(self, ep, tick)
+
+    def period_seen(self, ep, command, first=None, c0=None):
+        seen.append(set(self.contact_tracker.active))
+        return period(self, ep, command, first, c0)
+
+    monkeypatch.setattr(Simulation, "_coast", coast_with_a_touch)
+    monkeypatch.setattr(Simulation, "_period", period_seen)
+    r = fly(prepare("random_forest", duration_s=4.0))
+    assert r.status == "timeout" and len(seen) >= 2, (r.status, len(seen))
+    assert seen[0] == set()  # the first tick (per tick, before the coasting) saw no touch
+    assert all((-1, -2) not in s for s in seen[1:]), seen
+
+
+def test_a_planner_subclass_with_its_own_step_is_called_every_tick(monkeypatch):
+    """A user's SwarmPlanner subclass that overrides `step` (logging, clamping) inherits `fused_tick`;
+    the compiled loop must not fly the built-in tick in its place."""
+    calls = []
+
+    class Logged(SwarmPlanner):
+        def step(self, t, pos, vel):
+            calls.append(t)
+            return super().step(t, pos, vel)
+
+    p = prepare("random_forest", duration_s=2.0)
+    p.planner.__class__ = Logged
+    assert p.planner.fused_tick() is None
+    r = fly(p)
+    assert len(calls) == r.steps // p.sim.plan_every
+
+
+def test_a_nan_position_is_never_within_the_goal():
+    """`within_goal` is the one body of the goal test for both loop paths: a NaN state (a point-mass
+    flight has no divergence check) must not read as reached, nor a position array of another shape."""
+    from swarm_mj.loop.goal import GoalCheck, within_goal
+
+    slots = np.array([[0.0, 0.0, 2.0], [1.0, 0.0, 2.0]])
+    check = GoalCheck(slots, 0.5)
+    assert check(slots + 0.1) and not check(slots + 1.0)
+    nan = slots.copy()
+    nan[1, 2] = np.nan
+    assert not check(nan) and not within_goal.py_func(nan, slots, 0.25)
+    with pytest.raises(ValueError, match="goal slots"):
+        check(slots[:1])

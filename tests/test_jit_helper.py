@@ -37,12 +37,33 @@ def test_a_mismatched_slice_assignment_still_raises():
         assign(a, np.ones(4))
 
 
-def test_no_helper_when_switched_off_or_the_tick_compiled(monkeypatch):
+def test_a_helper_only_when_the_tick_is_not_compiled_and_not_switched_off(monkeypatch):
+    started = []
+
+    class Helper:  # stands for the process: what `stop` reads of it
+        def poll(self):
+            return 0
+
+        def communicate(self, timeout=None):
+            return '{"compiled": 3, "seconds": 1.5}\n', None
+
+    def popen(args, **kw):
+        started.append(args)
+        return Helper()
+
+    monkeypatch.setattr(tick_warm.subprocess, "Popen", popen)
+    monkeypatch.setattr(tick_warm, "_tick_cached", lambda: False)  # as on a first run
     monkeypatch.setenv("SWARM_MJ_JIT_HELPER", "0")
-    assert tick_warm.start() is None
+    assert tick_warm.start() is None and not started
     monkeypatch.delenv("SWARM_MJ_JIT_HELPER")
-    monkeypatch.setattr(tick_warm, "_tick_cached", lambda: True)
-    assert tick_warm.start() is None
+    helper = tick_warm.start()
+    assert started and started[0][1:] == ["-m", "swarm_mj.controllers.planning.tick_warm"], started
+    assert tick_warm.start() is None and len(started) == 1  # one helper at a time
+    before = tick_warm.helped()[0]
+    tick_warm.stop(helper)
+    assert tick_warm.helped()[0] == before + 3  # what it compiled, counted in the run's notice
+    monkeypatch.setattr(tick_warm, "_tick_cached", lambda: True)  # the tick in numba's cache: no helper
+    assert tick_warm.start() is None and len(started) == 1
     tick_warm.stop(None)  # nothing to stop
 
 

@@ -115,19 +115,20 @@ def test_far_obstacles_do_not_widen_the_route_grid():
 
 
 
-def test_a_long_map_with_its_obstacles_in_a_band_is_not_refused_and_its_row_is_the_first_grid():
+def test_a_long_map_with_its_obstacles_in_a_band_is_not_refused_and_its_row_is_the_first_grid(monkeypatch):
     """The budget's route row is the route's first grid, clipped to the obstacles as the route clips it:
     5 UAVs 270 m through 200 columns in a 25 m band (the bench's scaling case) once asked for a 540 m x
     270 m corridor, 2.3 million cells, 1.39 GB, and was refused; the route's first grid there is 282 m x
     37 m, 169,350 cells, and the row 170,483."""
     from swarm_mj.benchmark.bench_cases import scaled_scenario
-    from swarm_mj.controllers.planning.budget import corridor_cells
+    from swarm_mj.controllers.planning.budget import BYTES_PER_CELL, MEMORY_BUDGET_ENV, corridor_cells
     from swarm_mj.limits import footprint_box
     from swarm_mj.run.runner import prepare
 
+    monkeypatch.delenv(MEMORY_BUDGET_ENV, raising=False)  # the default budget, 1 GB
     sc = scaled_scenario(5, 200, 2.0)
     box = footprint_box(sc)
-    assert corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25) * 640 > 2**30  # unclipped: over the budget
+    assert corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25) * BYTES_PER_CELL > 2**30  # unclipped: over the budget
     prepare(sc)  # not refused
     prepare(scaled_scenario(5, 500, 2.0))  # nor the bench's largest field (625 m long)
     obstacles = resolve(sc, 0).field  # the map of seed 0
@@ -135,7 +136,7 @@ def test_a_long_map_with_its_obstacles_in_a_band_is_not_refused_and_its_row_is_t
     lo, hi = next(corridors(obstacles, np.array(sc.swarm.start), np.array(sc.swarm.goal), RouteParams()))
     bound = corridor_cells(sc.swarm.start, sc.swarm.goal, 0.25, footprints=box)
     assert grid_cells(lo, hi, 0.25) <= bound <= 1.1 * grid_cells(lo, hi, 0.25) + 4, (grid_cells(lo, hi, 0.25), bound)
-    assert bound * 640 < 2**27  # about 80 MB, not 1.39 GB
+    assert bound * BYTES_PER_CELL < 2**27  # 104 MB, not 1.39 GB
 
 def test_a_corridor_is_widened_until_the_route_is_found_and_no_further():
     # a 60 m wall whose gap is 25 m off the line: outside the first corridor (half-width 20 m)

@@ -181,10 +181,12 @@ def test_the_progress_bar_shows_a_compile_and_leaves_it_out_of_its_clock(capsys,
 
     assert slow_to_compile(2) == 6  # one compile: the bar says so
     assert "compiling numba kernels: " in bar.bar.postfix and " function" in bar.bar.postfix, bar.bar.postfix
-    time.sleep(0.4)  # as if the compile had lasted longer
-    bar(1.2)  # the flight moves on: the compile leaves the bar's clock
+    time.sleep(0.4)
+    bar._compiled(2, bar.compile_s + 0.4)  # as if a second compile had taken those 0.4 s
+    time.sleep(0.3)  # flight time: it stays on the clock
+    bar(1.2)  # the flight moves on: the compiles leave the bar's clock, the flight's time does not
     assert bar.done == 1 and bar.bar.n == 1 and not bar.bar.postfix
-    assert bar.bar.format_dict["elapsed"] < 0.2, bar.bar.format_dict["elapsed"]
+    assert 0.28 <= bar.bar.format_dict["elapsed"] < 0.5, bar.bar.format_dict["elapsed"]
     bar(0.9)  # time never runs back on the bar
     assert bar.bar.n == 1
     bar.close()

@@ -179,8 +179,11 @@ class SwarmPlanner:
 
     def fused_tick(self):
         """The fused tick (`fused_tick.FusedTick`) a compiled simulation loop may run itself after this
-        planner's first `step` of a flight, or None (the composed path, or Python every tick)."""
+        planner's first `step` of a flight, or None (the composed path, or Python every tick; a subclass's
+        or an instance's own `step` is called every tick)."""
         f = self.fused
+        if type(self).step is not SwarmPlanner.step or "step" in vars(self):
+            return None
         return f if f is not None and f.coasts else None
 
     def step(self, t: float, pos: np.ndarray, vel: np.ndarray) -> Setpoints:

@@ -69,6 +69,8 @@ class WorkItem:
 def run_item(item: WorkItem) -> dict:
     """Fly one item; its metrics as a record. Any exception becomes an error record (never raised)."""
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo
+    # no second compiling process per campaign worker (tick_warm.py): the workers share the cores already
+    os.environ.setdefault("SWARM_MJ_JIT_HELPER", "0")
     head = record_head(item)
     cpu0 = time.process_time()
     try:

@@ -14,10 +14,10 @@ from numba import njit
 
 @njit(cache=True)
 def within_goal(pos, slots, tol2):
-    """True when every row of pos (n, 3) is within sqrt(tol2) of the same row of slots."""
+    """True when every row of pos (n, 3) is within sqrt(tol2) of the same row of slots (a NaN never is)."""
     for i in range(pos.shape[0]):
         d0, d1, d2 = pos[i, 0] - slots[i, 0], pos[i, 1] - slots[i, 1], pos[i, 2] - slots[i, 2]
-        if d0 * d0 + d1 * d1 + d2 * d2 > tol2:
+        if not d0 * d0 + d1 * d1 + d2 * d2 <= tol2:
             return False
     return True
 
@@ -30,4 +30,6 @@ class GoalCheck:
         self.tol2 = float(tolerance) * float(tolerance)
 
     def __call__(self, pos: np.ndarray) -> bool:
+        if pos.shape != self.slots.shape:
+            raise ValueError(f"positions of shape {pos.shape} for {self.slots.shape[0]} goal slots")
         return bool(within_goal(pos, self.slots, self.tol2))

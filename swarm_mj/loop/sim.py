@@ -377,13 +377,16 @@ class Simulation:
         rows = self.rates.log_hz if ep.progress is not None else 0
         status = None
         while status is None:
+            k_in = ep.k
             code, k, ev, c0 = ep.inner.ticks(ep.k, ep.n_steps, tick, ep.reached, rows, ep.faults, ep.log)
+            start = k if code == EVENT else ((k - 1 if code == TAIL else k) // self.plan_every) * self.plan_every
+            if start > k_in:  # whole periods flew without a contact: every touch has ended, as the per-tick
+                self.contact_tracker.clear()  # path's `_period` says after each of them
+            ep.k = start
             if code == EVENT:  # the tick at k returned events: Python's part of the tick, then the period
-                ep.k = k
                 tick.after(d.time, ev)
                 status = self._period(ep, out)
             else:  # inside (CONTACT, DIVERGED) or at the end (TAIL: flown) of the period that began at row c0
-                ep.k = ((k - 1 if code == TAIL else k) // self.plan_every) * self.plan_every
                 status = self._period(ep, out, first=(DONE, k) if code == TAIL else (code, k), c0=c0)
         return status
 
