@@ -172,6 +172,7 @@ def test_the_progress_bar_shows_a_compile_and_leaves_it_out_of_its_clock(capsys,
 
     monkeypatch.setattr(jit_notice, "quiet", True)  # the notice line is the other test's
     jit_notice.watch()
+    monkeypatch.setattr(jit_notice._watch, "seconds", jit_notice._watch.seconds + 5.0)  # compiled before the bar
     out = io.StringIO()
     bar = FlightBar(10.0, "flight", file=out)
 

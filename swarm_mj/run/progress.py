@@ -22,7 +22,8 @@ class FlightBar:
 
         self.bar = tqdm(total=round(total_s), unit="sim s", desc=desc, leave=False, file=file or sys.stderr)
         self.done = 0  # whole simulated seconds shown
-        self.compile_s = 0.0  # numba's compile seconds (since its last report) at the last notice
+        self.compile_s = jit_notice.compiled()[1]  # numba's compile seconds (since its last report) so far:
+        # those before the bar existed were never on its clock
         self.skip_s = 0.0  # compile seconds not yet taken off the bar's clock
         self._remove = jit_notice.on_compiled(self._compiled)
 
