@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 LOOP_ROWS = [("raw", "raw `mj_step` (Python loop, hover thrust, contacts on)"),
+             ("raw_moving", "raw `mj_step`, the same hover moving at 1 mm/s"),
              ("raw_flight", "raw `mj_step` from the flight's own logged states"),
              ("ctrl", "controller only, compiled"), ("ctrl_numpy", "controller only, NumPy"),
              ("full", "**full closed loop, compiled**"),
@@ -34,7 +35,17 @@ def loop_tables(rows: list[dict]) -> list[str]:
         ps = r["per_step_us"]
         out += ["", f"Per 2 ms step: physics {ps['physics']:.1f} µs, controller {ps['controller']:.1f} µs, planner "
                 f"{ps['planner']:.1f} µs ({r['planner_us_per_tick']} µs per 50 Hz tick), contact checks, logging and "
-                f"the tick's Python {ps['contact_checks_logging_and_tick_overhead']:.1f} µs.", ""]
+                f"the tick's Python {ps['contact_checks_logging_and_tick_overhead']:.1f} µs."]
+        mv = r.get("ratio_to_raw_moving", {})
+        if "full" in mv:
+            out.append(f"Against raw `mj_step` in motion: the full closed loop {mv['full']:.2f}, the flight's own "
+                       f"physics {mv.get('raw_flight', float('nan')):.2f}.")
+        parts = r.get("runs", {}).get("at_rest_parts_us")
+        if parts:
+            rest, mov = parts["at_rest"], parts["moving"]
+            out.append("MuJoCo from rest / moving at 1 mm/s, µs per call: " + ", ".join(
+                f"`{k}` {rest[k]} / {mov[k]}" for k in rest) + ".")
+        out.append("")
     return out
 
 

@@ -63,7 +63,10 @@ def test_bench_quick_writes_every_section(tmp_path):
                 "video", "campaign", "startup", "waits", "first_run", "cluster"):
         assert key in r, key
     loop = r["loop"][0]
-    assert {"raw", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
+    assert {"raw", "raw_moving", "ctrl", "ctrl_numpy", "full", "no_planner", "full_numpy"} <= set(loop["rows"])
+    assert set(loop["ratio_to_raw_moving"]) == {"full", "raw_flight"}
+    parts = loop["runs"]["at_rest_parts_us"]  # MuJoCo from rest and moving, per function
+    assert set(parts) == {"at_rest", "moving"} and set(parts["at_rest"]) == {"mj_step", "mj_forward", "mj_implicit"}
     assert {"physics", "controller", "planner"} <= set(loop["per_step_us"])
     assert all(math.isfinite(v) for v in loop["per_step_us"].values()), loop["per_step_us"]
     assert [s["n_uav"] for s in r["scaling_uavs"]] == [5, 10]

@@ -60,15 +60,40 @@ def _rotors_at(model: mujoco.MjModel, data: mujoco.MjData, ctrl, act) -> None:
     loop.apply_wrench()
 
 
-def raw_steps_per_s(model: mujoco.MjModel, hover: float, n_steps: int) -> float:
-    """Bare `mujoco.mj_step` in a Python loop, rotors at hover thrust (the hover wrench), contacts on."""
+def _hover_data(model: mujoco.MjModel, hover: float, qvel: float) -> mujoco.MjData:
+    """Data at the model's start, every velocity `qvel`, the rotors at hover thrust, forward run."""
     data = mujoco.MjData(model)
+    data.qvel[:] = qvel
     _rotors_at(model, data, hover, np.full(4 * model.njnt, hover))
     mujoco.mj_forward(model, data)
+    return data
+
+
+def raw_steps_per_s(model: mujoco.MjModel, hover: float, n_steps: int, qvel: float = 0.0) -> float:
+    """Bare `mujoco.mj_step` in a Python loop, rotors at hover thrust (the hover wrench), contacts on, every
+    velocity starting at `qvel` (m/s, rad/s). At rest (0) the step is 15-20 % cheaper than from any moving
+    state: MuJoCo's velocity-dependent terms (the fluid drag and the implicit integrator's derivatives of
+    it) cost nothing at zero velocity, and at hover thrust the swarm stays exactly at rest."""
+    data = _hover_data(model, hover, qvel)
     t0 = time.perf_counter()
     for _ in range(n_steps):
         mujoco.mj_step(model, data)
     return n_steps / (time.perf_counter() - t0)
+
+
+def at_rest_parts(model: mujoco.MjModel, hover: float, n_calls: int = 2000) -> dict:
+    """us per call of `mj_step`, `mj_forward` and `mj_implicit` (the model's integrator, implicitfast) at
+    hover thrust from rest and from every velocity at 1 mm/s: where MuJoCo's step from rest is cheaper."""
+    out: dict = {}
+    for key, qvel in (("at_rest", 0.0), ("moving", 1e-3)):
+        for name in ("mj_step", "mj_forward", "mj_implicit"):
+            fn = getattr(mujoco, name)
+            data = _hover_data(model, hover, qvel)
+            t0 = time.perf_counter()
+            for _ in range(n_calls):
+                fn(model, data)
+            out.setdefault(key, {})[name] = round((time.perf_counter() - t0) / n_calls * 1e6, 2)
+    return out
 
 
 def raw_along_flight(model: mujoco.MjModel, log: RunLog, steps_per_row: int) -> float:
@@ -131,6 +156,8 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
             return r
 
         raw = raw_now()
+        keep("raw_moving", raw_steps_per_s(p.model, hover, n_raw, qvel=1e-3), raw)
+        raw = raw_now()
         r = _hover_run(p, ctrl_s)
         keep("ctrl", r.steps / r.wall_time_s, raw)
         for engine, coast in (("compiled", True), ("compiled", False), ("numpy", False))[:3 if numpy_too else 2]:
@@ -165,8 +192,11 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
     rows = {k: {"steps_per_s": round(v), "realtime_factor": round(v / hz, 1),
                 "ratio_to_raw": round(float(np.median(ratios[k])), 3) if k in ratios else 1.0}
             for k, v in best.items()}
+    info["at_rest_parts_us"] = at_rest_parts(p.model, p.airframe.vehicle.hover_thrust)
+    moving = {k: round(rows[k]["ratio_to_raw"] / rows["raw_moving"]["ratio_to_raw"], 3)
+              for k in ("full", "raw_flight") if k in rows}  # the same ratios against raw physics in motion
     return {"scenario": p.scenario.name, "n_uav": n, "n_obstacles": len(p.layout.obstacles), "planner": planner,
-            "repeat": repeat, "rows": rows, "per_step_us": {k: round(v, 2) for k, v in per_step.items()},
+            "repeat": repeat, "rows": rows, "ratio_to_raw_moving": moving, "per_step_us": {k: round(v, 2) for k, v in per_step.items()},
             "planner_us_per_tick": plan_us_tick, "runs": info}
 
 
