@@ -1,7 +1,7 @@
 """The compiled steps of the route search (controllers/planning/compiled_route_search.py) against
 independent derivations: SciPy's bilinear `map_coordinates`, the graph built from coordinates
-(`csr_matrix((w, (rows, cols)))`, the vectorised construction route.py had), and the exact NumPy
-distances of `ObstacleField.min_distance` with the cap applied afterwards."""
+(`csr_matrix((w, (rows, cols)))`, the vectorised construction route.py had), SciPy's Dijkstra, and the
+exact NumPy distances of `ObstacleField.min_distance` with the cap applied afterwards."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from swarm_mj.controllers.planning import compiled_route_search as crs
 from swarm_mj.controllers.planning.obstacles import ObstacleField
@@ -67,13 +68,36 @@ def test_grid_graph_is_the_graph_built_from_coordinates_edge_for_edge(climb):
     usable = rng.uniform(size=(23, 19)) > 0.3
     cost = rng.uniform(1.0, 2.0, usable.shape)
     z = rng.choice([2.0, 2.0, 3.25, 4.5], usable.shape) if climb else None
-    got = _grid_graph(cost, usable, 0.25, z, 4.0, 2.0)
+    indptr, indices, data = _grid_graph(cost, usable, 0.25, z, 4.0, 2.0)
     want = _coo_graph(cost, usable, 0.25, z, 4.0, 2.0)
     want.sort_indices()
-    assert got.nnz == want.nnz > 0
-    assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
-    assert np.array_equal(got.data, want.data)  # bit for bit: the same products and sums
-    assert got.has_sorted_indices
+    assert len(data) == want.nnz > 0
+    assert np.array_equal(indptr, want.indptr) and np.array_equal(indices, want.indices)
+    assert np.array_equal(data, want.data)  # bit for bit: the same products and sums
+
+
+def test_shortest_paths_are_scipys_dijkstra_bit_for_bit_ties_included():
+    """The compiled Dijkstra against SciPy's on 600 random grid graphs: uniform costs (every cell ties),
+    costs of a few levels, continuous costs, climbing costs, blocked cells, unreachable parts; the
+    distances and the predecessors (the path: which of equal routes wins) are the same."""
+    rng = np.random.default_rng(7)
+    for trial in range(600):
+        nx, ny = (int(v) for v in rng.integers(2, 35, size=2))
+        usable = rng.random((nx, ny)) > rng.uniform(0.0, 0.5)
+        kind = trial % 3
+        cost = (np.ones((nx, ny)) if kind == 0 else 1.0 + rng.integers(0, 3, (nx, ny)) if kind == 1
+                else 1.0 + rng.random((nx, ny)))
+        z = rng.integers(0, 3, (nx, ny)).astype(float) if trial % 4 == 0 else None
+        graph = _grid_graph(cost, usable, 0.25, z, 4.0, 2.0)
+        src = int(rng.integers(0, nx * ny))
+        want_d, want_p = dijkstra(csr_matrix(graph[::-1], shape=(nx * ny, nx * ny)), indices=src,
+                                  return_predecessors=True)
+        got_d, got_p = crs.shortest_paths(*graph, src)
+        assert np.array_equal(got_d, want_d) and np.array_equal(got_p, want_p), trial
+    usable = np.ones((6, 6), bool)
+    usable[:, 3] = False  # a wall: the right half cannot be reached
+    d, p = crs.shortest_paths(*_grid_graph(np.ones((6, 6)), usable, 1.0), 0)
+    assert np.isinf(d.reshape(6, 6)[:, 4:]).all() and (p.reshape(6, 6)[:, 3:] == -9999).all() and p[0] == -9999
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

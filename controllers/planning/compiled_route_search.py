@@ -10,6 +10,10 @@ grid graph and the shortcuts' grid test, each one loop instead of NumPy passes a
   columns by cell id, each row's columns ascending (the canonical form `csr_matrix` gives the same
   edges built from coordinates); an edge costs its length times the entered cell's factor, plus the
   2.5D climb cost (`up` per metre `z_need` rises into the entered cell, `down` per metre it falls).
+- `shortest_paths`: Dijkstra from one cell over that graph, a binary heap popping the least distance
+  and, among equal distances, the highest cell id: SciPy's `csgraph.dijkstra` (its Fibonacci heap)
+  gives the same distances and predecessors bit for bit, and importing `scipy.sparse.csgraph` cost
+  0.14 s of every run (tests/test_route_search.py holds the two equal).
 - `shortcut_candidate`: the farthest later vertex whose straight segment passes route.py's grid test
   (bilinear clearance, cell edges repeated outside, at least min(prefer, the least clearance of the
   grid path it replaces) less half a cell), the exact test being left to the caller.
@@ -94,6 +98,78 @@ def grid_graph_csr(factor, usable, cell, z_need, up, down, climb):
                             k += 1
             indptr[ix * ny + iy + 1] = k
     return indptr, indices, data
+
+
+@njit(cache=True, inline="always")
+def _before(dist, a, b):
+    """Heap order of cells a, b: a pops first (the less distance; on a tie, the higher cell id)."""
+    return dist[a] < dist[b] or (dist[a] == dist[b] and a > b)
+
+
+@njit(cache=True, inline="always")
+def _sift_up(heap, pos, dist, i):
+    v = heap[i]
+    while i > 0:
+        p = (i - 1) // 2
+        u = heap[p]
+        if not _before(dist, v, u):
+            break
+        heap[i] = u
+        pos[u] = i
+        i = p
+    heap[i] = v
+    pos[v] = i
+
+
+@njit(cache=True)
+def shortest_paths(indptr, indices, data, source):
+    """(dist, pred) from cell `source` over the CSR graph (non-negative weights): dist inf and pred -9999
+    where unreachable, pred -9999 at the source, as SciPy's `dijkstra` returns them with
+    `return_predecessors=True`. An indexed binary heap of cells (each cell in it once; a shorter
+    distance moves it up)."""
+    n = indptr.shape[0] - 1
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -9999, dtype=np.int32)
+    pos = np.full(n, -1, dtype=np.int64)  # a cell's place in the heap; -1 not in it, -2 done
+    heap = np.empty(n, dtype=np.int64)
+    dist[source] = 0.0
+    heap[0], pos[source], size = source, 0, 1
+    while size > 0:
+        u = heap[0]
+        pos[u] = -2
+        size -= 1
+        if size > 0:  # the last cell to the root, sifted down
+            v = heap[size]
+            i = 0
+            while True:
+                a = 2 * i + 1
+                if a >= size:
+                    break
+                b = a + 1
+                m = b if b < size and _before(dist, heap[b], heap[a]) else a
+                w = heap[m]
+                if not _before(dist, w, v):
+                    break
+                heap[i] = w
+                pos[w] = i
+                i = m
+            heap[i] = v
+            pos[v] = i
+        du = dist[u]
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            if pos[v] == -2:
+                continue
+            nd = du + data[e]
+            if nd < dist[v]:
+                dist[v] = nd
+                pred[v] = u
+                if pos[v] == -1:
+                    heap[size] = v
+                    pos[v] = size
+                    size += 1
+                _sift_up(heap, pos, dist, pos[v])
+    return dist, pred
 
 
 @njit(cache=True)

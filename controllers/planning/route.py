@@ -18,12 +18,12 @@ two cells (above it a cell holds that cap): every decision below reads them agai
 and a bilinear sample's corners lie within a cell's diagonal of each other, so none changes; each
 obstacle is then evaluated on the cells within the cap of it only (compiled_route_search.py).
 
-Search: Dijkstra (scipy.sparse.csgraph) over the 8-connected free cells. An edge costs its length
-times 1 + `weight` * max(0, prefer - c) / prefer, c the clearance of the cell it enters: the route
-keeps away from surfaces where it can (centred in a corridor, `prefer` m from a wall's corner
-when there is room) and squeezes to `inflation` only where it must. The start and goal cells are
-always usable (the goal may stand nearer a surface than `inflation`); cells nearer than `hard` are
-never entered.
+Search: Dijkstra (compiled_route_search.shortest_paths: SciPy's `csgraph.dijkstra`, bit for bit) over
+the 8-connected free cells. An edge costs its length times 1 + `weight` * max(0, prefer - c) / prefer,
+c the clearance of the cell it enters: the route keeps away from surfaces where it can (centred in a
+corridor, `prefer` m from a wall's corner when there is room) and squeezes to `inflation` only where
+it must. The start and goal cells are always usable (the goal may stand nearer a surface than
+`inflation`); cells nearer than `hard` are never entered.
 
 Shortcuts: from each kept vertex, the farthest later grid vertex whose straight segment keeps at
 least min(prefer, the least clearance of the grid path it replaces) - `cell`/2 (sampled on the
@@ -243,19 +243,28 @@ def polyline_clearance(field: ObstacleField, pts: np.ndarray, skip_ends: float =
 
 def _grid_graph(cost_cell: np.ndarray, usable: np.ndarray, cell: float, z_need: np.ndarray | None = None,
                 up: float = 0.0, down: float = 0.0):
-    """8-connected graph over usable cells (no diagonal between two blocked cells); an edge costs its
-    length x the entered cell's factor, plus (the 2.5D cost of route_climb.py) `up` per metre the
-    altitude `z_need` rises into the entered cell and `down` per metre it falls
-    (compiled_route_search.grid_graph_csr)."""
-    nx, ny = usable.shape
+    """8-connected graph over usable cells (no diagonal between two blocked cells) as CSR arrays (indptr,
+    indices, data), rows and columns by cell id; an edge costs its length x the entered cell's factor,
+    plus (the 2.5D cost of route_climb.py) `up` per metre the altitude `z_need` rises into the entered
+    cell and `down` per metre it falls (compiled_route_search.grid_graph_csr)."""
     climb = z_need is not None
     z = np.ascontiguousarray(z_need if climb else cost_cell, dtype=float)
-    indptr, indices, data = compiled_route_search.grid_graph_csr(
+    return compiled_route_search.grid_graph_csr(
         np.ascontiguousarray(cost_cell, dtype=float), np.ascontiguousarray(usable, dtype=np.bool_), float(cell), z,
         float(up), float(down), climb)
-    from scipy.sparse import csr_matrix
 
-    return csr_matrix((data, indices, indptr), shape=(nx * ny, nx * ny))
+
+def grid_path(graph, s_id: int, g_id: int) -> list[int] | None:
+    """The cell ids of the cheapest path s_id -> g_id over `_grid_graph`'s graph (Dijkstra,
+    compiled_route_search.shortest_paths), or None when the goal cannot be reached."""
+    dist, pred = compiled_route_search.shortest_paths(*graph, s_id)
+    if not math.isfinite(dist[g_id]):
+        return None
+    ids = [g_id]
+    while ids[-1] != s_id:
+        ids.append(int(pred[ids[-1]]))
+    ids.reverse()
+    return ids
 
 
 def _shortcut(grid: ClearanceGrid, path: np.ndarray, prefer: float, inflation: float, exact) -> list[int]:
@@ -340,15 +349,9 @@ def _route_in(field: ObstacleField, start: np.ndarray, goal: np.ndarray, params:
     graph = _grid_graph(factor, usable, params.cell)
     ny = c.shape[1]
     s_id, g_id = int(ij_s[0] * ny + ij_s[1]), int(ij_g[0] * ny + ij_g[1])
-    from scipy.sparse.csgraph import dijkstra
-
-    dist, pred = dijkstra(graph, indices=s_id, return_predecessors=True)
-    if not math.isfinite(dist[g_id]):
+    ids = grid_path(graph, s_id, g_id)
+    if ids is None:
         return Route(straight, direct_c, direct_c >= params.inflation, False)
-    ids = [g_id]
-    while ids[-1] != s_id:
-        ids.append(int(pred[ids[-1]]))
-    ids.reverse()
     cells = np.stack([np.array(ids) // ny, np.array(ids) % ny], axis=1)
     path = grid.centre(cells)
     path[0], path[-1] = start[:2], goal[:2]

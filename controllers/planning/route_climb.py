@@ -26,7 +26,7 @@ import numpy as np
 
 from .obstacles import ObstacleField
 from .route import (Route, RouteParams, _bounds, _grid_graph, _shortcut, clearance_grid,
-                                        clearance_grid_points, exact_query, open_ends, polyline_clearance)
+                    clearance_grid_points, exact_query, grid_path, open_ends, polyline_clearance)
 
 Z_STEP_M = 0.25  # m, altitude steps of the height map
 PROFILE_STEP_M = 0.25  # m, resampling of the climbing route before its altitude profile
@@ -78,15 +78,9 @@ def plan_climbing_route(field: ObstacleField, start: np.ndarray, goal: np.ndarra
     graph = _grid_graph(factor, usable, params.cell, z_need, cruise / climb_rate, cruise / descent_rate)
     ny = c.shape[1]
     s_id, g_id = int(ij_s[0] * ny + ij_s[1]), int(ij_g[0] * ny + ij_g[1])
-    from scipy.sparse.csgraph import dijkstra
-
-    dist, pred = dijkstra(graph, indices=s_id, return_predecessors=True)
-    if not math.isfinite(dist[g_id]):
+    ids = grid_path(graph, s_id, g_id)
+    if ids is None:
         return None
-    ids = [g_id]
-    while ids[-1] != s_id:
-        ids.append(int(pred[ids[-1]]))
-    ids.reverse()
     cells = np.stack([np.array(ids) // ny, np.array(ids) % ny], axis=1)
     if not (z_need[tuple(cells.T)] > z_band).any():
         return None  # the cheapest way stays in the band: the flat route
