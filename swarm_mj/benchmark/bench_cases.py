@@ -166,7 +166,7 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
             r, plan_s, ticks = _flight(q, duration_s, coast=coast)
             key = "full_numpy" if engine == "numpy" else ("full" if coast else "full_per_tick")
             if r.steps / r.wall_time_s > best.get(key, 0.0):
-                info[key] = {"status": r.status, "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
+                info[key] = {"status": str(r.status), "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
                              "engine": q.sim.engine, "planner_calls_from_python": ticks + 1}
                 if key != "full":  # with the ticks in the compiled loop, Python times only the first and the events'
                     info[key]["planner_us_per_tick"] = round(plan_s / max(ticks, 1) * 1e6, 1)
@@ -288,7 +288,7 @@ def scaling_row(n_uav: int, n_obstacles: int, duration_s: float, kind: str = "gr
             "planner_us_per_tick": round(plan_s / max(ticks, 1) * 1e6, 1),
             "transmission_share_of_raw": round(trans * 1e-6 * raw, 3),
             "peak_traced_mb": round(peak / 2**20, 2), "mjdata_mb": round(p.sim.data.nbuffer / 2**20 + p.sim.data.narena / 2**20, 2),
-            "status": r.status}
+            "status": str(r.status)}  # the plain string (a RunStatus prints as its repr in a dict)
 
 
 def log_memory(n_uav: int = 5, duration_s: float = 60.0, nq: int | None = None) -> dict:
