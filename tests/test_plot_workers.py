@@ -51,6 +51,14 @@ def test_the_forked_half_is_the_second_share_and_draws_the_same_pngs(tmp_path: P
 
 
 @needs_fork
+def test_a_worker_given_one_share_draws_it_itself_without_forking():
+    """`PlotWorkers(n=2)` hands each worker one share: forking a copy to draw all of it would be a
+    process for nothing."""
+    for share in plot_workers.SHARES:
+        assert plot_workers._halves(list(share)) == (list(share), [])
+
+
+@needs_fork
 def test_an_oserror_in_the_forked_half_is_raised_here(tmp_path: Path, monkeypatch) -> None:
     (tmp_path / "clearance.png").mkdir()  # the copy's figure cannot be written
     _nothing_drawn_here(monkeypatch)  # the OSError is the copy's, passed on, not this process's own

@@ -167,12 +167,13 @@ def _serve() -> int:
 
 
 def _halves(only: list[str]) -> tuple[list[str], list[str]]:
-    """The figures this worker draws itself and those a forked copy draws (none on one core, or where
-    there is no fork)."""
+    """The figures this worker draws itself and those a forked copy draws (none on one core, where
+    there is no fork, or when `only` is one share: a worker of `PlotWorkers(n=2)` draws its own)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    if cores < 2 or not hasattr(os, "fork"):
+    mine, theirs = [p for p in only if p not in SHARES[1]], [p for p in only if p in SHARES[1]]
+    if cores < 2 or not hasattr(os, "fork") or not mine or not theirs:
         return list(only), []
-    return [p for p in only if p not in SHARES[1]], [p for p in only if p in SHARES[1]]
+    return mine, theirs
 
 
 def _draw(out: str, only: list[str], kwargs: dict) -> dict:
