@@ -110,3 +110,44 @@ def test_the_notice_counts_the_helpers_functions(capsys, monkeypatch):
     assert err.startswith("swarm-mj: compiled 58 numba functions in ") and "58 of them in a second process" in err, err
     jit_notice.report()
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
+    """A run killed by a signal that runs no `atexit` (here SIGKILL) leaves no helper compiling: the
+    helper of a first run (an empty numba cache) is gone at once, by the kernel's parent-death signal
+    (0.0-0.1 s measured), not at its next print into the dead parent's pipe (0.7-2.6 s without it)."""
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT))
+    env.pop("SWARM_MJ_JIT_HELPER", None)
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\n"
+         "from swarm_mj.controllers.planning import tick_warm\n"
+         "h = tick_warm.start()\n"
+         "print(h.pid if h else -1, flush=True)\n"
+         "time.sleep(60)\n"], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        pid = int(parent.stdout.readline())
+        assert pid > 0, "no helper was started on an empty cache"
+        time.sleep(3.0)  # the helper is compiling by now
+        assert _alive(pid), "the helper ended on its own before the test"
+        parent.send_signal(signal.SIGKILL)
+        t0 = time.monotonic()
+        while _alive(pid) and time.monotonic() - t0 < 10.0:
+            time.sleep(0.02)
+        gone = time.monotonic() - t0
+        assert gone < 0.5, f"the helper went on for {gone:.2f} s after its parent was killed"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+def _alive(pid: int) -> bool:
+    """Whether process pid runs (a zombie, dead but not yet reaped by init, counts as ended)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -23,6 +23,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from swarm_mj.controllers.processes import end_with_parent
+
 # (trajectory, speed, formation error) and (distances, clearance) take about as long to draw
 SHARES = (("trajectory.png", "speed.png", "formation_error.png"), ("distances.png", "clearance.png"))
 JOB_FILE = ".plots-job.pickle"  # the workers' arguments, removed before the run folder is committed
@@ -120,27 +122,12 @@ def _stop(proc: subprocess.Popen) -> None:
             f.close()
 
 
-def _end_with_parent() -> bool:
-    """Be killed when the parent process ends, even by kill -9 (Linux; a fork does not inherit it).
-    False if the parent has already gone."""
-    import signal
-
-    parent = os.getppid()
-    try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    return os.getppid() == parent
-
-
 def _serve() -> int:
     """The worker: import the plotting code, wait for one job on stdin, draw it, answer on stdout."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C reaches the whole process group: just end
-    if not _end_with_parent():
+    if not end_with_parent():
         return 0
     import swarm_mj.plot.plots  # noqa: F401 - imported now, while the parent flies
 
@@ -201,7 +188,7 @@ def _fork_drawer(out: str, only: list[str], kwargs: dict) -> tuple[int, int] | N
         return pid, r
     try:  # the copy: draw, answer on the pipe, end without the interpreter's teardown
         os.close(r)
-        if _end_with_parent():
+        if end_with_parent():
             os.write(w, json.dumps(_draw(out, only, kwargs)).encode())
     finally:
         os._exit(0)
