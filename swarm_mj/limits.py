@@ -186,7 +186,7 @@ def footprint_box(scenario) -> tuple[list[float], list[float]] | None:
         add(row[0], row[1], m.footprint_radius(o))
     ro = scenario.random_obstacles
     if ro is not None and ro.count:
-        r = SHAPES[ro.shape].least_footprint(ro.radius[1])  # at the top of the drawn range: the largest
+        r = SHAPES[ro.shape].footprint_at(ro.radius[1])  # at the top of the drawn range: the largest
         for x, y in ro.region:
             add(x, y, r)
     return None if lo[0] > hi[0] else (lo, hi)

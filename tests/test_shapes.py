@@ -21,7 +21,7 @@ SPECS = [CylinderSpec("obstacle_00", (1.0, -2.0), 0.8, 3.0),
          SphereSpec("obstacle_00", (2.0, 1.0, 2.5), 1.2)]
 CONTRACT = ("NAME", "KEYS", "RANGES", "FIELD_TABLE", "FIELD_WIDTH", "DRAWN", "RANDOM", "SPEC", "parse", "table",
             "field_row", "footprint_radius", "redrawn", "add_geom", "patch")
-RANDOM_CONTRACT = ("draw", "from_row", "least_footprint")
+RANDOM_CONTRACT = ("draw", "from_row", "footprint_at")
 
 
 def test_every_registered_shape_has_the_whole_contract_and_a_field_table():

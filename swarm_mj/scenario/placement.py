@@ -29,7 +29,7 @@ def most_that_fit(spec: RandomObstaclesSpec) -> int:
     grown by rho, and no packing of equal discs in the plane is denser than pi / (2 sqrt 3).
     """
     (xmin, ymin), (xmax, ymax) = spec.region
-    foot = SHAPES[spec.shape].least_footprint(spec.radius[0])
+    foot = SHAPES[spec.shape].footprint_at(spec.radius[0])  # the least
     rho = foot + spec.min_gap_m / 2
     area = (xmax - xmin + 2 * rho) * (ymax - ymin + 2 * rho)
     return int(math.pi / (2 * math.sqrt(3.0)) * area / (math.pi * rho * rho)) + 1

@@ -62,9 +62,11 @@ def footprint_radius(o: BoxSpec) -> float:
     return math.hypot(o.size[0], o.size[1])
 
 
-def least_footprint(radius_min: float) -> float:
-    """The least footprint radius of a random one whose half-extents are drawn from [radius_min, ...]."""
-    return radius_min * math.sqrt(2.0)
+def footprint_at(radius: float) -> float:
+    """The footprint radius of a random one drawn with both half-extents `radius`. It grows with them:
+    at the bottom of the drawn range, the least footprint; at the top, the largest (each half-extent
+    is drawn on its own)."""
+    return radius * math.sqrt(2.0)
 
 
 def draw(rng: np.random.Generator, xy: np.ndarray, radius: tuple[float, float], height: float

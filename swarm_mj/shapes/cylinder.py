@@ -61,9 +61,10 @@ def footprint_radius(o: CylinderSpec) -> float:
     return o.radius
 
 
-def least_footprint(radius_min: float) -> float:
-    """The least footprint radius of a random one whose radius is drawn from [radius_min, ...]."""
-    return radius_min
+def footprint_at(radius: float) -> float:
+    """The footprint radius of a random one drawn with this radius. It grows with the radius: at the
+    bottom of the drawn range, the least footprint; at the top, the largest."""
+    return radius
 
 
 def draw(rng: np.random.Generator, xy: np.ndarray, radius: tuple[float, float], height: float
