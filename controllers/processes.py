@@ -4,7 +4,9 @@
 the tick's compile helper, `swarm_mj.controllers.planning.tick_warm`): the kernel kills the helper
 when its parent ends, even by kill -9 or by a SIGTERM that runs no `atexit` (Linux's
 PR_SET_PDEATHSIG; elsewhere nothing changes). A fork does not inherit it: a forked copy calls it
-again. The standard library only.
+again. Linux ties it to the thread that started the helper: a helper started from a thread that
+ends before the process is killed then too (this project starts its helpers from the main thread).
+The standard library only.
 """
 
 from __future__ import annotations

@@ -120,8 +120,11 @@ def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
     import signal
     import time
 
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") != "0":
+        pytest.skip("numba's JIT is off: no helper is started")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(ROOT))
     env.pop("SWARM_MJ_JIT_HELPER", None)
+    pid = -1
     parent = subprocess.Popen(
         [sys.executable, "-c", "import sys, time\n"
          "from swarm_mj.controllers.planning import tick_warm\n"
@@ -142,6 +145,8 @@ def test_the_helper_ends_when_its_parent_is_killed(tmp_path):
     finally:
         if parent.poll() is None:
             parent.kill()
+        if pid > 0 and _alive(pid):  # a failed run of the test leaves no helper compiling either
+            os.kill(pid, signal.SIGKILL)
 
 
 def _alive(pid: int) -> bool:

@@ -98,6 +98,9 @@ def test_shortest_paths_are_scipys_dijkstra_bit_for_bit_ties_included():
     usable[:, 3] = False  # a wall: the right half cannot be reached
     d, p = crs.shortest_paths(*_grid_graph(np.ones((6, 6)), usable, 1.0), 0)
     assert np.isinf(d.reshape(6, 6)[:, 4:]).all() and (p.reshape(6, 6)[:, 3:] == -9999).all() and p[0] == -9999
+    for bad in (-1, 36, 10**6):  # as SciPy: an error, not a read outside the arrays
+        with pytest.raises(ValueError, match="source"):
+            crs.shortest_paths(*_grid_graph(np.ones((6, 6)), usable, 1.0), bad)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

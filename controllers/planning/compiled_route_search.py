@@ -128,6 +128,8 @@ def shortest_paths(indptr, indices, data, source):
     `return_predecessors=True`. An indexed binary heap of cells (each cell in it once; a shorter
     distance moves it up)."""
     n = indptr.shape[0] - 1
+    if source < 0 or source >= n:
+        raise ValueError("shortest_paths: the source is not a cell of the graph")
     dist = np.full(n, np.inf)
     pred = np.full(n, -9999, dtype=np.int32)
     pos = np.full(n, -1, dtype=np.int64)  # a cell's place in the heap; -1 not in it, -2 done

@@ -255,8 +255,9 @@ def print_tables(r: dict) -> None:
     for row in r.get("loop", []):
         print(f"\n{row['scenario']} ({row['n_uav']} UAVs, {row['n_obstacles']} obstacles), best of {row['repeat']}, one process")
         print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}  (best; ratio: median over repeats)")
-        names = {"raw": "raw mj_step", "raw_moving": "raw mj_step moving at 1 mm/s", "raw_flight": "raw mj_step along the flight", "ctrl": "controller only (compiled)", "ctrl_numpy": "controller only (numpy)",
-                 "full": "full closed loop (compiled)", "full_per_tick": "full loop, a Python call per tick",
+        names = {"raw": "raw mj_step", "raw_moving": "raw mj_step moving at 1 mm/s",
+                 "raw_flight": "raw mj_step along the flight", "ctrl": "controller only (compiled)",
+                 "ctrl_numpy": "controller only (numpy)", "full": "full closed loop (compiled)", "full_per_tick": "full loop, a Python call per tick",
                  "no_planner": "the same without planner time",
                  "full_numpy": "full closed loop (numpy)"}
         for key, label in names.items():
@@ -266,7 +267,8 @@ def print_tables(r: dict) -> None:
         print("per step (us): " + ", ".join(f"{k} {v}" for k, v in row["per_step_us"].items())
               + f"; planner {row['planner_us_per_tick']} us per tick")
         if "ratio_to_raw_moving" in row:
-            print("against raw mj_step moving at 1 mm/s: " + ", ".join(f"{k} {v}" for k, v in row["ratio_to_raw_moving"].items()))
+            print("against raw mj_step moving at 1 mm/s: "
+                  + ", ".join(f"{k} {v}" for k, v in row["ratio_to_raw_moving"].items()))
     if "planner" in r:
         from swarm_mj.benchmark.bench_planner import print_planner
 

@@ -166,8 +166,9 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
             r, plan_s, ticks = _flight(q, duration_s, coast=coast)
             key = "full_numpy" if engine == "numpy" else ("full" if coast else "full_per_tick")
             if r.steps / r.wall_time_s > best.get(key, 0.0):
-                info[key] = {"status": str(r.status), "sim_time_s": round(r.sim_time_s, 3), "wall_time_s": round(r.wall_time_s, 3),
-                             "engine": q.sim.engine, "planner_calls_from_python": ticks + 1}
+                info[key] = {"status": str(r.status), "sim_time_s": round(r.sim_time_s, 3),
+                             "wall_time_s": round(r.wall_time_s, 3), "engine": q.sim.engine,
+                             "planner_calls_from_python": ticks + 1}
                 if key != "full":  # with the ticks in the compiled loop, Python times only the first and the events'
                     info[key]["planner_us_per_tick"] = round(plan_s / max(ticks, 1) * 1e6, 1)
             keep(key, r.steps / r.wall_time_s, raw)
@@ -196,8 +197,9 @@ def loop_rows(scenario, repeat: int, ctrl_s: float, planner: str = "improved", d
     moving = {k: round(rows[k]["ratio_to_raw"] / rows["raw_moving"]["ratio_to_raw"], 3)
               for k in ("full", "raw_flight") if k in rows}  # the same ratios against raw physics in motion
     return {"scenario": p.scenario.name, "n_uav": n, "n_obstacles": len(p.layout.obstacles), "planner": planner,
-            "repeat": repeat, "rows": rows, "ratio_to_raw_moving": moving, "per_step_us": {k: round(v, 2) for k, v in per_step.items()},
-            "planner_us_per_tick": plan_us_tick, "runs": info}
+            "repeat": repeat, "rows": rows, "ratio_to_raw_moving": moving,
+            "per_step_us": {k: round(v, 2) for k, v in per_step.items()}, "planner_us_per_tick": plan_us_tick,
+            "runs": info}
 
 
 def log_cost(scenario, n_steps: int) -> dict:
