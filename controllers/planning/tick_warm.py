@@ -118,8 +118,8 @@ def helped() -> tuple[int, float]:
 
 def _helper_main() -> None:
     """The helper: compile HELPER_STEPS in order, printing after each compile its running count (JSON).
-    It ends with its parent (`swarm_mj.controllers.processes.end_with_parent`): a run ended by a signal that runs
-    no `atexit` leaves no helper compiling."""
+    It ends with its parent (`swarm_mj.controllers.processes.end_with_parent`): a run ended by a signal
+    that runs no `atexit` leaves no helper compiling."""
     from numba.core import event
 
     from ..processes import end_with_parent

@@ -257,8 +257,8 @@ def print_tables(r: dict) -> None:
         print(f"{'loop':<34}{'steps/s':>10}{'x real time':>13}{'/ raw':>8}  (best; ratio: median over repeats)")
         names = {"raw": "raw mj_step", "raw_moving": "raw mj_step moving at 1 mm/s",
                  "raw_flight": "raw mj_step along the flight", "ctrl": "controller only (compiled)",
-                 "ctrl_numpy": "controller only (numpy)", "full": "full closed loop (compiled)", "full_per_tick": "full loop, a Python call per tick",
-                 "no_planner": "the same without planner time",
+                 "ctrl_numpy": "controller only (numpy)", "full": "full closed loop (compiled)",
+                 "full_per_tick": "full loop, a Python call per tick", "no_planner": "the same without planner time",
                  "full_numpy": "full closed loop (numpy)"}
         for key, label in names.items():
             if key in row["rows"]:
